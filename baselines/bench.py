@@ -71,7 +71,7 @@ def bench_world(n_robots: int, steps: int = 2000, repeats: int = 3) -> dict[str,
             "floor_steps_per_s": best_floor, "ratio": best_world / best_floor}
 
 
-def drift_study(rates: tuple[float, ...] = (0.2, 1.2), hzs: tuple[int, ...] = (240, 480, 960),
+def drift_study(rates: tuple[float, ...] = (0.2, 1.2), hzs: tuple[int, ...] = (240, 480, 960, 1920),
                 duration: float = 20.0) -> list[dict[str, float]]:
     """Relative drift of inertial angular momentum and kinetic energy of a free tumble."""
     from cobot_envs.loads import LoadSpec
@@ -83,8 +83,9 @@ def drift_study(rates: tuple[float, ...] = (0.2, 1.2), hzs: tuple[int, ...] = (2
     out = []
     for rate in rates:
         omega0 = rate * np.array([0.6, 0.3, -0.74]) / np.linalg.norm([0.6, 0.3, -0.74])
-        for hz in hzs:
-            with ZeroGWorld(WorldConfig(physics_hz=hz, with_station=False)) as world:
+        for hz, exact in [(h, False) for h in hzs] + [(240, True)]:
+            cfg = WorldConfig(physics_hz=hz, with_station=False, exact_free_flight=exact)
+            with ZeroGWorld(cfg) as world:
                 lid = world.add_load(spec, [0, 0, 0], angular_velocity_body=omega0)
 
                 def invariants() -> tuple[np.ndarray, float]:
@@ -99,7 +100,8 @@ def drift_study(rates: tuple[float, ...] = (0.2, 1.2), hzs: tuple[int, ...] = (2
                     h, e = invariants()
                     dh = max(dh, float(np.linalg.norm(h - h0) / np.linalg.norm(h0)))
                     de = max(de, abs(e - e0) / e0)
-            out.append({"rate_rad_s": rate, "physics_hz": hz, "momentum_drift": dh,
+            out.append({"rate_rad_s": rate, "physics_hz": hz, "exact_free_flight": exact,
+                        "momentum_drift": dh,
                         "energy_drift": de})
     return out
 

@@ -1,0 +1,473 @@
+"""Three-phase approach and grasp of a free-floating object (paper section 5, eq. 11).
+
+Geometry (eq. 11, Fig. 5). Let ``x_g, v_g`` be the object's grasp point and
+its velocity, ``s = x - x_g`` the displacement from it to the robot,
+``v_hat = v_g / |v_g|`` and ``u = s - (v_hat . s) v_hat``; ``u_hat = u / |u|``.
+The desired attitude is ``R_d = [v_hat, u_hat, v_hat x u_hat]`` (columns), so
+the body +Y axis points away from the object and the gripper (body -Y, at
+``model.gripper_point``) faces it. The reference keeps the *gripper point*
+at ``x_g + d u_hat``::
+
+    x_d = x_g + d u_hat - R_d g_b,  v_d = v_g + d' u_hat,  a_d = a_g,  w_d = 0
+
+so ``d`` is measured between the robot's gripper point and the object's
+grasp point (for the default gripper, ``x_d = x_g + (d + radius) u_hat``).
+
+Phases (:class:`Phase`):
+
+1. MATCH: ``d = D1`` (0.4 m). Left once the tracker has been within the
+   match tolerances (position, relative velocity, attitude) for
+   ``match_hold`` seconds: the first plateau of Fig. 6.
+2. APPROACH: ``d`` decreases at the constant rate ``approach_speed`` from
+   D1 to D2 (0.1 m), with the rate fed forward in ``v_d``.
+3. GRASP: ``d = D2``; ``ready`` turns True once the gripper point is within
+   ``grasp_position_tol`` of ``x_g + D2 u_hat``, the relative velocity of
+   gripper and grasp point is below ``grasp_velocity_tol`` and the attitude
+   error below ``grasp_attitude_tol``, for ``grasp_hold`` seconds: the second
+   plateau. The caller then attaches (``world.attach``); :func:`run_approach`
+   does it and moves to DONE.
+
+Zero object velocity (``|v_g| < min_object_speed``): eq. 11 leaves ``v_hat``
+undefined. Rule: ``u_hat = s / |s|`` (approach along the current line of
+sight), and ``v_hat`` = the robot's current body X axis made orthogonal to
+``u_hat``, i.e. the attitude that needs the least rotation. A rotation about
+``u_hat`` does not move the gripper point, so switching rules (object slowing
+down or speeding up across the threshold) never moves the gripper target.
+When ``s`` is parallel to ``v_g`` (robot exactly ahead or behind), ``u_hat``
+is the robot's body +Y axis made orthogonal to ``v_hat``.
+
+Slow tumbling. The guidance tracks the *grasp point*, ``x_g = p + R r_g``,
+``v_g = v + R (w x r_g)``, with the centripetal acceleration
+``a_g = R (w x (w x r_g))`` as feed-forward. A grasp point at the object's
+centre (the default, right for a small object) is unaffected by tumbling;
+an off-centre one is followed along its circle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+from agents.control.attitude import attitude_angle, matrix_to_quat
+from agents.control.reference import ReferenceSample
+from agents.control.tracker import PoseTracker, TrackerGains
+from cobot_envs.loads import LoadSpec
+from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.state import BodyState
+from cobot_envs.validation import check_positive, check_range, check_vector
+
+
+class Phase(IntEnum):
+    """Approach phases (eq. 11 and the text after it)."""
+
+    MATCH = 1
+    APPROACH = 2
+    GRASP = 3
+    DONE = 4
+
+
+@dataclass(frozen=True)
+class ApproachConfig:
+    """Approach-and-grasp settings (distances between gripper point and grasp point).
+
+    Attributes:
+        d1: Matching distance D1 (m), paper 0.4.
+        d2: Grasp distance D2 (m), paper 0.1.
+        approach_speed: Constant closing rate of phase 2 (m/s).
+        match_hold: Time within the match tolerances before phase 2 (s).
+        match_position_tol: Tracking position error to leave MATCH (m).
+        match_velocity_tol: Tracking velocity error to leave MATCH (m/s).
+        match_attitude_tol: Attitude error to leave MATCH (rad).
+        grasp_hold: Time within the grasp tolerances before grasping (s).
+        grasp_position_tol: Gripper-point error from ``x_g + D2 u_hat`` (m).
+        grasp_velocity_tol: Relative velocity of gripper and grasp points (m/s).
+        grasp_attitude_tol: Attitude error from R_d (rad).
+        min_object_speed: Below this object speed the zero-velocity rule applies (m/s).
+        safe_contact_impulse: Largest contact impulse between robot and object
+            allowed before the grasp (N s). 0.05 N s changes the 1 kg test object's
+            velocity by 5 cm/s (half the largest drift studied) and the robot's by
+            under 1 cm/s (its velocity tolerance); a gentle bump, not a push.
+    """
+
+    d1: float = 0.4
+    d2: float = 0.1
+    approach_speed: float = 0.03
+    match_hold: float = 3.0
+    match_position_tol: float = 0.02
+    match_velocity_tol: float = 0.01
+    match_attitude_tol: float = math.radians(3.0)
+    grasp_hold: float = 1.0
+    grasp_position_tol: float = 0.01
+    grasp_velocity_tol: float = 0.01
+    grasp_attitude_tol: float = math.radians(2.0)
+    min_object_speed: float = 0.005
+    safe_contact_impulse: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("d1", "d2", "approach_speed", "match_position_tol", "match_velocity_tol",
+                     "match_attitude_tol", "grasp_position_tol", "grasp_velocity_tol",
+                     "grasp_attitude_tol", "min_object_speed", "safe_contact_impulse"):
+            check_positive(f"ApproachConfig.{name}", getattr(self, name))
+        for name in ("match_hold", "grasp_hold"):
+            check_range(f"ApproachConfig.{name}", getattr(self, name), 0.0, 1e4)
+        if self.d2 >= self.d1:
+            raise ValueError(f"ApproachConfig.d2={self.d2} must be smaller than d1={self.d1}")
+
+
+@dataclass(frozen=True)
+class ApproachStatus:
+    """Output of one :meth:`ApproachGuidance.update`.
+
+    Attributes:
+        phase: Current phase (after this update's transitions).
+        reference: Tracker reference for this step.
+        distance: Gripper point to grasp point (m).
+        standoff: Current desired distance d (m).
+        position_error: |x - x_d| (m).
+        relative_speed: |gripper velocity - grasp point velocity| (m/s).
+        attitude_error: Angle between R and R_d (rad).
+        ready: True when the grasp conditions have held for ``grasp_hold``.
+    """
+
+    phase: Phase
+    reference: ReferenceSample
+    distance: float
+    standoff: float
+    position_error: float
+    relative_speed: float
+    attitude_error: float
+    ready: bool
+
+
+def _unit(v: np.ndarray) -> tuple[np.ndarray, float]:
+    n = float(np.linalg.norm(v))
+    return (v / n if n > 0.0 else v), n
+
+
+class ApproachGuidance:
+    """Eq. 11 guidance with the three-phase logic (module doc).
+
+    Args:
+        model: Robot model (gripper point).
+        config: Distances, rates and tolerances.
+        grasp_point: Grasp point on the object, object (box) frame (m).
+    """
+
+    def __init__(self, model: CobotModel | None = None, config: ApproachConfig | None = None,
+                 grasp_point: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        self.model = model or CobotModel()
+        self.config = config or ApproachConfig()
+        self.grasp_point = check_vector("grasp_point", grasp_point, 3)
+        self._g_b = np.asarray(self.model.gripper_point, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to MATCH, clearing hold timers."""
+        self.phase = Phase.MATCH
+        self.phase_start: dict[Phase, float] = {}
+        self._hold_since: float | None = None
+
+    # ------------------------------------------------------------ geometry
+    def object_point(self, obj: BodyState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Grasp point position, velocity and (centripetal) acceleration, inertial frame."""
+        rot = obj.rotation
+        w = obj.angular_velocity
+        r = self.grasp_point
+        wr = np.cross(w, r)
+        return (obj.position + rot @ r, obj.linear_velocity + rot @ wr,
+                rot @ np.cross(w, wr))
+
+    def axes(self, robot: BodyState, x_g: np.ndarray, v_g: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """``(v_hat, u_hat)`` of eq. 11, with the zero-velocity and parallel rules."""
+        rot = robot.rotation
+        s = robot.position - x_g
+        v_hat, speed = _unit(v_g)
+        if speed < self.config.min_object_speed:
+            u_hat, n = _unit(s)
+            if n < 1e-9:
+                u_hat = rot[:, 1]
+            v_hat, n = _unit(rot[:, 0] - (rot[:, 0] @ u_hat) * u_hat)
+            if n < 1e-6:
+                v_hat, _ = _unit(rot[:, 2] - (rot[:, 2] @ u_hat) * u_hat)
+            return v_hat, u_hat
+        u_hat, n = _unit(s - (v_hat @ s) * v_hat)
+        if n < 1e-6:
+            u_hat, n = _unit(rot[:, 1] - (rot[:, 1] @ v_hat) * v_hat)
+            if n < 1e-6:
+                u_hat, _ = _unit(rot[:, 2] - (rot[:, 2] @ v_hat) * v_hat)
+        return v_hat, u_hat
+
+    # -------------------------------------------------------------- update
+    def _standoff(self, t: float) -> tuple[float, float]:
+        cfg = self.config
+        if self.phase == Phase.MATCH:
+            return cfg.d1, 0.0
+        if self.phase == Phase.APPROACH:
+            d = cfg.d1 - cfg.approach_speed * (t - self.phase_start[Phase.APPROACH])
+            if d > cfg.d2:
+                return d, -cfg.approach_speed
+            self._enter(Phase.GRASP, t)
+        return cfg.d2, 0.0
+
+    def _enter(self, phase: Phase, t: float) -> None:
+        self.phase = phase
+        self.phase_start[phase] = t
+        self._hold_since = None
+
+    def _held(self, ok: bool, t: float, hold: float) -> bool:
+        if not ok:
+            self._hold_since = None
+            return False
+        if self._hold_since is None:
+            self._hold_since = t
+        return t - self._hold_since >= hold - 1e-9
+
+    def update(self, t: float, robot: BodyState, obj: BodyState) -> ApproachStatus:
+        """Phase logic and tracker reference for this control step.
+
+        Args:
+            t: Time (s), non-decreasing between calls.
+            robot: Robot state (body frame at its CoM).
+            obj: Object state (box frame), as measured.
+        """
+        cfg = self.config
+        if Phase.MATCH not in self.phase_start:
+            self.phase_start[Phase.MATCH] = t
+        x_g, v_g, a_g = self.object_point(obj)
+        v_hat, u_hat = self.axes(robot, x_g, v_g)
+        rot_d = np.column_stack([v_hat, u_hat, np.cross(v_hat, u_hat)])
+        d, d_rate = self._standoff(t)
+        x_d = x_g + d * u_hat - rot_d @ self._g_b
+        v_d = v_g + d_rate * u_hat
+        q_d = matrix_to_quat(rot_d)
+        rot = robot.rotation
+        grip = robot.position + rot @ self._g_b
+        grip_v = robot.linear_velocity + rot @ np.cross(robot.angular_velocity, self._g_b)
+        distance = float(np.linalg.norm(grip - x_g))
+        pos_err = float(np.linalg.norm(robot.position - x_d))
+        vel_err = float(np.linalg.norm(robot.linear_velocity - v_d))
+        rel_speed = float(np.linalg.norm(grip_v - v_g))
+        att_err = attitude_angle(robot.quaternion.tolist(), q_d)
+        ready = False
+        if self.phase == Phase.MATCH:
+            ok = (pos_err < cfg.match_position_tol and vel_err < cfg.match_velocity_tol
+                  and att_err < cfg.match_attitude_tol)
+            if self._held(ok, t, cfg.match_hold):
+                self._enter(Phase.APPROACH, t)
+        elif self.phase == Phase.GRASP:
+            grip_err = float(np.linalg.norm(grip - (x_g + cfg.d2 * u_hat)))
+            ok = (grip_err < cfg.grasp_position_tol and rel_speed < cfg.grasp_velocity_tol
+                  and att_err < cfg.grasp_attitude_tol)
+            ready = self._held(ok, t, cfg.grasp_hold)
+        ref = ReferenceSample(tuple(x_d.tolist()), tuple(v_d.tolist()), tuple(a_g.tolist()),
+                              q_d)
+        return ApproachStatus(self.phase, ref, distance, d, pos_err, rel_speed, att_err, ready)
+
+    def mark_grasped(self, t: float) -> None:
+        """Record that the caller attached the object (phase DONE)."""
+        self._enter(Phase.DONE, t)
+
+
+# ====================================================================== runner
+#: The paper's small free-flying object: a 10 cm, 1 kg cube (grasped at its centre).
+SMALL_OBJECT = LoadSpec(size=(0.1, 0.1, 0.1), mass=1.0, name="small_cube")
+
+
+@dataclass(frozen=True)
+class ApproachScenario:
+    """One approach-and-grasp run in the pybullet world (no station: open space).
+
+    Attributes:
+        object_position: Object box centre at t = 0 (m).
+        object_velocity: Object drift velocity (m/s); the paper: 0.03 m/s along Y.
+        object_quaternion: Object attitude (x, y, z, w).
+        object_angular_velocity: Object body rate (rad/s), for tumbling.
+        robot_position, robot_quaternion: Robot pose at t = 0 (at rest).
+        grasp_point: Grasp point on the object, box frame (m).
+        spec: Object mass properties and size.
+        max_time: Give up after this many seconds without a grasp.
+        post_grasp: Time simulated after the grasp, rotors off (s).
+        control_hz: Control rate (must divide physics_hz).
+        physics_hz: World physics rate.
+    """
+
+    object_position: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    object_velocity: tuple[float, float, float] = (0.0, 0.03, 0.0)
+    object_quaternion: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    object_angular_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    robot_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    robot_quaternion: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    grasp_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    spec: LoadSpec = field(default_factory=lambda: SMALL_OBJECT)
+    max_time: float = 90.0
+    post_grasp: float = 3.0
+    control_hz: int = 60
+    physics_hz: int = 240
+
+    def __post_init__(self) -> None:
+        check_positive("ApproachScenario.max_time", self.max_time)
+        check_range("ApproachScenario.post_grasp", self.post_grasp, 0.0, 1e4)
+        if self.physics_hz % self.control_hz:
+            raise ValueError(f"ApproachScenario.control_hz={self.control_hz} must divide "
+                             f"physics_hz={self.physics_hz}")
+
+
+@dataclass
+class ApproachResult:
+    """Time series and outcome of :func:`run_approach`.
+
+    Attributes:
+        t, distance, phase, standoff: Per control step (s, m, Phase value, m).
+        grasp_time: Time of the attach (s) or None.
+        phase_start: Start time of each phase reached (name -> s).
+        max_impulse_before_grasp: Largest robot-object contact impulse in one
+            control step before the grasp (N s).
+        contact_steps_before_grasp: Control steps with a robot-object contact.
+        success: Grasped, and no contact above the safe threshold before it.
+        u_max: Largest |u_i| commanded.
+        saturation_fraction: Fraction of steps the allocation saturated.
+        grasp_conditions: Position, relative speed and attitude errors at the grasp.
+    """
+
+    t: list[float]
+    distance: list[float]
+    phase: list[int]
+    standoff: list[float]
+    grasp_time: float | None
+    phase_start: dict[str, float]
+    max_impulse_before_grasp: float
+    contact_steps_before_grasp: int
+    success: bool
+    u_max: float
+    saturation_fraction: float
+    grasp_conditions: dict[str, float]
+
+    def to_json(self) -> dict[str, object]:
+        """JSON-ready dict (the Fig. 6 data)."""
+        return dict(self.__dict__)
+
+
+def run_approach(scenario: ApproachScenario | None = None, *, model: CobotModel | None = None,
+                 gains: TrackerGains | None = None,
+                 config: ApproachConfig | None = None) -> ApproachResult:
+    """Fly one approach-and-grasp in :class:`ZeroGWorld` and attach on ``ready``."""
+    from cobot_envs.world.sim import WorldConfig, ZeroGWorld
+
+    sc = scenario or ApproachScenario()
+    model = model or CobotModel()
+    cfg = config or ApproachConfig()
+    tracker = PoseTracker(model, gains)
+    guidance = ApproachGuidance(model, cfg, sc.grasp_point)
+    sub = sc.physics_hz // sc.control_hz
+    ts, ds, ph, so = [], [], [], []
+    grasp_time: float | None = None
+    max_imp, contact_steps, u_max = 0.0, 0, 0.0
+    cond: dict[str, float] = {}
+    with ZeroGWorld(WorldConfig(physics_hz=sc.physics_hz, with_station=False)) as world:
+        rid = world.add_robot(model, sc.robot_position, sc.robot_quaternion)
+        lid = world.add_load(sc.spec, sc.object_position, sc.object_quaternion,
+                             sc.object_velocity, sc.object_angular_velocity)
+        n_max = int(round(sc.max_time * sc.control_hz))
+        n_post = int(round(sc.post_grasp * sc.control_hz))
+        k, end = 0, n_max
+        while k <= end:
+            t = k / sc.control_hz
+            robot, obj = world.robot_state(rid), world.load_state(lid)
+            if grasp_time is None:
+                st = guidance.update(t, robot, obj)
+                if st.ready:
+                    # gap check with a margin over the tolerance (D2 is "within reach")
+                    world.attach(rid, lid, load_point=sc.grasp_point,
+                                 max_gap=cfg.d2 + 2 * cfg.grasp_position_tol)
+                    guidance.mark_grasped(t)
+                    grasp_time = t
+                    cond = {"distance": st.distance, "relative_speed": st.relative_speed,
+                            "attitude_error_deg": math.degrees(st.attitude_error),
+                            "position_error": st.position_error}
+                    end = k + n_post
+                    u = np.zeros(6)
+                else:
+                    u = tracker.step(robot, st.reference).u
+                dist, phase, standoff = st.distance, int(guidance.phase), st.standoff
+            else:
+                u = np.zeros(6)
+                x_g = guidance.object_point(obj)[0]
+                dist = float(np.linalg.norm(robot.position + robot.rotation @ model.gripper_point
+                                            - x_g))
+                phase, standoff = int(Phase.DONE), cfg.d2
+            ts.append(t)
+            ds.append(dist)
+            ph.append(phase)
+            so.append(standoff)
+            u_max = max(u_max, float(np.max(np.abs(u))))
+            if k == end:
+                break
+            world.set_rotor_commands(rid, u)
+            world.step(sub)
+            if grasp_time is None:
+                imp = sum(c.impulse for c in world.contacts() if c.kind == "robot-load")
+                if imp > 0.0:
+                    contact_steps += 1
+                    max_imp = max(max_imp, imp)
+            k += 1
+    success = grasp_time is not None and max_imp <= cfg.safe_contact_impulse
+    return ApproachResult(ts, ds, ph, so, grasp_time,
+                          {p.name: v for p, v in guidance.phase_start.items()}, max_imp,
+                          contact_steps, success, u_max, tracker.saturation_fraction, cond)
+
+
+def random_scenario(rng: np.random.Generator, *, max_speed: float = 0.1,
+                    distance: tuple[float, float] = (1.0, 3.0),
+                    max_tumble: float = math.radians(5.0)) -> ApproachScenario:
+    """Robot at the origin at rest; object 1-3 m away in a random direction, drifting
+    in a random direction at up to ``max_speed`` and tumbling at up to ``max_tumble``."""
+    def unit() -> np.ndarray:
+        v = rng.normal(size=3)
+        return v / np.linalg.norm(v)
+
+    pos = unit() * rng.uniform(*distance)
+    vel = unit() * rng.uniform(0.0, max_speed)
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w = unit() * rng.uniform(0.0, max_tumble)
+    rq = rng.normal(size=4)
+    rq /= np.linalg.norm(rq)
+    return ApproachScenario(object_position=tuple(pos.tolist()),
+                            object_velocity=tuple(vel.tolist()),
+                            object_quaternion=tuple(q.tolist()),
+                            object_angular_velocity=tuple(w.tolist()),
+                            robot_quaternion=tuple(rq.tolist()))
+
+
+def grasp_study(n: int = 100, seed: int = 0, **scenario_kwargs: float) -> dict[str, object]:
+    """Success rate of :func:`run_approach` over ``n`` seeded :func:`random_scenario` draws.
+
+    Returns:
+        ``{"n", "success_rate", "grasped", "max_impulse_before_grasp", "grasp_time_median",
+        "grasp_time_max", "failures": [...], "cases": [...]}``.
+    """
+    rng = np.random.default_rng(seed)
+    cases = []
+    for i in range(n):
+        sc = random_scenario(rng, **scenario_kwargs)
+        res = run_approach(sc)
+        cases.append({"case": i, "success": res.success, "grasp_time": res.grasp_time,
+                      "max_impulse": res.max_impulse_before_grasp,
+                      "speed": float(np.linalg.norm(sc.object_velocity)),
+                      "distance0": float(np.linalg.norm(sc.object_position)),
+                      "u_max": res.u_max, **{f"grasp_{k}": v
+                                             for k, v in res.grasp_conditions.items()}})
+    times = [c["grasp_time"] for c in cases if c["grasp_time"] is not None]
+    return {"n": n, "seed": seed,
+            "success_rate": float(np.mean([c["success"] for c in cases])),
+            "grasped": len(times),
+            "max_impulse_before_grasp": float(max(c["max_impulse"] for c in cases)),
+            "grasp_time_median": float(np.median(times)) if times else None,
+            "grasp_time_max": float(max(times)) if times else None,
+            "u_max": float(max(c["u_max"] for c in cases)),
+            "failures": [c for c in cases if not c["success"]], "cases": cases}

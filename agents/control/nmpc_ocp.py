@@ -1,0 +1,110 @@
+"""Casadi pieces of the NMPC: eq. 14-15 at ``P_c``, RK4 shooting step and its Jacobian.
+
+The model parameters enter as a runtime vector (see
+:meth:`agents.control.nmpc_model.NmpcModel.parameter_vector`), so switching
+from the robot-only model to a robot + load estimate needs no rebuild. The
+actuation matrix is the robot's ``A`` (``CobotModel.actuation_matrix``),
+embedded as a constant.
+
+State ``x = [p (3, world), q (4, xyzw), v (3, world), omega (3, body)]`` of the
+robot frame ``P_c``, i.e. ``BodyState.as_vector()``; control ``u`` (6,), the
+normalised rotor commands.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from agents.control.nmpc_model import N_MODEL_PARAMETERS
+
+NX = 13
+NU = 6
+
+
+def quat_mul(a: ca.SX, b: ca.SX) -> ca.SX:
+    """Hamilton product of scalar-last quaternions."""
+    av, aw, bv, bw = a[0:3], a[3], b[0:3], b[3]
+    return ca.vertcat(aw * bv + bw * av + ca.cross(av, bv), aw * bw - ca.dot(av, bv))
+
+
+def rotation_matrix(q: ca.SX) -> ca.SX:
+    """R(q / |q|) for any non-zero scalar-last q: I + (2/|q|^2)(w S(v) + S(v)^2)."""
+    v, w = q[0:3], q[3]
+    s_v = ca.skew(v)
+    return ca.SX.eye(3) + (2.0 / ca.sumsqr(q)) * (w * s_v + ca.mtimes(s_v, s_v))
+
+
+def loaded_rhs(x: ca.SX, u: ca.SX, params: ca.SX, actuation: np.ndarray) -> ca.SX:
+    """Continuous dynamics of ``P_c`` with a rigidly attached load (eq. 14-15)."""
+    m, c = params[0], params[1:4]
+    j_s = ca.reshape(params[4:13], 3, 3)
+    j_s_inv = ca.reshape(params[13:22], 3, 3)
+    q, v, w = x[3:7], x[7:10], x[10:13]
+    wrench = ca.mtimes(ca.DM(actuation), u)
+    force, torque = wrench[0:3], wrench[3:6]
+    w_dot = ca.mtimes(j_s_inv, torque - ca.cross(c, force) - ca.cross(w, ca.mtimes(j_s, w)))
+    acc_body = force / m - ca.cross(w_dot, c) - ca.cross(w, ca.cross(w, c))
+    q_dot = 0.5 * quat_mul(q, ca.vertcat(w, 0.0))
+    return ca.vertcat(v, q_dot, ca.mtimes(rotation_matrix(q), acc_body), w_dot)
+
+
+def rk4_step(
+    x: ca.SX, u: ca.SX, params: ca.SX, actuation: np.ndarray, dt: float, substeps: int
+) -> ca.SX:
+    """``substeps`` classic RK4 steps over ``dt`` with constant ``u``; quaternion renormalised."""
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = loaded_rhs(x, u, params, actuation)
+        k2 = loaded_rhs(x + 0.5 * h * k1, u, params, actuation)
+        k3 = loaded_rhs(x + 0.5 * h * k2, u, params, actuation)
+        k4 = loaded_rhs(x + h * k3, u, params, actuation)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = ca.vertcat(x[0:3], x[3:7] / ca.norm_2(x[3:7]), x[7:13])
+    return x
+
+
+@dataclass(frozen=True)
+class ShootingFunctions:
+    """Compiled casadi functions of one discretisation.
+
+    Attributes:
+        step: ``(x, u, p) -> x+`` for one control interval.
+        stage_map: ``(X (13, N), U (6, N), p) -> (X+ (13, N), J (13, 19 N))`` with
+            ``J[:, 19k:19k+19] = d x+_k / d [x_k; u_k]``.
+        rollout: ``(x0, U (6, N), p) -> X (13, N)``, the states after each step.
+    """
+
+    step: ca.Function
+    stage_map: ca.Function
+    rollout: ca.Function
+
+
+def build_shooting_functions(
+    actuation: np.ndarray, dt: float, horizon: int, substeps: int = 1, jit: bool = False
+) -> ShootingFunctions:
+    """Build the RK4 shooting functions for the given rate and horizon.
+
+    Args:
+        actuation: The robot's 6x6 actuation matrix ``A``.
+        dt: Control interval, s.
+        horizon: Number of shooting intervals N.
+        substeps: RK4 steps per interval.
+        jit: Compile the stage Jacobian to C with the system compiler (about 1 s
+            once per controller, about 5x faster evaluation). Needs a C compiler.
+    """
+    x = ca.SX.sym("x", NX)
+    u = ca.SX.sym("u", NU)
+    p = ca.SX.sym("p", N_MODEL_PARAMETERS)
+    x_next = rk4_step(x, u, p, actuation, dt, substeps)
+    step = ca.Function("nmpc_step", [x, u, p], [x_next], {"cse": True})
+    opts: dict = {"cse": True}
+    if jit:
+        opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"]}})
+    stage = ca.Function("nmpc_stage", [x, u, p],
+                        [x_next, ca.jacobian(x_next, ca.vertcat(x, u))], opts)
+    stage_map = stage.map(horizon)
+    rollout = step.mapaccum("nmpc_rollout", horizon, [0], [0])
+    return ShootingFunctions(step, stage_map, rollout)
