@@ -1,14 +1,15 @@
 """Three-phase approach and grasp of a free-floating object (paper section 5, eq. 11).
 
 Geometry (eq. 11, Fig. 5). Let ``x_g, v_g`` be the object's grasp point and
-its velocity, ``s = x - x_g`` the displacement from it to the robot,
-``v_hat = v_g / |v_g|`` and ``u = s - (v_hat . s) v_hat``; ``u_hat = u / |u|``.
+its velocity, ``v_obj`` the velocity of the object's frame (box centre),
+``s = x - x_g`` the displacement from the grasp point to the robot,
+``v_hat = v_obj / |v_obj|`` and ``u = s - (v_hat . s) v_hat``; ``u_hat = u / |u|``.
 The desired attitude is ``R_d = [v_hat, u_hat, v_hat x u_hat]`` (columns), so
 the body +Y axis points away from the object and the gripper (body -Y, at
 ``model.gripper_point``) faces it. The reference keeps the *gripper point*
 at ``x_g + d u_hat``::
 
-    x_d = x_g + d u_hat - R_d g_b,  v_d = v_g + d' u_hat,  a_d = a_g,  w_d = 0
+    x_d = x_g + d u_hat - R_d g_b,  v_d = v_g + d' u_hat,  a_d = a_g + d'' u_hat,  w_d = 0
 
 so ``d`` is measured between the robot's gripper point and the object's
 grasp point (for the default gripper, ``x_d = x_g + (d + radius) u_hat``).
@@ -19,7 +20,11 @@ Phases (:class:`Phase`):
    match tolerances (position, relative velocity, attitude) for
    ``match_hold`` seconds: the first plateau of Fig. 6.
 2. APPROACH: ``d`` decreases at the constant rate ``approach_speed`` from
-   D1 to D2 (0.1 m), with the rate fed forward in ``v_d``.
+   D1 to D2 (0.1 m). The rate is reached and left with the acceleration
+   ``approach_accel`` (a trapezoidal rate profile), and ``d'`` and ``d''`` are
+   fed forward in ``v_d`` and ``a_d``: a bare rate step would make the
+   critically damped PD overshoot D2 by ``approach_speed / (e k_v / 2)``
+   (9 mm at 0.03 m/s with the default gains).
 3. GRASP: ``d = D2``; ``ready`` turns True once the gripper point is within
    ``grasp_position_tol`` of ``x_g + D2 u_hat``, the relative velocity of
    gripper and grasp point is below ``grasp_velocity_tol`` and the attitude
@@ -27,7 +32,7 @@ Phases (:class:`Phase`):
    plateau. The caller then attaches (``world.attach``); :func:`run_approach`
    does it and moves to DONE.
 
-Zero object velocity (``|v_g| < min_object_speed``): eq. 11 leaves ``v_hat``
+Zero object velocity (``|v_obj| < min_object_speed``): eq. 11 leaves ``v_hat``
 undefined. Rule: ``u_hat = s / |s|`` (approach along the current line of
 sight), and ``v_hat`` = the robot's current body X axis made orthogonal to
 ``u_hat``, i.e. the attitude that needs the least rotation. A rotation about
@@ -38,9 +43,14 @@ is the robot's body +Y axis made orthogonal to ``v_hat``.
 
 Slow tumbling. The guidance tracks the *grasp point*, ``x_g = p + R r_g``,
 ``v_g = v + R (w x r_g)``, with the centripetal acceleration
-``a_g = R (w x (w x r_g))`` as feed-forward. A grasp point at the object's
-centre (the default, right for a small object) is unaffected by tumbling;
-an off-centre one is followed along its circle.
+``a_g = R (w x (w x r_g))`` as feed-forward, while the attitude axes come
+from the centre's velocity ``v_obj``, which is constant for a free object:
+the robot keeps a steady attitude and translates to follow the grasp point
+around its circle (taking ``v_hat`` from ``v_g`` instead would make ``R_d``
+wobble at the tumble rate, with ``w_d = 0`` lagging behind it). A grasp point
+at the object's centre (the default, right for a small object) is unaffected
+by tumbling. Measured limit: a grasp point 2 cm off-centre is grasped at
+tumble rates up to 20 deg/s (tests/control/test_approach.py).
 """
 
 from __future__ import annotations
@@ -78,6 +88,7 @@ class ApproachConfig:
         d1: Matching distance D1 (m), paper 0.4.
         d2: Grasp distance D2 (m), paper 0.1.
         approach_speed: Constant closing rate of phase 2 (m/s).
+        approach_accel: Acceleration used to reach and leave that rate (m/s^2).
         match_hold: Time within the match tolerances before phase 2 (s).
         match_position_tol: Tracking position error to leave MATCH (m).
         match_velocity_tol: Tracking velocity error to leave MATCH (m/s).
@@ -96,6 +107,7 @@ class ApproachConfig:
     d1: float = 0.4
     d2: float = 0.1
     approach_speed: float = 0.03
+    approach_accel: float = 0.02
     match_hold: float = 3.0
     match_position_tol: float = 0.02
     match_velocity_tol: float = 0.01
@@ -108,7 +120,7 @@ class ApproachConfig:
     safe_contact_impulse: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("d1", "d2", "approach_speed", "match_position_tol", "match_velocity_tol",
+        for name in ("d1", "d2", "approach_speed", "approach_accel", "match_position_tol", "match_velocity_tol",
                      "match_attitude_tol", "grasp_position_tol", "grasp_velocity_tol",
                      "grasp_attitude_tol", "min_object_speed", "safe_contact_impulse"):
             check_positive(f"ApproachConfig.{name}", getattr(self, name))
@@ -181,12 +193,12 @@ class ApproachGuidance:
         return (obj.position + rot @ r, obj.linear_velocity + rot @ wr,
                 rot @ np.cross(w, wr))
 
-    def axes(self, robot: BodyState, x_g: np.ndarray, v_g: np.ndarray
+    def axes(self, robot: BodyState, x_g: np.ndarray, v_obj: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:
         """``(v_hat, u_hat)`` of eq. 11, with the zero-velocity and parallel rules."""
         rot = robot.rotation
         s = robot.position - x_g
-        v_hat, speed = _unit(v_g)
+        v_hat, speed = _unit(v_obj)
         if speed < self.config.min_object_speed:
             u_hat, n = _unit(s)
             if n < 1e-9:
@@ -203,16 +215,26 @@ class ApproachGuidance:
         return v_hat, u_hat
 
     # -------------------------------------------------------------- update
-    def _standoff(self, t: float) -> tuple[float, float]:
+    def _standoff(self, t: float) -> tuple[float, float, float]:
+        """``(d, d', d'')`` for the current phase (trapezoidal rate in APPROACH)."""
         cfg = self.config
         if self.phase == Phase.MATCH:
-            return cfg.d1, 0.0
+            return cfg.d1, 0.0, 0.0
         if self.phase == Phase.APPROACH:
-            d = cfg.d1 - cfg.approach_speed * (t - self.phase_start[Phase.APPROACH])
-            if d > cfg.d2:
-                return d, -cfg.approach_speed
+            tau = t - self.phase_start[Phase.APPROACH]
+            length, acc = cfg.d1 - cfg.d2, cfg.approach_accel
+            v = min(cfg.approach_speed, math.sqrt(length * acc))  # triangular if short
+            t_acc = v / acc
+            t_end = 2.0 * t_acc + (length - v * t_acc) / v
+            if tau < t_acc:
+                return cfg.d1 - 0.5 * acc * tau * tau, -acc * tau, -acc
+            if tau < t_end - t_acc:
+                return cfg.d1 - v * (tau - 0.5 * t_acc), -v, 0.0
+            if tau < t_end:
+                r = t_end - tau
+                return cfg.d2 + 0.5 * acc * r * r, -acc * r, acc
             self._enter(Phase.GRASP, t)
-        return cfg.d2, 0.0
+        return cfg.d2, 0.0, 0.0
 
     def _enter(self, phase: Phase, t: float) -> None:
         self.phase = phase
@@ -239,11 +261,12 @@ class ApproachGuidance:
         if Phase.MATCH not in self.phase_start:
             self.phase_start[Phase.MATCH] = t
         x_g, v_g, a_g = self.object_point(obj)
-        v_hat, u_hat = self.axes(robot, x_g, v_g)
+        v_hat, u_hat = self.axes(robot, x_g, obj.linear_velocity)
         rot_d = np.column_stack([v_hat, u_hat, np.cross(v_hat, u_hat)])
-        d, d_rate = self._standoff(t)
+        d, d_rate, d_acc = self._standoff(t)
         x_d = x_g + d * u_hat - rot_d @ self._g_b
         v_d = v_g + d_rate * u_hat
+        a_d = a_g + d_acc * u_hat
         q_d = matrix_to_quat(rot_d)
         rot = robot.rotation
         grip = robot.position + rot @ self._g_b
@@ -264,7 +287,7 @@ class ApproachGuidance:
             ok = (grip_err < cfg.grasp_position_tol and rel_speed < cfg.grasp_velocity_tol
                   and att_err < cfg.grasp_attitude_tol)
             ready = self._held(ok, t, cfg.grasp_hold)
-        ref = ReferenceSample(tuple(x_d.tolist()), tuple(v_d.tolist()), tuple(a_g.tolist()),
+        ref = ReferenceSample(tuple(x_d.tolist()), tuple(v_d.tolist()), tuple(a_d.tolist()),
                               q_d)
         return ApproachStatus(self.phase, ref, distance, d, pos_err, rel_speed, att_err, ready)
 

@@ -67,6 +67,42 @@ def rk4_step(
 
 
 @dataclass(frozen=True)
+class CostWeights:
+    """Least-squares weights of the tracking cost (see :class:`agents.control.nmpc.NmpcConfig`)."""
+
+    position: float
+    attitude: float
+    velocity: float
+    rate: float
+    control: float
+    terminal: float
+
+
+def node_cost_functions(weights: CostWeights) -> tuple[ca.Function, ca.Function]:
+    """Per-node Hessian and gradient of the state cost, for one reference row.
+
+    The attitude residual ``2 vec(q_ref^* (x) q) = 2 E(q_ref) q`` is linear in ``q``,
+    so the whole state cost ``0.5 (x - r)' H (x - r)`` is quadratic and its
+    Gauss-Newton Hessian ``H`` is exact. ``E q_ref = 0``, so subtracting ``r``
+    (which holds ``q_ref``) leaves the attitude term unchanged.
+
+    Returns:
+        ``hess(r) -> H (13, 13)`` and ``grad(x, r) -> (H (x - r), 0.5 (x-r)' H (x-r))``.
+    """
+    r = ca.SX.sym("r", NX)
+    x = ca.SX.sym("x", NX)
+    v, w = r[3:6], r[6]
+    e = ca.horzcat(w * ca.SX.eye(3) - ca.skew(v), -v)
+    h = ca.diagcat(weights.position * ca.SX.eye(3), 4.0 * weights.attitude * ca.mtimes(e.T, e),
+                   weights.velocity * ca.SX.eye(3), weights.rate * ca.SX.eye(3))
+    hess = ca.Function("nmpc_node_hess", [r], [h], {"cse": True})
+    d = x - r
+    hd = ca.mtimes(h, d)
+    grad = ca.Function("nmpc_node_grad", [x, r], [hd, 0.5 * ca.dot(d, hd)], {"cse": True})
+    return hess, grad
+
+
+@dataclass(frozen=True)
 class ShootingFunctions:
     """Compiled casadi functions of one discretisation.
 
@@ -75,15 +111,21 @@ class ShootingFunctions:
         stage_map: ``(X (13, N), U (6, N), p) -> (X+ (13, N), J (13, 19 N))`` with
             ``J[:, 19k:19k+19] = d x+_k / d [x_k; u_k]``.
         rollout: ``(x0, U (6, N), p) -> X (13, N)``, the states after each step.
+        qp_data: ``(z, R (13, N+1), U_ff (6, N), p) -> (H, g, A, b, lbx, ubx, cost, max_gap)``:
+            the Gauss-Newton QP in the step ``dz`` at the iterate ``z``:
+            ``min 0.5 dz' H dz + g' dz`` s.t. ``A dz = b``, ``lbx <= dz <= ubx``;
+            ``cost`` is the NMPC cost at ``z`` and ``max_gap`` its largest shooting defect.
     """
 
     step: ca.Function
     stage_map: ca.Function
     rollout: ca.Function
+    qp_data: ca.Function
 
 
 def build_shooting_functions(
-    actuation: np.ndarray, dt: float, horizon: int, substeps: int = 1, jit: bool = False
+    actuation: np.ndarray, dt: float, horizon: int, weights: CostWeights, substeps: int = 1,
+    jit: bool = False,
 ) -> ShootingFunctions:
     """Build the RK4 shooting functions for the given rate and horizon.
 
@@ -91,6 +133,7 @@ def build_shooting_functions(
         actuation: The robot's 6x6 actuation matrix ``A``.
         dt: Control interval, s.
         horizon: Number of shooting intervals N.
+        weights: Tracking-cost weights.
         substeps: RK4 steps per interval.
         jit: Compile the stage Jacobian to C with the system compiler (about 1 s
             once per controller, about 5x faster evaluation). Needs a C compiler.
@@ -107,4 +150,53 @@ def build_shooting_functions(
                         [x_next, ca.jacobian(x_next, ca.vertcat(x, u))], opts)
     stage_map = stage.map(horizon)
     rollout = step.mapaccum("nmpc_rollout", horizon, [0], [0])
-    return ShootingFunctions(step, stage_map, rollout)
+    return ShootingFunctions(step, stage_map, rollout,
+                             _qp_data(stage_map, weights, horizon))
+
+
+def _qp_data(stage_map: ca.Function, weights: CostWeights, n: int) -> ca.Function:
+    """Assemble the structured QP (decision layout ``[x0, u0, x1, u1, ..., xN]``).
+
+    Rows of ``A`` are the linearised gaps ``x_{k+1} - F(x_k, u_k)``, stage by stage,
+    and ``H`` is block diagonal: exactly the OCP structure HPIPM expects. The
+    initial state is fixed through ``lbx = ubx = 0`` on ``dx_0``.
+    """
+    stride = NX + NU
+    nz = n * stride + NX
+    z = ca.MX.sym("z", nz)
+    ref = ca.MX.sym("ref", NX, n + 1)
+    u_ff = ca.MX.sym("u_ff", NU, n)
+    p = ca.MX.sym("p", N_MODEL_PARAMETERS)
+    grid = ca.reshape(ca.vertcat(z, ca.MX.zeros(NU)), stride, n + 1)
+    xs, us = grid[:NX, :], grid[NX:, :n]
+    f_next, jac = stage_map(xs[:, :n], us, p)
+    gaps = f_next - xs[:, 1:]
+    blocks = ca.horzsplit(jac, stride)
+    shift = ca.DM(n * NX, nz)
+    for k in range(n):
+        for i in range(NX):
+            shift[k * NX + i, (k + 1) * stride + i] = 1.0
+    a = ca.horzcat(ca.diagcat(*[-b for b in blocks]), ca.MX(n * NX, NX)) + shift
+    hess, grad = node_cost_functions(weights)
+    hx = ca.horzsplit(hess.map(n + 1)(ref), NX)
+    hx[n] = weights.terminal * hx[n]
+    hu = weights.control * ca.DM.eye(NU)
+    h_blocks: list = []
+    for k in range(n):
+        h_blocks += [hx[k], hu]
+    h = ca.diagcat(*h_blocks, hx[n])
+    gx, cx = grad.map(n + 1)(xs, ref)
+    gx = ca.horzcat(gx[:, :n], weights.terminal * gx[:, n])
+    cx = ca.sum2(cx[:, :n]) + weights.terminal * cx[:, n]
+    du = us - u_ff
+    g = ca.vec(ca.vertcat(gx, ca.horzcat(weights.control * du, ca.MX.zeros(NU, 1))))[:nz]
+    cost = cx + 0.5 * weights.control * ca.sumsqr(du)
+    inf = ca.MX.inf(NX, n + 1)
+    inf_x = ca.horzcat(ca.MX.zeros(NX, 1), inf[:, 1:])
+    lbx = ca.vec(ca.vertcat(-inf_x, ca.horzcat(-1.0 - us, ca.MX.zeros(NU, 1))))[:nz]
+    ubx = ca.vec(ca.vertcat(inf_x, ca.horzcat(1.0 - us, ca.MX.zeros(NU, 1))))[:nz]
+    max_gap = ca.mmax(ca.fabs(gaps))
+    return ca.Function("nmpc_qp_data", [z, ref, u_ff, p],
+                       [h, g, a, ca.vec(gaps), lbx, ubx, cost, max_gap],
+                       ["z", "ref", "u_ff", "p"],
+                       ["h", "g", "a", "b", "lbx", "ubx", "cost", "max_gap"])
