@@ -38,7 +38,7 @@ sight), and ``v_hat`` = the robot's current body X axis made orthogonal to
 ``u_hat``, i.e. the attitude that needs the least rotation. A rotation about
 ``u_hat`` does not move the gripper point, so switching rules (object slowing
 down or speeding up across the threshold) never moves the gripper target.
-When ``s`` is parallel to ``v_g`` (robot exactly ahead or behind), ``u_hat``
+When ``s`` is parallel to ``v_obj`` (robot exactly ahead or behind), ``u_hat``
 is the robot's body +Y axis made orthogonal to ``v_hat``.
 
 Slow tumbling. The guidance tracks the *grasp point*, ``x_g = p + R r_g``,
@@ -49,8 +49,11 @@ the robot keeps a steady attitude and translates to follow the grasp point
 around its circle (taking ``v_hat`` from ``v_g`` instead would make ``R_d``
 wobble at the tumble rate, with ``w_d = 0`` lagging behind it). A grasp point
 at the object's centre (the default, right for a small object) is unaffected
-by tumbling. Measured limit: a grasp point 2 cm off-centre is grasped at
-tumble rates up to 20 deg/s (tests/control/test_approach.py).
+by tumbling. Measured: a grasp point 2 cm off-centre of a tumbling 8 cm cube
+is grasped at tumble rates up to 45 deg/s (30 deg/s in
+tests/control/test_approach.py). The grasp checks the relative *linear*
+velocity of gripper and grasp point only; the relative angular velocity (the
+tumble rate) is absorbed by the attachment, as with a point gripper.
 """
 
 from __future__ import annotations
@@ -69,6 +72,7 @@ from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.validation import check_positive, check_range, check_vector
+from cobot_envs.world.sensors import SensorNoise
 
 
 class Phase(IntEnum):
@@ -120,9 +124,10 @@ class ApproachConfig:
     safe_contact_impulse: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("d1", "d2", "approach_speed", "approach_accel", "match_position_tol", "match_velocity_tol",
-                     "match_attitude_tol", "grasp_position_tol", "grasp_velocity_tol",
-                     "grasp_attitude_tol", "min_object_speed", "safe_contact_impulse"):
+        for name in ("d1", "d2", "approach_speed", "approach_accel", "match_position_tol",
+                     "match_velocity_tol", "match_attitude_tol", "grasp_position_tol",
+                     "grasp_velocity_tol", "grasp_attitude_tol", "min_object_speed",
+                     "safe_contact_impulse"):
             check_positive(f"ApproachConfig.{name}", getattr(self, name))
         for name in ("match_hold", "grasp_hold"):
             check_range(f"ApproachConfig.{name}", getattr(self, name), 0.0, 1e4)
@@ -354,7 +359,9 @@ class ApproachResult:
         success: Grasped, and no contact above the safe threshold before it.
         u_max: Largest |u_i| commanded.
         saturation_fraction: Fraction of steps the allocation saturated.
-        grasp_conditions: Position, relative speed and attitude errors at the grasp.
+        grasp_conditions: True distance and the (measured) relative speed,
+            attitude and position errors at the grasp.
+        attach_refused: Grasp attempts the world refused (gap too large; noisy runs).
     """
 
     t: list[float]
@@ -369,6 +376,7 @@ class ApproachResult:
     u_max: float
     saturation_fraction: float
     grasp_conditions: dict[str, float]
+    attach_refused: int = 0
 
     def to_json(self) -> dict[str, object]:
         """JSON-ready dict (the Fig. 6 data)."""
@@ -376,9 +384,20 @@ class ApproachResult:
 
 
 def run_approach(scenario: ApproachScenario | None = None, *, model: CobotModel | None = None,
-                 gains: TrackerGains | None = None,
-                 config: ApproachConfig | None = None) -> ApproachResult:
-    """Fly one approach-and-grasp in :class:`ZeroGWorld` and attach on ``ready``."""
+                 gains: TrackerGains | None = None, config: ApproachConfig | None = None,
+                 noise: SensorNoise | None = None, seed: int = 0) -> ApproachResult:
+    """Fly one approach-and-grasp in :class:`ZeroGWorld` and attach on ``ready``.
+
+    Args:
+        scenario: Initial conditions and rates (default: the paper's Fig. 6 case).
+        model: Robot model (default CobotModel()).
+        gains: Tracker gains.
+        config: Approach distances, rates and tolerances.
+        noise: If given, guidance and tracker see ``world.measure`` (this noise on
+            robot and object states) instead of the true states. Unfiltered: the
+            grasp tolerances assume an estimate better than the tolerances.
+        seed: World seed (noise generator).
+    """
     from cobot_envs.world.sim import WorldConfig, ZeroGWorld
 
     sc = scenario or ApproachScenario()
@@ -389,39 +408,49 @@ def run_approach(scenario: ApproachScenario | None = None, *, model: CobotModel 
     sub = sc.physics_hz // sc.control_hz
     ts, ds, ph, so = [], [], [], []
     grasp_time: float | None = None
-    max_imp, contact_steps, u_max = 0.0, 0, 0.0
+    max_imp, contact_steps, u_max, attach_refused = 0.0, 0, 0.0, 0
     cond: dict[str, float] = {}
-    with ZeroGWorld(WorldConfig(physics_hz=sc.physics_hz, with_station=False)) as world:
+    wcfg = WorldConfig(physics_hz=sc.physics_hz, with_station=False, seed=seed,
+                       sensor_noise=noise or SensorNoise())
+    with ZeroGWorld(wcfg) as world:
+        read = world.measure if noise is not None else world.body_state
         rid = world.add_robot(model, sc.robot_position, sc.robot_quaternion)
         lid = world.add_load(sc.spec, sc.object_position, sc.object_quaternion,
                              sc.object_velocity, sc.object_angular_velocity)
         n_max = int(round(sc.max_time * sc.control_hz))
         n_post = int(round(sc.post_grasp * sc.control_hz))
         k, end = 0, n_max
+        g_b = np.asarray(model.gripper_point)
         while k <= end:
             t = k / sc.control_hz
-            robot, obj = world.robot_state(rid), world.load_state(lid)
+            true_r, true_o = world.body_state(rid), world.body_state(lid)
+            robot, obj = (read(rid), read(lid)) if noise is not None else (true_r, true_o)
+            # logged distance: always the true one
+            dist = float(np.linalg.norm(true_r.position + true_r.rotation @ g_b
+                                        - guidance.object_point(true_o)[0]))
+            u = np.zeros(6)
             if grasp_time is None:
                 st = guidance.update(t, robot, obj)
+                attached = False
                 if st.ready:
                     # gap check with a margin over the tolerance (D2 is "within reach")
-                    world.attach(rid, lid, load_point=sc.grasp_point,
-                                 max_gap=cfg.d2 + 2 * cfg.grasp_position_tol)
+                    try:
+                        world.attach(rid, lid, load_point=sc.grasp_point,
+                                     max_gap=cfg.d2 + 2 * cfg.grasp_position_tol)
+                        attached = True
+                    except ValueError:  # only with noisy estimates: keep trying
+                        attach_refused += 1
+                if attached:
                     guidance.mark_grasped(t)
                     grasp_time = t
-                    cond = {"distance": st.distance, "relative_speed": st.relative_speed,
+                    cond = {"distance": dist, "relative_speed": st.relative_speed,
                             "attitude_error_deg": math.degrees(st.attitude_error),
                             "position_error": st.position_error}
                     end = k + n_post
-                    u = np.zeros(6)
                 else:
                     u = tracker.step(robot, st.reference).u
-                dist, phase, standoff = st.distance, int(guidance.phase), st.standoff
+                phase, standoff = int(guidance.phase), st.standoff
             else:
-                u = np.zeros(6)
-                x_g = guidance.object_point(obj)[0]
-                dist = float(np.linalg.norm(robot.position + robot.rotation @ model.gripper_point
-                                            - x_g))
                 phase, standoff = int(Phase.DONE), cfg.d2
             ts.append(t)
             ds.append(dist)
@@ -441,7 +470,8 @@ def run_approach(scenario: ApproachScenario | None = None, *, model: CobotModel 
     success = grasp_time is not None and max_imp <= cfg.safe_contact_impulse
     return ApproachResult(ts, ds, ph, so, grasp_time,
                           {p.name: v for p, v in guidance.phase_start.items()}, max_imp,
-                          contact_steps, success, u_max, tracker.saturation_fraction, cond)
+                          contact_steps, success, u_max, tracker.saturation_fraction, cond,
+                          attach_refused)
 
 
 def random_scenario(rng: np.random.Generator, *, max_speed: float = 0.1,

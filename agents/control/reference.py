@@ -79,7 +79,8 @@ def make_sample(position: Sequence[float], quaternion: Sequence[float] = (0.0, 0
                 angular_acceleration: Sequence[float] = _ZERO) -> ReferenceSample:
     """A validated :class:`ReferenceSample` from any numeric sequences."""
     return ReferenceSample(_vec3("position", position), _vec3("velocity", velocity),
-                           _vec3("acceleration", acceleration), _unit_quat("quaternion", quaternion),
+                           _vec3("acceleration", acceleration),
+                           _unit_quat("quaternion", quaternion),
                            _vec3("angular_velocity", angular_velocity),
                            _vec3("angular_acceleration", angular_acceleration))
 
@@ -161,7 +162,7 @@ class MinJerkPose:
         for name, val in (("max_speed", v_max), ("max_rate", w_max),
                           ("max_acceleration", a_max), ("max_angular_acceleration", al_max)):
             check_positive(f"MinJerkPose.{name}", val)
-        self.delta = tuple(b - a for a, b in zip(self.p0, self.p1))
+        self.delta = tuple(b - a for a, b in zip(self.p0, self.p1, strict=True))
         self.distance = math.sqrt(sum(d * d for d in self.delta))
         self.angle, self.axis = _relative_rotation(self.q0, self.q1)
         t_min = max(_S1 * self.distance / v_max, _S1 * self.angle / w_max,
@@ -219,7 +220,7 @@ class WaypointPath:
             raise ValueError(f"WaypointPath.dwell must be >= 0, got {dwell}")
         self.segments: list[MinJerkPose] = []
         t = float(t0)
-        for (pa, qa), (pb, qb) in zip(poses[:-1], poses[1:]):
+        for (pa, qa), (pb, qb) in zip(poses[:-1], poses[1:], strict=True):
             seg = MinJerkPose(pa, qa, pb, qb, model=model, t0=t, **limits)
             self.segments.append(seg)
             t = seg.end_time + dwell
