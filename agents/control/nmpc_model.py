@@ -40,6 +40,24 @@ from cobot_envs.validation import check_finite, check_positive, check_vector
 N_MODEL_PARAMETERS = 22
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product (faster than ``np.cross`` for small arrays)."""
+    a, b = np.broadcast_arrays(a, b)
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _rotation_matrices(q: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotation matrices of (n, 4) unit scalar-last quaternions."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=-2)
+
+
 def _parallel_axis(mass: float, offset: np.ndarray) -> np.ndarray:
     """m [(d'd) I - d d'] (the shift term of eq. 16)."""
     return mass * (float(offset @ offset) * np.eye(3) - np.outer(offset, offset))
@@ -171,11 +189,11 @@ class NmpcModel:
             (n, 6) wrenches.
         """
         c, j_s = self.offset, self.inertia_matrix
-        rot = Rotation.from_quat(quaternions).as_matrix()
+        rot = _rotation_matrices(np.asarray(quaternions, dtype=float))
         a_body = np.einsum("nji,nj->ni", rot, accelerations)
-        w, wd = rates, angular_accelerations
-        force = self.mass * (a_body + np.cross(wd, c) + np.cross(w, np.cross(w, c)))
-        torque = wd @ j_s.T + np.cross(w, w @ j_s.T) + np.cross(c, force)
+        w, wd = np.asarray(rates, dtype=float), np.asarray(angular_accelerations, dtype=float)
+        force = self.mass * (a_body + _cross(wd, c) + _cross(w, _cross(w, c)))
+        torque = wd @ j_s.T + _cross(w, w @ j_s.T) + _cross(c, force)
         return np.concatenate([force, torque], axis=1)
 
 

@@ -68,7 +68,11 @@ def rk4_step(
 
 @dataclass(frozen=True)
 class CostWeights:
-    """Least-squares weights of the tracking cost (see :class:`agents.control.nmpc.NmpcConfig`)."""
+    """Weights of the NMPC cost (see :class:`agents.control.nmpc.NmpcConfig`).
+
+    ``speed_limit`` (m/s) and ``rate_limit`` (rad/s) are soft limits on ``|v|`` and
+    ``|omega|`` penalised with ``limit_weight`` (0 disables them).
+    """
 
     position: float
     attitude: float
@@ -76,30 +80,54 @@ class CostWeights:
     rate: float
     control: float
     terminal: float
+    speed_limit: float
+    rate_limit: float
+    limit_weight: float
 
 
-def node_cost_functions(weights: CostWeights) -> tuple[ca.Function, ca.Function]:
-    """Per-node Hessian and gradient of the state cost, for one reference row.
+def node_cost_function(weights: CostWeights, terminal: bool) -> ca.Function:
+    """Gauss-Newton Hessian, gradient and value of the cost of one node.
 
-    The attitude residual ``2 vec(q_ref^* (x) q) = 2 E(q_ref) q`` is linear in ``q``,
-    so the whole state cost ``0.5 (x - r)' H (x - r)`` is quadratic and its
-    Gauss-Newton Hessian ``H`` is exact. ``E q_ref = 0``, so subtracting ``r``
-    (which holds ``q_ref``) leaves the attitude term unchanged.
+    Tracking part: ``0.5 (x - r)' Q (x - r)`` with the attitude residual
+    ``2 vec(q_ref^* (x) q) = 2 E(q_ref) q``, which is linear in ``q``, so this part
+    is quadratic and its Gauss-Newton Hessian exact (``E q_ref = 0``, so
+    subtracting ``r``, which holds ``q_ref``, leaves the attitude term unchanged).
+    Limit part: ``0.5 w_l max(0, |v|^2 / v_max^2 - 1)^2`` and the same for
+    ``omega``, a soft (always feasible) speed and rate limit. The penalty is
+    convex, and its exact Hessian is used (the Gauss-Newton one alone lets full
+    SQP steps chatter across the kink).
 
     Returns:
-        ``hess(r) -> H (13, 13)`` and ``grad(x, r) -> (H (x - r), 0.5 (x-r)' H (x-r))``.
+        ``node(x, r) -> (H (13, 13), grad (13,), cost)``.
     """
     r = ca.SX.sym("r", NX)
     x = ca.SX.sym("x", NX)
-    v, w = r[3:6], r[6]
-    e = ca.horzcat(w * ca.SX.eye(3) - ca.skew(v), -v)
-    h = ca.diagcat(weights.position * ca.SX.eye(3), 4.0 * weights.attitude * ca.mtimes(e.T, e),
-                   weights.velocity * ca.SX.eye(3), weights.rate * ca.SX.eye(3))
-    hess = ca.Function("nmpc_node_hess", [r], [h], {"cse": True})
+    scale = weights.terminal if terminal else 1.0
+    qv, qw = r[3:6], r[6]
+    e = ca.horzcat(qw * ca.SX.eye(3) - ca.skew(qv), -qv)
+    h = scale * ca.diagcat(weights.position * ca.SX.eye(3),
+                           4.0 * weights.attitude * ca.mtimes(e.T, e),
+                           weights.velocity * ca.SX.eye(3), weights.rate * ca.SX.eye(3))
     d = x - r
-    hd = ca.mtimes(h, d)
-    grad = ca.Function("nmpc_node_grad", [x, r], [hd, 0.5 * ca.dot(d, hd)], {"cse": True})
-    return hess, grad
+    g = ca.mtimes(h, d)
+    cost = 0.5 * ca.dot(d, g)
+    if weights.limit_weight > 0.0:
+        sqrt_w = np.sqrt(weights.limit_weight)
+        for sl, limit in ((slice(7, 10), weights.speed_limit),
+                          (slice(10, 13), weights.rate_limit)):
+            excess = ca.sumsqr(x[sl]) / limit**2 - 1.0
+            active = excess > 0.0
+            res = sqrt_w * active * excess
+            jac = ca.SX(1, NX)
+            jac[0, sl] = sqrt_w * active * 2.0 * x[sl].T / limit**2
+            # Exact Hessian of the (convex) penalty: GN term + curvature of |v|^2.
+            curv = ca.SX(NX, NX)
+            curv[sl, sl] = sqrt_w * res * 2.0 / limit**2 * ca.SX.eye(3)
+            h = h + ca.mtimes(jac.T, jac) + curv
+            g = g + jac.T * res
+            cost = cost + 0.5 * res**2
+    return ca.Function("nmpc_node_terminal" if terminal else "nmpc_node", [x, r],
+                       [h, g, cost], {"cse": True})
 
 
 @dataclass(frozen=True)
@@ -177,17 +205,16 @@ def _qp_data(stage_map: ca.Function, weights: CostWeights, n: int) -> ca.Functio
         for i in range(NX):
             shift[k * NX + i, (k + 1) * stride + i] = 1.0
     a = ca.horzcat(ca.diagcat(*[-b for b in blocks]), ca.MX(n * NX, NX)) + shift
-    hess, grad = node_cost_functions(weights)
-    hx = ca.horzsplit(hess.map(n + 1)(ref), NX)
-    hx[n] = weights.terminal * hx[n]
+    h_stage, g_stage, c_stage = node_cost_function(weights, False).map(n)(xs[:, :n], ref[:, :n])
+    h_term, g_term, c_term = node_cost_function(weights, True)(xs[:, n], ref[:, n])
+    hx = ca.horzsplit(h_stage, NX)
     hu = weights.control * ca.DM.eye(NU)
     h_blocks: list = []
     for k in range(n):
         h_blocks += [hx[k], hu]
-    h = ca.diagcat(*h_blocks, hx[n])
-    gx, cx = grad.map(n + 1)(xs, ref)
-    gx = ca.horzcat(gx[:, :n], weights.terminal * gx[:, n])
-    cx = ca.sum2(cx[:, :n]) + weights.terminal * cx[:, n]
+    h = ca.diagcat(*h_blocks, h_term)
+    gx = ca.horzcat(g_stage, g_term)
+    cx = ca.sum2(c_stage) + c_term
     du = us - u_ff
     g = ca.vec(ca.vertcat(gx, ca.horzcat(weights.control * du, ca.MX.zeros(NU, 1))))[:nz]
     cost = cx + 0.5 * weights.control * ca.sumsqr(du)
