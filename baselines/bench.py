@@ -120,9 +120,12 @@ def run(args: argparse.Namespace) -> int:
     elif args.target == "drift":
         rows = drift_study()
     elif args.target == "control":
-        from agents.control.bench import bench_control
+        from agents.control.bench import bench_control, compare_nmpc_pd
 
         rows = bench_control()
+        comparison = compare_nmpc_pd()
+        rows += [{"component": f"tracking RMS: {k}", "median_us": v["rms_position_m"],
+                  "p95_us": v["rms_attitude_deg"]} for k, v in comparison.items()]
     else:  # estimate
         from agents.estimation.bench import bench_estimate
 
