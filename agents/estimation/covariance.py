@@ -10,7 +10,9 @@ To first order ``W pi = tau(X, X_dot, X_ddot; pi)`` changes by
 
     d pi = -(W^T W)^-1 W^T (d tau / d c) dc,      Cov(pi) = G Sigma_c G^T,
 
-computed with least squares (QR), never an explicit inverse. Wrench noise of
+computed through the thin SVD of W (``W^+ = V S^-1 U^T``, with directions
+of singular values below ``1e-12 s_max`` treated as unobservable: infinite
+variance), never an explicit inverse. Wrench noise of
 std ``s_j`` (averaged, ``s_j^2 / C``) adds ``W^+ diag W^+T``. The second-order
 (errors-in-variables) bias is not in this model.
 """
@@ -18,10 +20,11 @@ std ``s_j`` (averaged, ``s_j^2 / C``) adds ``W^+ diag W^+T``. The second-order
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
-from agents.estimation.fourier import harmonic_basis
-from agents.estimation.regressor import regressor
+from agents.estimation.fourier import FourierTrajectory, harmonic_basis
+from agents.estimation.regressor import regressor, thin_svd
+
+_RANK_RTOL = 1e-12
 
 
 def _wrench_from_kinematics(q: np.ndarray, pi: np.ndarray) -> np.ndarray:
@@ -37,19 +40,12 @@ def kinematic_jacobian(
     Central differences on each of the 18 inputs, all samples at once.
     """
     q = np.hstack([pose, pose_dot, pose_ddot]).astype(float)
-    jac = np.empty((q.shape[0], 6, 18))
-    for j in range(18):
-        h = 1e-6 * max(1.0, float(np.max(np.abs(q[:, j]))))
-        qp, qm = q.copy(), q.copy()
-        qp[:, j] += h
-        qm[:, j] -= h
-        jac[:, :, j] = (_wrench_from_kinematics(qp, pi) - _wrench_from_kinematics(qm, pi)) / (2 * h)
-    return jac
-
-
-def _qr(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    q, r = np.linalg.qr(w, mode="reduced")
-    return q, r
+    n = q.shape[0]
+    h = 1e-6 * np.maximum(1.0, np.max(np.abs(q), axis=0))  # (18,)
+    steps = np.concatenate([np.diag(h), -np.diag(h)])  # (36, 18)
+    qq = (q[None, :, :] + steps[:, None, :]).reshape(-1, 18)
+    tau = _wrench_from_kinematics(qq, pi).reshape(2, 18, n, 6)
+    return np.moveaxis((tau[0] - tau[1]) / (2.0 * h[:, None, None]), 0, -1)
 
 
 def parameter_covariance(
@@ -86,7 +82,9 @@ def parameter_covariance(
     """
     n = pose.shape[0]
     w = regressor(pose, pose_dot, pose_ddot).reshape(-1, 10)
-    q, r = _qr(w)
+    u, s, vt = thin_svd(w)
+    keep = s > _RANK_RTOL * s[0] if s[0] > 0 else np.zeros(10, dtype=bool)
+    u, s_k, v = u[:, keep], s[keep], vt[keep].T
     bx, bv, ba = harmonic_basis(period, n_harmonics, times)
     jac = kinematic_jacobian(pose, pose_dot, pose_ddot, pi)
     nc = 2 * n_harmonics + 1
@@ -98,19 +96,24 @@ def parameter_covariance(
             + jac[:, :, 12 + i, None] * ba[:, None, :]
         )
     sens = sens.reshape(6 * n, 6 * nc)
-    g = scipy.linalg.solve_triangular(r, q.T @ sens)  # (10, 6 nc) = W^+ sens
+    g = v @ ((u.T @ sens) / s_k[:, None])  # (10, 6 nc) = W^+ sens
     var_c = np.empty(6 * nc)
     sig = np.broadcast_to(np.asarray(pose_noise_std, dtype=float), (6,))
     for i in range(6):
-        v = np.full(nc, 2.0 * sig[i] ** 2 / averaged_samples)
-        v[0] = sig[i] ** 2 / averaged_samples
-        var_c[i * nc:(i + 1) * nc] = v
+        vc = np.full(nc, 2.0 * sig[i] ** 2 / averaged_samples)
+        vc[0] = sig[i] ** 2 / averaged_samples
+        var_c[i * nc:(i + 1) * nc] = vc
     cov = (g * var_c) @ g.T
     if wrench_noise_std is not None and np.any(np.asarray(wrench_noise_std) > 0):
         s2 = np.tile(np.broadcast_to(np.asarray(wrench_noise_std, float), (6,)) ** 2 / cycles, n)
-        m = (q.T * s2) @ q
-        tmp = scipy.linalg.solve_triangular(r, m)
-        cov = cov + scipy.linalg.solve_triangular(r, tmp.T).T
+        pinv_t = u / s_k  # columns of U S^-1; W^+ = V (U S^-1)^T
+        cov = cov + v @ ((pinv_t.T * s2) @ pinv_t) @ v.T
+    if not np.all(keep):
+        # Directions W cannot see: infinite variance for every parameter they involve.
+        involved = np.linalg.norm(vt[~keep], axis=0) > 1e-3
+        cov[involved, :] = 0.0
+        cov[:, involved] = 0.0
+        cov[involved, involved] = np.inf
     return 0.5 * (cov + cov.T)
 
 
@@ -152,3 +155,35 @@ def percent_error_samples(
         "com_offset": 100.0 * np.linalg.norm(d[:, 1:4], axis=1) / np.linalg.norm(com_offset),
         "inertia": 100.0 * np.linalg.norm(d[:, 4:10], axis=1) / np.linalg.norm(inertia_vector),
     }
+
+
+def trajectory_covariance(
+    trajectory: FourierTrajectory,
+    pi: np.ndarray,
+    pose_noise_std: np.ndarray,
+    sample_hz: float,
+    cycles: int,
+    n_harmonics: int | None = None,
+    wrench_noise_std: np.ndarray | None = None,
+) -> np.ndarray:
+    """Linearised Cov(pi-hat) for a trajectory tracked perfectly and sampled at ``sample_hz``.
+
+    Args:
+        trajectory: The (reference) trajectory.
+        pi: Parameters at which to linearise (eq. 19).
+        pose_noise_std: Per-sample pose noise std (6,).
+        sample_hz: Sampling rate (``period * sample_hz`` samples per cycle).
+        cycles: Cycles averaged C.
+        n_harmonics: Harmonics kept by the filter (default: the trajectory's).
+        wrench_noise_std: Optional per-sample wrench noise std (6,).
+
+    Returns:
+        Covariance of pi-hat (10x10).
+    """
+    ns = round(trajectory.period * sample_hz)
+    times = np.arange(ns) / sample_hz
+    n = trajectory.n_harmonics if n_harmonics is None else n_harmonics
+    return parameter_covariance(times, trajectory.period, n, *trajectory.evaluate(times), pi=pi,
+                                pose_noise_std=np.asarray(pose_noise_std, float),
+                                averaged_samples=cycles * ns, wrench_noise_std=wrench_noise_std,
+                                cycles=cycles)

@@ -5,7 +5,8 @@ applied wrench, never the reference trajectory: cycles are cut, transient
 cycles detected and dropped, steady cycles averaged, and for each harmonic
 count ``n`` in ``n_ref..n_end`` the pose is filtered to harmonics ``1..n``,
 differentiated analytically (eq. 25), the regressor built (eq. 18, 22) and the
-least-squares problem (eq. 21, 24) solved with ``numpy.linalg.lstsq`` (SVD).
+least-squares problem (eq. 21, 24) solved through the QR factorisation of ``W``
+(never forming ``(W^T W)^-1``).
 The ``n`` with the least residual norm (eq. 28) is kept.
 
 Output checks
@@ -38,7 +39,12 @@ from agents.estimation.processing import (
     fourier_fit,
     split_cycles,
 )
-from agents.estimation.regressor import stack_regressor, stack_wrench
+from agents.estimation.regressor import (
+    solve_least_squares,
+    stack_regressor,
+    stack_wrench,
+    thin_svd,
+)
 
 
 @dataclass(frozen=True)
@@ -203,7 +209,7 @@ def _unidentifiable(
 ) -> tuple[tuple[str, ...], np.ndarray]:
     scales = np.asarray(config.parameter_scales)
     ws = w * scales
-    _, s, vt = np.linalg.svd(ws, full_matrices=False)
+    _, s, vt = thin_svd(ws)
     bad = np.zeros(10, dtype=bool)
     null = s <= config.rank_rtol * s[0]
     if np.any(null):
@@ -218,7 +224,7 @@ def _unidentifiable(
     with np.errstate(invalid="ignore"):
         std_floor = np.sqrt(np.clip(np.diag(cov_pi), 0.0, None))
     bad |= ~np.isfinite(std_floor) | (std_floor > config.max_relative_std * scales)
-    return tuple(name for name, b in zip(PI_NAMES, bad) if b), s
+    return tuple(name for name, b in zip(PI_NAMES, bad, strict=True) if b), s
 
 
 def estimate_inertial_parameters(
@@ -262,8 +268,7 @@ def estimate_inertial_parameters(
     for n in range(cfg.n_ref, n_end + 1):
         kin = fourier_fit(x_avg, period, n).evaluate(times)
         w = stack_regressor(*kin)
-        pi_n, *_ = np.linalg.lstsq(w, b, rcond=None)
-        residuals[n] = float(np.linalg.norm(b - w @ pi_n))  # eq. 28
+        pi_n, residuals[n] = solve_least_squares(w, b)  # eq. 24, 28
         fits[n] = (kin, w, pi_n)
     best = min(residuals.values())
     tol = best * 1e-9 + 1e-12 * max(float(np.linalg.norm(b)), 1e-300)
@@ -277,7 +282,7 @@ def estimate_inertial_parameters(
                                   wrench_noise_std=np.asarray(cfg.wrench_noise_std),
                                   cycles=used)
     unident, sing = _unidentifiable(w, residuals[n_sel], cov_pi, cfg)
-    s_raw = np.linalg.svd(w, compute_uv=False)
+    s_raw = thin_svd(w)[1]
     cond_w = float(s_raw[0] / s_raw[-1]) if s_raw[-1] > 0 else float("inf")
 
     params: InertialParams | None = None

@@ -121,7 +121,7 @@ class ExcitationConfig:
         objective: One of ``"j1"``, ``"a_optimal"``, ``"d_optimal"``.
         rms_weights: q of eq. 26 (J1 only).
         grid: Samples per period for W and the bounds during optimisation.
-        check_grid: Samples per period of the final bound check.
+        check_grid: Samples per period of the final bound check (then polished).
         restarts: Number of seeded random starts.
         maxiter: SLSQP iteration limit per start.
         seed: Seed of the starts.
@@ -170,7 +170,7 @@ class ExcitationDesign:
         cond_w: cond(W) of the trajectory on the design grid.
         objective: Objective value of the chosen start.
         objective_name: Which objective was minimised.
-        bound_ratio: Largest |quantity| / bound on the check grid (<= 1).
+        bound_ratio: Largest |quantity| / bound in continuous time (<= 1).
         rest_violation: Largest |X|, |X_dot|, |X_ddot| at both ends.
         start_objectives: Objective value reached from every start.
         wall_time_s: Design wall time.
@@ -198,7 +198,7 @@ class _Problem:
             free = np.zeros((6, 2, cfg.n_harmonics - 1))
             free[0].flat[j] = 1.0
             traj = FourierTrajectory(cfg.period, *rest_to_rest_coefficients(cfg.period, free))
-            for m, q in zip(maps, traj.evaluate(self.times)):
+            for m, q in zip(maps, traj.evaluate(self.times), strict=True):
                 m[:, j] = q[:, 0]
         self.px, self.pv, self.pa = maps
         self.limits = [np.asarray(b, float) for b in (bounds.pose, bounds.velocity,
@@ -210,11 +210,11 @@ class _Problem:
 
     def bound_ratio(self, z: np.ndarray) -> float:
         return float(max(np.max(np.abs(q) / lim) for q, lim in zip(self.kinematics(z),
-                                                                   self.limits)))
+                                                                   self.limits, strict=True)))
 
     def constraint_jacobian(self) -> np.ndarray:
         rows = []
-        for p, lim in zip((self.px, self.pv, self.pa), self.limits):
+        for p, lim in zip((self.px, self.pv, self.pa), self.limits, strict=True):
             for i in range(6):
                 block = np.zeros((p.shape[0], 6 * self.n_free))
                 block[:, i * self.n_free:(i + 1) * self.n_free] = p / lim[i]
@@ -225,6 +225,40 @@ class _Problem:
     def trajectory(self, z: np.ndarray) -> FourierTrajectory:
         free = z.reshape(6, 2, self.cfg.n_harmonics - 1)
         return FourierTrajectory(self.cfg.period, *rest_to_rest_coefficients(self.cfg.period, free))
+
+
+def bound_ratio(trajectory: FourierTrajectory, bounds: ExcitationBounds,
+                samples: int = 2000) -> float:
+    """Largest ``|X_i| / pose_i``, ``|X_dot_i| / velocity_i``, ``|X_ddot_i| / acceleration_i``.
+
+    The maxima are located on a grid of ``samples`` points per period and then
+    polished by a bounded scalar search around each grid maximum, so the
+    result is the continuous-time maximum to about 1e-12.
+
+    Args:
+        trajectory: Trajectory to check.
+        bounds: The bounds.
+        samples: Grid points per period.
+
+    Returns:
+        The ratio (<= 1 means every bound holds).
+    """
+    dt = trajectory.period / samples
+    t = np.arange(samples) * dt
+    limits = [np.asarray(b, float) for b in (bounds.pose, bounds.velocity, bounds.acceleration)]
+    worst = 0.0
+    for order, (q, lim) in enumerate(zip(trajectory.evaluate(t), limits, strict=True)):
+        for i in range(6):
+            j = int(np.argmax(np.abs(q[:, i])))
+
+            def neg(tt: float, order: int = order, i: int = i) -> float:
+                return -abs(float(trajectory.evaluate(np.array([tt]))[order][0, i]))
+
+            res = scipy.optimize.minimize_scalar(neg, bounds=(t[j] - dt, t[j] + dt),
+                                                 method="bounded", options={"xatol": 1e-10})
+            peak = max(abs(float(q[j, i])), -float(res.fun))
+            worst = max(worst, peak / lim[i])
+    return worst
 
 
 def _cond(w: np.ndarray) -> float:
@@ -289,7 +323,6 @@ def design_excitation(
     bnd = bounds or ExcitationBounds.for_model()
     start = time.perf_counter()
     prob = _Problem(cfg, bnd, cfg.grid)
-    check = _Problem(cfg, bnd, cfg.check_grid)
     fun = _objective_fn(prob)
     jac_g = prob.constraint_jacobian()
     cons = {"type": "ineq", "fun": lambda z: 1.0 + jac_g @ z, "jac": lambda z: jac_g}
@@ -302,9 +335,9 @@ def design_excitation(
         res = scipy.optimize.minimize(fun, z0, method="SLSQP", constraints=[cons],
                                       options={"maxiter": cfg.maxiter, "ftol": 1e-7})
         z = res.x
-        ratio = check.bound_ratio(z)
+        ratio = bound_ratio(prob.trajectory(z), bnd, cfg.check_grid)
         if ratio > 1.0:
-            z = z / ratio
+            z = z / (ratio * (1.0 + 1e-9))
         value = float(fun(z))
         values.append(value)
         if best is None or value < best[0]:
@@ -313,7 +346,8 @@ def design_excitation(
     traj = prob.trajectory(best[1])
     return ExcitationDesign(
         trajectory=traj, cond_w=_cond(stack_regressor(*prob.kinematics(best[1]))),
-        objective=best[0], objective_name=cfg.objective, bound_ratio=check.bound_ratio(best[1]),
+        objective=best[0], objective_name=cfg.objective,
+        bound_ratio=bound_ratio(traj, bnd, cfg.check_grid),
         rest_violation=traj.rest_violation(), start_objectives=tuple(values),
         wall_time_s=time.perf_counter() - start,
     )
@@ -325,6 +359,7 @@ __all__ = [
     "ExcitationConfig",
     "ExcitationDesign",
     "FourierTrajectory",
+    "bound_ratio",
     "default_nominal_load",
     "design_excitation",
     "harmonic_basis",

@@ -1,8 +1,8 @@
 """Treating the measured data (paper section 6, Algorithm 1 lines 3-7).
 
 1. Cut the record into complete periods (cycles) of ``N_s = T_f f_s`` samples.
-2. Estimate the pose-noise std of each coordinate from the top half of the
-   spectrum (white noise has a flat spectrum; the excitation lives far below).
+2. Estimate the pose-noise std of each coordinate from the second
+   differences of the record (robust median absolute deviation).
 3. Detect transient cycles: a cycle is steady when its mean-square deviation
    from the mean of the late cycles is what the noise explains; the leading
    cycles up to the last non-steady one are discarded (not a fixed count).
@@ -97,23 +97,25 @@ def split_cycles(t: np.ndarray, pose: np.ndarray, wrench: np.ndarray, period: fl
 
 
 def estimate_noise_std(cycles: np.ndarray) -> np.ndarray:
-    """Per-coordinate white-noise std from the upper half of the spectrum.
+    """Per-coordinate white-noise std from second differences (robust).
 
-    For white noise of variance s^2, ``E|X_k|^2 = L s^2`` in every DFT bin of
-    a length-L record; bins between ``f_s/4`` and ``f_s/2`` hold no excitation.
+    For white noise of variance s^2 the second difference
+    ``x[j+1] - 2 x[j] + x[j-1]`` has variance ``6 s^2``, while a smooth motion
+    sampled well above its bandwidth contributes only ``x_ddot dt^2``. The
+    median absolute deviation makes the estimate insensitive to start-up
+    transients and occasional spikes (an FFT high-band estimate is not: a
+    decaying transient leaks into every bin).
 
     Args:
-        cycles: Shape ``(C, N_s, 6)``.
+        cycles: Shape ``(C, N_s, 6)`` (consecutive cycles).
 
     Returns:
         Std estimates, shape ``(6,)``.
     """
     x = cycles.reshape(-1, 6)
-    x = x - x.mean(axis=0)
-    spec = np.fft.rfft(x, axis=0)
-    length = x.shape[0]
-    hi = spec[length // 4: length // 2]
-    return np.sqrt(np.mean(np.abs(hi) ** 2, axis=0) / length)
+    d2 = x[2:] - 2.0 * x[1:-1] + x[:-2]
+    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    return 1.482602218505602 * mad / np.sqrt(6.0)
 
 
 @dataclass(frozen=True)

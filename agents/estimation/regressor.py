@@ -37,8 +37,10 @@ __all__ = [
     "parallel_axis",
     "regressor",
     "skew_batch",
+    "solve_least_squares",
     "stack_regressor",
     "stack_wrench",
+    "thin_svd",
     "vector_to_inertia",
 ]
 
@@ -118,3 +120,33 @@ def stack_wrench(wrench: np.ndarray) -> np.ndarray:
     if w.ndim != 2 or w.shape[1] != 6:
         raise ValueError(f"wrench must have shape (N, 6), got {w.shape}")
     return w.reshape(-1)
+
+
+def thin_svd(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Thin SVD ``W = U diag(s) V^T`` of a tall matrix through its QR factorisation.
+
+    ``W = Q R`` then ``R = U_r diag(s) V^T``, so ``U = Q U_r``. Same result as
+    ``numpy.linalg.svd(W, full_matrices=False)`` but much faster for tall
+    ``W`` (6N x 10) when BLAS threads compete for a few cores.
+    """
+    q, r = np.linalg.qr(w, mode="reduced")
+    ur, s, vt = np.linalg.svd(r)
+    return q @ ur, s, vt
+
+
+def solve_least_squares(w: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares solution of eq. 21 (eq. 24 without forming (W^T W)^-1) and ||e|| (eq. 28).
+
+    ``W = Q R``; the minimum-norm solution of ``R pi = Q^T b`` (SVD of the 10x10
+    ``R``, so rank-deficient ``W`` is handled) minimises ``||b - W pi||``.
+
+    Args:
+        w: Regressor W, shape ``(6N, 10)``.
+        b: Wrench vector b, shape ``(6N,)``.
+
+    Returns:
+        ``(pi_hat, residual_norm)``.
+    """
+    q, r = np.linalg.qr(w, mode="reduced")
+    pi, *_ = np.linalg.lstsq(r, q.T @ b, rcond=None)
+    return pi, float(np.linalg.norm(b - w @ pi))

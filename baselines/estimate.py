@@ -1,0 +1,198 @@
+"""``cobot estimate``: reproduce the paper's Fig. 8 (loads x excitation trajectories).
+
+Example::
+
+    cobot estimate --loads 5 --trajectories 5 --seed 0 --out runs/fig8
+
+writes ``runs/fig8/results.json`` (settings, load acceptance rate, designs,
+one record per estimate with true and estimated parameters, percent and
+absolute errors, cond(W), selected n, wall times, plus a summary per
+objective with the linearised error floor and the mass bias) and
+``runs/fig8/fig8.png`` (percent-error distributions of mass, inertia and CoM
+offset). ``--objectives j1 a_optimal`` designs trajectories with each
+objective and estimates the same loads with them, for comparison.
+
+Only the tracking modes that exist are offered: ``perfect`` (exact tracking,
+exact wrenches, noisy pose; no simulator). Simulator-based trackers plug into
+:func:`agents.estimation.study.run_estimation_study` through the same callback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from agents.estimation.estimator import EstimatorConfig
+from agents.estimation.excitation import (
+    OBJECTIVES,
+    ExcitationBounds,
+    ExcitationConfig,
+    design_excitation,
+)
+from agents.estimation.loads_paper import sample_ctb_loads, sample_paper_loads
+from agents.estimation.study import PerfectTracking, TrackFn, run_estimation_study, summarise
+from cobot_envs.robots.cobot import CobotModel
+
+#: Tracking modes implemented (argparse choices).
+TRACKERS: tuple[str, ...] = ("perfect",)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Register the ``estimate`` sub-command.
+
+    Args:
+        subparsers: The object returned by ``ArgumentParser.add_subparsers``.
+
+    Returns:
+        The sub-command's parser (its ``func`` default is :func:`run`).
+    """
+    p = subparsers.add_parser("estimate", help="inertial parameter estimation study (Fig. 8)",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--loads", type=int, default=5, help="number of loads drawn")
+    p.add_argument("--trajectories", type=int, default=5, help="excitation designs per objective")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--tracking", choices=TRACKERS, default="perfect")
+    p.add_argument("--objectives", nargs="+", choices=OBJECTIVES, default=["j1"],
+                   help="excitation objectives (j1 = the paper's eq. 26)")
+    p.add_argument("--load-distribution", choices=("paper", "ctb"), default="paper")
+    p.add_argument("--ctb-type", choices=("0.5", "1.0", "2.0"), default="0.5")
+    p.add_argument("--period", type=float, default=20.0, help="T_f in s")
+    p.add_argument("--harmonics", type=int, default=3, help="n_ref of the designs")
+    p.add_argument("--n-end", type=int, default=10, help="last harmonic count tried")
+    p.add_argument("--cycles", type=int, default=10, help="cycles C tracked")
+    p.add_argument("--sample-hz", type=float, default=50.0)
+    p.add_argument("--pose-noise", type=float, nargs=2, default=(0.05, 0.03),
+                   metavar=("POS_M", "ATT_RAD"), help="pose noise std")
+    p.add_argument("--restarts", type=int, default=3, help="SLSQP starts per design")
+    p.set_defaults(func=run)
+    return p
+
+
+def _tracker(args: argparse.Namespace, noise: tuple[float, ...]) -> TrackFn:
+    if args.tracking == "perfect":
+        return PerfectTracking(cycles=args.cycles, sample_hz=args.sample_hz, pose_noise_std=noise)
+    raise ValueError(f"--tracking must be one of {TRACKERS}, got {args.tracking!r}")
+
+
+def _figure(summaries: dict[str, list[dict[str, object]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = (("mass_pct", "mass"), ("inertia_pct", "inertia (J about P_c)"),
+              ("com_offset_pct", "CoM offset"))
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.8))
+    names = list(summaries)
+    for ax, (key, title) in zip(axes, groups, strict=True):
+        data = [[r["errors"][key] for r in summaries[o] if r.get("errors")] for o in names]  # type: ignore[index]
+        ax.boxplot(data, showfliers=False)
+        for k, d in enumerate(data, start=1):
+            ax.scatter(np.full(len(d), k) + np.linspace(-0.15, 0.15, len(d)), d, s=10, alpha=0.7)
+        ax.set_xticks(range(1, len(names) + 1), names)
+        ax.set_title(title)
+        ax.set_ylabel("percent error")
+        ax.grid(alpha=0.3)
+    fig.suptitle("Percent estimation errors (eq. 29-30), loads x trajectories")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``cobot estimate``: :func:`run_study`, exit status 0.
+
+    Args:
+        args: Parsed arguments of the ``estimate`` sub-command.
+
+    Returns:
+        0 (errors raise).
+    """
+    run_study(args)
+    return 0
+
+
+def run_study(args: argparse.Namespace) -> dict[str, object]:
+    """Run the study and write ``results.json`` and ``fig8.png`` under ``args.out``.
+
+    Args:
+        args: Parsed arguments of the ``estimate`` sub-command.
+
+    Returns:
+        The summary per objective (also in the JSON).
+    """
+    start = time.perf_counter()
+    model = CobotModel()
+    noise = (args.pose_noise[0],) * 3 + (args.pose_noise[1],) * 3
+    rng = np.random.default_rng([args.seed, 1])
+    if args.load_distribution == "paper":
+        loads, acceptance = sample_paper_loads(args.loads, rng)
+    else:
+        loads, acceptance = sample_ctb_loads(args.loads, model, rng, args.ctb_type), 1.0
+    bounds = ExcitationBounds.for_model(model)
+    track = _tracker(args, noise)
+    est_cfg = EstimatorConfig(n_ref=args.harmonics, n_end=max(args.n_end, args.harmonics),
+                              pose_noise_std=noise)
+    designs: list[dict[str, object]] = []
+    records: dict[str, list[dict[str, object]]] = {}
+    for obj in args.objectives:
+        trajs = []
+        for k in range(args.trajectories):
+            d = design_excitation(ExcitationConfig(
+                period=args.period, n_harmonics=args.harmonics, objective=obj,
+                restarts=args.restarts, seed=args.seed * 100 + k, pose_noise_std=noise,
+                sample_hz=args.sample_hz, cycles=args.cycles), bounds)
+            trajs.append(d.trajectory)
+            designs.append({"objective": obj, "index": k, "cond_w": d.cond_w,
+                            "objective_value": d.objective, "bound_ratio": d.bound_ratio,
+                            "rest_violation": d.rest_violation, "wall_time_s": d.wall_time_s,
+                            "trajectory": d.trajectory.as_dict()})
+        records[obj] = run_estimation_study(loads, trajs, track, model, est_cfg, seed=args.seed)
+    summaries = {o: summarise(r) for o, r in records.items()}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    estimates = [{"objective": o, **{k: v for k, v in r.items() if k != "floor_samples"}}
+                 for o, rs in records.items() for r in rs]
+    result = {
+        "settings": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
+                     if k != "func"},
+        "load_acceptance_rate": acceptance,
+        "bounds": {"pose": bounds.pose, "velocity": bounds.velocity,
+                   "acceleration": bounds.acceleration},
+        "designs": designs,
+        "summary": summaries,
+        "estimates": estimates,
+        "wall_time_s": time.perf_counter() - start,
+    }
+    (out / "results.json").write_text(json.dumps(result, indent=1, default=_json_default))
+    _figure(records, out / "fig8.png")
+    return summaries
+
+
+def _json_default(obj: object) -> object:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, tuple):
+        return list(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry point: ``python -m baselines.estimate estimate --out DIR``."""
+    parser = argparse.ArgumentParser(prog="cobot")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
