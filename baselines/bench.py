@@ -88,7 +88,7 @@ def drift_study(rates: tuple[float, ...] = (0.2, 1.2), hzs: tuple[int, ...] = (2
             with ZeroGWorld(cfg) as world:
                 lid = world.add_load(spec, [0, 0, 0], angular_velocity_body=omega0)
 
-                def invariants() -> tuple[np.ndarray, float]:
+                def invariants(lid: int = lid) -> tuple[np.ndarray, float]:
                     st = world.load_state(lid)
                     w = st.angular_velocity
                     return st.rotation @ (j @ w), 0.5 * float(w @ j @ w)

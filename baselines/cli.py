@@ -16,6 +16,8 @@ COMMANDS: tuple[str, ...] = (
     "baselines.fly",
     "baselines.approach",
     "baselines.estimate",
+    "baselines.evaluate",
+    "baselines.train",
     "baselines.bench",
 )
 

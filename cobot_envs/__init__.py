@@ -1,3 +1,19 @@
-"""cobot-envs: zero-g simulation and learning suite for Space CoBot free-flyer fleets."""
+"""cobot-envs: zero-g simulation and learning suite for Space CoBot free-flyer fleets.
+
+Importing the package registers the single-robot Gymnasium IDs
+(``cobot/Navigation-v0`` ...) and the PettingZoo-style versioned modules
+(``from cobot_envs import navigation_v0``); the simulator itself (pybullet)
+loads only when an environment is built.
+"""
+
+from cobot_envs import registry as _registry
+from cobot_envs.registry import TASKS, aec_env, parallel_env, single_env
 
 __version__ = "0.1.0"
+
+_registry.register_gymnasium()
+for _name in _registry.TASKS:
+    globals()[f"{_name}_v{_registry.VERSION}"] = _registry.versioned_module(_name)
+
+__all__ = ["TASKS", "aec_env", "parallel_env", "single_env", "__version__"] + [
+    f"{_n}_v{_registry.VERSION}" for _n in _registry.TASKS]

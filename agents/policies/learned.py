@@ -1,0 +1,138 @@
+"""Learned policies shipped as safetensors weights plus a JSON manifest.
+
+The actor of a stable-baselines3 PPO ``MlpPolicy`` (tanh MLP, Gaussian head)
+and the observation statistics of ``VecNormalize`` are exported by
+:func:`export_sb3` to ``<name>.safetensors`` (tensors only: no pickle, a
+malicious file cannot run code) and ``<name>.json`` (how it was made). At
+evaluation time :class:`LearnedPolicy` runs the actor in numpy, so scoring a
+learned policy needs neither torch nor stable-baselines3.
+
+Tensor names: ``pi.<k>.weight`` / ``pi.<k>.bias`` for the hidden layers in
+order, ``action.weight`` / ``action.bias`` for the mean head, ``obs_mean``
+and ``obs_var`` for the normaliser (optional).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+WEIGHTS_DIR = Path(__file__).parent / "weights"
+
+
+class WeightsError(ValueError):
+    """A weights or manifest file is missing, corrupt or does not match its task."""
+
+
+def _load_tensors(path: Path) -> dict[str, np.ndarray]:
+    try:
+        from safetensors.numpy import load_file
+    except ImportError as exc:  # pragma: no cover - safetensors is a core dependency
+        raise WeightsError("loading learned weights needs the 'safetensors' package") from exc
+    if not path.is_file():
+        raise WeightsError(f"weights file {path} does not exist")
+    try:
+        return dict(load_file(str(path)))
+    except Exception as exc:  # noqa: BLE001 - any parse failure is a corrupt file
+        raise WeightsError(f"weights file {path} is not a valid safetensors file "
+                           f"(pickled or corrupt payloads are refused): {exc}") from None
+
+
+class LearnedPolicy:
+    """Numpy inference of an exported PPO actor, with SB3's ``predict`` signature.
+
+    Args:
+        weights: Path of the ``.safetensors`` file; the manifest is the ``.json``
+            beside it.
+        observation_dim: Expected observation size (checked against the file).
+        action_dim: Expected action size (checked against the file).
+    """
+
+    def __init__(self, weights: str | Path, observation_dim: int | None = None,
+                 action_dim: int | None = None) -> None:
+        self.path = Path(weights)
+        tensors = _load_tensors(self.path)
+        manifest_path = self.path.with_suffix(".json")
+        try:
+            self.manifest: dict[str, Any] = json.loads(manifest_path.read_text())
+        except FileNotFoundError:
+            raise WeightsError(f"manifest {manifest_path} for weights {self.path} is missing") from None
+        except json.JSONDecodeError as exc:
+            raise WeightsError(f"manifest {manifest_path} is not valid JSON: {exc}") from None
+        self.layers: list[tuple[np.ndarray, np.ndarray]] = []
+        k = 0
+        while f"pi.{k}.weight" in tensors:
+            self.layers.append((tensors[f"pi.{k}.weight"].astype(np.float64),
+                                tensors[f"pi.{k}.bias"].astype(np.float64)))
+            k += 1
+        if "action.weight" not in tensors or "action.bias" not in tensors:
+            raise WeightsError(f"weights file {self.path} has no action head "
+                               f"(tensors: {sorted(tensors)})")
+        self.head = (tensors["action.weight"].astype(np.float64),
+                     tensors["action.bias"].astype(np.float64))
+        self.obs_mean = tensors.get("obs_mean")
+        self.obs_var = tensors.get("obs_var")
+        self.clip_obs = float(self.manifest.get("clip_obs", 10.0))
+        dims = [w.shape for w, _ in self.layers] + [self.head[0].shape]
+        for (out_a, _), (_, in_b) in zip(dims[:-1], dims[1:]):
+            if out_a != in_b:
+                raise WeightsError(f"weights file {self.path}: layer shapes {dims} do not chain")
+        self.observation_dim = int(dims[0][1])
+        self.action_dim = int(self.head[0].shape[0])
+        for name, want, got in (("observation", observation_dim, self.observation_dim),
+                                ("action", action_dim, self.action_dim)):
+            if want is not None and want != got:
+                raise WeightsError(f"weights file {self.path} expects {name} size {got}, the "
+                                   f"environment has {want} (trained on another task config?)")
+
+    def _forward(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float64)
+        if x.shape[-1] != self.observation_dim:
+            raise ValueError(f"observation has size {x.shape[-1]}, policy {self.path.name} "
+                             f"expects {self.observation_dim}")
+        if self.obs_mean is not None and self.obs_var is not None:
+            x = np.clip((x - self.obs_mean) / np.sqrt(self.obs_var + 1e-8),
+                        -self.clip_obs, self.clip_obs)
+        for w, b in self.layers:
+            x = np.tanh(x @ w.T + b)
+        return np.clip(x @ self.head[0].T + self.head[1], -1.0, 1.0)
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Any, Any]:
+        """Mean action (deterministic) for one observation, a batch, or a dict of agents."""
+        del episode_start, deterministic  # the exported actor is always its mean
+        if isinstance(observation, dict):
+            return {a: self._forward(o).astype(np.float32) for a, o in observation.items()}, state
+        return self._forward(observation).astype(np.float32), state
+
+
+def shipped_weights(task: str) -> Path:
+    """Path of the weights shipped for ``task`` (may not exist)."""
+    return WEIGHTS_DIR / f"{task}.safetensors"
+
+
+def export_sb3(model: Any, path: str | Path, manifest: dict[str, Any],
+               vec_normalize: Any = None) -> Path:
+    """Write an SB3 PPO actor (and VecNormalize statistics) as safetensors + manifest."""
+    from safetensors.numpy import save_file
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    policy = model.policy
+    tensors: dict[str, np.ndarray] = {}
+    linear = [m for m in policy.mlp_extractor.policy_net if hasattr(m, "weight")]
+    for k, layer in enumerate(linear):
+        tensors[f"pi.{k}.weight"] = layer.weight.detach().cpu().numpy().astype(np.float32)
+        tensors[f"pi.{k}.bias"] = layer.bias.detach().cpu().numpy().astype(np.float32)
+    tensors["action.weight"] = policy.action_net.weight.detach().cpu().numpy().astype(np.float32)
+    tensors["action.bias"] = policy.action_net.bias.detach().cpu().numpy().astype(np.float32)
+    if vec_normalize is not None and getattr(vec_normalize, "norm_obs", False):
+        tensors["obs_mean"] = vec_normalize.obs_rms.mean.astype(np.float64)
+        tensors["obs_var"] = vec_normalize.obs_rms.var.astype(np.float64)
+        manifest = {**manifest, "clip_obs": float(vec_normalize.clip_obs)}
+    save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(path))
+    path.with_suffix(".json").write_text(json.dumps(manifest, indent=2))
+    return path

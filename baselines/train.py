@@ -1,0 +1,311 @@
+"""``cobot train TASK``: PPO (or SAC) with stable-baselines3, or PPO on Ray RLlib.
+
+SB3 backend. Single-robot configs (``--n-robots 1``) train on the Gymnasium
+adapter through a ``DummyVecEnv`` (faster than ``SubprocVecEnv`` for cheap
+envs on 2 cores). Multi-robot configs share one policy across robots through
+:class:`baselines.shared_vec_env.SharedPolicyVecEnv` (black-death semantics,
+agents may finish at different times; SuperSuit 3.11's ``black_death_v3``
+never ends an episode on a time limit, see that module). Observations
+and rewards are normalised by ``VecNormalize``. Every run directory holds
+``config.json`` (the typed :class:`TrainConfig`), TensorBoard logs,
+``checkpoints/`` (every ``--checkpoint-every`` steps; ``--resume`` continues
+from the newest), ``progress.csv`` (learning curve) and, at the end, the
+exported actor ``policy.safetensors`` + ``policy.json`` manifest.
+
+Envs are seeded by us (SB3's ``seed=`` fails on SuperSuit vector envs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import re
+import shlex
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run.
+
+    Attributes:
+        task: Registered task name.
+        algo: ``ppo`` (any task) or ``sac`` (single-robot only).
+        backend: ``sb3`` or ``rllib``.
+        timesteps: Environment steps to train for (SB3), summed over robots for
+            shared multi-robot policies.
+        iterations: RLlib training iterations.
+        n_envs: Parallel environment copies.
+        seed: Seed of the policy and of the environments.
+        out: Run directory.
+        checkpoint_every: Steps between checkpoints.
+        env_config: Task config overrides (n_robots, action_mode, ...).
+        num_env_runners: RLlib env runners (0 = sample in the driver).
+        address: Ray cluster address to join (RLlib).
+        eval_episodes: Episodes of the final success-rate evaluation.
+        ppo: PPO hyper-parameters passed to SB3.
+    """
+
+    task: str
+    algo: str = "ppo"
+    backend: str = "sb3"
+    timesteps: int = 200_000
+    iterations: int = 10
+    n_envs: int = 8
+    seed: int = 0
+    out: str = ""
+    checkpoint_every: int = 50_000
+    env_config: dict[str, Any] = field(default_factory=dict)
+    num_env_runners: int = 0
+    address: str | None = None
+    eval_episodes: int = 50
+    ppo: dict[str, Any] = field(default_factory=lambda: {
+        "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
+        "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
+        "policy_kwargs": {"log_std_init": -1.0}})
+
+    def __post_init__(self) -> None:
+        from cobot_envs import registry
+
+        if self.task not in registry.TASKS:
+            raise ValueError(f"TrainConfig.task {self.task!r} is not registered; "
+                             f"choose one of {list(registry.TASKS)}")
+        if self.algo not in ("ppo", "sac"):
+            raise ValueError(f"TrainConfig.algo must be 'ppo' or 'sac', got {self.algo!r}")
+        if self.backend not in ("sb3", "rllib"):
+            raise ValueError(f"TrainConfig.backend must be 'sb3' or 'rllib', got {self.backend!r}")
+        for name in ("timesteps", "iterations", "n_envs", "checkpoint_every", "eval_episodes"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
+        # the task's single-robot defaults apply unless overridden
+        merged = {**dict(registry.TASKS[self.task].single_defaults), **self.env_config}
+        object.__setattr__(self, "env_config", merged)
+        if self.algo == "sac" and self.n_robots != 1:
+            raise ValueError("TrainConfig.algo='sac' needs a single-robot task (n_robots=1)")
+
+    @property
+    def n_robots(self) -> int:
+        """Robots per environment (the task's single-robot default is 1)."""
+        return int(self.env_config.get("n_robots", 1))
+
+    @property
+    def run_dir(self) -> Path:
+        """Run directory (default ``runs/<task>_<algo>_s<seed>``)."""
+        return Path(self.out or f"runs/{self.task}_{self.algo}_s{self.seed}")
+
+
+def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None) -> Any:
+    """SB3 vector env of ``cfg``'s task: Gymnasium adapter or SuperSuit parameter sharing."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    from cobot_envs import registry
+
+    n = n_envs or cfg.n_envs
+    base_seed = cfg.seed if seed is None else seed
+    if cfg.n_robots == 1:
+        from cobot_envs.envs.single import CobotEnv
+
+        def factory(i: int) -> Any:
+            def make() -> Any:
+                env = CobotEnv(cfg.task, **cfg.env_config)
+                env.reset(seed=base_seed + i)
+                env.action_space.seed(base_seed + i)
+                return env
+            return make
+
+        vec = DummyVecEnv([factory(i) for i in range(n)])
+        vec.seed(base_seed)
+        return VecMonitor(vec)
+    from baselines.shared_vec_env import SharedPolicyVecEnv
+
+    vec = SharedPolicyVecEnv(lambda: registry.parallel_env(cfg.task, **cfg.env_config), n,
+                             seed=base_seed)
+    return VecMonitor(vec)
+
+
+def _latest_checkpoint(run: Path) -> tuple[Path, int] | None:
+    best = None
+    for p in (run / "checkpoints").glob("model_*_steps.zip"):
+        m = re.match(r"model_(\d+)_steps", p.stem)
+        if m and (best is None or int(m.group(1)) > best[1]):
+            best = (p, int(m.group(1)))
+    return best
+
+
+def _callbacks(cfg: TrainConfig, run: Path, total: int, start: int) -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+    from tqdm import tqdm
+
+    class Progress(BaseCallback):
+        """tqdm bar, learning curve CSV and periodic checkpoints (model + normaliser)."""
+
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=total, initial=start, desc=f"train {cfg.task}", unit="step")
+            self.last = self.num_timesteps
+            self.next_ckpt = (self.num_timesteps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+            self.curve = open(run / "progress.csv", "a", newline="")  # noqa: SIM115
+            self.writer = csv.writer(self.curve)
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.num_timesteps - self.last)
+            self.last = self.num_timesteps
+            for info in self.locals.get("infos", []):
+                ep = info.get("episode")
+                if ep is not None:
+                    self.writer.writerow([self.num_timesteps, ep["r"], ep["l"],
+                                          int(bool(info.get("success", False)))])
+                    self.curve.flush()
+            if self.num_timesteps >= self.next_ckpt:
+                self.next_ckpt += cfg.checkpoint_every
+                save_checkpoint(self.model, run)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+            self.curve.close()
+
+    return CallbackList([Progress()])
+
+
+def save_checkpoint(model: Any, run: Path) -> Path:
+    """Save model and VecNormalize statistics as ``checkpoints/model_<steps>_steps``."""
+    ck = run / "checkpoints"
+    ck.mkdir(parents=True, exist_ok=True)
+    path = ck / f"model_{model.num_timesteps}_steps.zip"
+    model.save(path)
+    env = model.get_env()
+    if env is not None and hasattr(env, "obs_rms"):
+        env.save(str(ck / f"vecnormalize_{model.num_timesteps}_steps.pkl"))
+    return path
+
+
+def evaluate_success(cfg: TrainConfig, policy: Any, episodes: int, seed: int = 10_000) -> float:
+    """Success rate of ``policy`` (``predict`` like SB3) over seeded episodes (per robot)."""
+    from cobot_envs import registry
+
+    wins, total = 0, 0
+    env = registry.parallel_env(cfg.task, **cfg.env_config)
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        last: dict[str, dict[str, Any]] = {}
+        while env.agents:
+            act, _ = policy.predict({a: obs[a] for a in env.agents})
+            obs, _, term, trunc, infos = env.step(act)
+            last.update(infos)
+        wins += sum(int(bool(i.get("success"))) for i in last.values())
+        total += len(last)
+    env.close()
+    return wins / max(total, 1)
+
+
+def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = None) -> dict[str, Any]:
+    """Train with SB3 and export the actor; returns the manifest."""
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.policies.learned import LearnedPolicy, export_sb3
+
+    torch.set_num_threads(1)
+    run = cfg.run_dir
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
+    venv = make_vec_env(cfg)
+    start = 0
+    latest = _latest_checkpoint(run) if resume else None
+    algo_cls = PPO if cfg.algo == "ppo" else SAC
+    if latest is not None:
+        path, start = latest
+        norm = run / "checkpoints" / f"vecnormalize_{start}_steps.pkl"
+        venv = VecNormalize.load(str(norm), venv) if norm.exists() else VecNormalize(venv)
+        model = algo_cls.load(path, env=venv, device="cpu")
+    else:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
+        kwargs = cfg.ppo if cfg.algo == "ppo" else {}
+        # envs are seeded in make_vec_env; SB3's seed= would reseed them through venv.seed()
+        from stable_baselines3.common.utils import set_random_seed
+
+        set_random_seed(cfg.seed)
+        model = algo_cls("MlpPolicy", venv, device="cpu", verbose=0,
+                         tensorboard_log=str(run / "tb"), **kwargs)
+    remaining = max(0, cfg.timesteps - start)
+    t0 = time.perf_counter()
+    if remaining:
+        model.learn(remaining, callback=_callbacks(cfg, run, cfg.timesteps, start),
+                    reset_num_timesteps=latest is None, tb_log_name=cfg.algo)
+    wall = time.perf_counter() - t0
+    save_checkpoint(model, run)
+    manifest: dict[str, Any] = {
+        "task": cfg.task, "algo": cfg.algo, "backend": "sb3",
+        "command": "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:])),
+        "config": asdict(cfg), "seed": cfg.seed, "timesteps": int(model.num_timesteps),
+        "wall_time_s": wall, "machine": "2-core development machine",
+        "resumed_from": start if latest is not None else None,
+    }
+    weights = run / "policy.safetensors"
+    if cfg.algo == "ppo":
+        export_sb3(model, weights, manifest, vec_normalize=venv)
+        policy = LearnedPolicy(weights)
+        manifest["success_rate"] = evaluate_success(cfg, policy, cfg.eval_episodes)
+        export_sb3(model, weights, manifest, vec_normalize=venv)
+    venv.close()
+    return manifest
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry of ``cobot train``."""
+    env_config: dict[str, Any] = {}
+    if args.n_robots is not None:
+        env_config["n_robots"] = args.n_robots
+    if args.action_mode is not None:
+        env_config["action_mode"] = args.action_mode
+    for item in args.env or []:
+        key, _, value = item.partition("=")
+        env_config[key] = json.loads(value) if value[:1] in "[{0123456789-tfn" else value
+    cfg = TrainConfig(task=args.task, algo=args.algo, backend=args.backend,
+                      timesteps=args.timesteps, iterations=args.iterations, n_envs=args.n_envs,
+                      seed=args.seed, out=args.out or "", checkpoint_every=args.checkpoint_every,
+                      env_config=env_config, num_env_runners=args.num_env_runners,
+                      address=args.address, eval_episodes=args.eval_episodes)
+    if cfg.backend == "rllib":
+        from baselines.train_rllib import train_rllib
+
+        manifest = train_rllib(cfg)
+    else:
+        try:
+            manifest = train_sb3(cfg, resume=args.resume, argv=getattr(args, "argv", None))
+        except ImportError as exc:
+            raise SystemExit(f"cobot train needs the 'train' extra ({exc.name} is missing): "
+                             "pip install torch==2.13.0 && pip install -e '.[train]'") from None
+    print(json.dumps({k: manifest[k] for k in manifest if k != "config"}, indent=2, default=str))
+    return 0
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``cobot train``."""
+    from cobot_envs import registry
+
+    p = sub.add_parser("train", help="train a learned policy (SB3 PPO/SAC or RLlib PPO)")
+    p.add_argument("task", choices=list(registry.TASKS))
+    p.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
+    p.add_argument("--backend", choices=["sb3", "rllib"], default="sb3")
+    p.add_argument("--timesteps", type=int, default=200_000)
+    p.add_argument("--iterations", type=int, default=10, help="RLlib training iterations")
+    p.add_argument("--n-envs", type=int, default=8)
+    p.add_argument("--n-robots", type=int, default=None)
+    p.add_argument("--action-mode", default=None, choices=["rotor", "wrench", "setpoint"])
+    p.add_argument("--env", action="append", metavar="FIELD=VALUE", help="task config override")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="run directory")
+    p.add_argument("--checkpoint-every", type=int, default=50_000)
+    p.add_argument("--eval-episodes", type=int, default=50)
+    p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint")
+    p.add_argument("--num-env-runners", type=int, default=0)
+    p.add_argument("--address", default=None, help="Ray cluster address (RLlib)")
+    p.set_defaults(func=run)

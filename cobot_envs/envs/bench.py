@@ -1,0 +1,130 @@
+"""``cobot bench envs``: environment throughput next to a bare-engine floor, same run.
+
+For every task and N in (1, 4, 16) robots (where the task allows N), the
+environment is stepped with uniform random actions (resetting when an
+episode ends) and timed; then the *floor* is timed on the very same
+pybullet bodies: per env step, ``physics_hz / control_hz`` substeps of bare
+``applyExternalForce`` / ``applyExternalTorque`` on every robot (a random
+wrench ``A u``, u uniform in [-1, 1] like the env's actions) plus
+``stepSimulation`` and ``getContactPoints``, then one bare state read per
+body. Timings interleave env and floor and keep the best of ``repeats``
+(robust on a shared machine). The floor is the one place outside
+:mod:`cobot_envs.world` that calls pybullet: it measures the engine
+without the world, by definition.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+#: Robot counts of the benchmark.
+COUNTS = (1, 4, 16)
+
+
+def _rss_mb() -> float:
+    """Resident set size of this process (MB; Linux /proc, else ru_maxrss)."""
+    try:
+        with open(f"/proc/{os.getpid()}/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except OSError:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _floor(env: Any, steps: int) -> float:
+    """Env-steps per second of the bare-engine floor on ``env``'s bodies."""
+    import pybullet as pb  # the floor measures the bare engine (module doc)
+
+    world = env.world
+    cid = world.client
+    robots = [world._bodies[i].uid for i in env.task.robot_ids]  # noqa: SLF001 - same bodies
+    bodies = robots + [world._bodies[i].uid for i in env.task.load_ids]  # noqa: SLF001
+    model = env.task.model
+    rng = np.random.default_rng(0)
+    # the same action distribution as the env run: rotor commands uniform in [-1, 1]
+    wrenches = [[model.actuation_matrix @ rng.uniform(-1.0, 1.0, 6) for _ in robots]
+                for _ in range(steps)]
+    sub = env.substeps
+    t0 = time.perf_counter()
+    for wrench in wrenches:
+        for _ in range(sub):
+            for uid, wr in zip(robots, wrench, strict=True):
+                pos, orn = pb.getBasePositionAndOrientation(uid, physicsClientId=cid)
+                rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+                pb.applyExternalForce(uid, -1, (rot @ wr[:3]).tolist(), pos, pb.WORLD_FRAME,
+                                      physicsClientId=cid)
+                pb.applyExternalTorque(uid, -1, (rot @ wr[3:]).tolist(), pb.WORLD_FRAME,
+                                       physicsClientId=cid)
+            pb.stepSimulation(physicsClientId=cid)
+            pb.getContactPoints(physicsClientId=cid)
+        for uid in bodies:
+            pb.getBasePositionAndOrientation(uid, physicsClientId=cid)
+            pb.getBaseVelocity(uid, physicsClientId=cid)
+    return steps / (time.perf_counter() - t0)
+
+
+def _env_rate(env: Any, steps: int, rng: np.random.Generator) -> float:
+    """Env-steps per second with uniform random actions (resets included, actions drawn
+    before the clock starts)."""
+    actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in env.possible_agents}
+               for _ in range(steps)]
+    t0 = time.perf_counter()
+    for act in actions:
+        if not env.agents:
+            env.reset()
+        env.step(act)
+    return steps / (time.perf_counter() - t0)
+
+
+def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 3,
+               **config: Any) -> dict[str, Any]:
+    """Env-steps/s, agent-steps/s and the floor for one task and robot count."""
+    from cobot_envs import registry
+
+    rss0 = _rss_mb()
+    env = registry.parallel_env(task, n_robots=n_robots, **config)
+    env.reset(seed=0)
+    rss1 = _rss_mb()
+    rng = np.random.default_rng(0)
+    best_env, best_floor = 0.0, 0.0
+    for _ in range(repeats):
+        best_env = max(best_env, _env_rate(env, steps, rng))
+        env.reset(seed=1)
+        best_floor = max(best_floor, _floor(env, steps))
+        env.reset(seed=2)
+    env.close()
+    return {"task": task, "robots": n_robots, "substeps": env.substeps,
+            "env_steps_per_s": best_env, "agent_steps_per_s": best_env * n_robots,
+            "floor_steps_per_s": best_floor, "ratio": best_env / best_floor,
+            "env_memory_mb": max(0.0, rss1 - rss0)}
+
+
+def bench_envs(tasks: list[str] | None = None, counts: tuple[int, ...] = COUNTS,
+               steps: int = 500, repeats: int = 3) -> list[dict[str, Any]]:
+    """Rows of :func:`bench_task` for every task (default: all) and robot count it allows."""
+    from cobot_envs import registry
+
+    rows = []
+    for task in tasks or list(registry.TASKS):
+        limit = registry.task_class(task).config_class.max_robots
+        extra = {"n_loads": 1} if task == "unload" else {}
+        for n in counts:
+            if n <= limit:
+                rows.append(bench_task(task, n, steps, repeats, **extra))
+    return rows
+
+
+def format_rows(rows: list[dict[str, Any]]) -> str:
+    """A plain-text table of :func:`bench_envs` rows."""
+    head = ("task", "robots", "substeps", "env_steps_per_s", "agent_steps_per_s",
+            "floor_steps_per_s", "ratio", "env_memory_mb")
+    lines = [" | ".join(f"{h:>17}" for h in head)]
+    for r in rows:
+        lines.append(" | ".join(f"{r[h]:>17.4g}" if isinstance(r[h], float) else f"{r[h]!s:>17}"
+                                for h in head))
+    return "\n".join(lines)

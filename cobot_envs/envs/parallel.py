@@ -1,0 +1,495 @@
+"""CobotParallelEnv: a PettingZoo ParallelEnv = one ZeroGWorld + one Task.
+
+The adapter owns everything that is the same for every task: the world and
+its rates (``physics_hz / control_hz`` substeps per step), the three action
+modes, input validation, seeding, the time limit, the numerical guard,
+``info`` bookkeeping and rendering. The task (:mod:`cobot_envs.tasks`)
+spawns the scene, observes and scores it. Each registered task gets a
+one-level subclass carrying the task's Gymnasium-style docstring
+(:mod:`cobot_envs.registry`).
+
+Action modes (``config.action_mode``), each a ``Box(-1, 1, (6,), float32)``
+per robot; actions are clipped to the box:
+
+* ``rotor``: the six rotor commands ``u`` (eq. 4), held for the control step.
+* ``wrench``: body force ``a[:3] * force_ball_radius`` (N) and torque
+  ``a[3:] * torque_ball_radius`` (N m), allocated to ``u`` torque-first
+  (:func:`cobot_envs.robots.allocation.allocate`).
+* ``setpoint``: a pose increment from the robot's current estimate, position
+  ``a[:3] * setpoint_position_scale`` (m, world frame) and attitude
+  ``exp(a[3:] * setpoint_angle_scale)`` (rotation vector, body frame),
+  tracked by :class:`agents.control.tracker.PoseTracker` at the physics rate.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from cobot_envs.robots.allocation import allocate
+from cobot_envs.tasks.base import Frame, Outcome, Task
+from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
+from cobot_envs.world.sensors import noisy_state
+from cobot_envs.world.sim import Contact, ZeroGWorld
+
+
+def render_modes() -> list[str]:
+    """``rgb_array`` always; ``human`` (pybullet GUI) only where a display exists."""
+    linux = sys.platform.startswith("linux")
+    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    return ["rgb_array", "human"] if (display or not linux) else ["rgb_array"]
+
+
+#: Beyond these the simulation is declared blown up (truncated, reason in info).
+MAX_SPEED = 20.0
+MAX_RATE = 60.0
+MAX_ESCAPE = 1.0
+#: Observation bound: every entry is clipped to [-OBS_BOUND, OBS_BOUND].
+OBS_BOUND = 1e3
+
+
+class CobotParallelEnv(ParallelEnv):
+    """PettingZoo parallel environment of one :class:`Task` (see the task's docstring).
+
+    Args:
+        task: The task instance (its config fixes robots, rates, action mode, noise).
+        render_mode: ``None``, ``"rgb_array"`` (headless tiny renderer) or
+            ``"human"`` (pybullet GUI mirror; offered only where a display exists).
+    """
+
+    metadata: dict[str, Any] = {"render_modes": render_modes(), "name": "cobot_v0",
+                                "is_parallelizable": True, "render_fps": 30}
+
+    def __init__(self, task: Task, render_mode: str | None = None) -> None:
+        if not isinstance(task, Task):
+            raise ValueError(f"task must be a Task, got {type(task).__name__}")
+        if render_mode not in (None, "rgb_array", "human"):  # human fails at render() headless
+            raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', "
+                             f"got {render_mode!r}")
+        self.task = task
+        self.config = task.config
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "name": f"{task.name}_v0",
+                         "render_fps": min(60, self.config.control_hz)}
+        self.possible_agents: list[str] = task.agents()
+        self.agents: list[str] = []
+        self.substeps = self.config.physics_hz // self.config.control_hz
+        self.control_dt = 1.0 / self.config.control_hz
+        self.max_steps = int(math.ceil(self.config.max_seconds * self.config.control_hz - 1e-9))
+        self.observation_slices: dict[str, slice] = dict(task.layout.slices)
+        obs_space: spaces.Space = spaces.Box(-OBS_BOUND, OBS_BOUND, (task.layout.size,),
+                                             np.float32)
+        c = self.config
+        if c.camera != "none":
+            shape = (c.camera_height, c.camera_width, 3 if c.camera == "rgb" else 1)
+            cam = (spaces.Box(0, 255, shape, np.uint8) if c.camera == "rgb"
+                   else spaces.Box(0.0, np.inf, shape, np.float32))
+            obs_space = spaces.Dict({"vector": obs_space, "camera": cam})
+        self._obs_spaces = {a: obs_space for a in self.possible_agents}
+        self._act_spaces = {a: spaces.Box(-1.0, 1.0, (6,), np.float32)
+                            for a in self.possible_agents}
+        self.state_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (task.state_size(),), np.float32)
+        self._np_random = np.random.default_rng()
+        self._world: ZeroGWorld | None = None
+        self._viewer: Any = None
+        self._trackers: list[Any] = []
+        model = task.model
+        self._wrench_scale = np.array([model.force_ball_radius] * 3
+                                      + [model.torque_ball_radius] * 3)
+        # sum_i 2 pi K2 |n_i|^3 with |n_i| = sqrt|u_i| n_max: the model's power at |u_i| = 1
+        self._power_coeff = model.rotor_power_proxy(np.ones(6)) / 6.0
+        self._init_episode_fields()
+
+    def _init_episode_fields(self) -> None:
+        self._step_count = 0
+        self._frame: Frame | None = None
+        self._last_obs: np.ndarray | None = None
+        self._failure_plan: tuple[int, int, float] | None = None
+        self._failure_active = False
+        self._episode_over = False
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Space:
+        """Flat float32 observation (named slices in :attr:`observation_slices`), or
+        ``Dict(vector, camera)`` with a camera."""
+        return self._obs_spaces[self._known(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        """``Box(-1, 1, (6,))``; meaning set by ``config.action_mode``."""
+        return self._act_spaces[self._known(agent)]
+
+    def _known(self, agent: str) -> str:
+        if agent not in self._obs_spaces:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    @property
+    def world(self) -> ZeroGWorld:
+        """The running world (after :meth:`reset`)."""
+        if self._world is None:
+            raise RuntimeError("the environment has no world yet: call reset() first")
+        return self._world
+
+    # ------------------------------------------------------------------- reset
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Start an episode; ``seed`` makes it bitwise reproducible (also across processes)."""
+        if seed is not None:
+            self._np_random = np.random.default_rng(seed)
+        episode_seed = int(self._np_random.integers(0, 2**62))
+        task_rng = np.random.default_rng([episode_seed, 1])
+        if self._world is not None:
+            self._world.close()
+        self._world = ZeroGWorld(self.config.world_config(episode_seed % (2**31)))
+        if self._viewer is not None:
+            self._viewer.invalidate()
+        self._init_episode_fields()
+        self.task.begin_episode()
+        self.task.reset(self._world, task_rng)
+        if len(self.task.robot_ids) != len(self.possible_agents):
+            raise RuntimeError(f"{type(self.task).__name__}.reset spawned "
+                               f"{len(self.task.robot_ids)} robots, expected "
+                               f"{len(self.possible_agents)}")
+        c = self.config
+        if c.rotor_failure_probability > 0 and task_rng.random() < c.rotor_failure_probability:
+            self._failure_plan = (int(task_rng.integers(self.task.n)), int(task_rng.integers(6)),
+                                  float(task_rng.uniform(0.0, c.max_seconds)))
+        if c.action_mode == "setpoint":
+            from agents.control.tracker import PoseTracker  # lazy: only this mode needs it
+
+            self._trackers = [PoseTracker(self.task.model) for _ in self.possible_agents]
+        self.agents = list(self.possible_agents)
+        self._frame = self._read_frame([], np.zeros(self.task.n))
+        obs = self._observe(self._frame)
+        infos = {a: {"time": 0.0, "success": False, "failure": "", "truncation_reason": ""}
+                 for a in self.agents}
+        return obs, infos
+
+    # -------------------------------------------------------------------- step
+    def step(self, actions: Mapping[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, float],
+                                                        dict[str, bool], dict[str, bool],
+                                                        dict[str, dict[str, Any]]]:
+        """Advance one control step (``physics_hz / control_hz`` physics steps)."""
+        if self._world is None:
+            raise RuntimeError("step() called before reset()")
+        if self._episode_over or not self.agents:
+            raise RuntimeError("step() called after the episode ended; call reset() first")
+        act = self._validate(actions)
+        world = self._world
+        reason = ""
+        try:
+            contacts, energy = self._simulate(world, act)
+            frame = self._read_frame(contacts, energy)
+            reason = self._blowup_reason(frame)
+        except FloatingPointError as exc:
+            reason = f"numerical_blowup: {exc}"
+        self._step_count += 1
+        n = self.task.n
+        if reason:
+            self._episode_over = True
+            obs = self._observe(None)
+            infos = {a: {"time": self._step_count * self.control_dt, "success": False,
+                         "failure": "", "truncation_reason": reason} for a in self.agents}
+            done = dict.fromkeys(self.agents, True)
+            out = (obs, dict.fromkeys(self.agents, 0.0), dict.fromkeys(self.agents, False), done,
+                   infos)
+            self.agents = []
+            return out
+        self._frame = frame
+        outcome = self.task.evaluate(world, frame)
+        terminated = outcome.success or outcome.failure is not None
+        truncated = not terminated and self._step_count >= self.max_steps
+        obs = self._observe(frame)
+        infos = self._infos(frame, outcome, "time_limit" if truncated else "")
+        rewards = {a: float(outcome.rewards[i]) for i, a in enumerate(self.possible_agents)
+                   if a in self.agents}
+        terms = dict.fromkeys(self.agents, bool(terminated))
+        truncs = dict.fromkeys(self.agents, bool(truncated))
+        if terminated or truncated:
+            self._episode_over = True
+            self.agents = []
+        assert len(outcome.rewards) == n
+        return obs, rewards, terms, truncs, infos
+
+    def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """Actions as an (n, 6) array in agent order, clipped to [-1, 1]; raises naming the
+        agent on a missing, unknown, misshaped or non-finite action."""
+        if isinstance(actions, Mapping) and len(actions) == len(self.agents):
+            try:  # fast path: every agent present, all well formed
+                arr = np.array([actions[a] for a in self.possible_agents], dtype=float)
+                if arr.shape == (self.task.n, 6) and np.isfinite(arr).all():
+                    return np.clip(arr, -1.0, 1.0)
+            except (KeyError, TypeError, ValueError):
+                pass
+        return self._validate_slow(actions)
+
+    def _validate_slow(self, actions: Mapping[str, Any]) -> np.ndarray:
+        if not isinstance(actions, Mapping):
+            raise ValueError(f"actions must be a dict agent -> action, got {type(actions).__name__}"
+                             f"; agents are {self.agents}")
+        unknown = sorted(set(actions) - set(self.agents), key=str)
+        if unknown:
+            raise ValueError(f"actions for unknown or finished agent(s) {unknown}; "
+                             f"live agents are {self.agents}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"missing actions for agent(s) {missing}; every live agent needs "
+                             f"one: {self.agents}")
+        out = np.zeros((self.task.n, 6))
+        for i, agent in enumerate(self.possible_agents):
+            try:
+                a = np.asarray(actions[agent], dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"action for agent {agent!r} must be 6 numbers, got "
+                                 f"{actions[agent]!r}") from None
+            if a.shape != (6,):
+                raise ValueError(f"action for agent {agent!r} has shape {a.shape}, "
+                                 f"expected (6,)")
+            if not np.all(np.isfinite(a)):
+                bad = int(np.argmax(~np.isfinite(a)))
+                raise ValueError(f"action for agent {agent!r} is not finite at index {bad}: "
+                                 f"{a[bad]}")
+            out[i] = np.clip(a, -1.0, 1.0)
+        return out
+
+    # ----------------------------------------------------------------- physics
+    def _commands(self, act: np.ndarray) -> np.ndarray:
+        if self.config.action_mode == "rotor":
+            return act.copy()
+        model = self.task.model
+        wrench = act * self._wrench_scale
+        u = wrench @ model.actuation_inverse.T  # exact inside the polytope
+        for i in np.flatnonzero(np.abs(u).max(axis=1) > 1.0):
+            u[i] = allocate(model, wrench[i]).u  # saturation-aware outside it
+        return u
+
+    def _power(self, u: np.ndarray) -> np.ndarray:
+        """Rotor power proxy of each robot (W): ``model.rotor_power_proxy`` vectorised."""
+        return self._power_coeff * np.sum(np.abs(u) ** 1.5, axis=-1)
+
+    def _apply_failure(self, u: np.ndarray, time: float) -> np.ndarray:
+        plan = self._failure_plan
+        if plan is not None and time >= plan[2]:
+            self._failure_active = True
+            u[plan[0], plan[1]] = self.config.rotor_failure_value
+        return u
+
+    def _simulate(self, world: ZeroGWorld, act: np.ndarray) -> tuple[list[Contact], np.ndarray]:
+        ids = self.task.robot_ids
+        merged: dict[tuple[str, int, int], list[float]] = {}
+        energy = np.zeros(self.task.n)
+        dt = world.dt
+        if self.config.action_mode != "setpoint":
+            u = self._apply_failure(self._commands(act), world.time)
+            for rid, ui in zip(ids, u, strict=True):
+                world.set_rotor_commands(rid, ui)
+            world.step(self.substeps)
+            _merge(merged, world.contacts())
+            energy += self._power(u) * self.control_dt
+        else:
+            refs = self._setpoint_references(act)
+            for _ in range(self.substeps):
+                u = np.array([tr.step(world.measure(rid), ref).u
+                              for tr, rid, ref in zip(self._trackers, ids, refs, strict=True)])
+                u = self._apply_failure(u, world.time)
+                for rid, ui in zip(ids, u, strict=True):
+                    world.set_rotor_commands(rid, ui)
+                world.step(1)
+                _merge(merged, world.contacts())
+                energy += self._power(u) * dt
+        contacts = [Contact(k, a, b, v[0], v[1]) for (k, a, b), v in sorted(merged.items())]
+        return contacts, energy
+
+    def _setpoint_references(self, act: np.ndarray) -> list[Any]:
+        from agents.control.reference import ReferenceSample
+
+        assert self._frame is not None
+        m = self._frame.measured
+        c = self.config
+        pos = m.position + act[:, :3] * c.setpoint_position_scale
+        quat = quat_mul(m.quaternion, quat_from_rotvec(act[:, 3:] * c.setpoint_angle_scale))
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        return [ReferenceSample(tuple(p.tolist()), quaternion=tuple(q.tolist()))
+                for p, q in zip(pos, quat, strict=True)]
+
+    def _read_frame(self, contacts: list[Contact], energy: np.ndarray) -> Frame:
+        world = self.world
+        ids = self.task.robot_ids
+        true = [world.robot_state(r) for r in ids]
+        noisy = world.config.sensor_noise.any
+        # world.measure(r) == noisy_state(world.body_state(r), ...): reuse the true read
+        noise = world.config.sensor_noise
+        meas = [noisy_state(s, noise, world.rng) for s in true] if noisy else true
+        robots = RobotArrays.stack(true)
+        return Frame(world.time, robots, RobotArrays.stack(meas) if noisy else robots,
+                     [world.load_state(i) for i in self.task.load_ids], contacts, energy,
+                     list(ids), list(self.task.load_ids))
+
+    def _blowup_reason(self, frame: Frame) -> str:
+        """Why the step is numerically broken ('' if it is not). Component-wise bounds: any
+        velocity component above MAX_SPEED, body rate above MAX_RATE, or a body outside the
+        station by MAX_ESCAPE (non-finite states already raise in the world)."""
+        r = frame.robots
+        pos, vel, rate = r.position, r.velocity, r.angular_velocity
+        if frame.loads:
+            pos = np.concatenate([pos, [s.position for s in frame.loads]])
+            vel = np.concatenate([vel, [s.linear_velocity for s in frame.loads]])
+            rate = np.concatenate([rate, [s.angular_velocity for s in frame.loads]])
+        v, w = float(np.abs(vel).max()), float(np.abs(rate).max())
+        if not (v == v and w == w):  # NaN
+            return "numerical_blowup: non-finite state"
+        if v > MAX_SPEED:
+            return f"numerical_blowup: speed above {MAX_SPEED} m/s"
+        if w > MAX_RATE:
+            return f"numerical_blowup: body rate above {MAX_RATE} rad/s"
+        lo, hi = pos.min(axis=0), pos.max(axis=0)
+        st = self.task.station.config
+        lim = st.half_width + MAX_ESCAPE
+        if lo[0] < -MAX_ESCAPE or hi[0] > st.length + MAX_ESCAPE or min(lo[1], lo[2]) < -lim \
+                or max(hi[1], hi[2]) > lim:
+            return "numerical_blowup: a body left the station"
+        return ""
+
+    # ------------------------------------------------------------ observation
+    def _observe(self, frame: Frame | None) -> dict[str, np.ndarray]:
+        if frame is None:  # blow-up: repeat the last finite observation
+            obs = self._last_obs if self._last_obs is not None else np.zeros(
+                (self.task.n, self.task.layout.size), np.float32)
+        else:
+            raw = self.task.observe(frame)
+            obs = np.clip(raw, -OBS_BOUND, OBS_BOUND).astype(np.float32)
+            if not np.isfinite(obs).all():  # never hand out NaN, whatever a task computed
+                obs = np.nan_to_num(obs, nan=0.0)
+            self._last_obs = obs
+        live = [(i, a) for i, a in enumerate(self.possible_agents) if a in self.agents]
+        if self.config.camera == "none":
+            return {a: obs[i].copy() for i, a in live}
+        return {a: {"vector": obs[i].copy(), "camera": self._camera_image(i, frame)}
+                for i, a in live}
+
+    def _camera_image(self, i: int, frame: Frame | None) -> np.ndarray:
+        """Robot ``i``'s camera (gripper side, optical axis body -Y)."""
+        c = self.config
+        if frame is None:  # blow-up: a blank image
+            space = self._obs_spaces[self.possible_agents[i]]["camera"]  # type: ignore[index]
+            return np.zeros(space.shape, space.dtype)
+        from cobot_envs.world import render as rd
+
+        model = self.task.model
+        r = frame.robots
+        eye = r.position[i] + r.rotation[i] @ model.gripper_point
+        rgb, depth = rd.body_camera(self.world.client, eye, r.rotation[i], model.gripper_axis,
+                                    (0.0, 0.0, 1.0), c.camera_width, c.camera_height,
+                                    c.camera_fov)
+        return rgb if c.camera == "rgb" else depth[:, :, None]
+
+    def _infos(self, frame: Frame, outcome: Outcome, truncation: str) -> dict[str, dict[str, Any]]:
+        safety = self.task.safety
+        shared: dict[str, Any] = {"time": frame.time, "success": bool(outcome.success),
+                                  "failure": outcome.failure or "",
+                                  "truncation_reason": truncation}
+        shared.update(safety.summary())
+        shared.update(outcome.metrics)
+        costs = outcome.costs
+        total = sum(costs.values()) if costs else np.zeros(self.task.n)
+        failed = self._failure_plan[0] if (self._failure_active and self._failure_plan) else -1
+        per = {name: arr.tolist() for name, arr in costs.items()}
+        total_l, coll, energy, step_e = (total.tolist(), safety.agent_collisions.tolist(),
+                                         safety.energy.tolist(), frame.energy.tolist())
+        infos = {}
+        for i, agent in enumerate(self.possible_agents):
+            if agent not in self.agents:
+                continue
+            info = dict(shared)
+            info["cost"] = total_l[i]
+            info["agent_collisions"] = coll[i]
+            info["agent_energy"] = energy[i]
+            info["energy_step"] = step_e[i]
+            info["rotor_failure"] = failed == i
+            for name, vals in per.items():
+                info[name] = vals[i]
+            infos[agent] = info
+        return infos
+
+    # ------------------------------------------------------------------ extras
+    def state(self) -> np.ndarray:
+        """Global state for centralised critics: every robot's and load's true state."""
+        if self._frame is None:
+            raise RuntimeError("state() called before reset()")
+        return np.clip(self.task.global_state(self._frame), -OBS_BOUND, OBS_BOUND).astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: a (H, W, 3) uint8 frame from a chase camera; ``human``: GUI."""
+        if self.render_mode is None:
+            return None
+        from cobot_envs.world import render as rd
+
+        world = self.world
+        if self.render_mode == "human":
+            if self._viewer is None:
+                self._viewer = rd.GuiViewer()
+            self._viewer.show(world.client)
+            return None
+        eye, target = self._camera()
+        return rd.render_rgb(world.client, self.config.render_width, self.config.render_height,
+                             eye=eye, target=target)
+
+    def _camera(self) -> tuple[list[float], list[float]]:
+        pts = [] if self._frame is None else list(self._frame.robots.position)
+        if self._frame is not None:
+            pts += [s.position for s in self._frame.loads]
+        target = np.mean(pts, axis=0) if pts else np.array([6.0, 0.0, 0.0])
+        st = self.task.station.config
+        eye = target + np.array([-2.2, 0.35, 0.55])
+        eye = np.clip(eye, [0.15, -st.half_width + 0.15, -st.half_width + 0.15],
+                      [st.length - 0.15, st.half_width - 0.15, st.half_width - 0.15])
+        return eye.tolist(), target.tolist()
+
+    def close(self) -> None:
+        """Release the pybullet clients (safe to call twice)."""
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+        self.agents = []
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle the configuration, task and RNG; a copy must be ``reset()`` before use."""
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_world", "_viewer",
+                                                                     "_trackers", "_frame")}
+        state["agents"] = []
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._world = None
+        self._viewer = None
+        self._trackers = []
+        self._init_episode_fields()
+
+    @property
+    def unwrapped(self) -> CobotParallelEnv:
+        """This environment."""
+        return self
+
+
+def _merge(acc: dict[tuple[str, int, int], list[float]], contacts: list[Contact]) -> None:
+    for c in contacts:
+        slot = acc.setdefault((c.kind, c.a, c.b), [0.0, 0.0])
+        slot[0] += c.impulse
+        slot[1] = max(slot[1], c.peak_force)

@@ -1,0 +1,274 @@
+"""Shared terms of the tasks with cargo: grasp geometry, the load detector, load observations.
+
+Grasp points sit at the centre of a box face; a robot grasps with its
+gripper point (``model.gripper_point``, body -Y) on the face, its gripper
+axis (body -Y) along the face's inward normal. ``standoff`` distances are
+measured between the gripper point and the grasp point along the outward
+normal (section 5's ``d``: D1 = 0.4 m, D2 = 0.1 m).
+
+The detector is a camera on the gripper side (optical axis body -Y): the
+load is seen when its centre is within ``camera_range`` and within
+``camera_fov`` (half angle) of the optical axis; a seen load's relative pose
+and twist come with Gaussian noise, an unseen one reads as zeros with
+``detected = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from cobot_envs.loads import CTB_PRESETS, LoadSpec
+from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.rotations import quat_to_matrix
+from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks.terms import RobotArrays
+from cobot_envs.validation import check_range
+
+#: Outward face normals of a box, box frame, in the order robots are assigned to them.
+FACES: dict[str, tuple[float, float, float]] = {
+    "+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
+    "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
+
+#: Blocks added by :func:`load_observation` (name, size, meaning).
+LOAD_BLOCKS: tuple[tuple[str, int, str], ...] = (
+    ("detected", 1, "1 when the load is seen (or attached), else 0 and the load blocks are 0"),
+    ("load_position", 3, "load box centre minus own position, body frame (m)"),
+    ("load_attitude", 6, "first two columns of R^T R_load (load attitude in the body frame)"),
+    ("load_velocity", 3, "load velocity minus own velocity, body frame (m/s)"),
+    ("load_angular_velocity", 3, "load angular velocity, body frame (rad/s)"),
+    ("grasp_point", 3, "own grasp point minus own gripper point, body frame (m)"),
+    ("grasp_normal", 3, "outward normal of own grasp face, body frame"),
+)
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Camera-based load detector.
+
+    Attributes:
+        camera_range: Largest detection distance, camera to load centre (m).
+        camera_fov: Half angle of the field of view (rad).
+        position_noise: Std of the relative position (m).
+        attitude_noise: Std of the relative attitude (rad, rotation vector).
+        velocity_noise: Std of the relative velocity (m/s) and of the rates (rad/s).
+    """
+
+    camera_range: float = 3.0
+    camera_fov: float = math.radians(45.0)
+    position_noise: float = 0.003
+    attitude_noise: float = 0.01
+    velocity_noise: float = 0.003
+
+    def __post_init__(self) -> None:
+        check_range("DetectorConfig.camera_range", self.camera_range, 0.1, 100.0)
+        check_range("DetectorConfig.camera_fov", self.camera_fov, 0.01, math.pi / 2)
+        for f in ("position_noise", "attitude_noise", "velocity_noise"):
+            check_range(f"DetectorConfig.{f}", getattr(self, f), 0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class FloatingLoad:
+    """A free-floating cargo box: size class, drift and tumble.
+
+    Attributes:
+        kind: CTB preset (mass and CoM are randomised around it, :func:`random_ctb`).
+        drift_speed: Drift speed (m/s); the paper's 0.03.
+        tumble_rate: Largest body rate (rad/s), uniform in [0, tumble_rate].
+    """
+
+    kind: str = "ctb_0.5"
+    drift_speed: float = 0.03
+    tumble_rate: float = math.radians(1.0)
+
+    def __post_init__(self) -> None:
+        if self.kind not in CTB_PRESETS:
+            raise ValueError(f"FloatingLoad.kind must be one of {sorted(CTB_PRESETS)}, "
+                             f"got {self.kind!r}")
+        check_range("FloatingLoad.drift_speed", self.drift_speed, 0.0, 0.2)
+        check_range("FloatingLoad.tumble_rate", self.tumble_rate, 0.0, 0.5)
+
+
+def grasp_point(spec: LoadSpec, face: str) -> tuple[np.ndarray, np.ndarray]:
+    """Grasp point (face centre) and outward normal of ``face``, box frame."""
+    n = np.asarray(FACES[face])
+    return n * np.asarray(spec.size) / 2.0, n
+
+
+def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None) -> np.ndarray:
+    """Rotation (world <- body) with body +Y along ``normal_world`` (gripper facing the face)."""
+    y = np.asarray(normal_world, dtype=float)
+    y = y / np.linalg.norm(y)
+    hint = np.array([0.0, 0.0, 1.0]) if up_hint is None else np.asarray(up_hint, dtype=float)
+    if abs(float(hint @ y)) > 0.9:
+        hint = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    z = hint - (hint @ y) * y
+    z /= np.linalg.norm(z)
+    return np.column_stack([np.cross(y, z), y, z])
+
+
+def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(rot).as_quat()
+    return q if q[3] >= 0 else -q
+
+
+def gripper_points(r: RobotArrays, model: CobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """World position and velocity of every robot's gripper point."""
+    g = np.asarray(model.gripper_point)
+    pos = r.position + r.rotation @ g
+    w_world = np.einsum("nij,nj->ni", r.rotation, r.angular_velocity)
+    vel = r.velocity + np.cross(w_world, pos - r.position)
+    return pos, vel
+
+
+def point_on_load(load: BodyState, point_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World position and velocity of a box-frame point of a load."""
+    rot = quat_to_matrix(load.quaternion)
+    arm = rot @ point_box
+    return load.position + arm, load.linear_velocity + np.cross(rot @ load.angular_velocity, arm)
+
+
+def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
+                 normals_box: np.ndarray, standoff: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per robot: distance gripper point -> (grasp point + standoff n), gripper-to-grasp
+    distance, relative speed of the two points, angle between gripper axis and -n."""
+    grip, grip_v = gripper_points(r, model)
+    rot = quat_to_matrix(load.quaternion)
+    err, dist, speed, angle = (np.zeros(r.n) for _ in range(4))
+    axis = r.rotation @ np.asarray(model.gripper_axis)
+    for i in range(r.n):
+        gp, gv = point_on_load(load, points_box[i])
+        n = rot @ normals_box[i]
+        err[i] = np.linalg.norm(grip[i] - (gp + standoff * n))
+        dist[i] = np.linalg.norm(grip[i] - gp)
+        speed[i] = np.linalg.norm(grip_v[i] - gv)
+        angle[i] = math.acos(max(-1.0, min(1.0, float(-(axis[i] @ n)))))
+    return err, dist, speed, angle
+
+
+def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
+            det: DetectorConfig) -> np.ndarray:
+    """Which robots' cameras see the load centre (range and field of view)."""
+    axis = r.rotation @ np.asarray(model.gripper_axis)
+    cam = r.position + r.rotation @ np.asarray(model.gripper_point)
+    rel = load_position[None, :] - cam
+    dist = np.linalg.norm(rel, axis=1)
+    cosang = np.einsum("ij,ij->i", rel, axis) / np.maximum(dist, 1e-9)
+    return (dist <= det.camera_range) & (cosang >= math.cos(det.camera_fov))
+
+
+def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
+                     normals_box: np.ndarray, seen: np.ndarray, det: DetectorConfig | None,
+                     rng: np.random.Generator) -> np.ndarray:
+    """The :data:`LOAD_BLOCKS` of every robot, shape (n, 22); noise from ``det`` (None: exact)."""
+    out = np.zeros((r.n, 22))
+    rot_l = quat_to_matrix(load.quaternion)
+    w_l = rot_l @ load.angular_velocity
+    g = np.asarray(model.gripper_point)
+    for i in np.flatnonzero(seen):
+        rt = r.rotation[i].T
+        rel_p = rt @ (load.position - r.position[i])
+        rel_r = rt @ rot_l
+        rel_v = rt @ (load.linear_velocity - r.velocity[i])
+        rate = rt @ w_l
+        if det is not None:
+            rel_p = rel_p + rng.normal(0.0, det.position_noise, 3)
+            if det.attitude_noise > 0:
+                from cobot_envs.tasks.terms import quat_from_rotvec
+
+                dq = quat_from_rotvec(rng.normal(0.0, det.attitude_noise, 3))[0]
+                rel_r = quat_to_matrix(dq) @ rel_r
+            rel_v = rel_v + rng.normal(0.0, det.velocity_noise, 3)
+            rate = rate + rng.normal(0.0, det.velocity_noise, 3)
+        gp = rel_p + rel_r @ points_box[i] - g
+        out[i] = np.concatenate([[1.0], rel_p, rel_r[:, 0], rel_r[:, 1], rel_v, rate, gp,
+                                 rel_r @ normals_box[i]])
+    return out
+
+
+# ================================================================ carried loads
+#: Blocks added by :func:`carried_observation` (name, size, meaning).
+CARRY_BLOCKS: tuple[tuple[str, int, str], ...] = (
+    ("load_position", 3, "load box centre, world frame (m)"),
+    ("load_velocity", 3, "load velocity, world frame (m/s)"),
+    ("load_attitude", 6, "first two columns of the load's rotation matrix (world <- box)"),
+    ("load_angular_velocity", 3, "load angular velocity, world frame (rad/s)"),
+    ("load_size", 3, "box edge lengths (m): the visible geometry (mass properties unknown)"),
+    ("grasp_offset", 3, "own position in the load's box frame (m)"),
+    ("attached", 1, "1 while this robot holds the load"),
+    ("attached_count", 1, "number of robots holding the load"),
+)
+
+#: Faces of the carrying formation, in robot order: fore and aft first, so a
+#: pair stays narrower than the hatch; then top and bottom.
+FORMATION_FACES: tuple[str, ...] = ("+x", "-x", "+z", "-z")
+
+
+def attach_formation(world: Any, model: CobotModel, load_id: int, spec: LoadSpec,
+                     position: np.ndarray, quaternion: np.ndarray, faces: Sequence[str],
+                     gap: float = 0.005) -> tuple[list[int], list[int], np.ndarray]:
+    """Spawn one robot per face, gripper on the face centre, and attach it.
+
+    Robots on the x faces have their body Z (thin axis) along the box's Y, so
+    the formation is as narrow as the box in Y.
+
+    Returns:
+        Robot ids, attachment ids and the grasp points (box frame, (n, 3)).
+    """
+    rot_l = quat_to_matrix(quaternion)
+    robots, attachments, points = [], [], []
+    for face in faces:
+        p_box, n_box = grasp_point(spec, face)
+        n = rot_l @ n_box
+        hint = rot_l @ (np.array([0.0, 1.0, 0.0]) if face[1] == "x" else np.array([1.0, 0, 0]))
+        rot = facing_rotation(n, hint)
+        centre = position + rot_l @ p_box + n * (model.radius + gap)
+        rid = world.add_robot(model, centre, matrix_quaternion(rot))
+        robots.append(rid)
+        attachments.append(world.attach(rid, load_id, robot_point=model.gripper_point,
+                                        load_point=p_box))
+        points.append(p_box)
+    return robots, attachments, np.array(points)
+
+
+def carried_observation(r: RobotArrays, load: BodyState, spec: LoadSpec, attached: np.ndarray,
+                        noise: tuple[float, float, float, float], rng: np.random.Generator
+                        ) -> np.ndarray:
+    """The :data:`CARRY_BLOCKS` of every robot, shape (n, 23).
+
+    The load's state is tracked by every robot (markers on the box) with the
+    same noise as its own state estimate (``noise`` = position, attitude,
+    velocity and rate std).
+    """
+    rot_l = quat_to_matrix(load.quaternion)
+    out = np.zeros((r.n, 23))
+    for i in range(r.n):
+        pos, rot, vel = load.position, rot_l, load.linear_velocity
+        rate = rot_l @ load.angular_velocity
+        if any(noise):
+            pos = pos + rng.normal(0.0, noise[0], 3)
+            if noise[1] > 0:
+                from cobot_envs.tasks.terms import quat_from_rotvec
+
+                rot = rot @ quat_to_matrix(quat_from_rotvec(rng.normal(0.0, noise[1], 3))[0])
+            vel = vel + rng.normal(0.0, noise[2], 3)
+            rate = rate + rng.normal(0.0, noise[3], 3)
+        offset = rot.T @ (r.position[i] - pos)
+        out[i] = np.concatenate([pos, vel, rot[:, 0], rot[:, 1], rate, spec.size, offset,
+                                 [float(attached[i]), float(attached.sum())]])
+    return out
+
+
+def carried_pose(carry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Load position (n, 3) and rotation (n, 3, 3) from :func:`carried_observation` rows."""
+    pos = carry[:, 0:3]
+    c1, c2 = carry[:, 6:9], carry[:, 9:12]
+    return pos, np.stack([c1, c2, np.cross(c1, c2)], axis=2)

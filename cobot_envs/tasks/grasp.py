@@ -1,0 +1,184 @@
+"""Grasp: from D2, attach to the load's grasp point within tolerances, without pushing it away."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cobot_envs.tasks import cargo, terms
+from cobot_envs.tasks.approach import check_types, spawn_load_with_robots
+from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.terms import ObsLayout
+from cobot_envs.validation import check_positive, check_range
+from cobot_envs.world.sim import ZeroGWorld
+
+
+@dataclass(frozen=True)
+class GraspConfig(TaskConfig):
+    """Grasp settings (plus every :class:`TaskConfig` field).
+
+    Attributes:
+        load: The floating load (as in ``approach``); dict accepted.
+        detector: Camera detector (as in ``approach``); dict accepted.
+        d2: Start standoff D2 between gripper point and grasp point (m).
+        start_error: Largest start offset from the D2 point (m).
+        start_angle: Largest attitude error from facing the face at start (rad).
+        attach_distance: The gripper closes when its point is this close to the grasp point (m).
+        attach_speed: ... and the relative speed of the two points is below this (m/s).
+        attach_angle: ... and the gripper axis is within this of the inward normal (rad).
+        max_contact_impulse: A robot-load contact impulse above this before the
+            grasp pushes the load away: failure (N s).
+        reach: Failure when the gripper point gets farther than this from the grasp point (m).
+        success_bonus, failure_penalty: Terminal rewards.
+    """
+
+    max_robots = 2
+    max_seconds: float = 20.0
+    load: cargo.FloatingLoad = field(default_factory=cargo.FloatingLoad)
+    detector: cargo.DetectorConfig = field(default_factory=cargo.DetectorConfig)
+    d2: float = 0.1
+    start_error: float = 0.01
+    start_angle: float = math.radians(3.0)
+    attach_distance: float = 0.02
+    attach_speed: float = 0.05
+    attach_angle: float = math.radians(10.0)
+    max_contact_impulse: float = 0.3
+    reach: float = 0.3
+    success_bonus: float = 10.0
+    failure_penalty: float = 5.0
+
+    def check(self) -> None:
+        """Positive tolerances, nested types."""
+        check_types(self)
+        for f in ("d2", "start_error", "attach_distance", "attach_speed", "attach_angle",
+                  "max_contact_impulse", "reach"):
+            check_positive(f"GraspConfig.{f}", getattr(self, f))
+        check_range("GraspConfig.start_angle", self.start_angle, 0.0, math.pi / 4)
+        if self.start_error >= self.d2:
+            raise ValueError(f"GraspConfig.start_error={self.start_error} must be below "
+                             f"d2={self.d2}")
+
+
+class GraspTask(Task):
+    """Close the last D2 (0.1 m) and attach to a drifting, tumbling load.
+
+    Same scene and observations as ``approach`` (the robots start at D2 in
+    front of their grasp faces, with small errors), plus an ``attached``
+    flag. The gripper closes by itself when the gripper point is within
+    ``attach_distance`` of the grasp point, the relative speed below
+    ``attach_speed`` and the gripper axis within ``attach_angle`` of the
+    face's inward normal. Touching the load first is allowed, but a contact
+    impulse above ``max_contact_impulse`` pushes the load away: failure.
+
+    ## Action Space
+    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint``).
+
+    ## Observation Space
+    The ``approach`` blocks (own state, detector, ``unseen_time``,
+    ``standoff`` = 0 here, ``neighbors``, ``time_left``) and ``attached``.
+
+    ## Rewards
+    Progress of the gripper-to-grasp-point distance (1 per metre), +1 when a
+    robot attaches, minus energy and contact-impulse penalties (10 per N s);
+    ``success_bonus`` / ``-failure_penalty`` at the end.
+
+    ## Starting State
+    Robots within ``start_error`` of their D2 points, within ``start_angle``
+    of facing the face, moving with the load.
+
+    ## Episode End
+    Success when every robot is attached. Failure: a contact impulse above
+    ``max_contact_impulse`` before the grasp, a robot-wall collision, or a
+    gripper farther than ``reach`` from its grasp point. Truncated at
+    ``max_seconds``.
+
+    ## Arguments
+    :class:`GraspConfig` fields.
+    """
+
+    name = "grasp"
+    config_class = GraspConfig
+    config: GraspConfig
+
+    def n_loads(self) -> int:
+        """One load."""
+        return 1
+
+    def observation_layout(self) -> ObsLayout:
+        """Approach blocks plus the attachment flag."""
+        k = min(self.config.k_neighbors, self.n - 1)
+        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.LOAD_BLOCKS) + [
+            ("unseen_time", 1, "seconds since the load was last seen (capped at 10)"),
+            ("standoff", 1, "target gripper-to-grasp-point distance (0: contact)"),
+            ("attached", 1, "1 once this robot's gripper holds the load"),
+            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
+            ("time_left", 1, "fraction of the episode time left")])
+
+    def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
+        """Robots at D2 in front of their faces."""
+        c = self.config
+        spawn_load_with_robots(self, world, rng, c.load,
+                               (c.d2 - c.start_error, c.d2 + c.start_error), c.start_error,
+                               c.start_angle)
+        self.rng = rng
+        self.detector = c.detector
+        self.attached = np.zeros(self.n, dtype=bool)
+        self.impulse_before = np.zeros(self.n)
+        self._prev: np.ndarray | None = None
+
+    def observe(self, frame: Frame) -> np.ndarray:
+        """See the class docstring's Observation Space."""
+        m, load = frame.measured, frame.loads[0]
+        seen = cargo.visible(m, self.model, load.position, self.detector) | self.attached
+        det = cargo.load_observation(m, self.model, load, self.points_box, self.normals_box, seen,
+                                     self.detector, self.rng)
+        k = min(self.config.k_neighbors, self.n - 1)
+        left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
+        return np.concatenate([terms.own_state(m, self.walls), det,
+                               np.where(seen, 0.0, 10.0)[:, None], np.zeros((self.n, 1)),
+                               self.attached[:, None].astype(float), terms.neighbours(m, k),
+                               left], axis=1)
+
+    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+        """Attach when within tolerances; detect pushes."""
+        c = self.config
+        costs = self.safety_costs(frame)
+        load = frame.loads[0]
+        _, dist, speed, angle = cargo.grasp_errors(frame.robots, self.model, load,
+                                                   self.points_box, self.normals_box, 0.0)
+        index = {wid: i for i, wid in enumerate(frame.robot_ids)}
+        step_impulse = np.zeros(self.n)
+        for ct in frame.contacts:
+            if ct.kind == "robot-load" and ct.a in index:
+                step_impulse[index[ct.a]] += ct.impulse
+        self.impulse_before += np.where(self.attached, 0.0, step_impulse)
+        newly = np.zeros(self.n)
+        for i in range(self.n):
+            if not self.attached[i] and dist[i] < c.attach_distance and \
+                    speed[i] < c.attach_speed and angle[i] < c.attach_angle:
+                world.attach(frame.robot_ids[i], self.load_ids[0],
+                             robot_point=self.model.gripper_point,
+                             load_point=self.points_box[i], max_gap=c.attach_distance + 0.01)
+                self.attached[i] = True
+                newly[i] = 1.0
+        success = bool(self.attached.all())
+        failure = None
+        if np.any(self.impulse_before > c.max_contact_impulse):
+            failure = "pushed the load away"
+        elif self.safety.collisions.get("robot-wall", 0):
+            failure = "robot-wall collision"
+        elif np.any(~self.attached & (dist > c.reach)):
+            failure = "load out of reach"
+        if self._prev is None:
+            self._prev = dist
+        rewards = (terms.progress(self._prev, dist) * ~self.attached + newly
+                   - 10.0 * step_impulse - c.energy_weight * frame.energy
+                   + (c.success_bonus if success else 0.0)
+                   - (c.failure_penalty if failure else 0.0))
+        self._prev = dist
+        metrics = {"grasp_distance": float(dist.max()), "relative_speed": float(speed.max()),
+                   "gripper_angle": float(angle.max()), "attached": float(self.attached.mean()),
+                   "contact_impulse_before_grasp": float(self.impulse_before.max())}
+        return Outcome(rewards, costs, success, failure, metrics)

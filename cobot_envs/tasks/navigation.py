@@ -1,0 +1,229 @@
+"""Navigation: N robots fly from random starts to assigned goal poses in the pickup area."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cobot_envs.tasks import terms
+from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.terms import ObsLayout
+from cobot_envs.validation import check_positive, check_range
+from cobot_envs.world.sim import ZeroGWorld
+
+REGIONS = ("logistics", "station", "both")
+
+
+@dataclass(frozen=True)
+class NavigationConfig(TaskConfig):
+    """Navigation settings (plus every :class:`TaskConfig` field).
+
+    Attributes:
+        region: Where starts and goals are drawn: ``logistics`` (the pickup area,
+            both), ``station`` (the station module, both) or ``both`` (starts in the
+            station module, goals in the pickup area: every robot crosses the hatch).
+        spacing: Minimum distance between any two starts and any two goals (m).
+        margin: Extra gap between a robot's bounding sphere and the walls at
+            spawn and goal (m).
+        max_attitude_angle: Start and goal attitudes are random rotations up to
+            this angle (rad).
+        goal_tolerance: Position tolerance at the goal (m).
+        attitude_tolerance: Attitude tolerance at the goal (rad).
+        speed_tolerance: Speed below which a robot counts as stopped (m/s).
+        terminate_on_collision: End the episode (failure) at the first collision.
+        success_bonus: Team reward when every robot is at its goal.
+        collision_penalty: Penalty per collision onset of a robot.
+        attitude_weight: Reward per radian of attitude-error progress (position
+            progress earns 1 per metre).
+    """
+
+    n_robots: int = 4
+    max_seconds: float = 40.0
+    region: str = "logistics"
+    spacing: float = 0.75
+    margin: float = 0.15
+    max_attitude_angle: float = math.pi / 2
+    goal_tolerance: float = 0.1
+    attitude_tolerance: float = math.radians(10.0)
+    speed_tolerance: float = 0.05
+    terminate_on_collision: bool = False
+    success_bonus: float = 10.0
+    collision_penalty: float = 5.0
+    attitude_weight: float = 0.2
+
+    def check(self) -> None:
+        """Region, tolerances and whether the region holds ``n_robots``."""
+        if self.region not in REGIONS:
+            raise ValueError(f"NavigationConfig.region must be one of {REGIONS}, "
+                             f"got {self.region!r}")
+        for f in ("goal_tolerance", "attitude_tolerance", "speed_tolerance"):
+            check_positive(f"NavigationConfig.{f}", getattr(self, f))
+        check_range("NavigationConfig.spacing", self.spacing, self.safe_separation, 5.0)
+        check_range("NavigationConfig.margin", self.margin, 0.0, 0.5)
+        check_range("NavigationConfig.max_attitude_angle", self.max_attitude_angle, 0.0, math.pi)
+        from cobot_envs.world.station import Station
+
+        station = Station()
+        for kind in ("start", "goal"):
+            lo, hi = spawn_box(station, self.region, kind, 0.225 + self.margin)
+            cap = terms.grid_capacity(lo, hi, self.spacing)
+            if self.n_robots > cap:
+                raise ValueError(f"NavigationConfig.n_robots={self.n_robots} is more than the "
+                                 f"{self.region!r} region holds at spacing {self.spacing} m "
+                                 f"({cap})")
+
+
+def spawn_box(station: object, region: str, kind: str, inset: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned box of the free space where starts / goals are drawn."""
+    c = station.config  # type: ignore[attr-defined]
+    half_bulkhead = c.wall_thickness / 2
+    module = region if region != "both" else ("station" if kind == "start" else "logistics")
+    if module == "logistics":
+        x0, x1 = c.hatch_x + half_bulkhead, c.length
+    else:
+        x0, x1 = 0.0, c.hatch_x - half_bulkhead
+    lo = np.array([x0 + inset, -c.half_width + inset, -c.half_width + inset])
+    hi = np.array([x1 - inset, c.half_width - inset, c.half_width - inset])
+    if module == "station":  # keep starts out of the hatch approach corridor
+        hi[0] = min(hi[0], c.hatch_x - 1.2)
+    return lo, hi
+
+
+class NavigationTask(Task):
+    """Fleet navigation to assigned goal poses with safe separation and wall clearance.
+
+    N robots (default 4, up to 16) start at rest at random, well separated
+    poses and must reach their own goal pose (position and attitude) in the
+    pickup area (the logistics module) and stop there, keeping a safe
+    separation (default 0.6 m centre to centre) from each other and a
+    clearance to the walls. Collisions are counted (contact onsets).
+
+    ## Action Space
+    ``Box(-1, 1, (6,), float32)`` per robot; meaning set by ``action_mode``
+    (``rotor`` / ``wrench`` / ``setpoint``, see :mod:`cobot_envs.envs.parallel`).
+
+    ## Observation Space
+    ``Box(-1e3, 1e3, (19 + 11 + 7 k + 1,), float32)`` per robot (entries clipped),
+    named slices in ``env.observation_slices``: ``position, velocity, attitude (6),
+    angular_velocity, wall (4)`` (own state estimate), ``goal_position``
+    (goal minus position, world), ``goal_attitude`` (rotation vector to the
+    goal attitude, body frame), ``waypoint`` (next route point minus
+    position: the hatch when the goal is across it), ``goal_speed`` (speed
+    and distance), ``neighbors`` (``k = min(k_neighbors, n - 1)`` nearest
+    robots: relative position, relative velocity, valid flag),
+    ``time_left`` (fraction of the episode left).
+
+    ## Rewards
+    Per robot: ``progress`` of the goal distance (1 per metre) and of the
+    attitude error (``attitude_weight``, 0.2 per radian), minus ``energy_weight`` per joule,
+    minus ``collision_penalty`` per collision onset, minus a separation
+    hinge ``(1 - d / safe_separation)^2`` and a wall hinge; plus
+    ``success_bonus`` to everyone when all robots are at their goals.
+    ``info['cost']`` counts collisions, separation and clearance violations.
+
+    ## Starting State
+    Robots at rest at random positions ``spacing`` apart in the start region,
+    random attitudes within ``max_attitude_angle``; goals likewise.
+
+    ## Episode End
+    Terminated when every robot is within ``goal_tolerance``,
+    ``attitude_tolerance`` and ``speed_tolerance`` of its goal (success) or,
+    with ``terminate_on_collision``, at the first collision (failure).
+    Truncated at ``max_seconds`` or by the numerical guard.
+
+    ## Arguments
+    :class:`NavigationConfig` fields, e.g. ``n_robots=4, region='both',
+    action_mode='setpoint', position_noise=0.005``.
+    """
+
+    name = "navigation"
+    config_class = NavigationConfig
+    config: NavigationConfig
+
+    def observation_layout(self) -> ObsLayout:
+        """Own state, goal, route, neighbours, time."""
+        k = min(self.config.k_neighbors, self.n - 1)
+        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + [
+            ("goal_position", 3, "goal minus own position, world frame (m)"),
+            ("goal_attitude", 3, "rotation vector from own to goal attitude, body frame (rad)"),
+            ("waypoint", 3, "next route waypoint minus own position, world frame (m)"),
+            ("goal_speed", 2, "own speed (m/s) and distance to goal (m)"),
+            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
+            ("time_left", 1, "fraction of the episode time left"),
+        ])
+
+    def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
+        """Random separated starts and goals, random attitudes, robots at rest."""
+        c = self.config
+        inset = self.model.radius + c.margin
+        lo, hi = spawn_box(self.station, c.region, "start", inset)
+        starts = terms.sample_separated(rng, self.n, lo, hi, c.spacing)
+        lo, hi = spawn_box(self.station, c.region, "goal", inset)
+        self.goal_position = terms.sample_separated(rng, self.n, lo, hi, c.spacing)
+        self.goal_quaternion = np.array([terms.random_quaternion(rng, c.max_attitude_angle)
+                                         for _ in range(self.n)])
+        for p in starts:
+            q = terms.random_quaternion(rng, c.max_attitude_angle)
+            self.robot_ids.append(world.add_robot(self.model, p, q))
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        self.success_time = -1.0
+
+    def _rotvec(self, r: terms.RobotArrays) -> np.ndarray:
+        return r.cached("goal_rotvec",  # type: ignore[no-any-return]
+                        lambda: terms.rotvec_between(r.quaternion, self.goal_quaternion))
+
+    def _errors(self, r: terms.RobotArrays) -> tuple[np.ndarray, np.ndarray]:
+        dist = np.linalg.norm(self.goal_position - r.position, axis=1)
+        angle = np.linalg.norm(self._rotvec(r), axis=1)
+        return dist, angle
+
+    def observe(self, frame: Frame) -> np.ndarray:
+        """See the class docstring's Observation Space."""
+        m = frame.measured
+        k = min(self.config.k_neighbors, self.n - 1)
+        rel = self.goal_position - m.position
+        way = terms.route_waypoints(m.position, self.goal_position, self.station) - m.position
+        speed = np.linalg.norm(m.velocity, axis=1)
+        left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
+        return np.concatenate([
+            terms.own_state(m, self.walls), rel,
+            self._rotvec(m), way,
+            np.stack([speed, np.linalg.norm(rel, axis=1)], axis=1),
+            terms.neighbours(m, k), left], axis=1)
+
+    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+        """Progress rewards, safety penalties, team success."""
+        c = self.config
+        r = frame.robots
+        costs = self.safety_costs(frame)
+        dist, angle = self._errors(r)
+        if self._prev is None:
+            self._prev = (dist, angle)
+        speed = np.linalg.norm(r.velocity, axis=1)
+        at_goal = (dist < c.goal_tolerance) & (angle < c.attitude_tolerance) & \
+            (speed < c.speed_tolerance)
+        success = bool(at_goal.all())
+        sep = r.nearest_distance()
+        clear = r.walls(self.walls)[1]
+        rewards = (terms.progress(self._prev[0], dist)
+                   + c.attitude_weight * terms.progress(self._prev[1], angle)
+                   - c.energy_weight * frame.energy
+                   - c.collision_penalty * costs["cost_collision"]
+                   - 0.1 * terms.smooth_hinge(sep, c.safe_separation)
+                   - 0.1 * terms.smooth_hinge(clear - self.model.radius, 2 * c.wall_clearance))
+        if success:
+            rewards = rewards + c.success_bonus
+            self.success_time = frame.time
+        self._prev = (dist, angle)
+        failure = None
+        if c.terminate_on_collision and self.safety.robot_collisions > 0:
+            failure = "collision"
+        dl = dist.tolist()
+        metrics = {"distance_to_goal": sum(dl) / self.n, "max_distance_to_goal": max(dl),
+                   "attitude_error": sum(angle.tolist()) / self.n,
+                   "at_goal": sum(at_goal.tolist()) / self.n,
+                   "time_to_goal": float(self.success_time)}
+        return Outcome(rewards, costs, success, failure, metrics)

@@ -1,0 +1,480 @@
+"""Shared building blocks of the tasks: observation pieces, geometry, rewards, safety.
+
+Everything here is a small function or a small class that a task composes;
+no task-specific logic. Frames: *world* is the station frame of
+:mod:`cobot_envs.world.station`; *body* is a robot's body frame (CoM, Fig. 4).
+Arrays are stacked over robots in agent order (first axis ``n``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cobot_envs.robots.state import BodyState
+from cobot_envs.world.station import Station
+
+# =============================================================== observation layout
+
+
+class ObsLayout:
+    """An ordered list of named observation blocks: ``name -> slice`` of a flat vector.
+
+    Consumers (policies, wrappers) index observations only through
+    :attr:`slices` (no magic indices); :meth:`table` renders the docstring table.
+    """
+
+    def __init__(self, blocks: Sequence[tuple[str, int, str]]) -> None:
+        self.blocks = tuple((str(n), int(s), str(d)) for n, s, d in blocks)
+        names = [b[0] for b in self.blocks]
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate observation block names: {names}")
+        self.slices: dict[str, slice] = {}
+        start = 0
+        for name, size, _ in self.blocks:
+            self.slices[name] = slice(start, start + size)
+            start += size
+        self.size = start
+
+    def split(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """The named views of one observation vector (or a batch, last axis)."""
+        return {name: obs[..., sl] for name, sl in self.slices.items()}
+
+    def table(self) -> str:
+        """A Markdown table of the blocks (for docs)."""
+        rows = ["| slice | name | size | meaning |", "|---|---|---|---|"]
+        for name, size, doc in self.blocks:
+            sl = self.slices[name]
+            rows.append(f"| {sl.start}:{sl.stop} | {name} | {size} | {doc} |")
+        return "\n".join(rows)
+
+
+#: The robot's own state, first block of every task's observation.
+OWN_STATE_BLOCKS: tuple[tuple[str, int, str], ...] = (
+    ("position", 3, "own position, world frame (m)"),
+    ("velocity", 3, "own linear velocity, world frame (m/s)"),
+    ("attitude", 6, "first two columns of own rotation matrix R (world <- body)"),
+    ("angular_velocity", 3, "own body rates (rad/s)"),
+    ("wall", 4, "vector to the nearest wall point, world frame (m), and its distance"),
+)
+
+
+# ====================================================================== state arrays
+
+
+@dataclass
+class RobotArrays:
+    """States of ``n`` robots stacked in agent order, with per-frame cached derived values."""
+
+    position: np.ndarray  # (n, 3)
+    quaternion: np.ndarray  # (n, 4) xyzw
+    rotation: np.ndarray  # (n, 3, 3) world <- body
+    velocity: np.ndarray  # (n, 3) world
+    angular_velocity: np.ndarray  # (n, 3) body
+    cache: dict[str, object] = field(default_factory=dict, repr=False)
+
+    @staticmethod
+    def stack(states: Sequence[BodyState]) -> RobotArrays:
+        """Stack :class:`BodyState` objects (rotation with the fast helper)."""
+        if not states:
+            z = np.zeros((0, 3))
+            return RobotArrays(z, np.zeros((0, 4)), np.zeros((0, 3, 3)), z.copy(), z.copy())
+        x = np.array([(*s.position, *s.quaternion, *s.linear_velocity, *s.angular_velocity)
+                      for s in states])
+        quat = x[:, 3:7]
+        return RobotArrays(x[:, 0:3], quat, quat_to_matrices(quat), x[:, 7:10], x[:, 10:13])
+
+    def state(self, i: int) -> BodyState:
+        """Robot ``i`` as a :class:`BodyState`."""
+        return BodyState(self.position[i], self.quaternion[i], self.velocity[i],
+                         self.angular_velocity[i])
+
+    @property
+    def n(self) -> int:
+        """Number of robots."""
+        return int(self.position.shape[0])
+
+    def cached(self, key: str, fn: Callable[[], Any]) -> Any:
+        """``fn()`` computed once per frame under ``key``."""
+        if key not in self.cache:
+            self.cache[key] = fn()
+        return self.cache[key]
+
+    def walls(self, geometry: WallGeometry) -> tuple[np.ndarray, np.ndarray]:
+        """Cached :meth:`WallGeometry.nearest` of the positions."""
+        if "walls" not in self.cache:
+            self.cache["walls"] = geometry.nearest(self.position)
+        return self.cache["walls"]  # type: ignore[return-value]
+
+    def distances(self) -> np.ndarray:
+        """Cached (n, n) centre distances, inf on the diagonal."""
+        if "dist" not in self.cache:
+            rel = self.position[None, :, :] - self.position[:, None, :]
+            d = np.sqrt(np.einsum("ijk,ijk->ij", rel, rel))
+            np.fill_diagonal(d, np.inf)
+            self.cache["rel"], self.cache["dist"] = rel, d
+        return self.cache["dist"]  # type: ignore[return-value]
+
+    def nearest_distance(self, exempt: np.ndarray | None = None) -> np.ndarray:
+        """Distance of each robot to its nearest neighbour (inf when alone), ignoring the
+        pairs marked in the (n, n) boolean ``exempt`` (e.g. robots holding one load)."""
+        if self.n < 2:
+            return np.full(self.n, np.inf)
+        d = self.distances()
+        if exempt is not None and exempt.any():
+            d = np.where(exempt, np.inf, d)
+        return d.min(axis=1)
+
+
+def quat_to_matrices(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) of unit quaternions (n, 4) xyzw."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return np.stack([1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+                     2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+                     2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)], axis=1).reshape(-1, 3, 3)
+
+
+def own_state(r: RobotArrays, walls: WallGeometry) -> np.ndarray:
+    """The :data:`OWN_STATE_BLOCKS` of every robot, shape (n, 19)."""
+    vec, dist = r.walls(walls)
+    att = r.rotation[:, :, :2].transpose(0, 2, 1).reshape(r.n, 6)
+    return np.concatenate([r.position, r.velocity, att, r.angular_velocity, vec,
+                           dist[:, None]], axis=1)
+
+
+# ============================================================================ geometry
+
+
+def _hamilton_tensor() -> np.ndarray:
+    """T with ``(a * b)_i = T_ijk a_j b_k`` for (x, y, z, w) quaternions."""
+    t = np.zeros((4, 4, 4))
+    basis = np.eye(4)
+    for j in range(4):
+        for k in range(4):
+            ax, ay, az, aw = basis[j]
+            bx, by, bz, bw = basis[k]
+            t[:, j, k] = (aw * bx + ax * bw + ay * bz - az * by,
+                          aw * by - ax * bz + ay * bw + az * bx,
+                          aw * bz + ax * by - ay * bx + az * bw,
+                          aw * bw - ax * bx - ay * by - az * bz)
+    return t
+
+
+_HAMILTON = _hamilton_tensor()
+_CONJ = np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a * b of (x, y, z, w) quaternions; batched."""
+    return np.einsum("ijk,nj,nk->ni", _HAMILTON, np.atleast_2d(a), np.atleast_2d(b))
+
+
+def rotvec_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
+    """Rotation vector (body frame of ``q``) taking attitude ``q`` to ``q_goal``; batched."""
+    e = quat_mul(np.atleast_2d(q) * _CONJ, q_goal)
+    e *= np.where(e[:, 3:] < 0.0, -1.0, 1.0)
+    v = e[:, :3]
+    s = np.sqrt(np.einsum("ij,ij->i", v, v))
+    angle = 2.0 * np.arctan2(s, e[:, 3])
+    return v * np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)[:, None]
+
+
+def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a rotation vector; batched over the first axis."""
+    v = np.atleast_2d(v)
+    angle = np.linalg.norm(v, axis=1)
+    half = 0.5 * angle
+    k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-12), 0.5)
+    return np.concatenate([v * k[:, None], np.cos(half)[:, None]], axis=1)
+
+
+def random_quaternion(rng: np.random.Generator, max_angle: float) -> np.ndarray:
+    """A rotation of uniform random axis and angle in [0, max_angle]."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    return quat_from_rotvec(axis * rng.uniform(0.0, max_angle))[0]
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    """``v / |v|`` (zero stays zero)."""
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-12 else np.zeros_like(v)
+
+
+class WallGeometry:
+    """Vectorised signed distances to the station's wall boxes (from :class:`Station`)."""
+
+    def __init__(self, station: Station) -> None:
+        self.station = station
+        self.centers = np.array([b.center for b in station.boxes], dtype=float)
+        self.half = np.array([b.half_extents for b in station.boxes], dtype=float)
+        self.lo, self.hi = self.centers - self.half, self.centers + self.half
+
+    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each point: vector to the nearest wall surface point and its signed distance."""
+        p = np.atleast_2d(points)
+        if p.shape[0] == 0:
+            return np.zeros((0, 3)), np.zeros(0)
+        q = np.abs(p[:, None, :] - self.centers[None]) - self.half[None]
+        pos = np.maximum(q, 0.0)
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", pos, pos)) + np.minimum(q.max(axis=2), 0.0)
+        k = dist.argmin(axis=1)
+        closest = np.minimum(np.maximum(p, self.lo[k]), self.hi[k])
+        return closest - p, dist[np.arange(p.shape[0]), k]
+
+    def clearance(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance of each point to the nearest wall box (< 0 inside one)."""
+        return self.nearest(points)[1]
+
+
+def route_waypoint(position: np.ndarray, goal: np.ndarray, station: Station,
+                   margin: float = 0.7, clear_length: float = 0.3,
+                   lateral_tol: float = 0.08) -> np.ndarray:
+    """Next waypoint towards ``goal`` through the hatch when the goal is across it.
+
+    From the wrong side of the bulkhead, farther than ``margin`` from it: the
+    entry point (on the module axis, just inside ``margin`` of the bulkhead). Within
+    ``margin``: straight through along the axis to ``clear_length`` past the
+    bulkhead once within ``lateral_tol`` of the axis (else back to the entry
+    point to line up). On the goal side, closer than ``clear_length`` and in
+    line with the opening: straight on, so the whole body (half length
+    ``clear_length``) clears the bulkhead before turning. Otherwise the goal.
+    """
+    c = station.config
+    hx = c.hatch_x
+    p, g = np.asarray(position, dtype=float), np.asarray(goal, dtype=float)
+    side = 1.0 if g[0] > hx else -1.0
+    gap = (p[0] - hx) * side  # > 0 on the goal side
+    if gap >= 0.0:
+        in_opening = abs(p[1]) < c.hatch_width / 2 and abs(p[2]) < c.hatch_height / 2
+        if gap < clear_length and in_opening:  # aim past the line so it is crossed
+            return np.array([hx + side * (clear_length + 0.25), p[1], p[2]])
+        return g.copy()
+    if -gap < margin and math.hypot(p[1], p[2]) < lateral_tol:
+        return np.array([hx + side * (clear_length + 0.25), 0.0, 0.0])
+    return np.array([hx - side * (margin - 0.15), 0.0, 0.0])  # just inside: it switches
+
+
+def route_waypoints(positions: np.ndarray, goals: np.ndarray, station: Station,
+                    margin: float = 0.7, clear_length: float = 0.3,
+                    lateral_tol: float = 0.08) -> np.ndarray:
+    """:func:`route_waypoint` of each row (vectorised when nobody is near the hatch)."""
+    hx = station.config.hatch_x
+    special = ((positions[:, 0] > hx) != (goals[:, 0] > hx)) | \
+        (np.abs(positions[:, 0] - hx) < clear_length)
+    out = goals.copy()
+    for i in np.flatnonzero(special):
+        out[i] = route_waypoint(positions[i], goals[i], station, margin, clear_length,
+                                lateral_tol)
+    return out
+
+
+def in_hatch_corridor(points: np.ndarray, station: Station, half_length: float = 0.9
+                      ) -> np.ndarray:
+    """True for points within ``half_length`` of the bulkhead along X."""
+    p = np.atleast_2d(points)
+    return np.abs(p[:, 0] - station.config.hatch_x) < half_length
+
+
+def neighbours(r: RobotArrays, k: int) -> np.ndarray:
+    """``k`` nearest other robots of each robot: [rel position (3), rel velocity (3),
+    valid (1)] each, world frame, nearest first; zero-padded. Shape (n, 7 k)."""
+    n = r.n
+    if k == 0 or n < 2:
+        return np.zeros((n, 7 * k))
+    dist = r.distances()
+    rel = r.cache["rel"]
+    m = min(k, n - 1)
+    order = np.argsort(dist, axis=1, kind="stable")[:, :m]
+    rows = np.arange(n)[:, None]
+    block = np.concatenate([rel[rows, order], r.velocity[order] - r.velocity[:, None, :],
+                            np.ones((n, m, 1))], axis=2)  # (n, m, 7)
+    out = block.reshape(n, 7 * m)
+    if m < k:
+        out = np.concatenate([out, np.zeros((n, 7 * (k - m)))], axis=1)
+    return out
+
+
+def min_pairwise_distance(points: np.ndarray) -> np.ndarray:
+    """For each point the distance to the nearest other one (inf when alone)."""
+    p = np.atleast_2d(points)
+    if p.shape[0] < 2:
+        return np.full(p.shape[0], np.inf)
+    d = np.linalg.norm(p[None] - p[:, None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    return d.min(axis=1)
+
+
+def sample_separated(rng: np.random.Generator, n: int, low: np.ndarray, high: np.ndarray,
+                     spacing: float, tries: int = 400) -> np.ndarray:
+    """``n`` random points in the box [low, high], pairwise at least ``spacing`` apart.
+
+    Uniform rejection sampling first; when the box is crowded (it gives up
+    after ``tries`` rejections) the points are drawn instead from the cubic
+    lattice of pitch ``spacing`` (the one :func:`grid_capacity` counts),
+    shuffled, with a random offset. Raises if the lattice cannot hold them.
+    """
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    pts: list[np.ndarray] = []
+    misses = 0
+    while len(pts) < n and misses < tries:
+        c = rng.uniform(low, high)
+        if all(float(np.linalg.norm(c - q)) >= spacing for q in pts):
+            pts.append(c)
+        else:
+            misses += 1
+    if len(pts) == n:
+        return np.array(pts)
+    span = np.maximum(high - low, 0.0)
+    counts = np.floor(span / spacing + 1e-9).astype(int) + 1
+    if int(np.prod(counts)) < n:
+        raise ValueError(f"could not place {n} points {spacing} m apart in the box "
+                         f"{np.round(low, 2).tolist()}..{np.round(high, 2).tolist()}")
+    slack = span - (counts - 1) * spacing
+    origin = low + rng.uniform(0.0, 1.0, 3) * slack
+    grid = np.stack(np.meshgrid(*[np.arange(k) for k in counts], indexing="ij"), axis=-1)
+    lattice = origin + grid.reshape(-1, 3) * spacing
+    return lattice[rng.permutation(len(lattice))[:n]]
+
+
+def grid_capacity(low: np.ndarray, high: np.ndarray, spacing: float) -> int:
+    """Points of a cubic grid of pitch ``spacing`` that fit the box (a packing bound)."""
+    span = np.maximum(np.asarray(high) - np.asarray(low), 0.0)
+    return int(np.prod(np.floor(span / spacing + 1e-9) + 1))
+
+
+# ============================================================================= rewards
+
+
+def progress(prev: np.ndarray, now: np.ndarray) -> np.ndarray:
+    """Potential-based shaping term ``prev - now`` (positive when a distance shrinks)."""
+    return np.asarray(prev, dtype=float) - np.asarray(now, dtype=float)
+
+
+def smooth_hinge(x: np.ndarray, threshold: float) -> np.ndarray:
+    """``max(0, 1 - x / threshold)^2``: 0 beyond ``threshold``, 1 at 0 (penalty shape)."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 0 or x.min() >= threshold:
+        return np.zeros(x.shape)
+    return np.square(np.maximum(0.0, 1.0 - x / threshold))
+
+
+# ======================================================================== safety stats
+
+
+@dataclass
+class SafetyMonitor:
+    """Episode safety and effort metrics of a fleet (the evaluator's columns).
+
+    Collisions are contact *onsets* per body pair (a pair touching over several
+    control steps counts once). Separation is centre to centre between robots;
+    wall gap is the robot's bounding sphere to the nearest wall surface.
+
+    Attributes:
+        n: Number of robots.
+        safe_separation: Minimum centre-to-centre distance (m).
+        wall_clearance: Minimum bounding-sphere gap to walls (m).
+        robot_radius: Bounding radius of a robot (m).
+    """
+
+    n: int
+    safe_separation: float
+    wall_clearance: float
+    robot_radius: float
+    min_separation: float = math.inf
+    min_wall_gap: float = math.inf
+    collisions: dict[str, int] = field(default_factory=dict)
+    impulse: dict[str, float] = field(default_factory=dict)
+    peak_impulse: dict[str, float] = field(default_factory=dict)
+    agent_collisions: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    energy: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    separation_violation_steps: int = 0
+    exempt: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
+    _touching: set[tuple[int, int]] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        self.agent_collisions = np.zeros(self.n, dtype=int)
+        self.energy = np.zeros(self.n)
+        self.exempt = np.zeros((self.n, self.n), dtype=bool)
+
+    def exempt_group(self, members: Sequence[int], exempt: bool = True) -> None:
+        """Exclude (or include again) the pairs within ``members`` from the separation
+        check: robots rigidly holding the same load are meant to be close."""
+        for i in members:
+            for j in members:
+                if i != j:
+                    self.exempt[i, j] = exempt
+
+    def update(self, robots: RobotArrays, walls: WallGeometry, contacts: Sequence[Any],
+               robot_index: dict[int, int], energy: np.ndarray) -> dict[str, np.ndarray]:
+        """Fold in one control step; returns per-robot step costs (0/1 indicators).
+
+        Args:
+            robots: True robot states.
+            walls: Wall geometry for the clearance.
+            contacts: ``Contact`` records accumulated over the step.
+            robot_index: World robot id -> agent index.
+            energy: Energy used by each robot over the step (J).
+        """
+        self.energy += energy
+        sep = robots.nearest_distance(self.exempt)
+        smin = float(sep.min()) if self.n > 1 else math.inf
+        if smin < self.min_separation:
+            self.min_separation = smin
+        gap = robots.walls(walls)[1] - self.robot_radius
+        gmin = float(gap.min())
+        if gmin < self.min_wall_gap:
+            self.min_wall_gap = gmin
+        collision = np.zeros(self.n)
+        touching: set[tuple[int, int]] = set()
+        for c in contacts:
+            kind, pair, imp = c.kind, (c.a, c.b), c.impulse
+            touching.add(pair)
+            self.impulse[kind] = self.impulse.get(kind, 0.0) + imp
+            self.peak_impulse[kind] = max(self.peak_impulse.get(kind, 0.0), imp)
+            if pair not in self._touching:
+                self.collisions[kind] = self.collisions.get(kind, 0) + 1
+                for wid in pair:
+                    i = robot_index.get(wid)
+                    if i is not None:
+                        collision[i] = 1.0
+                        self.agent_collisions[i] += 1
+        self._touching = touching
+        zeros = np.zeros(self.n)
+        return {"cost_collision": collision,
+                "cost_separation": zeros if smin >= self.safe_separation else
+                (sep < self.safe_separation).astype(float),
+                "cost_clearance": zeros if gmin >= self.wall_clearance else
+                (gap < self.wall_clearance).astype(float)}
+
+    @property
+    def robot_collisions(self) -> int:
+        """Robot-robot plus robot-wall collision onsets so far."""
+        return self.collisions.get("robot-robot", 0) + self.collisions.get("robot-wall", 0)
+
+    def summary(self) -> dict[str, float]:
+        """Episode metrics (JSON-ready floats)."""
+        out = {"min_separation": _finite(self.min_separation),
+               "min_wall_gap": _finite(self.min_wall_gap),
+               "collisions": float(sum(self.collisions.get(k, 0) for k in
+                                       ("robot-robot", "robot-wall", "load-wall", "load-load",
+                                        "robot-load"))),
+               "robot_collisions": float(self.collisions.get("robot-robot", 0)
+                                         + self.collisions.get("robot-wall", 0)),
+               "energy": float(self.energy.sum())}
+        for kind in ("robot-robot", "robot-wall", "robot-load", "load-wall", "load-load"):
+            key = kind.replace("-", "_")
+            out[f"impulse_{key}"] = float(self.impulse.get(kind, 0.0))
+            out[f"peak_impulse_{key}"] = float(self.peak_impulse.get(kind, 0.0))
+        return out
+
+
+def _finite(x: float, cap: float = 1e3) -> float:
+    """JSON-friendly: inf (no neighbour) becomes ``cap``."""
+    return float(x) if math.isfinite(x) else cap

@@ -1,0 +1,214 @@
+"""Transport: 1-4 robots attached to a load of unknown mass properties bring it to a target pose."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from cobot_envs.loads import CTB_PRESETS, random_ctb
+from cobot_envs.tasks import cargo, terms
+from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.terms import ObsLayout
+from cobot_envs.validation import check_positive, check_range
+from cobot_envs.world.sim import ZeroGWorld
+
+ROUTES = ("auto", "hatch", "module")
+
+#: Formation half length along the module axis used for the hatch corridor (m).
+CLEAR_LENGTH = 0.85
+
+
+@dataclass(frozen=True)
+class TransportConfig(TaskConfig):
+    """Transport settings (plus every :class:`TaskConfig` field).
+
+    Attributes:
+        load_kind: CTB preset; mass, CoM offset and inertia are randomised around
+            it (``random_ctb``) and not observed.
+        route: ``hatch``: from the logistics module through the hatch to the station
+            module; ``module``: within the station module; ``auto``: ``hatch`` when
+            the formation fits the hatch (1-2 robots), else ``module``.
+        goal_tolerance, attitude_tolerance: Target pose tolerances (m, rad).
+        speed_tolerance, rate_tolerance: The load must be nearly at rest (m/s, rad/s).
+        max_goal_yaw: Target attitude: a random rotation about Z up to this (rad).
+        hold_seconds: The target conditions must hold this long (s).
+        success_bonus, failure_penalty: Terminal rewards.
+    """
+
+    n_robots: int = 2
+    max_robots = 4
+    max_seconds: float = 120.0
+    load_kind: str = "ctb_1.0"
+    route: str = "auto"
+    goal_tolerance: float = 0.1
+    attitude_tolerance: float = math.radians(10.0)
+    speed_tolerance: float = 0.05
+    rate_tolerance: float = 0.05
+    max_goal_yaw: float = math.radians(10.0)
+    hold_seconds: float = 0.5
+    success_bonus: float = 10.0
+    failure_penalty: float = 5.0
+
+    def check(self) -> None:
+        """Load kind, route and tolerances."""
+        if self.load_kind not in CTB_PRESETS:
+            raise ValueError(f"TransportConfig.load_kind must be one of {sorted(CTB_PRESETS)}, "
+                             f"got {self.load_kind!r}")
+        if self.route not in ROUTES:
+            raise ValueError(f"TransportConfig.route must be one of {ROUTES}, got {self.route!r}")
+        if self.route == "hatch" and self.n_robots > 2:
+            raise ValueError(f"TransportConfig.n_robots={self.n_robots}: a formation of more than "
+                             "2 robots does not fit the hatch (route='hatch' allows 1-2)")
+        for f in ("goal_tolerance", "attitude_tolerance", "speed_tolerance", "rate_tolerance"):
+            check_positive(f"TransportConfig.{f}", getattr(self, f))
+        check_range("TransportConfig.max_goal_yaw", self.max_goal_yaw, 0.0, math.pi)
+        check_range("TransportConfig.hold_seconds", self.hold_seconds, 0.0, 60.0)
+
+    @property
+    def uses_hatch(self) -> bool:
+        """Whether the route crosses the hatch."""
+        return self.route == "hatch" or (self.route == "auto" and self.n_robots <= 2)
+
+
+def yaw_quaternion(yaw: float) -> np.ndarray:
+    """Rotation about world Z."""
+    return np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+
+
+class TransportTask(Task):
+    """Carry a load of unknown mass, inertia and CoM offset to a target pose.
+
+    1-4 robots are rigidly attached to a randomised CTB (robots on its fore
+    and aft faces, then top and bottom) and must bring its box centre to a
+    target pose, through the hatch from the logistics module into the
+    station module when the route asks, without touching any wall. The
+    load's mass properties are never observed; its geometry is.
+
+    ## Action Space
+    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint``;
+    a setpoint moves the whole rigid assembly, so ``wrench`` is the natural mode).
+
+    ## Observation Space
+    Own state blocks; the carried-load blocks ``load_position, load_velocity,
+    load_attitude, load_angular_velocity, load_size, grasp_offset, attached,
+    attached_count`` (:data:`cobot_envs.tasks.cargo.CARRY_BLOCKS`);
+    ``target_position`` (target minus load position, world),
+    ``target_attitude`` (rotation vector load -> target, box frame),
+    ``waypoint`` (next route point for the load centre minus its position),
+    ``neighbors`` and ``time_left``.
+
+    ## Rewards
+    Progress of the route distance (load to waypoint plus waypoint to target,
+    1 per metre) and of the attitude error (0.5 per radian), minus energy;
+    ``success_bonus`` / ``-failure_penalty`` at the end.
+
+    ## Starting State
+    Load at rest at a random pose near the start (logistics module for the
+    hatch route), robots attached.
+
+    ## Episode End
+    Success: the load within ``goal_tolerance`` / ``attitude_tolerance`` and
+    nearly at rest for ``hold_seconds``. Failure: any robot-wall or load-wall
+    contact. Truncated at ``max_seconds``.
+
+    ## Arguments
+    :class:`TransportConfig` fields, e.g. ``n_robots=2, load_kind='ctb_2.0'``.
+    """
+
+    name = "transport"
+    config_class = TransportConfig
+    config: TransportConfig
+
+    def n_loads(self) -> int:
+        """One load."""
+        return 1
+
+    def observation_layout(self) -> ObsLayout:
+        """Own state, carried load, target, route, neighbours, time."""
+        k = min(self.config.k_neighbors, self.n - 1)
+        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.CARRY_BLOCKS) + [
+            ("target_position", 3, "target minus load position, world frame (m)"),
+            ("target_attitude", 3, "rotation vector from load to target attitude, box frame"),
+            ("waypoint", 3, "next route waypoint minus load position, world frame (m)"),
+            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
+            ("time_left", 1, "fraction of the episode time left")])
+
+    def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
+        """A random CTB with the formation attached; a target across the hatch or module."""
+        c = self.config
+        self.spec = random_ctb(rng, c.load_kind)
+        jitter = np.array([0.0, *rng.uniform(-0.1, 0.1, 2)])
+        if c.uses_hatch:
+            start = np.array([rng.uniform(9.8, 10.4), 0.0, 0.0]) + jitter
+        else:
+            start = np.array([rng.uniform(1.6, 2.4), 0.0, 0.0]) + jitter
+        q0 = yaw_quaternion(rng.uniform(-0.08, 0.08))
+        self.target_position = np.array([rng.uniform(4.5, 6.0), *rng.uniform(-0.15, 0.15, 2)])
+        self.target_quaternion = yaw_quaternion(rng.uniform(-c.max_goal_yaw, c.max_goal_yaw))
+        self.load_ids.append(world.add_load(self.spec, start, q0))
+        ids, self.attachments, self.points_box = cargo.attach_formation(
+            world, self.model, self.load_ids[0], self.spec, start, q0,
+            cargo.FORMATION_FACES[: self.n])
+        self.robot_ids.extend(ids)
+        self.safety.exempt_group(range(self.n))
+        self.rng = rng
+        self.attached = np.ones(self.n, dtype=bool)
+        self.hold_since = -1.0
+        self._prev: tuple[float, float] | None = None
+
+    def _route(self, load_pos: np.ndarray) -> np.ndarray:
+        return terms.route_waypoint(load_pos, self.target_position, self.station,
+                                    margin=1.3, clear_length=CLEAR_LENGTH, lateral_tol=0.06)
+
+    def observe(self, frame: Frame) -> np.ndarray:
+        """See the class docstring's Observation Space."""
+        m, load = frame.measured, frame.loads[0]
+        c = self.config
+        noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
+        carry = cargo.carried_observation(m, load, self.spec, self.attached, noise, self.rng)
+        pos, rot = cargo.carried_pose(carry)
+        target = self.target_position - pos
+        rel = np.einsum("nji,jk->nik", rot, terms.quat_to_matrices(self.target_quaternion[None])[0])
+        rv = Rotation.from_matrix(rel).as_rotvec()
+        way = np.array([self._route(p) for p in pos]) - pos
+        k = min(self.config.k_neighbors, self.n - 1)
+        left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
+        return np.concatenate([terms.own_state(m, self.walls), carry, target, rv, way,
+                               terms.neighbours(m, k), left], axis=1)
+
+    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+        """Route progress, wall contacts, target reached."""
+        c = self.config
+        costs = self.safety_costs(frame)
+        load = frame.loads[0]
+        way = self._route(load.position)
+        route = float(np.linalg.norm(way - load.position) + np.linalg.norm(self.target_position
+                                                                           - way))
+        angle = float(np.linalg.norm(terms.rotvec_between(load.quaternion,
+                                                          self.target_quaternion)))
+        if self._prev is None:
+            self._prev = (route, angle)
+        dist = float(np.linalg.norm(self.target_position - load.position))
+        rate = float(np.linalg.norm(load.angular_velocity))
+        speed = float(np.linalg.norm(load.linear_velocity))
+        ok = dist < c.goal_tolerance and angle < c.attitude_tolerance and \
+            speed < c.speed_tolerance and rate < c.rate_tolerance
+        if not ok:
+            self.hold_since = -1.0
+        elif self.hold_since < 0:
+            self.hold_since = frame.time
+        success = ok and frame.time - self.hold_since >= c.hold_seconds - 1e-9
+        walls = self.safety.collisions.get("robot-wall", 0) + self.safety.collisions.get(
+            "load-wall", 0)
+        failure = "wall contact" if walls else None
+        team = (self._prev[0] - route) + 0.5 * (self._prev[1] - angle)
+        rewards = team - c.energy_weight * frame.energy \
+            + (c.success_bonus if success else 0.0) - (c.failure_penalty if failure else 0.0)
+        self._prev = (route, angle)
+        metrics = {"load_distance_to_goal": dist, "load_attitude_error": angle,
+                   "load_speed": speed, "route_distance": route,
+                   "load_mass": float(self.spec.mass)}
+        return Outcome(rewards, costs, success, failure, metrics)

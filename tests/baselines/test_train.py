@@ -1,0 +1,59 @@
+"""``cobot train`` smoke tests: tiny budgets, export equals SB3's actor, resume continues."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("supersuit")
+
+from baselines.cli import main  # noqa: E402
+
+FAST = ["--n-envs", "2", "--eval-episodes", "1", "--env", "control_hz=10", "--env", "max_seconds=5"]
+
+
+def test_train_exports_actor_equal_to_sb3(tmp_path) -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from agents.policies.learned import LearnedPolicy
+    from cobot_envs.envs.single import CobotEnv
+
+    out = tmp_path / "run"
+    assert main(["train", "navigation", "--timesteps", "2048", "--out", str(out), *FAST]) == 0
+    manifest = json.loads((out / "policy.json").read_text())
+    assert manifest["timesteps"] == 2048 and manifest["task"] == "navigation"
+    assert 0.0 <= manifest["success_rate"] <= 1.0
+    pol = LearnedPolicy(out / "policy.safetensors")
+    env = CobotEnv("navigation", n_robots=1, control_hz=10, max_seconds=5)
+    obs, _ = env.reset(seed=3)
+    model = PPO.load(out / "checkpoints" / "model_2048_steps.zip", device="cpu")
+    norm = VecNormalize.load(str(out / "checkpoints" / "vecnormalize_2048_steps.pkl"),
+                             DummyVecEnv([lambda: CobotEnv("navigation", n_robots=1)]))
+    want, _ = model.predict(norm.normalize_obs(obs[None]), deterministic=True)
+    got, _ = pol.predict(obs)
+    np.testing.assert_allclose(got, np.clip(want[0], -1, 1), atol=1e-5)
+    env.close()
+
+
+def test_resume_continues_from_checkpoint(tmp_path) -> None:
+    out = tmp_path / "run"
+    args = ["train", "navigation", "--out", str(out), "--checkpoint-every", "512", *FAST]
+    assert main([*args, "--timesteps", "1024"]) == 0
+    first = (out / "progress.csv").read_text().count("\n")
+    assert main([*args, "--timesteps", "2048", "--resume"]) == 0
+    manifest = json.loads((out / "policy.json").read_text())
+    assert manifest["resumed_from"] == 1024
+    assert manifest["timesteps"] == 2048
+    assert (out / "checkpoints" / "model_2048_steps.zip").exists()
+    assert (out / "progress.csv").read_text().count("\n") >= first
+
+
+def test_multi_robot_parameter_sharing_smoke(tmp_path) -> None:
+    out = tmp_path / "run4"
+    assert main(["train", "navigation", "--n-robots", "2", "--timesteps", "1024",
+                 "--out", str(out), *FAST]) == 0
+    manifest = json.loads((out / "policy.json").read_text())
+    assert manifest["config"]["env_config"]["n_robots"] == 2
+    assert manifest["timesteps"] >= 1024

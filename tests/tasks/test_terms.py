@@ -1,0 +1,126 @@
+"""Shared task terms: geometry, observation pieces, routes, safety bookkeeping."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks import terms
+from cobot_envs.world.station import Station
+
+STATION = Station()
+
+
+def arrays(positions, velocities=None) -> terms.RobotArrays:
+    p = np.asarray(positions, dtype=float)
+    v = np.zeros_like(p) if velocities is None else np.asarray(velocities, dtype=float)
+    states = [BodyState(pi, np.array([0, 0, 0, 1.0]), vi, np.zeros(3)) for pi, vi in zip(p, v)]
+    return terms.RobotArrays.stack(states)
+
+
+def test_quaternion_helpers_match_scipy() -> None:
+    a, b = Rotation.random(6, random_state=1), Rotation.random(6, random_state=2)
+    np.testing.assert_allclose(terms.rotvec_between(a.as_quat(), b.as_quat()),
+                               (a.inv() * b).as_rotvec(), atol=1e-12)
+    prod = terms.quat_mul(a.as_quat(), b.as_quat())
+    np.testing.assert_allclose(Rotation.from_quat(prod).as_matrix(), (a * b).as_matrix(),
+                               atol=1e-12)
+    v = np.random.default_rng(0).normal(size=(5, 3))
+    np.testing.assert_allclose(Rotation.from_quat(terms.quat_from_rotvec(v)).as_rotvec(), v,
+                               atol=1e-12)
+    np.testing.assert_allclose(terms.quat_to_matrices(a.as_quat()), a.as_matrix(), atol=1e-12)
+    # the short way round: 350 deg about z is -10 deg
+    q = Rotation.from_euler("z", 350, degrees=True).as_quat()
+    np.testing.assert_allclose(terms.rotvec_between(np.array([0, 0, 0, 1.0]), q),
+                               [[0, 0, -math.radians(10)]], atol=1e-12)
+
+
+def test_wall_geometry_matches_the_station() -> None:
+    walls = terms.WallGeometry(STATION)
+    pts = np.random.default_rng(3).uniform([0, -1, -1], [12, 1, 1], (50, 3))
+    vec, dist = walls.nearest(pts)
+    expect = [STATION.wall_clearance(p) for p in pts]
+    np.testing.assert_allclose(dist, expect, atol=1e-12)
+    free = dist > 0  # outside every wall box the vector reaches the nearest surface
+    np.testing.assert_allclose(np.linalg.norm(vec[free], axis=1), dist[free], atol=1e-12)
+    v, d = walls.nearest(np.array([[4.0, 0.7, 0.0]]))
+    np.testing.assert_allclose(v, [[0, 0.3, 0]], atol=1e-12)
+    assert d[0] == pytest.approx(0.3)
+
+
+def test_route_goes_through_the_hatch_and_clears_it() -> None:
+    goal = np.array([3.0, 0.5, 0.0])
+    # far on the wrong side: the entry point, just inside the margin, on the axis
+    np.testing.assert_allclose(terms.route_waypoint([11, 0.5, 0.3], goal, STATION, margin=1.0),
+                               [8.85, 0, 0])
+    # inside the margin but off the axis: line up at the entry point first
+    np.testing.assert_allclose(terms.route_waypoint([8.9, 0.3, 0], goal, STATION, margin=1.0),
+                               [8.85, 0, 0])
+    # inside the margin and on the axis: straight through, past the clearance line
+    np.testing.assert_allclose(
+        terms.route_waypoint([8.9, 0.01, 0], goal, STATION, margin=1.0, clear_length=0.5),
+        [7.25, 0, 0])
+    # through but not yet clear: keep straight on; clear: the goal
+    np.testing.assert_allclose(
+        terms.route_waypoint([7.8, 0.02, 0], goal, STATION, clear_length=0.5), [7.25, 0.02, 0])
+    np.testing.assert_allclose(terms.route_waypoint([7.0, 0, 0], goal, STATION), goal)
+    # same side: the goal, also next to the bulkhead outside the opening
+    np.testing.assert_allclose(terms.route_waypoint([7.9, 0.6, 0], goal, STATION), goal)
+    out = terms.route_waypoints(np.array([[11, 0, 0], [2, 0, 0]]), np.array([goal, goal]),
+                                STATION)
+    np.testing.assert_allclose(out[1], goal)
+
+
+def test_neighbours_are_sorted_padded_and_relative() -> None:
+    r = arrays([[0, 0, 0], [3, 0, 0], [1, 0, 0]], [[0, 0, 0], [0, 1, 0], [0.5, 0, 0]])
+    nb = terms.neighbours(r, 3).reshape(3, 3, 7)
+    np.testing.assert_allclose(nb[0, 0], [1, 0, 0, 0.5, 0, 0, 1])
+    np.testing.assert_allclose(nb[0, 1], [3, 0, 0, 0, 1, 0, 1])
+    np.testing.assert_allclose(nb[0, 2], np.zeros(7))  # padding, valid = 0
+    np.testing.assert_allclose(r.nearest_distance(), [1, 2, 1])
+    exempt = np.zeros((3, 3), bool)
+    exempt[0, 2] = exempt[2, 0] = True
+    np.testing.assert_allclose(r.nearest_distance(exempt), [3, 2, 2])
+
+
+def test_safety_monitor_counts_contact_onsets_once() -> None:
+    mon = terms.SafetyMonitor(2, 0.6, 0.05, 0.225)
+    walls = terms.WallGeometry(STATION)
+    r = arrays([[4, 0, 0], [4.5, 0, 0]])
+    touch = [SimpleNamespace(kind="robot-robot", a=0, b=1, impulse=0.2)]
+    c1 = mon.update(r, walls, touch, {0: 0, 1: 1}, np.array([1.0, 2.0]))
+    c2 = mon.update(r, walls, touch, {0: 0, 1: 1}, np.zeros(2))  # still touching
+    mon.update(r, walls, [], {0: 0, 1: 1}, np.zeros(2))
+    c4 = mon.update(r, walls, touch, {0: 0, 1: 1}, np.zeros(2))  # a new onset
+    assert c1["cost_collision"].tolist() == [1, 1] and c2["cost_collision"].tolist() == [0, 0]
+    assert c4["cost_collision"].tolist() == [1, 1]
+    assert c1["cost_separation"].tolist() == [1, 1]  # 0.5 m < 0.6 m
+    s = mon.summary()
+    assert s["robot_collisions"] == 2 and s["impulse_robot_robot"] == pytest.approx(0.6)
+    assert s["min_separation"] == pytest.approx(0.5) and s["energy"] == 3.0
+    assert s["min_wall_gap"] == pytest.approx(1 - 0.225)
+
+
+def test_sampling_keeps_spacing_and_falls_back_to_the_lattice() -> None:
+    rng = np.random.default_rng(0)
+    lo, hi = np.array([0, 0, 0.0]), np.array([3, 1, 1.0])
+    for n in (4, 16):  # 16 is the full lattice of pitch 1 (4 x 2 x 2)
+        pts = terms.sample_separated(rng, n, lo, hi, 1.0)
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(n) * 9
+        assert len(pts) == n and d.min() >= 1.0 - 1e-9
+        assert np.all(pts >= lo - 1e-9) and np.all(pts <= hi + 1e-9)
+    assert terms.grid_capacity(lo, hi, 1.0) == 16
+    with pytest.raises(ValueError, match="could not place 17"):
+        terms.sample_separated(rng, 17, lo, hi, 1.0)
+
+
+def test_obs_layout_slices_and_table() -> None:
+    lay = terms.ObsLayout([("a", 3, "first"), ("b", 0, "empty"), ("c", 2, "last")])
+    assert lay.size == 5 and lay.slices["c"] == slice(3, 5)
+    assert lay.split(np.arange(5.0))["a"].tolist() == [0, 1, 2]
+    assert "| 3:5 | c | 2 | last |" in lay.table()
+    with pytest.raises(ValueError, match="duplicate"):
+        terms.ObsLayout([("a", 1, ""), ("a", 2, "")])
