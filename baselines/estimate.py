@@ -12,9 +12,21 @@ objective with the linearised error floor and the mass bias) and
 offset). ``--objectives j1 a_optimal`` designs trajectories with each
 objective and estimates the same loads with them, for comparison.
 
-Only the tracking modes that exist are offered: ``perfect`` (exact tracking,
-exact wrenches, noisy pose; no simulator). Simulator-based trackers plug into
-:func:`agents.estimation.study.run_estimation_study` through the same callback.
+Tracking modes (``--tracking``):
+
+* ``perfect``: exact tracking, exact wrenches, noisy pose; no simulator.
+* ``nmpc``: the loaded robot flies the excitation in the pybullet world with
+  the NMPC on the robot-only model (the paper's setting), 20 Hz, physics at
+  ``--physics-hz`` (300), measurements at ``--sample-hz``
+  (:class:`agents.estimation.pybullet_tracking.PybulletTracking`).
+* ``pd``: the same with PD + SO(3) at 50 Hz.
+
+With a pybullet tracker the loads must be realisable as robot + load; paper
+draws that are not (nearly all of them for the 6 kg CoBot, see
+:mod:`agents.estimation.pybullet_tracking`) are replaced by CTB-like boxes of
+the draw's load mass, and ``results.json`` lists the source of each load.
+``--workers 2`` runs estimates in two processes (set
+``OPENBLAS_NUM_THREADS=1``).
 """
 
 from __future__ import annotations
@@ -34,11 +46,12 @@ from agents.estimation.excitation import (
     design_excitation,
 )
 from agents.estimation.loads_paper import sample_ctb_loads, sample_paper_loads
+from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
 from agents.estimation.study import PerfectTracking, TrackFn, run_estimation_study, summarise
 from cobot_envs.robots.cobot import CobotModel
 
 #: Tracking modes implemented (argparse choices).
-TRACKERS: tuple[str, ...] = ("perfect",)
+TRACKERS: tuple[str, ...] = ("perfect", "pd", "nmpc")
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -70,6 +83,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--pose-noise", type=float, nargs=2, default=(0.05, 0.03),
                    metavar=("POS_M", "ATT_RAD"), help="pose noise std")
     p.add_argument("--restarts", type=int, default=3, help="SLSQP starts per design")
+    p.add_argument("--physics-hz", type=int, default=300,
+                   help="pybullet rate (pd/nmpc tracking); a multiple of the sample and "
+                        "control rates")
+    p.add_argument("--control-hz", type=float, default=None,
+                   help="controller rate (default: nmpc 20, pd 50)")
+    p.add_argument("--workers", type=int, default=1, help="parallel estimate processes")
+    p.add_argument("--refine-cycles", type=int, default=0,
+                   help="pd/nmpc: fly this many cycles first, estimate, and fly the C cycles "
+                        "used with the estimated model (0 = off, the paper's single pass)")
     p.set_defaults(func=run)
     return p
 
@@ -77,6 +99,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def _tracker(args: argparse.Namespace, noise: tuple[float, ...]) -> TrackFn:
     if args.tracking == "perfect":
         return PerfectTracking(cycles=args.cycles, sample_hz=args.sample_hz, pose_noise_std=noise)
+    if args.tracking in ("pd", "nmpc"):
+        return PybulletTracking(controller=args.tracking, cycles=args.cycles,
+                                sample_hz=args.sample_hz, pose_noise_std=noise,
+                                physics_hz=getattr(args, "physics_hz", 300),
+                                control_hz=getattr(args, "control_hz", None),
+                                refine_cycles=getattr(args, "refine_cycles", 0))
     raise ValueError(f"--tracking must be one of {TRACKERS}, got {args.tracking!r}")
 
 
@@ -131,7 +159,12 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
     model = CobotModel()
     noise = (args.pose_noise[0],) * 3 + (args.pose_noise[1],) * 3
     rng = np.random.default_rng([args.seed, 1])
-    if args.load_distribution == "paper":
+    load_info: dict[str, object] = {}
+    if args.tracking != "perfect":
+        loads, load_info = draw_pybullet_loads(args.loads, model, rng, args.load_distribution,
+                                               args.ctb_type)
+        acceptance = float(load_info["acceptance_rate"])  # type: ignore[arg-type]
+    elif args.load_distribution == "paper":
         loads, acceptance = sample_paper_loads(args.loads, rng)
     else:
         loads, acceptance = sample_ctb_loads(args.loads, model, rng, args.ctb_type), 1.0
@@ -153,7 +186,8 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
                             "objective_value": d.objective, "bound_ratio": d.bound_ratio,
                             "rest_violation": d.rest_violation, "wall_time_s": d.wall_time_s,
                             "trajectory": d.trajectory.as_dict()})
-        records[obj] = run_estimation_study(loads, trajs, track, model, est_cfg, seed=args.seed)
+        records[obj] = run_estimation_study(loads, trajs, track, model, est_cfg, seed=args.seed,
+                                            workers=getattr(args, "workers", 1))
     summaries = {o: summarise(r) for o, r in records.items()}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -163,6 +197,9 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
         "settings": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
                      if k != "func"},
         "load_acceptance_rate": acceptance,
+        "load_sources": load_info.get("sources", ["paper" if args.load_distribution == "paper"
+                                                  else "ctb"] * len(loads)),
+        "load_realisation": {k: v for k, v in load_info.items() if k != "sources"},
         "bounds": {"pose": bounds.pose, "velocity": bounds.velocity,
                    "acceleration": bounds.acceleration},
         "designs": designs,

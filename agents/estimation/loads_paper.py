@@ -156,6 +156,7 @@ def sample_ctb_box(
     shell_fraction: float = 0.1,
     fill_range: tuple[float, float] = (0.3, 1.0),
     items_range: tuple[int, int] = (2, 8),
+    total_mass: float | None = None,
 ) -> BoxLoad:
     """A CTB-like box of random packing, held with a face on the gripper point.
 
@@ -170,6 +171,9 @@ def sample_ctb_box(
         shell_fraction: Shell (fabric) mass as a fraction of the nominal mass.
         fill_range: Content mass fraction range of the nominal mass minus shell.
         items_range: Inclusive range of the number of items.
+        total_mass: Box mass (kg) instead of a random fill of the nominal mass
+            (shell ``shell_fraction * total_mass``, the rest in the items); the
+            random stream is the same either way.
 
     Returns:
         :class:`BoxLoad`.
@@ -180,6 +184,11 @@ def sample_ctb_box(
     dims = np.asarray(dims0)[rng.permutation(3)]
     shell = shell_fraction * nominal
     content = rng.uniform(*fill_range) * (nominal - shell)
+    if total_mass is not None:
+        if not np.isfinite(total_mass) or total_mass <= 0:
+            raise ValueError(f"total_mass must be a positive number, got {total_mass}")
+        shell = shell_fraction * total_mass
+        content = total_mass - shell
     k = int(rng.integers(items_range[0], items_range[1] + 1))
     masses = rng.dirichlet(np.ones(k)) * content
     # Thin-walled box shell: mass spread over faces, about its centre.

@@ -75,6 +75,33 @@ class PerfectTracking:
         return t, pose, wrench, saturated
 
 
+def _one_estimate(task: tuple) -> dict[str, object]:
+    """One load x trajectory estimate (module level so that worker processes can run it)."""
+    i, j, load, traj, track, model, base, s, floor_draws = task
+    t0 = time.perf_counter()
+    t, pose, wrench, sat = track(traj, model, load, s)
+    track_time = time.perf_counter() - t0
+    cfg = dataclasses.replace(base, n_ref=traj.n_harmonics,
+                              n_end=max(base.n_end, traj.n_harmonics))
+    res = estimate_inertial_parameters(t, pose, wrench, traj.period, cfg, truth=load)
+    rec: dict[str, object] = {
+        "load": i, "trajectory": j, "seed": s,
+        "truth": load.as_dict(),
+        "saturated_fraction": sat,
+        "tracking_wall_time_s": track_time,
+        **res.as_dict(),
+    }
+    info = getattr(track, "last_info", None)
+    if info:
+        rec["tracking"] = dict(info)
+    if res.pi_hat is not None:
+        cov_phys = physical_covariance(load.pi, res.cov_pi)
+        rec["floor_samples"] = percent_error_samples(
+            load.mass, load.com_offset, inertia_to_vector(load.inertia_body), cov_phys,
+            floor_draws, np.random.default_rng(s))
+    return rec
+
+
 def run_estimation_study(
     loads: Sequence[InertialParams],
     trajectories: Sequence[FourierTrajectory],
@@ -83,50 +110,40 @@ def run_estimation_study(
     config: EstimatorConfig | None = None,
     seed: int = 0,
     floor_draws: int = 500,
+    workers: int = 1,
 ) -> list[dict[str, object]]:
     """Run every load with every trajectory and estimate (Algorithm 1).
 
     Args:
         loads: True combined parameters.
         trajectories: Excitation trajectories.
-        track: Tracking callback (see the module docstring).
+        track: Tracking callback (see the module docstring). If it has a
+            ``last_info`` dict after a call (e.g.
+            :class:`agents.estimation.pybullet_tracking.PybulletTracking`), it is
+            kept as ``tracking`` in the record.
         model: Robot model (default :class:`CobotModel`).
         config: Estimator settings; ``n_ref`` is set per trajectory to its
             harmonic count when it is lower.
         seed: Base seed; estimate ``(i, j)`` uses ``seed * 1000 + i * 100 + j``.
         floor_draws: Draws of the linearised error model kept per estimate
             (``floor_samples`` in the record, for pooled floors).
+        workers: Processes running estimates in parallel (1 = in this process);
+            the callback must then be picklable. Results do not depend on it.
 
     Returns:
-        One JSON-friendly record per estimate (``floor_samples`` holds arrays;
-        drop it before serialising).
+        One JSON-friendly record per estimate, in (load, trajectory) order
+        (``floor_samples`` holds arrays; drop it before serialising).
     """
     model = model or CobotModel()
     base = config or EstimatorConfig()
-    records: list[dict[str, object]] = []
-    for i, load in enumerate(loads):
-        for j, traj in enumerate(trajectories):
-            s = seed * 1000 + i * 100 + j
-            t0 = time.perf_counter()
-            t, pose, wrench, sat = track(traj, model, load, s)
-            track_time = time.perf_counter() - t0
-            cfg = dataclasses.replace(base, n_ref=traj.n_harmonics,
-                                      n_end=max(base.n_end, traj.n_harmonics))
-            res = estimate_inertial_parameters(t, pose, wrench, traj.period, cfg, truth=load)
-            rec: dict[str, object] = {
-                "load": i, "trajectory": j, "seed": s,
-                "truth": load.as_dict(),
-                "saturated_fraction": sat,
-                "tracking_wall_time_s": track_time,
-                **res.as_dict(),
-            }
-            if res.pi_hat is not None:
-                cov_phys = physical_covariance(load.pi, res.cov_pi)
-                rec["floor_samples"] = percent_error_samples(
-                    load.mass, load.com_offset, inertia_to_vector(load.inertia_body), cov_phys,
-                    floor_draws, np.random.default_rng(s))
-            records.append(rec)
-    return records
+    tasks = [(i, j, load, traj, track, model, base, seed * 1000 + i * 100 + j, floor_draws)
+             for i, load in enumerate(loads) for j, traj in enumerate(trajectories)]
+    if workers <= 1 or len(tasks) <= 1:
+        return [_one_estimate(task) for task in tasks]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+        return list(pool.map(_one_estimate, tasks))
 
 
 def summarise(records: Sequence[dict[str, object]]) -> dict[str, object]:
@@ -157,6 +174,14 @@ def summarise(records: Sequence[dict[str, object]]) -> dict[str, object]:
     out["median_processing_s"] = float(np.median([r["wall_time_s"] for r in ok]))  # type: ignore[misc]
     out["physical_fraction"] = float(np.mean([bool(r["physical"]) for r in ok]))
     out["n_selected"] = sorted({int(r["n_selected"]) for r in ok})  # type: ignore[call-overload]
+    out["median_cycles_used"] = float(np.median([r["cycles_used"] for r in ok]))  # type: ignore[misc]
+    out["median_saturated_fraction"] = float(np.median([r["saturated_fraction"] for r in ok]))  # type: ignore[misc]
+    tracked = [r["tracking"] for r in ok if isinstance(r.get("tracking"), dict)]
+    if tracked:
+        out["median_tracking"] = {
+            k: float(np.median([t[k] for t in tracked]))
+            for k in ("rms_position_m", "rms_attitude_deg", "median_control_us", "wall_time_s")
+            if all(k in t for t in tracked)}
     return out
 
 

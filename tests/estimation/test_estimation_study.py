@@ -36,7 +36,7 @@ def test_noise_free_study_recovers_every_load(trajectory, load) -> None:  # noqa
 
 
 def test_cli_writes_results_and_figure(tmp_path: Path) -> None:
-    assert TRACKERS == ("perfect",)
+    assert TRACKERS == ("perfect", "pd", "nmpc")
     out = tmp_path / "fig8"
     status = main(["estimate", "--loads", "2", "--trajectories", "1", "--seed", "3",
                     "--out", str(out), "--restarts", "1", "--cycles", "3", "--period", "10",
