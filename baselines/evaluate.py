@@ -256,7 +256,23 @@ def run(args: argparse.Namespace) -> int:
     episodes = args.episodes if args.episodes is not None else (5 if args.quick else 100)
     results = []
     for name, task, config, variant in rows_for(args.tasks):
-        if args.policy == "scripted":
+        if args.policy == "learned":
+            from agents.policies.learned import LearnedPolicy, shipped_weights
+
+            weights = shipped_weights(task)
+            if not weights.exists():
+                print(f"{name:24s} no shipped weights ({weights.name})", flush=True)
+                continue
+            trained = json.loads(weights.with_suffix(".json").read_text())["config"]["env_config"]
+            if trained.get("n_robots", 1) != config.get("n_robots", 1):
+                config = {**config, "n_robots": trained.get("n_robots", 1)}
+                name = f"{name}-{config['n_robots']}robot"
+            # the trained rates, action mode and reward weights; the same scenarios and
+            # success criteria as the other policies
+            config = {**config, **trained}
+            factory = (lambda w: lambda env: LearnedPolicy(w))(weights)
+            variant = None
+        elif args.policy == "scripted":
             from agents.policies.registry import SCRIPTED_MODE
 
             config = {**config, "action_mode": SCRIPTED_MODE[task]}
@@ -284,7 +300,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot evaluate``."""
     p = sub.add_parser("evaluate", help="score scripted or random policies on every task")
-    p.add_argument("--policy", choices=["scripted", "random"], default="scripted")
+    p.add_argument("--policy", choices=["scripted", "random", "learned"], default="scripted")
     p.add_argument("--out", required=True, help="output folder (JSON, Markdown, CSV)")
     p.add_argument("--quick", action="store_true", help="5 episodes per task")
     p.add_argument("--episodes", type=int, default=None, help="episodes per task (default 100)")
