@@ -89,6 +89,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--control-hz", type=float, default=None,
                    help="controller rate (default: nmpc 20, pd 50)")
     p.add_argument("--workers", type=int, default=1, help="parallel estimate processes")
+    p.add_argument("--pose-bounds", type=float, nargs=6, default=None,
+                   metavar=("X", "Y", "Z", "PHI", "THETA", "PSI"),
+                   help="excitation pose half-ranges about the start (m, rad); default "
+                        "ExcitationBounds' 0.4 m / 0.5 rad (the module is 8 m long in x, "
+                        "2 m across)")
     p.add_argument("--refine-cycles", type=int, default=0,
                    help="pd/nmpc: fly this many cycles first, estimate, and fly the C cycles "
                         "used with the estimated model (0 = off, the paper's single pass)")
@@ -168,7 +173,9 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
         loads, acceptance = sample_paper_loads(args.loads, rng)
     else:
         loads, acceptance = sample_ctb_loads(args.loads, model, rng, args.ctb_type), 1.0
-    bounds = ExcitationBounds.for_model(model)
+    pose_bounds = getattr(args, "pose_bounds", None)
+    bounds = (ExcitationBounds.for_model(model) if pose_bounds is None else
+              ExcitationBounds.for_model(model, pose=tuple(pose_bounds)))
     track = _tracker(args, noise)
     est_cfg = EstimatorConfig(n_ref=args.harmonics, n_end=max(args.n_end, args.harmonics),
                               pose_noise_std=noise)

@@ -12,6 +12,10 @@ Modules:
     estimator: Algorithm 1 with harmonic selection and output checks.
     loads_paper: Paper load distribution sampler and CTB-like boxes.
     study: Loads x trajectories study with a pluggable tracking callback.
+    pybullet_tracking: Tracking callback flying the loaded robot in the pybullet world
+        (NMPC or PD + SO(3)), load bodies realising combined parameters.
+    pybullet_study: Model-based control with the estimate; weak-points table.
+    bench: Wall times for ``cobot bench estimate``.
 """
 
 from agents.estimation.estimator import (
@@ -28,6 +32,7 @@ from agents.estimation.excitation import (
 )
 from agents.estimation.fourier import FourierTrajectory
 from agents.estimation.params import InertialParams
+from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
 from agents.estimation.study import PerfectTracking, run_estimation_study, summarise
 
 __all__ = [
@@ -39,7 +44,9 @@ __all__ = [
     "FourierTrajectory",
     "InertialParams",
     "PerfectTracking",
+    "PybulletTracking",
     "design_excitation",
+    "draw_pybullet_loads",
     "estimate_inertial_parameters",
     "percent_errors",
     "run_estimation_study",
