@@ -8,6 +8,10 @@
   versus physics rate and body rate.
 * ``cobot bench control``: microseconds per control step of PD + SO(3),
   allocation and NMPC (when the controllers are installed).
+* ``cobot bench envs``: env-steps/s and agent-steps/s of every task next to
+  its floor loop, and memory per env.
+* ``cobot bench estimate``: wall times of excitation design, processing and
+  a full Fig. 8 reproduction.
 """
 
 from __future__ import annotations
@@ -126,6 +130,10 @@ def run(args: argparse.Namespace) -> int:
         comparison = compare_nmpc_pd()
         rows += [{"component": f"tracking RMS: {k}", "median_us": v["rms_position_m"],
                   "p95_us": v["rms_attitude_deg"]} for k, v in comparison.items()]
+    elif args.target == "envs":
+        from cobot_envs.envs.bench import bench_envs
+
+        rows = bench_envs()
     else:  # estimate
         from agents.estimation.bench import bench_estimate
 
@@ -139,8 +147,8 @@ def run(args: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot bench``."""
-    p = sub.add_parser("bench", help="benchmarks: world, drift, control, estimate")
-    p.add_argument("target", choices=["world", "drift", "control", "estimate"])
+    p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate")
+    p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate"])
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--steps", type=int, default=2000, help="physics steps per timing (world)")
     p.set_defaults(func=run)

@@ -18,6 +18,7 @@ COMMANDS: tuple[str, ...] = (
     "baselines.estimate",
     "baselines.evaluate",
     "baselines.train",
+    "baselines.demo",
     "baselines.bench",
 )
 
