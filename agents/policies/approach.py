@@ -19,6 +19,7 @@ import numpy as np
 from agents.control.approach import ApproachConfig, ApproachGuidance
 from agents.policies.base import ScriptedPolicy, env_info
 from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks.terms import cross
 
 
 class FaceGuidance(ApproachGuidance):
@@ -75,7 +76,7 @@ class ApproachPolicy(ScriptedPolicy):
         if self.get(obs, "detected")[0] > 0.5:
             rot = own.rotation
             att = self.get(obs, "load_attitude")
-            rel_r = np.column_stack([att[:3], att[3:], np.cross(att[:3], att[3:])])
+            rel_r = np.column_stack([att[:3], att[3:], cross(att[:3], att[3:])])
             rel_p = self.get(obs, "load_position")
             meas = {"p": own.position + rot @ rel_p, "R": rot @ rel_r,
                     "v": own.linear_velocity + rot @ self.get(obs, "load_velocity"),

@@ -22,6 +22,7 @@ from agents.control.reference import ReferenceSample
 from agents.control.tracker import PoseTracker, TrackerGains
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks.terms import cross
 
 
 class Policy(Protocol):
@@ -109,7 +110,7 @@ class ScriptedPolicy:
         """The robot's state estimate from the own-state blocks."""
         att = self.get(obs, "attitude")
         c1, c2 = att[:3], att[3:]
-        rot = np.column_stack([c1, c2, np.cross(c1, c2)])
+        rot = np.column_stack([c1, c2, cross(c1, c2)])
         return BodyState(self.get(obs, "position").copy(), np.array(matrix_to_quat(rot)),
                          self.get(obs, "velocity").copy(), self.get(obs, "angular_velocity").copy())
 

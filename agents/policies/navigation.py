@@ -10,6 +10,7 @@ import numpy as np
 
 from agents.control.reference import ReferenceSample
 from agents.policies.base import ScriptedPolicy, quat_apply_rotvec, saturate
+from cobot_envs.tasks.terms import cross
 
 
 class NavigationPolicy(ScriptedPolicy):
@@ -67,9 +68,9 @@ class NavigationPolicy(ScriptedPolicy):
             crowded = True
             strength = 1.5 * self.speed * (self.avoid_radius - r) / (self.avoid_radius - self.safe)
             v = v - n * strength
-            side = np.cross(n, [0.0, 0.0, 1.0])
+            side = cross(n, [0.0, 0.0, 1.0])
             if np.linalg.norm(side) < 0.3:
-                side = np.cross(n, [0.0, 1.0, 0.0])
+                side = cross(n, [0.0, 1.0, 0.0])
             v = v + side / np.linalg.norm(side) * 0.5 * strength * (1.0 if closing > -0.05 else 0.3)
         wall = self.get(obs, "wall")
         gap = float(wall[3]) - self.bound

@@ -29,6 +29,7 @@ import numpy as np
 from agents.policies.base import ScriptedPolicy, _vector, saturate
 from cobot_envs.loads import box_inertia
 from cobot_envs.robots.cobot import skew
+from cobot_envs.tasks.terms import cross
 
 #: Prior packing density of cargo bags (kg/m^3), from the CTB presets.
 CTB_DENSITY = 290.0
@@ -53,7 +54,7 @@ class LoadController:
     def load_frame(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Load position, rotation (world <- box), velocity and rate (world)."""
         att = self.p.get(obs, "load_attitude")
-        rot = np.column_stack([att[:3], att[3:], np.cross(att[:3], att[3:])])
+        rot = np.column_stack([att[:3], att[3:], cross(att[:3], att[3:])])
         return (self.p.get(obs, "load_position"), rot, self.p.get(obs, "load_velocity"),
                 self.p.get(obs, "load_angular_velocity"))
 
@@ -93,7 +94,7 @@ class LoadController:
         acc = -self.kv * (vel - v_d + demand)
         inertia = rot @ inertia_box @ rot.T
         alpha = self.kr * rv_world - self.kw * rate
-        torque = inertia @ alpha + np.cross(rate, inertia @ rate)
+        torque = inertia @ alpha + cross(rate, inertia @ rate)
         return np.concatenate([mass * acc, torque])
 
     def share(self, obs: np.ndarray, wrench: np.ndarray, n: int) -> np.ndarray:
@@ -101,7 +102,7 @@ class LoadController:
         own = self.p.get(obs, "grasp_offset")
         _, rot_l, _, _ = self.load_frame(obs)
         f = wrench[:3] / n
-        m = wrench[3:] / n - np.cross(rot_l @ own, f)
+        m = wrench[3:] / n - cross(rot_l @ own, f)
         rt = self.p.own_state(obs).rotation.T
         return np.concatenate([rt @ f, rt @ m])
 

@@ -86,10 +86,15 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 3,
     """Env-steps/s, agent-steps/s and the floor for one task and robot count."""
     from cobot_envs import registry
 
-    rss0 = _rss_mb()
     env = registry.parallel_env(task, n_robots=n_robots, **config)
     env.reset(seed=0)
-    rss1 = _rss_mb()
+    rss0 = _rss_mb()  # memory per env: the average of a few more live, reset envs
+    extra = [registry.parallel_env(task, n_robots=n_robots, **config) for _ in range(4)]
+    for k, e in enumerate(extra):
+        e.reset(seed=k)
+    per_env = max(0.0, (_rss_mb() - rss0) / len(extra))
+    for e in extra:
+        e.close()
     rng = np.random.default_rng(0)
     best_env, best_floor = 0.0, 0.0
     for _ in range(repeats):
@@ -101,28 +106,44 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 3,
     return {"task": task, "robots": n_robots, "substeps": env.substeps,
             "env_steps_per_s": best_env, "agent_steps_per_s": best_env * n_robots,
             "floor_steps_per_s": best_floor, "ratio": best_env / best_floor,
-            "env_memory_mb": max(0.0, rss1 - rss0)}
+            "env_memory_mb": per_env}
 
 
 def bench_envs(tasks: list[str] | None = None, counts: tuple[int, ...] = COUNTS,
-               steps: int = 500, repeats: int = 3) -> list[dict[str, Any]]:
-    """Rows of :func:`bench_task` for every task (default: all) and robot count it allows."""
+               steps: int = 500, repeats: int = 3, action_mode: str | None = None
+               ) -> list[dict[str, Any]]:
+    """Rows of :func:`bench_task` for every task (default: all) and robot count it allows.
+
+    Args:
+        tasks: Task names (default: every registered task).
+        counts: Robot counts (a task's larger ones are skipped).
+        steps: Env steps per timing.
+        repeats: Interleaved timings, best kept.
+        action_mode: Override the tasks' default action mode (``wrench``). Random
+            wrench actions mostly leave the force/torque polytope, so the saturating
+            allocation runs for most robots; ``rotor`` measures the env without it.
+    """
     from cobot_envs import registry
 
     rows = []
     for task in tasks or list(registry.TASKS):
         limit = registry.task_class(task).config_class.max_robots
-        extra = {"n_loads": 1} if task == "unload" else {}
+        extra: dict[str, Any] = {"n_loads": 1} if task == "unload" else {}
+        if action_mode is not None:
+            extra["action_mode"] = action_mode
         for n in counts:
             if n <= limit:
-                rows.append(bench_task(task, n, steps, repeats, **extra))
+                row = bench_task(task, n, steps, repeats, **extra)
+                row["action_mode"] = action_mode or registry.task_class(
+                    task).config_class().action_mode
+                rows.append(row)
     return rows
 
 
 def format_rows(rows: list[dict[str, Any]]) -> str:
     """A plain-text table of :func:`bench_envs` rows."""
-    head = ("task", "robots", "substeps", "env_steps_per_s", "agent_steps_per_s",
-            "floor_steps_per_s", "ratio", "env_memory_mb")
+    head = ("task", "robots", "action_mode", "substeps", "env_steps_per_s",
+            "agent_steps_per_s", "floor_steps_per_s", "ratio", "env_memory_mb")
     lines = [" | ".join(f"{h:>17}" for h in head)]
     for r in rows:
         lines.append(" | ".join(f"{r[h]:>17.4g}" if isinstance(r[h], float) else f"{r[h]!s:>17}"

@@ -26,7 +26,7 @@ from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import quat_to_matrix
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.terms import RobotArrays
+from cobot_envs.tasks.terms import RobotArrays, cross
 from cobot_envs.validation import check_range
 
 #: Outward face normals of a box, box frame, in the order robots are assigned to them.
@@ -108,7 +108,7 @@ def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None)
         hint = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     z = hint - (hint @ y) * y
     z /= np.linalg.norm(z)
-    return np.column_stack([np.cross(y, z), y, z])
+    return np.column_stack([cross(y, z), y, z])
 
 
 def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
@@ -124,7 +124,7 @@ def gripper_points(r: RobotArrays, model: CobotModel) -> tuple[np.ndarray, np.nd
     g = np.asarray(model.gripper_point)
     pos = r.position + r.rotation @ g
     w_world = np.einsum("nij,nj->ni", r.rotation, r.angular_velocity)
-    vel = r.velocity + np.cross(w_world, pos - r.position)
+    vel = r.velocity + cross(w_world, pos - r.position)
     return pos, vel
 
 
@@ -132,7 +132,7 @@ def point_on_load(load: BodyState, point_box: np.ndarray) -> tuple[np.ndarray, n
     """World position and velocity of a box-frame point of a load."""
     rot = quat_to_matrix(load.quaternion)
     arm = rot @ point_box
-    return load.position + arm, load.linear_velocity + np.cross(rot @ load.angular_velocity, arm)
+    return load.position + arm, load.linear_velocity + cross(rot @ load.angular_velocity, arm)
 
 
 def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
@@ -160,7 +160,7 @@ def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
     axis = r.rotation @ np.asarray(model.gripper_axis)
     cam = r.position + r.rotation @ np.asarray(model.gripper_point)
     rel = load_position[None, :] - cam
-    dist = np.linalg.norm(rel, axis=1)
+    dist = np.sqrt(np.add.reduce(rel * rel, axis=-1))
     cosang = np.einsum("ij,ij->i", rel, axis) / np.maximum(dist, 1e-9)
     return (dist <= det.camera_range) & (cosang >= math.cos(det.camera_fov))
 
@@ -271,4 +271,4 @@ def carried_pose(carry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Load position (n, 3) and rotation (n, 3, 3) from :func:`carried_observation` rows."""
     pos = carry[:, 0:3]
     c1, c2 = carry[:, 6:9], carry[:, 9:12]
-    return pos, np.stack([c1, c2, np.cross(c1, c2)], axis=2)
+    return pos, np.stack([c1, c2, cross(c1, c2)], axis=2)

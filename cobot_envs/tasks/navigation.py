@@ -176,8 +176,8 @@ class NavigationTask(Task):
                         lambda: terms.rotvec_between(r.quaternion, self.goal_quaternion))
 
     def _errors(self, r: terms.RobotArrays) -> tuple[np.ndarray, np.ndarray]:
-        dist = np.linalg.norm(self.goal_position - r.position, axis=1)
-        angle = np.linalg.norm(self._rotvec(r), axis=1)
+        dist = terms.norms(self.goal_position - r.position)
+        angle = terms.norms(self._rotvec(r))
         return dist, angle
 
     def observe(self, frame: Frame) -> np.ndarray:
@@ -186,12 +186,12 @@ class NavigationTask(Task):
         k = min(self.config.k_neighbors, self.n - 1)
         rel = self.goal_position - m.position
         way = terms.route_waypoints(m.position, self.goal_position, self.station) - m.position
-        speed = np.linalg.norm(m.velocity, axis=1)
+        speed = terms.norms(m.velocity)
         left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
         return np.concatenate([
             terms.own_state(m, self.walls), rel,
             self._rotvec(m), way,
-            np.stack([speed, np.linalg.norm(rel, axis=1)], axis=1),
+            np.stack([speed, terms.norms(rel)], axis=1),
             terms.neighbours(m, k), left], axis=1)
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
@@ -202,7 +202,7 @@ class NavigationTask(Task):
         dist, angle = self._errors(r)
         if self._prev is None:
             self._prev = (dist, angle)
-        speed = np.linalg.norm(r.velocity, axis=1)
+        speed = terms.norms(r.velocity)
         at_goal = (dist < c.goal_tolerance) & (angle < c.attitude_tolerance) & \
             (speed < c.speed_tolerance)
         success = bool(at_goal.all())

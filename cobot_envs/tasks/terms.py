@@ -83,8 +83,10 @@ class RobotArrays:
         if not states:
             z = np.zeros((0, 3))
             return RobotArrays(z, np.zeros((0, 4)), np.zeros((0, 3, 3)), z.copy(), z.copy())
-        x = np.array([(*s.position, *s.quaternion, *s.linear_velocity, *s.angular_velocity)
-                      for s in states])
+        x = np.empty((len(states), 13))
+        for i, s in enumerate(states):
+            x[i, 0:3], x[i, 3:7] = s.position, s.quaternion
+            x[i, 7:10], x[i, 10:13] = s.linear_velocity, s.angular_velocity
         quat = x[:, 3:7]
         return RobotArrays(x[:, 0:3], quat, quat_to_matrices(quat), x[:, 7:10], x[:, 10:13])
 
@@ -135,9 +137,11 @@ def quat_to_matrices(q: np.ndarray) -> np.ndarray:
     x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
-    return np.stack([1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
-                     2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
-                     2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)], axis=1).reshape(-1, 3, 3)
+    out = np.empty((q.shape[0], 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = 1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)
+    out[:, 1, 0], out[:, 1, 1], out[:, 1, 2] = 2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)
+    out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = 2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)
+    return out
 
 
 def own_state(r: RobotArrays, walls: WallGeometry) -> np.ndarray:
@@ -188,10 +192,25 @@ def rotvec_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
 def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) of a rotation vector; batched over the first axis."""
     v = np.atleast_2d(v)
-    angle = np.linalg.norm(v, axis=1)
+    angle = norms(v)
     half = 0.5 * angle
     k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-12), 0.5)
     return np.concatenate([v * k[:, None], np.cos(half)[:, None]], axis=1)
+
+
+def norms(x: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x, axis=-1)`` (same arithmetic) without its dispatch overhead."""
+    return np.sqrt(np.add.reduce(x * x, axis=-1))
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of 3-vectors (last axis), same arithmetic, a fraction of its overhead."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0], out[..., 1], out[..., 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return out
 
 
 def random_quaternion(rng: np.random.Generator, max_angle: float) -> np.ndarray:
