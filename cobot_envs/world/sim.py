@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 import pybullet as pb
+from scipy.spatial.transform import Rotation
 
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
@@ -124,8 +125,6 @@ def principal_axes(inertia: np.ndarray) -> tuple[np.ndarray, tuple[float, float,
     vals, vecs = np.linalg.eigh(inertia)
     if np.linalg.det(vecs) < 0:
         vecs[:, 0] = -vecs[:, 0]
-    from scipy.spatial.transform import Rotation
-
     return vals, tuple(float(x) for x in Rotation.from_matrix(vecs).as_quat())
 
 
@@ -334,14 +333,18 @@ class ZeroGWorld:
         com_pos, com_orn = pb.getBasePositionAndOrientation(body.uid, physicsClientId=cid)
         v_com, omega_w = pb.getBaseVelocity(body.uid, physicsClientId=cid)
         com_p = np.asarray(com_pos)
-        inv_pos, inv_orn = invert(np.asarray(body.inertial_pos), np.asarray(body.inertial_orn))
-        pos_a, quat = compose(com_p, np.asarray(com_orn), inv_pos, inv_orn)
+        omega_w = np.asarray(omega_w)
+        if body.inertial_pos == (0.0, 0.0, 0.0) and body.inertial_orn == _IDENTITY_Q:
+            # body frame == inertial frame (most robots): no frame bookkeeping needed
+            pos_a, quat, vel = com_p, np.asarray(com_orn), np.asarray(v_com)
+        else:
+            inv_pos, inv_orn = invert(np.asarray(body.inertial_pos), np.asarray(body.inertial_orn))
+            pos_a, quat = compose(com_p, np.asarray(com_orn), inv_pos, inv_orn)
+            vel = np.asarray(v_com) + np.cross(omega_w, pos_a - com_p)
         quat = quat / np.linalg.norm(quat)
         if quat[3] < 0:
             quat = -quat
         rot = quat_to_matrix(quat)
-        omega_w = np.asarray(omega_w)
-        vel = np.asarray(v_com) + np.cross(omega_w, pos_a - com_p)
         state = BodyState(pos_a, quat, vel, rot.T @ omega_w)
         if not np.all(np.isfinite(state.as_vector())):
             raise FloatingPointError(f"body {wid} ({body.kind}) state is not finite: "
