@@ -27,15 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.estimation.params import InertialParams, consistency_issues, parallel_axis
+from cobot_envs.loads import CTB_PRESETS
 from cobot_envs.robots.cobot import CobotModel
 
-#: Cargo Transfer Bag sizes (m) and nominal full masses (kg), DESIGN.md.
-#: TODO(lead): move to cobot_envs.loads once that module lands, and import here.
+#: Cargo Transfer Bag sizes (m) and nominal full masses (kg), keyed "0.5", "1.0", "2.0";
+#: the same table as :data:`cobot_envs.loads.CTB_PRESETS` (DESIGN.md), not a copy.
 CTB_TYPES: dict[str, tuple[tuple[float, float, float], float]] = {
-    "0.5": ((0.425, 0.248, 0.235), 7.3),
-    "1.0": ((0.502, 0.425, 0.248), 15.4),
-    "2.0": ((0.502, 0.425, 0.502), 31.0),
-}
+    kind.removeprefix("ctb_"): spec for kind, spec in CTB_PRESETS.items()}
 
 
 @dataclass(frozen=True)
