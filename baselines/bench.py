@@ -35,8 +35,7 @@ def _robot_grid(n: int) -> list[list[float]]:
 
 def bench_world(n_robots: int, steps: int = 2000, repeats: int = 3) -> dict[str, float]:
     """Steps per second of the world and of a bare floor loop, same bodies, same run."""
-    import pybullet as pb
-
+    from cobot_envs.envs.bench import floor_substep
     from cobot_envs.robots.cobot import CobotModel
     from cobot_envs.world.sim import WorldConfig, ZeroGWorld
 
@@ -50,16 +49,10 @@ def bench_world(n_robots: int, steps: int = 2000, repeats: int = 3) -> dict[str,
     uids = [world._bodies[i].uid for i in ids]  # noqa: SLF001 - the floor uses the same bodies
     wrench = [model.actuation_matrix @ world._bodies[i].u_cmd for i in ids]  # noqa: SLF001
 
+    wrenches = [(w[:3].tolist(), w[3:].tolist()) for w in wrench]
+
     def floor() -> None:
-        for uid, wr in zip(uids, wrench):
-            pos, orn = pb.getBasePositionAndOrientation(uid, physicsClientId=cid)
-            rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
-            pb.applyExternalForce(uid, -1, (rot @ wr[:3]).tolist(), pos, pb.WORLD_FRAME,
-                                  physicsClientId=cid)
-            pb.applyExternalTorque(uid, -1, (rot @ wr[3:]).tolist(), pb.WORLD_FRAME,
-                                   physicsClientId=cid)
-        pb.stepSimulation(physicsClientId=cid)
-        pb.getContactPoints(physicsClientId=cid)
+        floor_substep(cid, uids, wrenches)
 
     best_world, best_floor = 0.0, 0.0
     for _ in range(repeats):  # interleaved, best of N: robust on a noisy shared machine
@@ -134,6 +127,10 @@ def run(args: argparse.Namespace) -> int:
         from cobot_envs.envs.bench import bench_envs
 
         rows = bench_envs()
+    elif args.target == "train":
+        from baselines.bench_train import bench_training
+
+        rows = bench_training(tasks=args.tasks, iterations=args.iterations)
     else:  # estimate
         from agents.estimation.bench import bench_estimate
 
@@ -147,8 +144,10 @@ def run(args: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot bench``."""
-    p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate")
-    p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate"])
+    p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate, train")
+    p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate", "train"])
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--steps", type=int, default=2000, help="physics steps per timing (world)")
+    p.add_argument("--tasks", nargs="+", default=None, help="tasks (train; default all)")
+    p.add_argument("--iterations", type=int, default=2, help="timed PPO iterations (train)")
     p.set_defaults(func=run)

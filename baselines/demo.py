@@ -11,6 +11,7 @@ Pillow, MP4 with imageio's ffmpeg plugin.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +20,15 @@ import numpy as np
 
 def record(task: str, seed: int = 0, fps: float = 10.0, max_seconds: float | None = None,
            width: int = 320, height: int = 240, variant: str | None = None,
+           make_policy: Callable[[Any], Any] | None = None,
+           on_step: Callable[[Any], None] | None = None,
            **config: Any) -> tuple[list[np.ndarray], dict[str, Any]]:
-    """Frames of one scripted episode and its final info."""
+    """Frames of one episode and its final info.
+
+    The policy is the task's scripted one (``variant``) unless ``make_policy``
+    (``env -> policy with predict``) is given; ``on_step(env)`` is called after
+    the reset and after every step (e.g. to log positions).
+    """
     from agents.policies.registry import SCRIPTED_MODE, make_scripted
     from cobot_envs import registry
 
@@ -29,8 +37,12 @@ def record(task: str, seed: int = 0, fps: float = 10.0, max_seconds: float | Non
     if max_seconds is not None:
         config["max_seconds"] = max_seconds
     env = registry.parallel_env(task, render_mode="rgb_array", **config)
-    policy = make_scripted(task, env, variant)
+    policy = make_policy(env) if make_policy is not None else make_scripted(task, env, variant)
     obs, _ = env.reset(seed=seed)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    if on_step is not None:
+        on_step(env)
     every = max(1, int(round(env.config.control_hz / fps)))
     frames = [env.render()]
     info: dict[str, Any] = {}
@@ -39,6 +51,8 @@ def record(task: str, seed: int = 0, fps: float = 10.0, max_seconds: float | Non
         act, _ = policy.predict(obs)
         obs, _, _, _, infos = env.step(act)
         info = next(iter(infos.values()))
+        if on_step is not None:
+            on_step(env)
         k += 1
         if k % every == 0 or not env.agents:
             frames.append(env.render())

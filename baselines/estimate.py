@@ -46,6 +46,7 @@ from agents.estimation.excitation import (
     design_excitation,
 )
 from agents.estimation.loads_paper import sample_ctb_loads, sample_paper_loads
+from agents.estimation.processing import DEFAULT_SAMPLE_HZ
 from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
 from agents.estimation.study import PerfectTracking, TrackFn, run_estimation_study, summarise
 from cobot_envs.robots.cobot import CobotModel
@@ -79,7 +80,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--harmonics", type=int, default=3, help="n_ref of the designs")
     p.add_argument("--n-end", type=int, default=10, help="last harmonic count tried")
     p.add_argument("--cycles", type=int, default=10, help="cycles C tracked")
-    p.add_argument("--sample-hz", type=float, default=50.0)
+    p.add_argument("--sample-hz", type=float, default=DEFAULT_SAMPLE_HZ,
+                   help="pose sampling rate (Hz, default 150); with white pose noise the "
+                        "errors fall as 1/sqrt(rate); the paper's minimum is 50")
     p.add_argument("--pose-noise", type=float, nargs=2, default=(0.05, 0.03),
                    metavar=("POS_M", "ATT_RAD"), help="pose noise std")
     p.add_argument("--restarts", type=int, default=3, help="SLSQP starts per design")

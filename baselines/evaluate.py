@@ -1,26 +1,32 @@
-"""``cobot evaluate``: score a policy on every task over seeded episodes.
+"""``cobot evaluate``: every row x {scripted, learned, random} on fixed seeds.
 
-    cobot evaluate --policy scripted --out results/eval            # 100 episodes per task
-    cobot evaluate --policy random --out /tmp/eval --quick          # 5 episodes per task
+    cobot evaluate                                   # full size, out/evaluate (~15 min, 2 cores)
+    cobot evaluate --quick --out /tmp/eval           # CI size: 3 episodes a row, tiny videos
     cobot evaluate --policy scripted --tasks transport --episodes 20 --out DIR
-    cobot evaluate --policy scripted --tasks unload --workers 2 --out DIR
+    cobot evaluate --policy learned random --tasks navigation-1 --no-videos
 
-Prints a table and writes ``DIR/evaluation.json`` (summaries and every
-episode), ``DIR/evaluation.md`` and ``DIR/evaluation.csv``. Columns: success
-rate with its Wilson 95 % interval (for ``unload`` the rate of loads stowed,
-over all loads), time to success, minimum robot separation, collisions
-(contact onsets: robot-robot, robot-wall, load-wall ...), peak contact
-impulse, energy (rotor power proxy). Success for ``navigation`` also needs
-zero robot collisions. Any object with SB3's ``predict`` can be scored
+Prints one table and writes to ``--out`` (default ``out/evaluate``):
+``evaluation.json`` (summaries and every episode), ``evaluation.md``,
+``evaluation.csv``, bar charts per metric, learning curves of the shipped
+weights, one trajectory plot and one GIF per task (``videos/``). Columns:
+success rate with its Wilson 95 % interval (for ``unload`` the rate of loads
+stowed, over all loads), time to success, minimum robot separation,
+collisions (contact onsets: robot-robot, robot-wall, load-wall ...) per
+episode, share of episodes with a robot collision (robot-robot or
+robot-wall), peak contact impulse, energy (rotor power proxy). Success for
+``navigation`` also needs zero robot collisions. Learned policies are the
+shipped weights (:mod:`baselines.eval_plan`: lookup per row, env interface
+from the manifest); the random policy and the scripted one act in the
+default (wrench) interface. Any object with SB3's ``predict`` can be scored
 through :func:`evaluate_policy`.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
+import os
+import shlex
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,22 +35,21 @@ from typing import Any
 
 import numpy as np
 
-#: Evaluation settings per row: (row name, task, env config, scripted variant).
-ROWS: tuple[tuple[str, str, dict[str, Any], str | None], ...] = (
-    ("navigation", "navigation", {"n_robots": 4}, None),
-    ("approach", "approach", {}, None),
-    ("grasp", "grasp", {}, None),
-    ("transport-centralised", "transport", {"n_robots": 2}, "centralised"),
-    ("transport-decentralised", "transport", {"n_robots": 2}, "decentralised"),
-    ("placement", "placement", {}, None),
-    ("unload", "unload", {"n_robots": 4, "n_loads": 3}, None),
+from baselines.eval_plan import (
+    LEARNED_TARGETS,
+    POLICIES,
+    ROWS,
+    TARGETS,
+    build_plan,
+    episodes_per_row,
+    rows_for,
 )
+from baselines.eval_report import COLUMNS, collect_cells, markdown, write_outputs
+from baselines.eval_run import VideoSpec, episode_jobs, execute, trace_jobs
 
-#: Acceptance targets of the issue (success fraction) per row.
-TARGETS: dict[str, float] = {"navigation": 0.95, "approach": 0.95, "grasp": 0.95,
-                             "transport-centralised": 0.95, "transport-decentralised": 0.95,
-                             "placement": 0.95, "unload": 0.90}
-
+__all__ = ["COLUMNS", "LEARNED_TARGETS", "ROWS", "TARGETS", "EpisodeResult", "RandomPolicy",
+           "evaluate_policy", "markdown", "rows_for", "run_episode", "scripted_factory",
+           "summarise", "wilson_interval", "write_outputs"]
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion (95 % by default)."""
@@ -54,14 +59,26 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)  # exact at the bounds
+    return lo, hi
 
 
 class RandomPolicy:
-    """Uniform random actions (seeded), with SB3's ``predict``."""
+    """Uniform random actions (seeded), with SB3's ``predict``.
+
+    ``reset(episode_seed)`` reseeds from ``(seed, episode_seed)``, so an episode's
+    actions depend on its own seed only (not on which episodes ran before).
+    """
 
     def __init__(self, seed: int = 0) -> None:
+        self.seed = seed
         self.rng = np.random.default_rng(seed)
+
+    def reset(self, episode_seed: int | None = None) -> None:
+        """Reseed for an episode (no argument: keep the current stream)."""
+        if episode_seed is not None:
+            self.rng = np.random.default_rng([self.seed, episode_seed])
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[Any, Any]:
@@ -97,7 +114,9 @@ class EpisodeResult:
 def run_episode(env: Any, policy: Any, seed: int, task: str) -> EpisodeResult:
     """One seeded episode of a parallel env with a ``predict`` policy."""
     obs, _ = env.reset(seed=seed)
-    if hasattr(policy, "reset"):
+    if isinstance(policy, RandomPolicy):
+        policy.reset(seed)
+    elif hasattr(policy, "reset"):
         policy.reset()
     info: dict[str, Any] = {}
     steps, start = 0, True
@@ -138,6 +157,7 @@ def summarise(name: str, task: str, results: list[EpisodeResult]) -> dict[str, A
             "min_separation": float(min(seps)) if seps else float("nan"),
             "collisions_mean": float(np.mean([r.collisions for r in results])),
             "robot_collisions_total": float(sum(r.robot_collisions for r in results)),
+            "collision_episode_rate": float(np.mean([r.robot_collisions > 0 for r in results])),
             "peak_impulse_max": float(max(r.peak_impulse for r in results)),
             "energy_mean": float(np.mean([r.energy for r in results])),
             "target": TARGETS.get(name),
@@ -165,7 +185,7 @@ def _episodes(task: str, make_policy: Callable[[Any], Any], seeds: list[int],
 def _worker(args: tuple[Any, ...]) -> list[EpisodeResult]:
     task, variant, seeds, config, name, progress = args
     return _episodes(task, scripted_factory(task, variant) if variant != "<random>"
-                     else (lambda env: RandomPolicy(seeds[0])), seeds, config, name, progress)
+                     else (lambda env: RandomPolicy(0)), seeds, config, name, progress)
 
 
 def evaluate_policy(task: str, make_policy: Callable[[Any], Any], episodes: int = 100,
@@ -208,104 +228,91 @@ def scripted_factory(task: str, variant: str | None) -> Callable[[Any], Any]:
     return lambda env: make_scripted(task, env, variant)
 
 
-def rows_for(tasks: list[str] | None) -> list[tuple[str, str, dict[str, Any], str | None]]:
-    """The rows selected by task or row names (all by default)."""
-    if not tasks:
-        return list(ROWS)
-    out = [r for r in ROWS if r[0] in tasks or r[1] in tasks]
-    unknown = set(tasks) - {r[0] for r in ROWS} - {r[1] for r in ROWS}
-    if unknown:
-        raise ValueError(f"unknown task/row {sorted(unknown)}; rows: {[r[0] for r in ROWS]}")
-    return out
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.3g}"
-    return str(v)
-
-
-COLUMNS = ("row", "episodes", "success_rate", "ci95_low", "ci95_high", "time_to_goal_mean",
-           "min_separation", "collisions_mean", "peak_impulse_max", "energy_mean")
-
-
-def markdown(rows: list[dict[str, Any]], header: str = "") -> str:
-    """The evaluation table in Markdown."""
-    lines = [header] if header else []
-    lines += ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    lines += ["| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
-
-
-def write_outputs(out: Path, payload: dict[str, Any]) -> None:
-    """evaluation.json / .md / .csv in ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    rows = [r["summary"] for r in payload["results"]]
-    (out / "evaluation.json").write_text(json.dumps(payload, indent=1, default=float))
-    (out / "evaluation.md").write_text(markdown(rows, f"# cobot evaluate --policy "
-                                                      f"{payload['policy']}\n"))
-    with open(out / "evaluation.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(COLUMNS) + ["target", "wall_seconds"],
-                                extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
+def command_line(args: argparse.Namespace) -> str:
+    """The ``cobot evaluate`` command that reproduces ``args`` (defaults left out)."""
+    parts = ["cobot", "evaluate"]
+    if args.quick:
+        parts.append("--quick")
+    for flag, value, default in (("--policy", args.policy, None), ("--tasks", args.tasks, None),
+                                 ("--episodes", args.episodes, None), ("--seed", args.seed, 0),
+                                 ("--workers", args.workers, 0), ("--out", args.out, "out/evaluate")):
+        if value is not None and value != default:
+            parts += [flag, *map(str, value if isinstance(value, list) else [value])]
+    parts += [f for f, on in (("--no-videos", args.no_videos), ("--no-figures", args.no_figures))
+              if on]
+    return " ".join(shlex.quote(p) for p in parts)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Evaluate, print the table, write the files; returns 0."""
-    episodes = args.episodes if args.episodes is not None else (5 if args.quick else 100)
-    results = []
-    for name, task, config, variant in rows_for(args.tasks):
-        if args.policy == "learned":
-            from agents.policies.learned import LearnedPolicy, shipped_weights
+    """Evaluate, print the table, write the files and figures; 0 unless a cell failed."""
+    from agents.policies.learned import WEIGHTS_DIR
+    from baselines.eval_figures import write_media
 
-            weights = shipped_weights(task)
-            if not weights.exists():
-                print(f"{name:24s} no shipped weights ({weights.name})", flush=True)
-                continue
-            trained = json.loads(weights.with_suffix(".json").read_text())["config"]["env_config"]
-            if trained.get("n_robots", 1) != config.get("n_robots", 1):
-                config = {**config, "n_robots": trained.get("n_robots", 1)}
-                name = f"{name}-{config['n_robots']}robot"
-            # the trained rates, action mode and reward weights; the same scenarios and
-            # success criteria as the other policies
-            config = {**config, **trained}
-            factory = (lambda w: lambda env: LearnedPolicy(w))(weights)
-            variant = None
-        elif args.policy == "scripted":
-            from agents.policies.registry import SCRIPTED_MODE
-
-            config = {**config, "action_mode": SCRIPTED_MODE[task]}
-            factory = scripted_factory(task, variant)
-        else:
-            if variant == "decentralised":
-                continue  # one random row per task
-            config = {**config, "action_mode": "wrench"}
-            factory = (lambda seed: lambda env: RandomPolicy(seed))(args.seed)
-            variant = "<random>"
-        res = evaluate_policy(task, factory, episodes, args.seed, config, name,
-                              progress=args.verbose, workers=args.workers, variant=variant)
-        results.append(res)
-        s = res["summary"]
-        print(f"{name:24s} success {s['success_rate']:.3f} "
-              f"[{s['ci95_low']:.3f}, {s['ci95_high']:.3f}] over {s['units']} "
-              f"({s['wall_seconds']:.0f} s)", flush=True)
-    payload = {"policy": args.policy, "episodes": episodes, "seed": args.seed,
-               "results": results}
-    write_outputs(Path(args.out), payload)
-    print(markdown([r["summary"] for r in results]))
-    return 0
+    t0 = time.perf_counter()
+    rows = rows_for(args.tasks)
+    policies = list(dict.fromkeys(args.policy or POLICIES))
+    episodes = episodes_per_row(rows, args.quick, args.episodes)
+    entries = build_plan(rows, policies, episodes, args.seed)
+    workers = args.workers if args.workers and args.workers > 0 else (os.cpu_count() or 1)
+    video = None if args.no_videos else (VideoSpec(96, 72, 5.0, 15) if args.quick
+                                         else VideoSpec(160, 120, 5.0, 60))
+    jobs = episode_jobs(entries, workers)
+    if not (args.no_figures and video is None):
+        jobs += trace_jobs(entries, args.seed, video)
+    outputs = execute(jobs, workers, progress=not args.no_progress, verbose=args.verbose)
+    cells, traces, trace_errors = collect_cells(entries, outputs)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    notes = [("videos skipped (--no-videos)" if video is None else
+              f"videos: scripted policy, one seeded episode per task, {video.width}x{video.height} "
+              f"GIF at {video.fps:g} fps, at most {video.max_frames} frames (evenly spaced frames "
+              "of the whole episode when it is longer)"),
+             "random and scripted act in the default interface; learned in its manifest's",
+             "episodes with collision: share of episodes with a robot-robot or robot-wall "
+             "collision onset"] + [f"trace failed: {e}" for e in trace_errors]
+    payload = {"command": command_line(args), "seed": args.seed, "quick": bool(args.quick),
+               "policies": policies, "episodes": episodes, "workers": workers, "results": cells,
+               "figures": [], "videos": {}, "notes": notes,
+               "wall_seconds": time.perf_counter() - t0, "cpu_count": os.cpu_count()}
+    write_outputs(out, payload)  # the tables first: a figure failure must not lose them
+    weights = sorted({Path(e.weights) for e in entries if e.weights}) or \
+        sorted(WEIGHTS_DIR.glob("*.safetensors"))
+    media_ok = True
+    try:
+        payload["figures"], payload["videos"] = write_media(
+            out, cells, traces, weights, not args.no_figures, video.fps if video else None)
+    except Exception as exc:  # noqa: BLE001 - reported in the outputs and the exit status
+        media_ok = False
+        notes.append(f"figures/videos failed: {type(exc).__name__}: {exc}")
+    figures, videos = payload["figures"], payload["videos"]
+    payload["wall_seconds"] = time.perf_counter() - t0
+    write_outputs(out, payload)
+    print(markdown([c["summary"] for c in cells]))
+    for n in notes:
+        print(f"- {n}")
+    print(f"wrote {out}/evaluation.{{md,csv,json}}, {len(figures)} figures, {len(videos)} videos "
+          f"in {payload['wall_seconds']:.0f} s ({workers} workers)")
+    failed = any(c["summary"]["status"].startswith("error") for c in cells)
+    return 1 if failed or not media_ok else 0
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot evaluate``."""
-    p = sub.add_parser("evaluate", help="score scripted or random policies on every task")
-    p.add_argument("--policy", choices=["scripted", "random", "learned"], default="scripted")
-    p.add_argument("--out", required=True, help="output folder (JSON, Markdown, CSV)")
-    p.add_argument("--quick", action="store_true", help="5 episodes per task")
-    p.add_argument("--episodes", type=int, default=None, help="episodes per task (default 100)")
+    p = sub.add_parser("evaluate", help="score scripted, learned and random policies on every task")
+    p.add_argument("--policy", nargs="+", choices=list(POLICIES), default=None,
+                   help="policies to score (default: all three)")
+    p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
+    p.add_argument("--quick", action="store_true",
+                   help="CI size: 3 episodes a row (unload 1), tiny videos")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="episodes per row and policy (default: 50 a row, unload 20; "
+                        "random at most 20)")
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
     p.add_argument("--tasks", nargs="*", default=None, help="rows or tasks (default: all)")
     p.add_argument("--verbose", action="store_true", help="print every episode")
-    p.add_argument("--workers", type=int, default=1, help="processes per row (seeds split)")
+    p.add_argument("--workers", type=int, default=0,
+                   help="worker processes (default 0: one per CPU core)")
+    p.add_argument("--no-videos", action="store_true", help="skip the GIFs")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

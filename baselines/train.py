@@ -49,6 +49,8 @@ class TrainConfig:
         address: Ray cluster address to join (RLlib).
         eval_episodes: Episodes of the final success-rate evaluation.
         ppo: PPO hyper-parameters passed to SB3.
+        sac: SAC hyper-parameters passed to SB3 (``train_freq`` counts vector-env steps:
+            one gradient step per ``n_envs`` env steps by default).
     """
 
     task: str
@@ -68,6 +70,9 @@ class TrainConfig:
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
         "policy_kwargs": {"log_std_init": -1.0}})
+    sac: dict[str, Any] = field(default_factory=lambda: {
+        "learning_rate": 3e-4, "buffer_size": 300_000, "batch_size": 256, "gamma": 0.99,
+        "tau": 0.005, "learning_starts": 5_000, "train_freq": 1, "gradient_steps": 1})
 
     def __post_init__(self) -> None:
         from cobot_envs import registry
@@ -99,9 +104,18 @@ class TrainConfig:
         return Path(self.out or f"runs/{self.task}_{self.algo}_s{self.seed}")
 
 
-def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None) -> Any:
-    """SB3 vector env of ``cfg``'s task: Gymnasium adapter or SuperSuit parameter sharing."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None,
+                 subproc: bool = False) -> Any:
+    """SB3 vector env of ``cfg``'s task: Gymnasium adapter or shared-policy multi-robot adapter.
+
+    Args:
+        cfg: The run.
+        n_envs: Env copies (default ``cfg.n_envs``).
+        seed: Base seed (default ``cfg.seed``); copy ``i`` gets ``seed + i``.
+        subproc: Single-robot only: one process per copy (``SubprocVecEnv``) instead of
+            ``DummyVecEnv`` (used by ``cobot bench train``).
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     from cobot_envs import registry
 
@@ -118,7 +132,7 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
                 return env
             return make
 
-        vec = DummyVecEnv([factory(i) for i in range(n)])
+        vec = (SubprocVecEnv if subproc else DummyVecEnv)([factory(i) for i in range(n)])
         vec.seed(base_seed)
         return VecMonitor(vec)
     from baselines.shared_vec_env import SharedPolicyVecEnv
@@ -227,7 +241,7 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         model = algo_cls.load(path, env=venv, device="cpu")
     else:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
-        kwargs = cfg.ppo if cfg.algo == "ppo" else {}
+        kwargs = cfg.ppo if cfg.algo == "ppo" else cfg.sac
         # envs are seeded in make_vec_env; SB3's seed= would reseed them through venv.seed()
         from stable_baselines3.common.utils import set_random_seed
 
@@ -249,11 +263,10 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         "resumed_from": start if latest is not None else None,
     }
     weights = run / "policy.safetensors"
-    if cfg.algo == "ppo":
-        export_sb3(model, weights, manifest, vec_normalize=venv)
-        policy = LearnedPolicy(weights)
-        manifest["success_rate"] = evaluate_success(cfg, policy, cfg.eval_episodes)
-        export_sb3(model, weights, manifest, vec_normalize=venv)
+    export_sb3(model, weights, manifest, vec_normalize=venv)
+    policy = LearnedPolicy(weights)
+    manifest["success_rate"] = evaluate_success(cfg, policy, cfg.eval_episodes)
+    export_sb3(model, weights, manifest, vec_normalize=venv)
     venv.close()
     return manifest
 

@@ -35,33 +35,21 @@ def _env_creator(config: dict[str, Any]) -> Any:
     return ParallelPettingZooEnv(registry.parallel_env(task, **cfg))
 
 
-def train_rllib(cfg: Any) -> dict[str, Any]:
-    """Train ``cfg`` (a :class:`baselines.train.TrainConfig`) with RLlib PPO; returns a manifest."""
-    try:
-        import ray
-        from ray.rllib.algorithms.ppo import PPOConfig
-        from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
-        from ray.rllib.core.rl_module.rl_module import RLModuleSpec
-        from ray.tune.registry import register_env
-    except ImportError as exc:
-        raise SystemExit(f"--backend rllib needs Ray RLlib ({exc.name} is missing): "
-                         "pip install torch==2.13.0 && pip install -e '.[rllib]'") from None
-    import torch
+def build_ppo(cfg: Any, batch: int) -> Any:
+    """RLlib ``PPOConfig`` of ``cfg`` (new API stack, one policy ``shared`` for every robot).
 
-    torch.set_num_threads(1)
-    run = cfg.run_dir
-    run.mkdir(parents=True, exist_ok=True)
-    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
-    if not ray.is_initialized():
-        if cfg.address:
-            ray.init(address=cfg.address, ignore_reinit_error=True)
-        else:
-            ray.init(num_cpus=max(2, cfg.num_env_runners + 1), include_dashboard=False,
-                     ignore_reinit_error=True, log_to_driver=False)
+    Args:
+        cfg: A :class:`baselines.train.TrainConfig` (task, env_config, num_env_runners, seed).
+        batch: Env steps per training iteration (``train_batch_size_per_learner``).
+    """
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+    from ray.tune.registry import register_env
+
     register_env(_ENV_NAME, _env_creator)
     env_config = {"task": cfg.task, **cfg.env_config}
-    batch = 512 * max(1, cfg.num_env_runners)
-    config = (
+    return (
         PPOConfig()
         .environment(_ENV_NAME, env_config=env_config)
         .framework("torch")
@@ -73,7 +61,36 @@ def train_rllib(cfg: Any) -> dict[str, Any]:
         .training(train_batch_size_per_learner=batch, minibatch_size=128, num_epochs=5, lr=3e-4)
         .debugging(seed=cfg.seed)
     )
-    algo = config.build_algo()
+
+
+def init_ray(cfg: Any) -> None:
+    """Join ``cfg.address`` or start a local Ray with enough CPUs for the env runners."""
+    import ray
+
+    if ray.is_initialized():
+        return
+    if cfg.address:
+        ray.init(address=cfg.address, ignore_reinit_error=True)
+    else:
+        ray.init(num_cpus=max(2, cfg.num_env_runners + 1), include_dashboard=False,
+                 ignore_reinit_error=True, log_to_driver=False)
+
+
+def train_rllib(cfg: Any) -> dict[str, Any]:
+    """Train ``cfg`` (a :class:`baselines.train.TrainConfig`) with RLlib PPO; returns a manifest."""
+    try:
+        import ray  # noqa: F401 - only to fail early with a clear message
+    except ImportError as exc:
+        raise SystemExit(f"--backend rllib needs Ray RLlib ({exc.name} is missing): "
+                         "pip install torch==2.13.0 && pip install -e '.[rllib]'") from None
+    import torch
+
+    torch.set_num_threads(1)
+    run = cfg.run_dir
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
+    init_ray(cfg)
+    algo = build_ppo(cfg, batch=512 * max(1, cfg.num_env_runners)).build_algo()
     t0 = time.perf_counter()
     history = []
     steps = 0

@@ -4,7 +4,7 @@
 
 * ``excitation_design_j1``: one J1 design (T_f = 20 s, n = 3, 3 SLSQP starts,
   the ``cobot estimate`` defaults) - measured;
-* ``estimate_processing``: Algorithm 1 on one record (C = 10 cycles at 50 Hz,
+* ``estimate_processing``: Algorithm 1 on one record (C = 10 cycles at 150 Hz,
   paper noise, harmonics 3..10), processing only - measured (median of
   ``repeats``);
 * ``tracking_<ctrl>_per_cycle``: one 20 s period flown in pybullet (300 Hz
@@ -40,6 +40,7 @@ def bench_estimate(seed: int = 0, repeats: int = 3, timed_cycles: int = 1,
     """
     from agents.estimation.estimator import EstimatorConfig, estimate_inertial_parameters
     from agents.estimation.excitation import ExcitationConfig, design_excitation
+    from agents.estimation.processing import DEFAULT_SAMPLE_HZ
     from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
     from agents.estimation.study import PAPER_POSE_NOISE, PerfectTracking
     from cobot_envs.robots.cobot import CobotModel
@@ -61,7 +62,7 @@ def bench_estimate(seed: int = 0, repeats: int = 3, timed_cycles: int = 1,
         {"component": "excitation_design_j1", "wall_s": design_s, "kind": "measured",
          "basis": "T_f 20 s, n 3, 3 SLSQP starts"},
         {"component": "estimate_processing", "wall_s": processing_s, "kind": "measured",
-         "basis": f"median of {repeats}; C 10 at 50 Hz, paper noise, n 3..10"},
+         "basis": f"median of {repeats}; C 10 at {DEFAULT_SAMPLE_HZ:g} Hz, paper noise, n 3..10"},
     ]
     for ctrl in controllers:
         tracker = PybulletTracking(ctrl, cycles=timed_cycles)

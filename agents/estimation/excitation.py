@@ -32,6 +32,7 @@ import scipy.optimize
 from agents.estimation.covariance import parameter_covariance
 from agents.estimation.fourier import FourierTrajectory, harmonic_basis, rest_to_rest_coefficients
 from agents.estimation.params import InertialParams, inertia_to_vector
+from agents.estimation.processing import DEFAULT_SAMPLE_HZ
 from agents.estimation.regressor import stack_regressor
 from cobot_envs.robots.cobot import CobotModel
 
@@ -143,7 +144,7 @@ class ExcitationConfig:
     seed: int = 0
     nominal: InertialParams = field(default_factory=default_nominal_load)
     pose_noise_std: tuple[float, ...] = (0.05, 0.05, 0.05, 0.03, 0.03, 0.03)
-    sample_hz: float = 50.0
+    sample_hz: float = DEFAULT_SAMPLE_HZ
     cycles: int = 10
     offset_scale: float = 0.08
 

@@ -112,6 +112,7 @@ from agents.estimation.loads_paper import (
     sample_ctb_box,
 )
 from agents.estimation.params import InertialParams, consistency_issues, parallel_axis
+from agents.estimation.processing import DEFAULT_SAMPLE_HZ
 from agents.estimation.study import PAPER_POSE_NOISE, TrackResult
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
@@ -368,7 +369,7 @@ class PybulletTracking:
 
     controller: str = "nmpc"
     cycles: int = 10
-    sample_hz: float = 50.0
+    sample_hz: float = DEFAULT_SAMPLE_HZ
     pose_noise_std: tuple[float, ...] = PAPER_POSE_NOISE
     wrench_noise_std: tuple[float, ...] = (0.0,) * 6
     physics_hz: int = 300

@@ -32,6 +32,7 @@ from agents.estimation.covariance import percent_error_samples, physical_covaria
 from agents.estimation.estimator import EstimatorConfig, estimate_inertial_parameters
 from agents.estimation.fourier import FourierTrajectory
 from agents.estimation.params import InertialParams, inertia_to_vector
+from agents.estimation.processing import DEFAULT_SAMPLE_HZ
 from agents.estimation.synthetic import newton_euler_wrench
 from cobot_envs.robots.cobot import CobotModel
 
@@ -54,7 +55,7 @@ class PerfectTracking:
     """
 
     cycles: int = 10
-    sample_hz: float = 50.0
+    sample_hz: float = DEFAULT_SAMPLE_HZ
     pose_noise_std: tuple[float, ...] = PAPER_POSE_NOISE
     wrench_noise_std: tuple[float, ...] = (0.0,) * 6
 
@@ -188,7 +189,7 @@ def summarise(records: Sequence[dict[str, object]]) -> dict[str, object]:
 def benchmark(seed: int = 0, objective: str = "j1", restarts: int = 3) -> dict[str, float]:
     """Wall times of one excitation design and of one estimate (processing only).
 
-    Paper settings: T_f = 20 s, n = 3, C = 10 cycles at 50 Hz, paper noise,
+    Paper settings: T_f = 20 s, n = 3, C = 10 cycles at DEFAULT_SAMPLE_HZ, paper noise,
     harmonics 3..10 searched, perfect tracking for the data.
 
     Args:

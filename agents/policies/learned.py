@@ -1,7 +1,8 @@
 """Learned policies shipped as safetensors weights plus a JSON manifest.
 
 The actor of a stable-baselines3 PPO ``MlpPolicy`` (tanh MLP, Gaussian head)
-and the observation statistics of ``VecNormalize`` are exported by
+or SAC ``MlpPolicy`` (ReLU MLP, tanh-squashed Gaussian head) and the
+observation statistics of ``VecNormalize`` are exported by
 :func:`export_sb3` to ``<name>.safetensors`` (tensors only: no pickle, a
 malicious file cannot run code) and ``<name>.json`` (how it was made). At
 evaluation time :class:`LearnedPolicy` runs the actor in numpy, so scoring a
@@ -9,7 +10,9 @@ learned policy needs neither torch nor stable-baselines3.
 
 Tensor names: ``pi.<k>.weight`` / ``pi.<k>.bias`` for the hidden layers in
 order, ``action.weight`` / ``action.bias`` for the mean head, ``obs_mean``
-and ``obs_var`` for the normaliser (optional).
+and ``obs_var`` for the normaliser (optional). The manifest's ``activation``
+(``tanh`` or ``relu``, default ``tanh``) and ``squash`` (``true``: the mean goes
+through ``tanh``, as SAC's does) say how to run them.
 """
 
 from __future__ import annotations
@@ -21,6 +24,10 @@ from typing import Any
 import numpy as np
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
+
+
+#: Hidden-layer activations of the exported actors.
+_ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
 
 
 class WeightsError(ValueError):
@@ -76,6 +83,12 @@ class LearnedPolicy:
         self.obs_mean = tensors.get("obs_mean")
         self.obs_var = tensors.get("obs_var")
         self.clip_obs = float(self.manifest.get("clip_obs", 10.0))
+        activation = self.manifest.get("activation", "tanh")
+        if activation not in _ACTIVATIONS:
+            raise WeightsError(f"manifest of {self.path}: activation must be one of "
+                               f"{sorted(_ACTIVATIONS)}, got {activation!r}")
+        self._act = _ACTIVATIONS[activation]
+        self.squash = bool(self.manifest.get("squash", False))
         dims = [w.shape for w, _ in self.layers] + [self.head[0].shape]
         for (out_a, _), (_, in_b) in zip(dims[:-1], dims[1:]):
             if out_a != in_b:
@@ -97,8 +110,9 @@ class LearnedPolicy:
             x = np.clip((x - self.obs_mean) / np.sqrt(self.obs_var + 1e-8),
                         -self.clip_obs, self.clip_obs)
         for w, b in self.layers:
-            x = np.tanh(x @ w.T + b)
-        return np.clip(x @ self.head[0].T + self.head[1], -1.0, 1.0)
+            x = self._act(x @ w.T + b)
+        mean = x @ self.head[0].T + self.head[1]
+        return np.tanh(mean) if self.squash else np.clip(mean, -1.0, 1.0)
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[Any, Any]:
@@ -109,26 +123,36 @@ class LearnedPolicy:
         return self._forward(observation).astype(np.float32), state
 
 
-def shipped_weights(task: str) -> Path:
-    """Path of the weights shipped for ``task`` (may not exist)."""
-    return WEIGHTS_DIR / f"{task}.safetensors"
+def shipped_weights(name: str) -> Path:
+    """Path of the weights shipped as ``name`` (may not exist).
+
+    Names are ``cobot evaluate`` rows: ``navigation-1`` (one robot), ``navigation``
+    (the 4-robot row), ``approach``, ... (a task name is its main row's name).
+    """
+    return WEIGHTS_DIR / f"{name}.safetensors"
 
 
 def export_sb3(model: Any, path: str | Path, manifest: dict[str, Any],
                vec_normalize: Any = None) -> Path:
-    """Write an SB3 PPO actor (and VecNormalize statistics) as safetensors + manifest."""
+    """Write an SB3 PPO or SAC actor (and VecNormalize statistics) as safetensors + manifest."""
     from safetensors.numpy import save_file
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     policy = model.policy
     tensors: dict[str, np.ndarray] = {}
-    linear = [m for m in policy.mlp_extractor.policy_net if hasattr(m, "weight")]
+    if hasattr(policy, "actor"):  # SAC: ReLU latent_pi, mu head, tanh squashing
+        hidden, head = policy.actor.latent_pi, policy.actor.mu
+        manifest = {**manifest, "activation": "relu", "squash": True}
+    else:  # PPO: tanh policy_net, action_net head, clipped Gaussian mean
+        hidden, head = policy.mlp_extractor.policy_net, policy.action_net
+        manifest = {**manifest, "activation": "tanh", "squash": False}
+    linear = [m for m in hidden if hasattr(m, "weight")]
     for k, layer in enumerate(linear):
         tensors[f"pi.{k}.weight"] = layer.weight.detach().cpu().numpy().astype(np.float32)
         tensors[f"pi.{k}.bias"] = layer.bias.detach().cpu().numpy().astype(np.float32)
-    tensors["action.weight"] = policy.action_net.weight.detach().cpu().numpy().astype(np.float32)
-    tensors["action.bias"] = policy.action_net.bias.detach().cpu().numpy().astype(np.float32)
+    tensors["action.weight"] = head.weight.detach().cpu().numpy().astype(np.float32)
+    tensors["action.bias"] = head.bias.detach().cpu().numpy().astype(np.float32)
     if vec_normalize is not None and getattr(vec_normalize, "norm_obs", False):
         tensors["obs_mean"] = vec_normalize.obs_rms.mean.astype(np.float64)
         tensors["obs_var"] = vec_normalize.obs_rms.var.astype(np.float64)

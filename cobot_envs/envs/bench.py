@@ -4,12 +4,14 @@ For every task and N in (1, 4, 16) robots (where the task allows N), the
 environment is stepped with uniform random actions (resetting when an
 episode ends) and timed; then the *floor* is timed on the very same
 pybullet bodies: per env step, ``physics_hz / control_hz`` substeps of bare
-``applyExternalForce`` / ``applyExternalTorque`` on every robot (a random
-wrench ``A u``, u uniform in [-1, 1] like the env's actions) plus
+``applyExternalForce`` / ``applyExternalTorque`` in ``LINK_FRAME`` on every
+robot (a random body wrench ``A u``, u uniform in [-1, 1] like the env's
+actions; pybullet rotates it, as the world lets it do) plus
 ``stepSimulation`` and ``getContactPoints``, then one bare state read per
 body. Timings interleave env and floor and keep the best of ``repeats``
-(robust on a shared machine). The floor is the one place outside
-:mod:`cobot_envs.world` that calls pybullet: it measures the engine
+(robust on a shared machine). The floor (:func:`floor_substep`, also used by
+``cobot bench world``) is the one place outside :mod:`cobot_envs.world` that
+calls pybullet: it measures the engine
 without the world, by definition.
 """
 
@@ -36,6 +38,31 @@ def _rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def floor_substep(client: int, uids: list[int], wrenches: list[tuple[list[float], list[float]]]) -> None:
+    """One bare-engine physics substep: body-frame force and torque on each body, step, contacts.
+
+    The fastest bare way to do what the world does per substep: pybullet rotates
+    the ``LINK_FRAME`` wrench itself (the force acts at the base origin, which the
+    world puts at the centre of mass). Shared by ``cobot bench envs`` and
+    ``cobot bench world``.
+
+    Args:
+        client: pybullet client id.
+        uids: pybullet body ids.
+        wrenches: ``(force, torque)`` per body, body frame, as lists.
+    """
+    import pybullet as pb  # the floor measures the bare engine (module doc)
+
+    for uid, (force, torque) in zip(uids, wrenches, strict=True):
+        pb.applyExternalForce(uid, -1, force, _ORIGIN, pb.LINK_FRAME, physicsClientId=client)
+        pb.applyExternalTorque(uid, -1, torque, pb.LINK_FRAME, physicsClientId=client)
+    pb.stepSimulation(physicsClientId=client)
+    pb.getContactPoints(physicsClientId=client)
+
+
+_ORIGIN = (0.0, 0.0, 0.0)
+
+
 def _floor(env: Any, steps: int) -> float:
     """Env-steps per second of the bare-engine floor on ``env``'s bodies."""
     import pybullet as pb  # the floor measures the bare engine (module doc)
@@ -47,21 +74,15 @@ def _floor(env: Any, steps: int) -> float:
     model = env.task.model
     rng = np.random.default_rng(0)
     # the same action distribution as the env run: rotor commands uniform in [-1, 1]
-    wrenches = [[model.actuation_matrix @ rng.uniform(-1.0, 1.0, 6) for _ in robots]
-                for _ in range(steps)]
+    wrenches = []
+    for _ in range(steps):
+        w = [model.actuation_matrix @ rng.uniform(-1.0, 1.0, 6) for _ in robots]
+        wrenches.append([(wr[:3].tolist(), wr[3:].tolist()) for wr in w])
     sub = env.substeps
     t0 = time.perf_counter()
     for wrench in wrenches:
         for _ in range(sub):
-            for uid, wr in zip(robots, wrench, strict=True):
-                pos, orn = pb.getBasePositionAndOrientation(uid, physicsClientId=cid)
-                rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
-                pb.applyExternalForce(uid, -1, (rot @ wr[:3]).tolist(), pos, pb.WORLD_FRAME,
-                                      physicsClientId=cid)
-                pb.applyExternalTorque(uid, -1, (rot @ wr[3:]).tolist(), pb.WORLD_FRAME,
-                                       physicsClientId=cid)
-            pb.stepSimulation(physicsClientId=cid)
-            pb.getContactPoints(physicsClientId=cid)
+            floor_substep(cid, robots, wrench)
         for uid in bodies:
             pb.getBasePositionAndOrientation(uid, physicsClientId=cid)
             pb.getBaseVelocity(uid, physicsClientId=cid)

@@ -33,7 +33,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cobot_envs.robots.allocation import allocate
+from cobot_envs.robots.allocation import allocate_many
+from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import Frame, Outcome, Task
 from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
 from cobot_envs.world.sensors import noisy_state
@@ -145,9 +146,11 @@ class CobotParallelEnv(ParallelEnv):
             self._np_random = np.random.default_rng(seed)
         episode_seed = int(self._np_random.integers(0, 2**62))
         task_rng = np.random.default_rng([episode_seed, 1])
-        if self._world is not None:
-            self._world.close()
-        self._world = ZeroGWorld(self.config.world_config(episode_seed % (2**31)))
+        world_config = self.config.world_config(episode_seed % (2**31))
+        if self._world is None:
+            self._world = ZeroGWorld(world_config)
+        else:  # a new, empty world on the same pybullet client (see ZeroGWorld.restart)
+            self._world.restart(world_config)
         if self._viewer is not None:
             self._viewer.invalidate()
         self._init_episode_fields()
@@ -166,7 +169,7 @@ class CobotParallelEnv(ParallelEnv):
 
             self._trackers = [PoseTracker(self.task.model) for _ in self.possible_agents]
         self.agents = list(self.possible_agents)
-        self._frame = self._read_frame([], np.zeros(self.task.n))
+        self._frame, _ = self._read_frame([], np.zeros(self.task.n))
         obs = self._observe(self._frame)
         infos = {a: {"time": 0.0, "success": False, "failure": "", "truncation_reason": ""}
                  for a in self.agents}
@@ -186,8 +189,7 @@ class CobotParallelEnv(ParallelEnv):
         reason = ""
         try:
             contacts, energy = self._simulate(world, act)
-            frame = self._read_frame(contacts, energy)
-            reason = self._blowup_reason(frame)
+            frame, reason = self._read_frame(contacts, energy)
         except FloatingPointError as exc:
             reason = f"numerical_blowup: {exc}"
         self._step_count += 1
@@ -225,7 +227,7 @@ class CobotParallelEnv(ParallelEnv):
             try:  # fast path: every agent present, all well formed
                 arr = np.array([actions[a] for a in self.possible_agents], dtype=float)
                 if arr.shape == (self.task.n, 6) and np.isfinite(arr).all():
-                    return np.clip(arr, -1.0, 1.0)
+                    return _clip(arr, -1.0, 1.0)
             except (KeyError, TypeError, ValueError):
                 pass
         return self._validate_slow(actions)
@@ -266,13 +268,14 @@ class CobotParallelEnv(ParallelEnv):
         model = self.task.model
         wrench = act * self._wrench_scale
         u = wrench @ model.actuation_inverse.T  # exact inside the polytope
-        for i in np.flatnonzero(np.abs(u).max(axis=1) > 1.0):
-            u[i] = allocate(model, wrench[i]).u  # saturation-aware outside it
+        out = np.abs(u).max(axis=1, keepdims=True) > 1.0
+        if out.any():  # saturation-aware outside it (rows equal allocate(model, w).u)
+            u = np.where(out, allocate_many(model, wrench), u)
         return u
 
     def _power(self, u: np.ndarray) -> np.ndarray:
         """Rotor power proxy of each robot (W): ``model.rotor_power_proxy`` vectorised."""
-        return self._power_coeff * np.sum(np.abs(u) ** 1.5, axis=-1)
+        return self._power_coeff * np.add.reduce(np.abs(u) ** 1.5, axis=-1)  # = np.sum
 
     def _apply_failure(self, u: np.ndarray, time: float) -> np.ndarray:
         plan = self._failure_plan
@@ -288,24 +291,33 @@ class CobotParallelEnv(ParallelEnv):
         dt = world.dt
         if self.config.action_mode != "setpoint":
             u = self._apply_failure(self._commands(act), world.time)
-            for rid, ui in zip(ids, u, strict=True):
-                world.set_rotor_commands(rid, ui)
+            world.set_rotor_commands_many(ids, u)
             world.step(self.substeps)
             _merge(merged, world.contacts())
             energy += self._power(u) * self.control_dt
         else:
             refs = self._setpoint_references(act)
-            for _ in range(self.substeps):
-                u = np.array([tr.step(world.measure(rid), ref).u
-                              for tr, rid, ref in zip(self._trackers, ids, refs, strict=True)])
+            hold = self.config.physics_hz // (self.config.tracker_hz or self.config.physics_hz)
+            for _ in range(self.substeps // hold):
+                u = np.array([tr.step(st, ref).u for tr, st, ref in
+                              zip(self._trackers, self._measure(world, ids), refs, strict=True)])
                 u = self._apply_failure(u, world.time)
-                for rid, ui in zip(ids, u, strict=True):
-                    world.set_rotor_commands(rid, ui)
-                world.step(1)
+                world.set_rotor_commands_many(ids, u)
+                world.step(hold)
                 _merge(merged, world.contacts())
-                energy += self._power(u) * dt
+                energy += self._power(u) * (dt * hold)
         contacts = [Contact(k, a, b, v[0], v[1]) for (k, a, b), v in sorted(merged.items())]
         return contacts, energy
+
+    @staticmethod
+    def _measure(world: ZeroGWorld, ids: list[int], true: RobotArrays | None = None
+                 ) -> list[BodyState]:
+        """``[world.measure(r) for r in ids]`` from one batched read (or from the true
+        states ``true`` already read): the same states, the same noise draws in order."""
+        if true is None:
+            true = RobotArrays(*world.body_states(ids))
+        noise = world.config.sensor_noise
+        return [noisy_state(true.state(i), noise, world.rng) for i in range(true.n)]
 
     def _setpoint_references(self, act: np.ndarray) -> list[Any]:
         from agents.control.reference import ReferenceSample
@@ -319,29 +331,28 @@ class CobotParallelEnv(ParallelEnv):
         return [ReferenceSample(tuple(p.tolist()), quaternion=tuple(q.tolist()))
                 for p, q in zip(pos, quat, strict=True)]
 
-    def _read_frame(self, contacts: list[Contact], energy: np.ndarray) -> Frame:
+    def _read_frame(self, contacts: list[Contact], energy: np.ndarray) -> tuple[Frame, str]:
+        """The world read once (robots and loads together) as a :class:`Frame`, and the
+        numerical guard's verdict on it (:meth:`_blowup_reason`)."""
         world = self.world
-        ids = self.task.robot_ids
-        true = [world.robot_state(r) for r in ids]
-        noisy = world.config.sensor_noise.any
-        # world.measure(r) == noisy_state(world.body_state(r), ...): reuse the true read
-        noise = world.config.sensor_noise
-        meas = [noisy_state(s, noise, world.rng) for s in true] if noisy else true
-        robots = RobotArrays.stack(true)
-        return Frame(world.time, robots, RobotArrays.stack(meas) if noisy else robots,
-                     [world.load_state(i) for i in self.task.load_ids], contacts, energy,
-                     list(ids), list(self.task.load_ids))
+        ids, load_ids = self.task.robot_ids, self.task.load_ids
+        n = len(ids)
+        pos, quat, rot, vel, rate = world.body_states(ids + load_ids)  # one read per step
+        robots = RobotArrays(pos[:n], quat[:n], rot[:n], vel[:n], rate[:n])
+        measured = robots
+        if world.config.sensor_noise.any:
+            measured = RobotArrays.stack(self._measure(world, ids, robots))
+        loads = [BodyState(*row) for row in zip(pos[n:], quat[n:], vel[n:], rate[n:],
+                                                strict=True)]
+        frame = Frame(world.time, robots, measured, loads, contacts, energy, list(ids),
+                      list(load_ids))
+        return frame, self._blowup_reason(pos, vel, rate)
 
-    def _blowup_reason(self, frame: Frame) -> str:
-        """Why the step is numerically broken ('' if it is not). Component-wise bounds: any
-        velocity component above MAX_SPEED, body rate above MAX_RATE, or a body outside the
-        station by MAX_ESCAPE (non-finite states already raise in the world)."""
-        r = frame.robots
-        pos, vel, rate = r.position, r.velocity, r.angular_velocity
-        if frame.loads:
-            pos = np.concatenate([pos, [s.position for s in frame.loads]])
-            vel = np.concatenate([vel, [s.linear_velocity for s in frame.loads]])
-            rate = np.concatenate([rate, [s.angular_velocity for s in frame.loads]])
+    def _blowup_reason(self, pos: np.ndarray, vel: np.ndarray, rate: np.ndarray) -> str:
+        """Why the state (every robot and load, stacked) is numerically broken ('' if it is
+        not). Component-wise bounds: any velocity component above MAX_SPEED, body rate
+        above MAX_RATE, or a body outside the station by MAX_ESCAPE (non-finite states
+        already raise in the world)."""
         v, w = float(np.abs(vel).max()), float(np.abs(rate).max())
         if not (v == v and w == w):  # NaN
             return "numerical_blowup: non-finite state"
@@ -364,7 +375,7 @@ class CobotParallelEnv(ParallelEnv):
                 (self.task.n, self.task.layout.size), np.float32)
         else:
             raw = self.task.observe(frame)
-            obs = np.clip(raw, -OBS_BOUND, OBS_BOUND).astype(np.float32)
+            obs = _clip(raw, -OBS_BOUND, OBS_BOUND).astype(np.float32)
             if not np.isfinite(obs).all():  # never hand out NaN, whatever a task computed
                 obs = np.nan_to_num(obs, nan=0.0)
             self._last_obs = obs
@@ -486,6 +497,12 @@ class CobotParallelEnv(ParallelEnv):
     def unwrapped(self) -> CobotParallelEnv:
         """This environment."""
         return self
+
+
+def _clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` (the same ``min(max(x, lo), hi)``, NaN kept) without the
+    overhead of its Python-level dispatch, which dominates on the small arrays here."""
+    return np.minimum(np.maximum(x, lo), hi)
 
 
 def _merge(acc: dict[tuple[str, int, int], list[float]], contacts: list[Contact]) -> None:

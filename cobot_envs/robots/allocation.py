@@ -87,3 +87,31 @@ def allocate(model: CobotModel, wrench: np.ndarray) -> Allocation:
     alpha = _max_scale(u_m, u_f)
     u = np.clip(u_m + alpha * u_f, -1.0, 1.0)
     return Allocation(u, True, alpha, 1.0)
+
+
+def allocate_many(model: CobotModel, wrenches: np.ndarray) -> np.ndarray:
+    """Rotor commands of :func:`allocate` for many wrenches at once, rows (n, 6) -> (n, 6).
+
+    The same rule and the same arithmetic, batched: row ``i`` equals
+    ``allocate(model, wrenches[i]).u`` bitwise (the matrix-vector products are the
+    same BLAS calls, the ratio tests the same element-wise operations). Every branch
+    is evaluated for every row and the right one selected. Inputs are trusted
+    (finite, shape (n, 6)): this is the environments' hot path.
+    """
+    w = np.ascontiguousarray(wrenches, dtype=float)[:, :, None]
+    inv = model.actuation_inverse
+    u = np.matmul(inv, w)[:, :, 0]
+    u_m = np.matmul(inv[:, 3:], w[:, 3:])[:, :, 0]  # torque alone
+    u_f = np.matmul(inv[:, :3], w[:, :3])[:, :, 0]  # force alone
+    peak_m = np.abs(u_m).max(axis=1, keepdims=True)
+    torque_only = peak_m > 1.0
+    # largest alpha in [0, 1] with |u_m + alpha u_f|_inf <= 1 (_max_scale, per row)
+    pos, neg = u_f > _EPS, u_f < -_EPS
+    ratio = np.empty_like(u_f)
+    ratio.fill(np.inf)
+    np.divide(np.where(pos, 1.0 - u_m, -1.0 - u_m), u_f, out=ratio, where=pos | neg)
+    alpha = np.maximum(np.minimum(ratio.min(axis=1, keepdims=True), 1.0), 0.0)
+    mixed = np.minimum(np.maximum(u_m + alpha * u_f, -1.0), 1.0)  # np.clip's arithmetic
+    scaled = np.divide(u_m, peak_m, out=np.zeros(u_m.shape), where=torque_only)
+    free = np.abs(u).max(axis=1, keepdims=True) <= 1.0
+    return np.where(free, u, np.where(torque_only, scaled, mixed))

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cobot_envs.loads import random_ctb
+from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.terms import ObsLayout
@@ -173,10 +174,15 @@ class ApproachTask(Task):
         self.hold_since = -1.0
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
 
+    def _seen(self, r: terms.RobotArrays, load: BodyState) -> np.ndarray:
+        """Which robots see the load (cached per frame: evaluate and observe ask)."""
+        return r.cached("load_seen",  # type: ignore[no-any-return]
+                        lambda: cargo.visible(r, self.model, load.position, self.detector))
+
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space."""
         m, load = frame.measured, frame.loads[0]
-        seen = cargo.visible(m, self.model, load.position, self.detector)
+        seen = self._seen(m, load)
         self.last_seen[seen] = frame.time
         det = cargo.load_observation(m, self.model, load, self.points_box, self.normals_box, seen,
                                      self.detector, self.rng)
@@ -194,7 +200,7 @@ class ApproachTask(Task):
         load = frame.loads[0]
         err, _, speed, angle = cargo.grasp_errors(frame.robots, self.model, load, self.points_box,
                                                   self.normals_box, c.d2)
-        seen = cargo.visible(frame.robots, self.model, load.position, self.detector)
+        seen = self._seen(frame.robots, load)
         if self._prev is None:
             self._prev = (err, angle)
         ok = bool(np.all((err < c.success_tolerance) & (speed < c.success_speed)

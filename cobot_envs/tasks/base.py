@@ -50,6 +50,10 @@ class TaskConfig:
         rotor_failure_value: Command of the stuck rotor (0 = dead).
         setpoint_position_scale: Position increment at action 1 (m), setpoint mode.
         setpoint_angle_scale: Attitude increment at action 1 (rad), setpoint mode.
+        tracker_hz: Rate of the setpoint-mode PD + SO(3) tracker (Hz; 0 = the physics
+            rate). Between tracker updates the rotor commands are held, as a flight
+            computer does; it must divide ``physics_hz`` and be a multiple of
+            ``control_hz``.
         safe_separation: Minimum centre-to-centre distance between robots (m).
         wall_clearance: Minimum gap between a robot's bounding sphere and a wall (m).
         k_neighbors: Nearest robots in each observation.
@@ -79,6 +83,7 @@ class TaskConfig:
     rotor_failure_value: float = 0.0
     setpoint_position_scale: float = 1.0
     setpoint_angle_scale: float = 0.5
+    tracker_hz: int = 0
     safe_separation: float = 0.6
     wall_clearance: float = 0.05
     k_neighbors: int = 3
@@ -96,7 +101,7 @@ class TaskConfig:
 
     def __post_init__(self) -> None:
         name = type(self).__name__
-        for f in ("n_robots", "physics_hz", "control_hz", "k_neighbors", "render_width",
+        for f in ("n_robots", "physics_hz", "control_hz", "tracker_hz", "k_neighbors", "render_width",
                   "render_height", "camera_width", "camera_height"):
             v = getattr(self, f)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
@@ -119,6 +124,11 @@ class TaskConfig:
         check_range(f"{name}.rotor_failure_value", self.rotor_failure_value, -1.0, 1.0)
         check_positive(f"{name}.setpoint_position_scale", self.setpoint_position_scale)
         check_range(f"{name}.setpoint_angle_scale", self.setpoint_angle_scale, 1e-6, math.pi)
+        if self.tracker_hz and (self.tracker_hz < 0 or self.physics_hz % self.tracker_hz
+                                or self.tracker_hz % self.control_hz):
+            raise ValueError(f"{name}.tracker_hz={self.tracker_hz} must be 0 (physics rate) or "
+                             f"divide physics_hz={self.physics_hz} and be a multiple of "
+                             f"control_hz={self.control_hz}")
         check_range(f"{name}.safe_separation", self.safe_separation, 0.0, 10.0)
         check_range(f"{name}.wall_clearance", self.wall_clearance, 0.0, 1.0)
         check_range(f"{name}.k_neighbors", self.k_neighbors, 0, 15)

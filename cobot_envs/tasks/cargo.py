@@ -24,7 +24,7 @@ import numpy as np
 
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotations import quat_to_matrix
+from cobot_envs.robots.rotations import quat_to_matrix, rotation_from_matrix
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.terms import RobotArrays, cross
 from cobot_envs.validation import check_range
@@ -113,9 +113,7 @@ def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None)
 
 def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix."""
-    from scipy.spatial.transform import Rotation
-
-    q = Rotation.from_matrix(rot).as_quat()
+    q = rotation_from_matrix(rot).as_quat()
     return q if q[3] >= 0 else -q
 
 
@@ -139,18 +137,23 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
                  normals_box: np.ndarray, standoff: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per robot: distance gripper point -> (grasp point + standoff n), gripper-to-grasp
-    distance, relative speed of the two points, angle between gripper axis and -n."""
+    distance, relative speed of the two points, angle between gripper axis and -n.
+
+    Robot ``i`` uses ``points_box[i]`` / ``normals_box[i]``; rows are computed together
+    with the arithmetic of :func:`point_on_load` and ``np.linalg.norm`` per robot.
+    """
     grip, grip_v = gripper_points(r, model)
     rot = quat_to_matrix(load.quaternion)
-    err, dist, speed, angle = (np.zeros(r.n) for _ in range(4))
+    m = r.n
+    arm = np.matmul(rot, np.asarray(points_box, dtype=float)[:m, :, None])[:, :, 0]
+    gp = load.position + arm
+    gv = load.linear_velocity + cross(rot @ load.angular_velocity, arm)
+    n = np.matmul(rot, np.asarray(normals_box, dtype=float)[:m, :, None])[:, :, 0]
     axis = r.rotation @ np.asarray(model.gripper_axis)
-    for i in range(r.n):
-        gp, gv = point_on_load(load, points_box[i])
-        n = rot @ normals_box[i]
-        err[i] = np.linalg.norm(grip[i] - (gp + standoff * n))
-        dist[i] = np.linalg.norm(grip[i] - gp)
-        speed[i] = np.linalg.norm(grip_v[i] - gv)
-        angle[i] = math.acos(max(-1.0, min(1.0, float(-(axis[i] @ n)))))
+    err, dist, speed = (np.sqrt(np.vecdot(d, d)) for d in
+                        (grip - (gp + standoff * n), grip - gp, grip_v - gv))
+    cosines = np.vecdot(axis, n).tolist()
+    angle = np.array([math.acos(max(-1.0, min(1.0, -c))) for c in cosines])
     return err, dist, speed, angle
 
 
@@ -249,8 +252,16 @@ def carried_observation(r: RobotArrays, load: BodyState, spec: LoadSpec, attache
     velocity and rate std).
     """
     rot_l = quat_to_matrix(load.quaternion)
+    if not any(noise):  # every robot sees the same load state: fill the rows together
+        out = np.empty((r.n, 23))
+        out[:, 0:3], out[:, 3:6] = load.position, load.linear_velocity
+        out[:, 6:9], out[:, 9:12] = rot_l[:, 0], rot_l[:, 1]
+        out[:, 12:15], out[:, 15:18] = rot_l @ load.angular_velocity, spec.size
+        out[:, 18:21] = np.matmul(rot_l.T, (r.position - load.position)[:, :, None])[:, :, 0]
+        out[:, 21], out[:, 22] = attached, float(attached.sum())
+        return out
     out = np.zeros((r.n, 23))
-    for i in range(r.n):
+    for i in range(r.n):  # noise drawn robot after robot
         pos, rot, vel = load.position, rot_l, load.linear_velocity
         rate = rot_l @ load.angular_velocity
         if any(noise):

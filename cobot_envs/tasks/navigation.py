@@ -37,6 +37,9 @@ class NavigationConfig(TaskConfig):
         collision_penalty: Penalty per collision onset of a robot.
         attitude_weight: Reward per radian of attitude-error progress (position
             progress earns 1 per metre).
+        distance_penalty: Dense cost per second and per metre of goal distance plus
+            ``attitude_weight`` x radian of attitude error (0 = off): a learning aid that
+            rewards getting there fast and staying, where progress alone is neutral.
     """
 
     n_robots: int = 4
@@ -52,6 +55,7 @@ class NavigationConfig(TaskConfig):
     success_bonus: float = 10.0
     collision_penalty: float = 5.0
     attitude_weight: float = 0.2
+    distance_penalty: float = 0.0
 
     def check(self) -> None:
         """Region, tolerances and whether the region holds ``n_robots``."""
@@ -62,6 +66,7 @@ class NavigationConfig(TaskConfig):
             check_positive(f"NavigationConfig.{f}", getattr(self, f))
         check_range("NavigationConfig.spacing", self.spacing, self.safe_separation, 5.0)
         check_range("NavigationConfig.margin", self.margin, 0.0, 0.5)
+        check_range("NavigationConfig.distance_penalty", self.distance_penalty, 0.0, 100.0)
         check_range("NavigationConfig.max_attitude_angle", self.max_attitude_angle, 0.0, math.pi)
         from cobot_envs.world.station import Station
 
@@ -175,8 +180,15 @@ class NavigationTask(Task):
         return r.cached("goal_rotvec",  # type: ignore[no-any-return]
                         lambda: terms.rotvec_between(r.quaternion, self.goal_quaternion))
 
+    def _goal(self, r: terms.RobotArrays) -> tuple[np.ndarray, np.ndarray]:
+        """Goal minus position and its norm (cached per frame)."""
+        def compute() -> tuple[np.ndarray, np.ndarray]:
+            rel = self.goal_position - r.position
+            return rel, terms.norms(rel)
+        return r.cached("goal", compute)  # type: ignore[no-any-return]
+
     def _errors(self, r: terms.RobotArrays) -> tuple[np.ndarray, np.ndarray]:
-        dist = terms.norms(self.goal_position - r.position)
+        dist = self._goal(r)[1]
         angle = terms.norms(self._rotvec(r))
         return dist, angle
 
@@ -184,14 +196,12 @@ class NavigationTask(Task):
         """See the class docstring's Observation Space."""
         m = frame.measured
         k = min(self.config.k_neighbors, self.n - 1)
-        rel = self.goal_position - m.position
+        rel, dist = self._goal(m)
         way = terms.route_waypoints(m.position, self.goal_position, self.station) - m.position
-        speed = terms.norms(m.velocity)
         left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
         return np.concatenate([
             terms.own_state(m, self.walls), rel,
-            self._rotvec(m), way,
-            np.stack([speed, terms.norms(rel)], axis=1),
+            self._rotvec(m), way, m.speeds()[:, None], dist[:, None],
             terms.neighbours(m, k), left], axis=1)
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
@@ -202,7 +212,7 @@ class NavigationTask(Task):
         dist, angle = self._errors(r)
         if self._prev is None:
             self._prev = (dist, angle)
-        speed = terms.norms(r.velocity)
+        speed = r.speeds()
         at_goal = (dist < c.goal_tolerance) & (angle < c.attitude_tolerance) & \
             (speed < c.speed_tolerance)
         success = bool(at_goal.all())
@@ -214,6 +224,8 @@ class NavigationTask(Task):
                    - c.collision_penalty * costs["cost_collision"]
                    - 0.1 * terms.smooth_hinge(sep, c.safe_separation)
                    - 0.1 * terms.smooth_hinge(clear - self.model.radius, 2 * c.wall_clearance))
+        if c.distance_penalty:
+            rewards = rewards - (c.distance_penalty / c.control_hz) * (dist + c.attitude_weight * angle)
         if success:
             rewards = rewards + c.success_bonus
             self.success_time = frame.time

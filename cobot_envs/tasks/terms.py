@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from cobot_envs.robots.rotations import cross, quat_to_matrices  # noqa: F401 - cross re-exported
 from cobot_envs.robots.state import BodyState
 from cobot_envs.world.station import Station
 
@@ -112,36 +113,32 @@ class RobotArrays:
             self.cache["walls"] = geometry.nearest(self.position)
         return self.cache["walls"]  # type: ignore[return-value]
 
+    def speeds(self) -> np.ndarray:
+        """Cached speed of each robot (m/s)."""
+        if "speed" not in self.cache:
+            self.cache["speed"] = norms(self.velocity)
+        return self.cache["speed"]  # type: ignore[return-value]
+
     def distances(self) -> np.ndarray:
         """Cached (n, n) centre distances, inf on the diagonal."""
         if "dist" not in self.cache:
             rel = self.position[None, :, :] - self.position[:, None, :]
             d = np.sqrt(np.einsum("ijk,ijk->ij", rel, rel))
-            np.fill_diagonal(d, np.inf)
+            d.reshape(-1)[:: self.n + 1] = np.inf  # the diagonal (np.fill_diagonal's way)
             self.cache["rel"], self.cache["dist"] = rel, d
         return self.cache["dist"]  # type: ignore[return-value]
 
     def nearest_distance(self, exempt: np.ndarray | None = None) -> np.ndarray:
         """Distance of each robot to its nearest neighbour (inf when alone), ignoring the
-        pairs marked in the (n, n) boolean ``exempt`` (e.g. robots holding one load)."""
+        pairs marked in the (n, n) boolean ``exempt`` (e.g. robots holding one load);
+        cached when nothing is exempt."""
         if self.n < 2:
             return np.full(self.n, np.inf)
-        d = self.distances()
         if exempt is not None and exempt.any():
-            d = np.where(exempt, np.inf, d)
-        return d.min(axis=1)
-
-
-def quat_to_matrices(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (n, 3, 3) of unit quaternions (n, 4) xyzw."""
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-    out = np.empty((q.shape[0], 3, 3))
-    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = 1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)
-    out[:, 1, 0], out[:, 1, 1], out[:, 1, 2] = 2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)
-    out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = 2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)
-    return out
+            return np.where(exempt, np.inf, self.distances()).min(axis=1)
+        if "nearest" not in self.cache:
+            self.cache["nearest"] = self.distances().min(axis=1)
+        return self.cache["nearest"]  # type: ignore[return-value]
 
 
 def own_state(r: RobotArrays, walls: WallGeometry) -> np.ndarray:
@@ -181,7 +178,11 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def rotvec_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     """Rotation vector (body frame of ``q``) taking attitude ``q`` to ``q_goal``; batched."""
-    e = quat_mul(np.atleast_2d(q) * _CONJ, q_goal)
+    q, q_goal = np.asarray(q), np.asarray(q_goal)
+    if q.ndim == 2 and q_goal.ndim == 2:  # quat_mul without its atleast_2d (hot path)
+        e = np.einsum("ijk,nj,nk->ni", _HAMILTON, q * _CONJ, q_goal)
+    else:
+        e = quat_mul(np.atleast_2d(q) * _CONJ, q_goal)
     e *= np.where(e[:, 3:] < 0.0, -1.0, 1.0)
     v = e[:, :3]
     s = np.sqrt(np.einsum("ij,ij->i", v, v))
@@ -201,16 +202,6 @@ def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
 def norms(x: np.ndarray) -> np.ndarray:
     """``np.linalg.norm(x, axis=-1)`` (same arithmetic) without its dispatch overhead."""
     return np.sqrt(np.add.reduce(x * x, axis=-1))
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.cross`` of 3-vectors (last axis), same arithmetic, a fraction of its overhead."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0], out[..., 1], out[..., 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-    return out
 
 
 def random_quaternion(rng: np.random.Generator, max_angle: float) -> np.ndarray:
@@ -234,13 +225,14 @@ class WallGeometry:
         self.centers = np.array([b.center for b in station.boxes], dtype=float)
         self.half = np.array([b.half_extents for b in station.boxes], dtype=float)
         self.lo, self.hi = self.centers - self.half, self.centers + self.half
+        self._centers, self._half = self.centers[None], self.half[None]  # broadcast views
 
     def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each point: vector to the nearest wall surface point and its signed distance."""
         p = np.atleast_2d(points)
         if p.shape[0] == 0:
             return np.zeros((0, 3)), np.zeros(0)
-        q = np.abs(p[:, None, :] - self.centers[None]) - self.half[None]
+        q = np.abs(p[:, None, :] - self._centers) - self._half
         pos = np.maximum(q, 0.0)
         dist = np.sqrt(np.einsum("ijk,ijk->ij", pos, pos)) + np.minimum(q.max(axis=2), 0.0)
         k = dist.argmin(axis=1)
@@ -310,7 +302,7 @@ def neighbours(r: RobotArrays, k: int) -> np.ndarray:
     dist = r.distances()
     rel = r.cache["rel"]
     m = min(k, n - 1)
-    order = np.argsort(dist, axis=1, kind="stable")[:, :m]
+    order = dist.argsort(axis=1, kind="stable")[:, :m]
     rows = np.arange(n)[:, None]
     block = np.concatenate([rel[rows, order], r.velocity[order] - r.velocity[:, None, :],
                             np.ones((n, m, 1))], axis=2)  # (n, m, 7)
@@ -479,19 +471,25 @@ class SafetyMonitor:
 
     def summary(self) -> dict[str, float]:
         """Episode metrics (JSON-ready floats)."""
+        c = self.collisions
         out = {"min_separation": _finite(self.min_separation),
                "min_wall_gap": _finite(self.min_wall_gap),
-               "collisions": float(sum(self.collisions.get(k, 0) for k in
-                                       ("robot-robot", "robot-wall", "load-wall", "load-load",
-                                        "robot-load"))),
-               "robot_collisions": float(self.collisions.get("robot-robot", 0)
-                                         + self.collisions.get("robot-wall", 0)),
+               "collisions": float(sum(c.get(k, 0) for k in _COLLISION_SUM)),
+               "robot_collisions": float(c.get("robot-robot", 0) + c.get("robot-wall", 0)),
                "energy": float(self.energy.sum())}
-        for kind in ("robot-robot", "robot-wall", "robot-load", "load-wall", "load-load"):
-            key = kind.replace("-", "_")
-            out[f"impulse_{key}"] = float(self.impulse.get(kind, 0.0))
-            out[f"peak_impulse_{key}"] = float(self.peak_impulse.get(kind, 0.0))
+        impulse, peak = self.impulse, self.peak_impulse
+        for kind, impulse_key, peak_key in _IMPULSE_KEYS:
+            out[impulse_key] = float(impulse.get(kind, 0.0))
+            out[peak_key] = float(peak.get(kind, 0.0))
         return out
+
+
+#: Contact kinds summed into ``collisions`` (in this order).
+_COLLISION_SUM = ("robot-robot", "robot-wall", "load-wall", "load-load", "robot-load")
+#: (kind, impulse key, peak-impulse key) of :meth:`SafetyMonitor.summary`, in its order.
+_IMPULSE_KEYS = tuple((k, f"impulse_{k.replace('-', '_')}", f"peak_impulse_{k.replace('-', '_')}")
+                      for k in ("robot-robot", "robot-wall", "robot-load", "load-wall",
+                                "load-load"))
 
 
 def _finite(x: float, cap: float = 1e3) -> float:

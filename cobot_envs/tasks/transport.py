@@ -6,9 +6,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from cobot_envs.loads import CTB_PRESETS, random_ctb
+from cobot_envs.robots.rotations import rotation_from_matrix
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.terms import ObsLayout
@@ -163,6 +163,15 @@ class TransportTask(Task):
         return terms.route_waypoint(load_pos, self.target_position, self.station,
                                     margin=1.3, clear_length=CLEAR_LENGTH, lateral_tol=0.06)
 
+    def _routes(self, load_pos: np.ndarray) -> np.ndarray:
+        """:meth:`_route` of each row; equal rows (the robots' views of the load agree
+        without noise) are computed once."""
+        memo: dict[bytes, np.ndarray] = {}
+        for p in load_pos:
+            if p.tobytes() not in memo:
+                memo[p.tobytes()] = self._route(p)
+        return np.array([memo[p.tobytes()] for p in load_pos])
+
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space."""
         m, load = frame.measured, frame.loads[0]
@@ -172,8 +181,8 @@ class TransportTask(Task):
         pos, rot = cargo.carried_pose(carry)
         target = self.target_position - pos
         rel = np.einsum("nji,jk->nik", rot, terms.quat_to_matrices(self.target_quaternion[None])[0])
-        rv = Rotation.from_matrix(rel).as_rotvec()
-        way = np.array([self._route(p) for p in pos]) - pos
+        rv = rotation_from_matrix(rel).as_rotvec()
+        way = self._routes(pos) - pos
         k = min(self.config.k_neighbors, self.n - 1)
         left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
         return np.concatenate([terms.own_state(m, self.walls), carry, target, rv, way,

@@ -6,9 +6,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from cobot_envs.loads import CTB_PRESETS, random_ctb
+from cobot_envs.robots.rotations import rotation_from_matrix
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.terms import ObsLayout
@@ -206,6 +206,7 @@ class UnloadTask(Task):
             self.robot_ids.append(world.add_robot(self.model, self.parking[-1],
                                                   yaw_quaternion(math.pi / 2)))
         self.hold = [(p.copy(), yaw_quaternion(math.pi / 2)) for p in self.parking]
+        self._face_goals: dict[int, tuple[object, int, tuple[np.ndarray, np.ndarray]]] = {}
         self.face_point, self.face_normal = cargo.grasp_point(self.specs[0], "-y")
         self.rng = rng
         self.holder = np.full(self.n, -1)  # job index each robot works on (-1: none)
@@ -235,10 +236,17 @@ class UnloadTask(Task):
             return self.hold[i]
         job = self.jobs[k]
         if job.stage in (APPROACH, GRASP):
-            point, n = self._face(job, loads[k])
-            d = self.config.d1 if job.stage == APPROACH else 0.0
-            rot = cargo.facing_rotation(n)
-            return point + n * (d + self.model.radius), cargo.matrix_quaternion(rot)
+            # a pure function of the stage and the load's state: asked several times per
+            # step, computed once per frame (the memo keeps the load object, so its
+            # identity means this frame)
+            memo = self._face_goals.get(k)
+            if memo is None or memo[0] is not loads[k] or memo[1] != job.stage:
+                point, n = self._face(job, loads[k])
+                d = self.config.d1 if job.stage == APPROACH else 0.0
+                rot = cargo.facing_rotation(n)
+                goal = (point + n * (d + self.model.radius), cargo.matrix_quaternion(rot))
+                memo = self._face_goals[k] = (loads[k], job.stage, goal)
+            return memo[2]  # type: ignore[no-any-return]
         if job.stage == RETREAT and job.retreat_goal is not None:
             return job.retreat_goal, self.hold[i][1]
         return self.hold[i]
@@ -313,7 +321,7 @@ class UnloadTask(Task):
             way, quat, fin = self.load_goal(job, pos[0])
             load_way[i] = way - pos[0]
             rel = rot[0].T @ terms.quat_to_matrices(quat[None])[0]
-            load_rv[i] = Rotation.from_matrix(rel).as_rotvec()
+            load_rv[i] = rotation_from_matrix(rel).as_rotvec()
             final[i] = float(fin)
         robot_way = terms.route_waypoints(m.position, goal_p, self.station)
         for i in range(n):

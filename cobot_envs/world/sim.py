@@ -12,7 +12,13 @@ offset and inertia tensor.
 Actuation. Each robot holds rotor commands ``u``; at every physics substep the
 world turns them into the body wrench ``A @ u`` (the model's actuation matrix)
 and applies it at the CoM, because pybullet clears external forces after each
-``stepSimulation``. Optional first-order rotor lag and actuator noise come from
+``stepSimulation``. The wrench is handed to pybullet in the body's own frame
+(``LINK_FRAME``), so pybullet rotates it by the current attitude inside the
+step, with no state read per substep; this equals rotating it in Python and
+applying it in ``WORLD_FRAME`` up to round-off (a few 1e-16 per substep,
+``tests/world/test_fast_paths.py``). With ``exact_free_flight`` the world-frame
+wrench is needed for the RK4 step anyway, so that mode applies it in
+``WORLD_FRAME``. Optional first-order rotor lag and actuator noise come from
 the :class:`CobotModel`.
 
 Integrator accuracy (measured by ``tests/world/test_integration.py`` and
@@ -31,6 +37,7 @@ for both rates. Rates that keep the drift under 1e-3 without it: any rate at
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,13 +47,21 @@ from scipy.spatial.transform import Rotation
 
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotations import compose, invert, quat_to_matrix
+from cobot_envs.robots.rotations import (
+    compose,
+    cross,
+    invert,
+    quat_multiply_rows,
+    quat_to_matrices,
+    quat_to_matrix,
+)
 from cobot_envs.robots.state import BodyState
 from cobot_envs.validation import check_range, check_vector
 from cobot_envs.world.sensors import ImuReading, SensorNoise, imu_reading, noisy_state
 from cobot_envs.world.station import Station, StationConfig
 
 _IDENTITY_Q = (0.0, 0.0, 0.0, 1.0)
+_ORIGIN = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -106,6 +121,8 @@ class Contact:
 
 @dataclass
 class _Body:
+    """One pybullet body and the world's bookkeeping for it."""
+
     kind: str  # 'robot' | 'load' | 'wall'
     uid: int
     mass: float
@@ -116,8 +133,22 @@ class _Body:
     u_act: np.ndarray | None = None
     accel: np.ndarray = field(default_factory=lambda: np.zeros(3))
     wrench: np.ndarray | None = None  # cached (3, 2) [force, torque] when u is held
+    local: tuple[list[float], list[float]] | None = None  # cached wrench, inertial frame
     inertial_rot_t: np.ndarray | None = None  # R_inertial^T when principal axes are rotated
     moments: np.ndarray | None = None  # principal moments of inertia
+    # the wrench stays the same from substep to substep while u is held (no rotor lag,
+    # no actuator noise)
+    steady: bool = field(init=False, default=True)
+    # the inverse of the inertial frame in the body frame; None when they coincide
+    frame_inverse: tuple[np.ndarray, np.ndarray] | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        if self.model is not None:
+            self.steady = (self.model.rotor_time_constant == 0
+                           and self.model.actuator_noise_std == 0)
+        if self.inertial_pos != _ORIGIN or self.inertial_orn != _IDENTITY_Q:
+            self.frame_inverse = invert(np.asarray(self.inertial_pos),
+                                        np.asarray(self.inertial_orn))
 
 
 def principal_axes(inertia: np.ndarray) -> tuple[np.ndarray, tuple[float, float, float, float]]:
@@ -132,11 +163,16 @@ class ZeroGWorld:
     """A zero-g pybullet world holding a station, CoBots and cargo loads."""
 
     def __init__(self, config: WorldConfig | None = None) -> None:
-        self.config = config or WorldConfig()
+        self._client: int | None = None
+        self._start(config or WorldConfig())
+
+    def _start(self, config: WorldConfig) -> None:
+        """The fields of a new, empty world (the pybullet client is left alone)."""
+        self.config = config
         self.station = Station(self.config.station)
         self.dt = 1.0 / self.config.physics_hz
-        self._client: int | None = None
         self._bodies: dict[int, _Body] = {}
+        self._robots: list[_Body] = []  # the robot bodies, in creation order
         self._by_uid: dict[int, int] = {}
         self._constraints: dict[int, tuple[int, int]] = {}
         self._contacts: dict[tuple[int, int], list[float]] = {}
@@ -163,6 +199,11 @@ class ZeroGWorld:
         if cid < 0:
             raise RuntimeError("pybullet could not open a DIRECT client")
         self._client = cid
+        self._setup()
+
+    def _setup(self) -> None:
+        """Empty the client's simulation and set it up for this world's config."""
+        cid = self._client
         pb.resetSimulation(physicsClientId=cid)
         pb.setGravity(0.0, 0.0, 0.0, physicsClientId=cid)
         pb.setPhysicsEngineParameter(
@@ -170,6 +211,18 @@ class ZeroGWorld:
             deterministicOverlappingPairs=1, physicsClientId=cid)
         if self.config.with_station:
             self._build_station()
+
+    def restart(self, config: WorldConfig | None = None) -> None:
+        """Become a new, empty world with ``config`` (default: the current one), as if
+        just constructed: no bodies, time 0, ids from 0, the noise generator reseeded.
+
+        An open pybullet client is kept and emptied with ``resetSimulation``, the call a
+        new connection starts with anyway (a new DIRECT connection costs about 15 ms,
+        most of an environment reset); a closed world stays lazy.
+        """
+        self._start(config or self.config)
+        if self._client is not None:
+            self._setup()
 
     def close(self) -> None:
         """Disconnect the pybullet client; the world can be started again afterwards."""
@@ -180,6 +233,7 @@ class ZeroGWorld:
                 pass
         self._client = None
         self._bodies.clear()
+        self._robots.clear()
         self._by_uid.clear()
         self._constraints.clear()
         self._contacts.clear()
@@ -218,6 +272,8 @@ class ZeroGWorld:
         self._next_id += 1
         self._bodies[wid] = body
         self._by_uid[body.uid] = wid
+        if body.kind == "robot":
+            self._robots.append(body)
         return wid
 
     def _free_dynamics(self, uid: int, inertia_diag: np.ndarray | None) -> None:
@@ -326,21 +382,22 @@ class ZeroGWorld:
                                           physicsClientId=cid)
         pb.resetBaseVelocity(body.uid, v_com.tolist(), omega_w.tolist(), physicsClientId=cid)
 
-    def body_state(self, wid: int) -> BodyState:
-        """True state of a robot's body frame or a load's box frame."""
-        body = self._get(wid)
+    def body_state(self, wid: int, kind: str | None = None) -> BodyState:
+        """True state of a robot's body frame or a load's box frame (of ``kind`` if given).
+
+        The one-body reference of :meth:`body_states` (scalar code, cheaper for one body).
+        """
+        body = self._get(wid, kind)
         cid = self.client
         com_pos, com_orn = pb.getBasePositionAndOrientation(body.uid, physicsClientId=cid)
         v_com, omega_w = pb.getBaseVelocity(body.uid, physicsClientId=cid)
         com_p = np.asarray(com_pos)
         omega_w = np.asarray(omega_w)
-        if body.inertial_pos == (0.0, 0.0, 0.0) and body.inertial_orn == _IDENTITY_Q:
-            # body frame == inertial frame (most robots): no frame bookkeeping needed
+        if body.frame_inverse is None:  # body frame == inertial frame (most robots)
             pos_a, quat, vel = com_p, np.asarray(com_orn), np.asarray(v_com)
         else:
-            inv_pos, inv_orn = invert(np.asarray(body.inertial_pos), np.asarray(body.inertial_orn))
-            pos_a, quat = compose(com_p, np.asarray(com_orn), inv_pos, inv_orn)
-            vel = np.asarray(v_com) + np.cross(omega_w, pos_a - com_p)
+            pos_a, quat = compose(com_p, np.asarray(com_orn), *body.frame_inverse)
+            vel = np.asarray(v_com) + cross(omega_w, pos_a - com_p)
         quat = quat / np.linalg.norm(quat)
         if quat[3] < 0:
             quat = -quat
@@ -351,15 +408,59 @@ class ZeroGWorld:
                                      "the simulation blew up")
         return state
 
+    def body_states(self, wids: Sequence[int], kind: str | None = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """True states of several bodies (all of ``kind`` if given), stacked in the order
+        of ``wids``: one read for a whole frame. Row ``i`` equals :meth:`body_state` of
+        ``wids[i]`` bitwise (the same operations batched, ``tests/world/test_fast_paths.py``).
+
+        Returns:
+            position (n, 3), quaternion (n, 4, x y z w, w >= 0), rotation matrix
+            (n, 3, 3, world <- body), linear velocity (n, 3, world) and angular
+            velocity (n, 3, body frame) of each robot's body frame / load's box frame.
+
+        Raises:
+            FloatingPointError: naming the first body whose state is not finite.
+        """
+        bodies = [self._get(w, kind) for w in wids]
+        cid = self.client
+        rows = []
+        for body in bodies:
+            (p, o), (v, w) = (pb.getBasePositionAndOrientation(body.uid, physicsClientId=cid),
+                              pb.getBaseVelocity(body.uid, physicsClientId=cid))
+            rows.append(p + o + v + w)
+        x = np.array(rows, dtype=float).reshape(len(bodies), 13)  # CoM pose and twist
+        moved = [i for i, body in enumerate(bodies) if body.frame_inverse is not None]
+        if moved:  # from the inertial frame to the body frame: compose() row by row
+            inv = [bodies[i].frame_inverse for i in moved]
+            com_p, com_q = x[moved, 0:3], x[moved, 3:7]
+            arm = np.matmul(quat_to_matrices(com_q), np.array([p for p, _ in inv])[:, :, None])
+            pos = com_p + arm[:, :, 0]
+            x[moved, 3:7] = quat_multiply_rows(com_q, np.array([q for _, q in inv]))
+            x[moved, 7:10] += cross(x[moved, 10:13], pos - com_p)
+            x[moved, 0:3] = pos
+        quat = x[:, 3:7]
+        # row-wise dot and matrix-vector products go through the same BLAS calls as
+        # np.linalg.norm(q) and R.T @ w of one body: every row is bitwise body_state's
+        quat /= np.sqrt(np.vecdot(quat, quat))[:, None]
+        np.negative(quat, out=quat, where=quat[:, 3:] < 0.0)
+        rot = quat_to_matrices(quat)
+        omega_w = np.ascontiguousarray(x[:, 10:13])
+        x[:, 10:13] = np.matmul(rot.transpose(0, 2, 1), omega_w[:, :, None])[:, :, 0]
+        if not np.isfinite(x).all():
+            i = int(np.argmin(np.isfinite(x).all(axis=1)))
+            raise FloatingPointError(f"body {wids[i]} ({bodies[i].kind}) state is not finite: "
+                                     "the simulation blew up")
+        pos, vel, rate = x[:, 0:3], x[:, 7:10], x[:, 10:13]
+        return pos, quat, rot, vel, rate
+
     def robot_state(self, wid: int) -> BodyState:
         """True state of robot ``wid`` (body frame at its CoM)."""
-        self._get(wid, "robot")
-        return self.body_state(wid)
+        return self.body_state(wid, "robot")
 
     def load_state(self, wid: int) -> BodyState:
         """True state of load ``wid`` (box frame at its geometric centre)."""
-        self._get(wid, "load")
-        return self.body_state(wid)
+        return self.body_state(wid, "load")
 
     def measure(self, wid: int) -> BodyState:
         """Noisy measurement of a body's state (``config.sensor_noise``)."""
@@ -390,8 +491,28 @@ class ZeroGWorld:
         if over.any():
             i = int(np.argmax(over))
             raise ValueError(f"robot {wid} rotor command u[{i}]={arr[i]} is outside [-1, 1]")
-        body.u_cmd = np.clip(arr, -1.0, 1.0)
+        self._hold(body, np.clip(arr, -1.0, 1.0))
+
+    def set_rotor_commands_many(self, wids: Sequence[int], u: Any) -> None:
+        """:meth:`set_rotor_commands` of several robots: row ``i`` of ``u`` (n, 6) on robot
+        ``wids[i]`` (one validation for the whole array; errors name the robot)."""
+        bodies = [self._get(w, "robot") for w in wids]
+        arr = np.asarray(u, dtype=float)
+        # not (max <= bound) also catches NaN; the per-robot checks then say what is wrong
+        if arr.shape != (len(bodies), 6) or not np.abs(arr).max(initial=0.0) <= 1.0 + 1e-9:
+            if arr.ndim != 2 or arr.shape[0] != len(bodies):
+                raise ValueError(f"rotor commands of robots {list(wids)} must have shape "
+                                 f"({len(bodies)}, 6), got {arr.shape}")
+            for wid, row in zip(wids, arr, strict=True):  # raises naming the first bad robot
+                self.set_rotor_commands(wid, row)
+        for body, row in zip(bodies, np.minimum(np.maximum(arr, -1.0), 1.0), strict=True):
+            self._hold(body, row)  # (np.clip's arithmetic without its dispatch overhead)
+
+    @staticmethod
+    def _hold(body: _Body, u: np.ndarray) -> None:
+        body.u_cmd = u
         body.wrench = None
+        body.local = None
 
     def rotor_commands(self, wid: int) -> np.ndarray:
         """The effective rotor commands of robot ``wid`` (after lag) at the last substep."""
@@ -417,48 +538,80 @@ class ZeroGWorld:
         if not isinstance(n_substeps, int) or n_substeps < 1:
             raise ValueError(f"n_substeps must be a positive int, got {n_substeps!r}")
         cid = self.client
-        robots = [b for b in self._bodies.values() if b.kind == "robot"]
+        robots = self._robots
         track = self.config.track_acceleration
         v0 = [pb.getBaseVelocity(b.uid, physicsClientId=cid)[0] for b in robots] if track else []
         self._contacts.clear()
-        force_flag = pb.WORLD_FRAME
-        exact = self.config.exact_free_flight
-        for _ in range(n_substeps):
-            applied: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-            for body in robots:
-                wrench = self._wrench(body)
-                pos, orn = pb.getBasePositionAndOrientation(body.uid, physicsClientId=cid)
-                rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
-                if body.inertial_rot_t is not None:  # principal axes differ from body axes
-                    rot = rot @ body.inertial_rot_t
-                fw = rot @ wrench
-                pb.applyExternalForce(body.uid, -1, fw[:, 0].tolist(), pos, force_flag,
-                                      physicsClientId=cid)
-                pb.applyExternalTorque(body.uid, -1, fw[:, 1].tolist(), force_flag,
-                                       physicsClientId=cid)
-                applied[body.uid] = (fw[:, 0], fw[:, 1])
-            before = self._snapshot_free() if exact else {}
-            pb.stepSimulation(physicsClientId=cid)
-            self.steps += 1
-            touching = self._accumulate_contacts(cid)
-            for uid, (body, snap) in before.items():
-                if uid not in touching:
-                    self._exact_step(body, snap, applied.get(uid))
+        if self.config.exact_free_flight:
+            for _ in range(n_substeps):
+                applied = self._apply_world_wrenches(cid, robots)
+                before = self._snapshot_free()
+                pb.stepSimulation(physicsClientId=cid)
+                self.steps += 1
+                touching = self._accumulate_contacts(cid)
+                for uid, (body, snap) in before.items():
+                    if uid not in touching:
+                        self._exact_step(body, snap, applied.get(uid))
+        else:
+            # held commands (no lag, no actuator noise): one wrench for every substep
+            held = all(b.steady for b in robots)
+            plan = self._body_wrenches(robots) if held else []
+            force, torque, link = pb.applyExternalForce, pb.applyExternalTorque, pb.LINK_FRAME
+            for _ in range(n_substeps):
+                for uid, f, t in (plan if held else self._body_wrenches(robots)):
+                    force(uid, -1, f, _ORIGIN, link, physicsClientId=cid)
+                    torque(uid, -1, t, link, physicsClientId=cid)
+                pb.stepSimulation(physicsClientId=cid)
+                self.steps += 1
+                self._accumulate_contacts(cid)
         if track:
             for body, v in zip(robots, v0):
                 v1 = pb.getBaseVelocity(body.uid, physicsClientId=cid)[0]
                 body.accel = (np.asarray(v1) - np.asarray(v)) / (n_substeps * self.dt)
 
+    def _body_wrenches(self, robots: list[_Body]) -> list[tuple[int, list[float], list[float]]]:
+        """(uid, force, torque) of every robot in its own inertial frame, for pybullet's
+        ``LINK_FRAME`` (pybullet rotates them by the current attitude)."""
+        return [(body.uid, *self._local_wrench(body)) for body in robots]
+
+    def _apply_world_wrenches(self, cid: int, robots: list[_Body]
+                              ) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Apply every robot's wrench rotated to the world frame; uid -> (force, torque)."""
+        applied: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        for body in robots:
+            wrench = self._wrench(body)
+            pos, orn = pb.getBasePositionAndOrientation(body.uid, physicsClientId=cid)
+            rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+            if body.inertial_rot_t is not None:  # principal axes differ from body axes
+                rot = rot @ body.inertial_rot_t
+            fw = rot @ wrench
+            pb.applyExternalForce(body.uid, -1, fw[:, 0].tolist(), pos, pb.WORLD_FRAME,
+                                  physicsClientId=cid)
+            pb.applyExternalTorque(body.uid, -1, fw[:, 1].tolist(), pb.WORLD_FRAME,
+                                   physicsClientId=cid)
+            applied[body.uid] = (fw[:, 0], fw[:, 1])
+        return applied
+
     def _wrench(self, body: _Body) -> np.ndarray:
         """Body force and torque as the columns of a 3x2 array (cached when constant)."""
         model = body.model
         assert model is not None
-        if body.wrench is not None and model.rotor_time_constant == 0 \
-                and model.actuator_noise_std == 0:
+        if body.wrench is not None and body.steady:
             return body.wrench
         wrench = (model.actuation_matrix @ self._effective_u(body)).reshape(2, 3).T
         body.wrench = wrench
         return wrench
+
+    def _local_wrench(self, body: _Body) -> tuple[list[float], list[float]]:
+        """Force and torque in pybullet's inertial frame of the body, as lists (cached
+        when constant)."""
+        if body.local is not None and body.steady:
+            return body.local
+        wrench = self._wrench(body)
+        if body.inertial_rot_t is not None:  # principal axes differ from body axes
+            wrench = body.inertial_rot_t @ wrench
+        body.local = (wrench[:, 0].tolist(), wrench[:, 1].tolist())
+        return body.local
 
     def _snapshot_free(self) -> dict[int, tuple[_Body, tuple[Any, ...]]]:
         cid = self._client

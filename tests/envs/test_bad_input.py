@@ -106,7 +106,7 @@ def test_non_finite_world_state_truncates(env, monkeypatch) -> None:
     def explode(*args, **kwargs):
         raise FloatingPointError("body 0 (robot) state is not finite")
 
-    monkeypatch.setattr(env.world, "robot_state", explode)
+    monkeypatch.setattr(env.world, "body_states", explode)  # the frame read of every step
     obs, _, _, trunc, info = env.step(zeros(env))
     assert trunc["robot_1"] and "not finite" in info["robot_1"]["truncation_reason"]
     assert all(np.all(np.isfinite(o)) for o in obs.values())

@@ -91,7 +91,7 @@ def test_unrealisable_draws_are_detected_and_substituted() -> None:
 
 
 def test_noise_free_pd_run_meets_must_show_3(excitation, ctb_load) -> None:  # noqa: ANN001
-    track = PybulletTracking("pd", cycles=3, pose_noise_std=NOISE_FREE)
+    track = PybulletTracking("pd", cycles=3, sample_hz=50.0, pose_noise_std=NOISE_FREE)
     res, (t, pose, wrench, sat) = _errors(track, excitation, ctb_load)
     assert t.shape == (3000,) and pose.shape == (3000, 6) and wrench.shape == (3000, 6)
     assert 0.0 <= sat <= 1.0 and res.cycles_used == 2  # the first cycle is a transient
@@ -118,11 +118,11 @@ def test_noise_free_nmpc_run_meets_must_show_3(excitation, ctb_load) -> None:  #
 
 
 def test_wrench_timing_matters(excitation, ctb_load) -> None:  # noqa: ANN001
-    good, _ = _errors(PybulletTracking("pd", cycles=3, pose_noise_std=NOISE_FREE),
+    good, _ = _errors(PybulletTracking("pd", cycles=3, sample_hz=50.0, pose_noise_std=NOISE_FREE),
                       excitation, ctb_load)
-    unshifted, _ = _errors(PybulletTracking("pd", cycles=3, pose_noise_std=NOISE_FREE,
+    unshifted, _ = _errors(PybulletTracking("pd", cycles=3, sample_hz=50.0, pose_noise_std=NOISE_FREE,
                                             wrench_shift_substeps=0.0), excitation, ctb_load)
-    instant, _ = _errors(PybulletTracking("pd", cycles=3, pose_noise_std=NOISE_FREE,
+    instant, _ = _errors(PybulletTracking("pd", cycles=3, sample_hz=50.0, pose_noise_std=NOISE_FREE,
                                           wrench_window=False), excitation, ctb_load)
     g, u, i = good.errors, unshifted.errors, instant.errors
     assert g["inertia_pct"] < u["inertia_pct"] < i["inertia_pct"]
@@ -174,9 +174,9 @@ def test_weak_points_markdown() -> None:
 
 
 def test_refine_pass_flies_with_the_estimate(excitation, ctb_load) -> None:  # noqa: ANN001
-    plain = PybulletTracking("pd", cycles=2, pose_noise_std=NOISE_FREE)
+    plain = PybulletTracking("pd", cycles=2, sample_hz=50.0, pose_noise_std=NOISE_FREE)
     plain(excitation, MODEL, ctb_load, 0)
-    refined = PybulletTracking("pd", cycles=2, pose_noise_std=NOISE_FREE, refine_cycles=3)
+    refined = PybulletTracking("pd", cycles=2, sample_hz=50.0, pose_noise_std=NOISE_FREE, refine_cycles=3)
     t, pose, wrench, _ = refined(excitation, MODEL, ctb_load, 0)
     info = refined.last_info
     assert info["controller_model"] == "estimated (refine pass)" and info["refine"]["used"]

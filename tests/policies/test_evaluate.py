@@ -21,7 +21,8 @@ def test_cli_writes_json_markdown_csv(tmp_path, capsys) -> None:
     parser = argparse.ArgumentParser()
     evaluate.add_parser(parser.add_subparsers())
     args = parser.parse_args(["evaluate", "--policy", "random", "--out", str(tmp_path),
-                              "--tasks", "grasp", "placement", "--episodes", "2"])
+                              "--tasks", "grasp", "placement", "--episodes", "2",
+                              "--workers", "1", "--no-videos", "--no-figures", "--no-progress"])
     assert args.func(args) == 0
     data = json.loads((tmp_path / "evaluation.json").read_text())
     rows = [r["summary"] for r in data["results"]]
@@ -29,7 +30,7 @@ def test_cli_writes_json_markdown_csv(tmp_path, capsys) -> None:
     assert all(len(r["episodes"]) == 2 for r in data["results"])
     assert all(0.0 <= r["ci95_low"] <= r["success_rate"] <= r["ci95_high"] <= 1 for r in rows)
     md = (tmp_path / "evaluation.md").read_text()
-    assert "| grasp |" in md and "success_rate" in md
+    assert "| grasp | random |" in md and "success [95 % CI]" in md
     with open(tmp_path / "evaluation.csv") as fh:
         assert [r["row"] for r in csv.DictReader(fh)] == ["grasp", "placement"]
     assert "placement" in capsys.readouterr().out
@@ -38,6 +39,8 @@ def test_cli_writes_json_markdown_csv(tmp_path, capsys) -> None:
 def test_rows_selection() -> None:
     assert [r[0] for r in evaluate.rows_for(["transport"])] == ["transport-centralised",
                                                               "transport-decentralised"]
+    assert [r[0] for r in evaluate.rows_for(["navigation"])] == ["navigation-1", "navigation"]
+    assert [r[2] for r in evaluate.rows_for(["navigation-1"])] == [{"n_robots": 1}]
     with pytest.raises(ValueError, match="unknown"):
         evaluate.rows_for(["docking"])
 
