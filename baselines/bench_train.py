@@ -4,7 +4,8 @@ For every task (its single-robot Gymnasium config, the same env for every
 backend) the benchmark trains PPO for a few iterations of the same size
 (``batch`` env steps each: rollout plus 5-10 epochs of updates) and reports
 env steps per second over the timed iterations, after one untimed warm-up
-iteration (process start-up, Ray actors and graph building are excluded):
+iteration (process start-up, Ray actors and graph building are excluded; RLlib
+warms up until its remote runners have returned a first batch):
 
 * ``sb3-dummy``: stable-baselines3 PPO on a ``DummyVecEnv`` of ``n_envs`` copies;
 * ``sb3-subproc``: the same on a ``SubprocVecEnv`` (one process per copy);
@@ -57,7 +58,11 @@ def _rllib_rate(cfg: Any, runners: int, batch: int, iterations: int) -> float:
         return int(result.get("num_env_steps_sampled_lifetime",
                               runners_info.get("num_env_steps_sampled_lifetime", 0)))
 
-    first = steps(algo.train())  # warm-up iteration
+    first = steps(algo.train())  # warm-up: remote runners may still be starting (0 steps back)
+    for _ in range(3):
+        if first > 0:
+            break
+        first = steps(algo.train())
     t0 = time.perf_counter()
     last = first
     for _ in range(iterations):
