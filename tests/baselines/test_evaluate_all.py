@@ -24,11 +24,19 @@ def _cells(data: dict) -> dict:
     return {(r["summary"]["row"], r["summary"]["policy"]): r for r in data["results"]}
 
 
-def test_quick_run_writes_table_files_figures_and_videos(tmp_path, capsys) -> None:
-    args = _args("--quick", "--tasks", "navigation-1", "grasp", "--out", str(tmp_path),
+def test_quick_run_writes_table_files_figures_and_videos(tmp_path, capsys, monkeypatch) -> None:
+    # only the navigation-1 weights are "shipped" here, so grasp shows the no-weights path
+    weights = tmp_path / "weights"
+    weights.mkdir()
+    for suffix in (".safetensors", ".json"):
+        shutil.copy(NAV1.with_suffix(suffix), weights / f"navigation-1{suffix}")
+    shutil.copy(learned.WEIGHTS_DIR / "navigation-1_progress.csv", weights)
+    monkeypatch.setattr(learned, "WEIGHTS_DIR", weights)
+    out_dir = tmp_path / "out"
+    args = _args("--quick", "--tasks", "navigation-1", "grasp", "--out", str(out_dir),
                  "--workers", "1", "--no-progress")
     assert args.func(args) == 0
-    data = json.loads((tmp_path / "evaluation.json").read_text())
+    data = json.loads((out_dir / "evaluation.json").read_text())
     assert data["policies"] == ["scripted", "learned", "random"]
     cells = _cells(data)
     assert set(cells) == {(r, p) for r in ("navigation-1", "grasp")
@@ -46,20 +54,20 @@ def test_quick_run_writes_table_files_figures_and_videos(tmp_path, capsys) -> No
     grasp = cells["grasp", "learned"]["summary"]
     assert grasp["status"].startswith("no weights") and grasp["episodes"] == 0
     assert grasp["success_rate"] is None  # NaN -> null
-    md = (tmp_path / "evaluation.md").read_text()
+    md = (out_dir / "evaluation.md").read_text()
     assert "| grasp | learned | - | 0 | no weights (grasp.safetensors)" in md
     assert "| navigation-1 | scripted | wrench 60 Hz | 3 | 100.0 %" in md
-    with open(tmp_path / "evaluation.csv") as fh:
+    with open(out_dir / "evaluation.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["row"], r["policy"]) for r in rows][:3] == [
         ("navigation-1", "scripted"), ("navigation-1", "learned"), ("navigation-1", "random")]
     assert float(rows[0]["success_rate"]) == 1.0 and rows[4]["success_rate"] == ""
     for name in ("bars_success_rate", "bars_time_to_goal", "bars_collisions", "bars_energy",
                  "learning_curves", "trajectory_navigation", "trajectory_grasp"):
-        assert (tmp_path / f"{name}.png").stat().st_size > 5000, name
+        assert (out_dir / f"{name}.png").stat().st_size > 5000, name
     from PIL import Image
 
-    gif = Image.open(tmp_path / "videos" / "navigation.gif")
+    gif = Image.open(out_dir / "videos" / "navigation.gif")
     assert gif.size == (96, 72) and 2 <= gif.n_frames <= 15
     assert data["videos"]["navigation"]["policy"] == "scripted"
     out = capsys.readouterr().out
