@@ -58,7 +58,8 @@ def build_ppo(cfg: Any, batch: int) -> Any:
         .multi_agent(policies={"shared"},
                      policy_mapping_fn=lambda agent_id, *args, **kwargs: "shared")
         .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={"shared": RLModuleSpec()}))
-        .training(train_batch_size_per_learner=batch, minibatch_size=128, num_epochs=5, lr=3e-4)
+        .training(train_batch_size_per_learner=batch, minibatch_size=min(128, batch), num_epochs=5,
+                  lr=3e-4)
         .debugging(seed=cfg.seed)
     )
 
