@@ -48,9 +48,8 @@ def _sb3_rate(cfg: Any, subproc: bool, batch: int, iterations: int) -> float:
 
 def _rllib_rate(cfg: Any, runners: int, batch: int, iterations: int) -> float:
     """Env steps/s of RLlib PPO with ``runners`` env runners over ``iterations`` iterations."""
-    from baselines.train_rllib import build_ppo, init_ray
+    from baselines.train_rllib import build_ppo
 
-    init_ray(replace(cfg, num_env_runners=max(runners, 1)))
     algo = build_ppo(replace(cfg, num_env_runners=runners), batch=batch).build_algo()
 
     def steps(result: dict[str, Any]) -> int:
@@ -103,6 +102,10 @@ def bench_training(tasks: list[str] | None = None, batch: int = 1024, iterations
         have_ray = True
     except ImportError:
         have_ray = False
+    if have_ray:  # one local Ray for every row, sized for the most runners
+        from baselines.train_rllib import init_ray
+
+        init_ray(TrainConfig(task="navigation", num_env_runners=max(runners, default=0)))
     rows = []
     for task in tasks or list(registry.TASKS):
         cfg = TrainConfig(task=task, n_envs=n_envs, out="/tmp/cobot_bench_train")

@@ -37,9 +37,6 @@ class NavigationConfig(TaskConfig):
         collision_penalty: Penalty per collision onset of a robot.
         attitude_weight: Reward per radian of attitude-error progress (position
             progress earns 1 per metre).
-        distance_penalty: Dense cost per second and per metre of goal distance plus
-            ``attitude_weight`` x radian of attitude error (0 = off): a learning aid that
-            rewards getting there fast and staying, where progress alone is neutral.
     """
 
     n_robots: int = 4
@@ -55,7 +52,6 @@ class NavigationConfig(TaskConfig):
     success_bonus: float = 10.0
     collision_penalty: float = 5.0
     attitude_weight: float = 0.2
-    distance_penalty: float = 0.0
 
     def check(self) -> None:
         """Region, tolerances and whether the region holds ``n_robots``."""
@@ -66,7 +62,6 @@ class NavigationConfig(TaskConfig):
             check_positive(f"NavigationConfig.{f}", getattr(self, f))
         check_range("NavigationConfig.spacing", self.spacing, self.safe_separation, 5.0)
         check_range("NavigationConfig.margin", self.margin, 0.0, 0.5)
-        check_range("NavigationConfig.distance_penalty", self.distance_penalty, 0.0, 100.0)
         check_range("NavigationConfig.max_attitude_angle", self.max_attitude_angle, 0.0, math.pi)
         from cobot_envs.world.station import Station
 
@@ -224,8 +219,6 @@ class NavigationTask(Task):
                    - c.collision_penalty * costs["cost_collision"]
                    - 0.1 * terms.smooth_hinge(sep, c.safe_separation)
                    - 0.1 * terms.smooth_hinge(clear - self.model.radius, 2 * c.wall_clearance))
-        if c.distance_penalty:
-            rewards = rewards - (c.distance_penalty / c.control_hz) * (dist + c.attitude_weight * angle)
         if success:
             rewards = rewards + c.success_bonus
             self.success_time = frame.time
