@@ -37,6 +37,32 @@ def test_train_exports_actor_equal_to_sb3(tmp_path) -> None:
     env.close()
 
 
+def test_sac_export_equals_sb3s_deterministic_actor(tmp_path) -> None:
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from agents.policies.learned import LearnedPolicy
+    from cobot_envs.envs.single import CobotEnv
+
+    out = tmp_path / "sac"
+    assert main(["train", "navigation", "--algo", "sac", "--timesteps", "512", "--out", str(out),
+                 *FAST]) == 0
+    manifest = json.loads((out / "policy.json").read_text())
+    assert manifest["algo"] == "sac" and manifest["activation"] == "relu" and manifest["squash"]
+    pol = LearnedPolicy(out / "policy.safetensors")
+    model = SAC.load(out / "checkpoints" / "model_512_steps.zip", device="cpu")
+    norm = VecNormalize.load(str(out / "checkpoints" / "vecnormalize_512_steps.pkl"),
+                             DummyVecEnv([lambda: CobotEnv("navigation", n_robots=1)]))
+    env = CobotEnv("navigation", n_robots=1, control_hz=10, max_seconds=5)
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        want, _ = model.predict(norm.normalize_obs(obs[None]), deterministic=True)
+        got, _ = pol.predict(obs)
+        np.testing.assert_allclose(got, want[0], atol=1e-5)
+        assert np.abs(got).max() < 1.0  # tanh-squashed, not clipped
+    env.close()
+
+
 def test_resume_continues_from_checkpoint(tmp_path) -> None:
     out = tmp_path / "run"
     args = ["train", "navigation", "--out", str(out), "--checkpoint-every", "512", *FAST]

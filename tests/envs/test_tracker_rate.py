@@ -39,3 +39,24 @@ def test_bad_tracker_rate_names_the_field(hz: int) -> None:
     with pytest.raises(ValueError, match="tracker_hz"):
         registry.parallel_env("navigation", n_robots=1, action_mode="setpoint", control_hz=10,
                               tracker_hz=hz)
+
+
+@pytest.mark.parametrize("hz", [240, 60, 10])
+def test_goal_as_setpoint_reaches_the_goal_at_every_tracker_rate(hz: int) -> None:
+    """Sending the goal (clipped) as the setpoint is enough at any tracker rate: the hold
+    loop keeps the PD + SO(3) tracker stable down to one update per 10 Hz step."""
+    env = registry.parallel_env("navigation", n_robots=1, action_mode="setpoint", control_hz=10,
+                                tracker_hz=hz)
+    sl = env.observation_slices
+    wins = 0
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        infos: dict = {}
+        while env.agents:
+            o = obs["robot_0"]
+            act = np.clip(np.concatenate([o[sl["goal_position"]], o[sl["goal_attitude"]] / 0.5]),
+                          -1.0, 1.0)
+            obs, _, _, _, infos = env.step({"robot_0": act})
+        wins += bool(infos["robot_0"]["success"]) and infos["robot_0"]["time"] < 15.0
+    env.close()
+    assert wins == 3
