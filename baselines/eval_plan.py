@@ -50,7 +50,7 @@ POLICIES: tuple[str, ...] = ("scripted", "learned", "random")
 #: Env config fields a learned policy brings from its manifest (its I/O interface).
 INTERFACE_FIELDS: tuple[str, ...] = ("action_mode", "control_hz", "physics_hz", "tracker_hz",
                                      "setpoint_position_scale", "setpoint_angle_scale",
-                                     "k_neighbors")
+                                     "velocity_scale", "rate_scale", "k_neighbors")
 
 #: Default-size episodes per row and policy (``--episodes`` overrides every row).
 FULL_EPISODES: dict[str, int] = {"navigation-1": 50, "navigation": 50, "approach": 50,
@@ -153,7 +153,7 @@ def interface_label(interface: dict[str, Any]) -> str:
     if not interface:
         return "-"
     text = f"{interface['action_mode']} {interface['control_hz']} Hz"
-    if interface["action_mode"] == "setpoint":
+    if interface["action_mode"] in ("setpoint", "velocity"):
         tracker = interface["tracker_hz"] or interface["physics_hz"]
         text += f"/tracker {tracker} Hz"
     return text

@@ -48,6 +48,9 @@ class TrainConfig:
         num_env_runners: RLlib env runners (0 = sample in the driver).
         address: Ray cluster address to join (RLlib).
         eval_episodes: Episodes of the final success-rate evaluation.
+        init_from: Start the PPO actor from these exported weights (a ``.safetensors``
+            path or a shipped row name such as ``navigation-1``), matching inputs by
+            observation slice (:mod:`baselines.warm_start`); ``""`` = random init.
         ppo: PPO hyper-parameters passed to SB3.
         sac: SAC hyper-parameters passed to SB3 (``train_freq`` counts vector-env steps:
             one gradient step per ``n_envs`` env steps by default).
@@ -66,6 +69,7 @@ class TrainConfig:
     num_env_runners: int = 0
     address: str | None = None
     eval_episodes: int = 50
+    init_from: str = ""
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -90,6 +94,8 @@ class TrainConfig:
         # the task's single-robot defaults apply unless overridden
         merged = {**dict(registry.TASKS[self.task].single_defaults), **self.env_config}
         object.__setattr__(self, "env_config", merged)
+        if self.init_from and (self.algo != "ppo" or self.backend != "sb3"):
+            raise ValueError("TrainConfig.init_from needs algo='ppo' and backend='sb3'")
         if self.algo == "sac" and self.n_robots != 1:
             raise ValueError("TrainConfig.algo='sac' needs a single-robot task (n_robots=1)")
 
@@ -248,6 +254,9 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         set_random_seed(cfg.seed)
         model = algo_cls("MlpPolicy", venv, device="cpu", verbose=0,
                          tensorboard_log=str(run / "tb"), **kwargs)
+        if cfg.init_from:
+            init_info = _warm_start(cfg, model, venv)
+            (run / "init_from.json").write_text(json.dumps(init_info, indent=2))
     remaining = max(0, cfg.timesteps - start)
     t0 = time.perf_counter()
     if remaining:
@@ -262,6 +271,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         "wall_time_s": wall, "machine": "2-core development machine",
         "resumed_from": start if latest is not None else None,
     }
+    if (run / "init_from.json").exists():
+        manifest["init_from"] = json.loads((run / "init_from.json").read_text())
     weights = run / "policy.safetensors"
     export_sb3(model, weights, manifest, vec_normalize=venv)
     policy = LearnedPolicy(weights)
@@ -269,6 +280,24 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     export_sb3(model, weights, manifest, vec_normalize=venv)
     venv.close()
     return manifest
+
+
+def _warm_start(cfg: TrainConfig, model: Any, venv: Any) -> dict[str, Any]:
+    from agents.policies.learned import shipped_weights
+    from baselines.warm_start import warm_start
+    from cobot_envs import registry
+
+    path = Path(cfg.init_from)
+    if not path.exists() and path.suffix != ".safetensors":
+        path = shipped_weights(cfg.init_from)
+    if not path.exists():
+        raise SystemExit(f"--init-from {cfg.init_from!r}: no such weights file or shipped "
+                         f"policy ({path})")
+    env = registry.parallel_env(cfg.task, **cfg.env_config)
+    try:
+        return warm_start(model, venv, path, dict(env.observation_slices))
+    finally:
+        env.close()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -285,7 +314,8 @@ def run(args: argparse.Namespace) -> int:
                       timesteps=args.timesteps, iterations=args.iterations, n_envs=args.n_envs,
                       seed=args.seed, out=args.out or "", checkpoint_every=args.checkpoint_every,
                       env_config=env_config, num_env_runners=args.num_env_runners,
-                      address=args.address, eval_episodes=args.eval_episodes)
+                      address=args.address, eval_episodes=args.eval_episodes,
+                      init_from=args.init_from or "")
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
 
@@ -312,13 +342,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--iterations", type=int, default=10, help="RLlib training iterations")
     p.add_argument("--n-envs", type=int, default=8)
     p.add_argument("--n-robots", type=int, default=None)
-    p.add_argument("--action-mode", default=None, choices=["rotor", "wrench", "setpoint"])
+    p.add_argument("--action-mode", default=None, choices=["rotor", "wrench", "setpoint", "velocity"])
     p.add_argument("--env", action="append", metavar="FIELD=VALUE", help="task config override")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="run directory")
     p.add_argument("--checkpoint-every", type=int, default=50_000)
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint")
+    p.add_argument("--init-from", default=None, metavar="WEIGHTS",
+                   help="start the PPO actor from exported weights (path or shipped name, "
+                        "e.g. navigation-1); inputs matched by observation slice")
     p.add_argument("--num-env-runners", type=int, default=0)
     p.add_argument("--address", default=None, help="Ray cluster address (RLlib)")
     p.set_defaults(func=run)

@@ -52,7 +52,7 @@ class ScriptedPolicy:
     """
 
     #: Action modes the policy can produce.
-    modes: tuple[str, ...] = ("wrench", "setpoint", "rotor")
+    modes: tuple[str, ...] = ("wrench", "setpoint", "rotor", "velocity")
 
     def __init__(self, env: Any, gains: TrackerGains | None = None) -> None:
         self.slices, self.config = env_info(env)
@@ -118,6 +118,8 @@ class ScriptedPolicy:
         """The action that makes the robot follow ``ref`` in the env's action mode."""
         if self.mode == "setpoint":
             return self.setpoint_action(state, ref)
+        if self.mode == "velocity":
+            return self.velocity_action(state, ref)
         wrench, _, _ = self.tracker.wrench(state, ref)
         return self.wrench_action(wrench)
 
@@ -140,6 +142,23 @@ class ScriptedPolicy:
         c = self.config
         return np.clip(np.concatenate([e / c.setpoint_position_scale,
                                        rv / c.setpoint_angle_scale]), -1.0, 1.0)
+
+
+    def velocity_action(self, state: BodyState, ref: ReferenceSample) -> np.ndarray:
+        """Velocity-mode action: the tracker's own velocity and rate demands, ``v_d +
+        (k_x / k_v)(x_d - p)`` and ``w_d + (k_R / k_w) r`` (``r``: rotation vector to
+        ``q_d``, body frame), each clamped like the tracker clamps them."""
+        from cobot_envs.tasks.terms import rotvec_between
+
+        tr, g = self.tracker, self.tracker.gains
+        e = saturate((np.asarray(ref.position) - state.position) * (g.k_x / g.k_v),
+                     tr.speed_limit)
+        rv = rotvec_between(state.quaternion, np.asarray(ref.quaternion))[0]
+        r = saturate(rv * (g.k_r / g.k_omega), tr.rate_limit)
+        c = self.config
+        return np.clip(np.concatenate([(np.asarray(ref.velocity) + e) / c.velocity_scale,
+                                       (np.asarray(ref.angular_velocity) + r) / c.rate_scale]),
+                       -1.0, 1.0)
 
 
 def quat_apply_rotvec(q: np.ndarray, rotvec: np.ndarray) -> np.ndarray:

@@ -19,6 +19,11 @@ per robot; actions are clipped to the box:
   ``a[:3] * setpoint_position_scale`` (m, world frame) and attitude
   ``exp(a[3:] * setpoint_angle_scale)`` (rotation vector, body frame),
   tracked by :class:`agents.control.tracker.PoseTracker` at the physics rate.
+* ``velocity``: a linear velocity demand ``a[:3] * velocity_scale`` (m/s, world
+  frame) and a body-rate demand ``a[3:] * rate_scale`` (rad/s), tracked by the
+  same tracker with the moving reference they define from the robot's estimate
+  at the start of the step: ``x_d(t) = x_0 + v_d t``, ``q_d(t) = q_0 exp(w_d t)``
+  (feed-forward ``v_d``, ``w_d``): what a visual-servoing loop commands.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ from pettingzoo import ParallelEnv
 
 from cobot_envs.robots.allocation import allocate_many
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.base import Frame, Outcome, Task
+from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
 from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
 from cobot_envs.world.sensors import noisy_state
 from cobot_envs.world.sim import Contact, ZeroGWorld
@@ -164,7 +169,7 @@ class CobotParallelEnv(ParallelEnv):
         if c.rotor_failure_probability > 0 and task_rng.random() < c.rotor_failure_probability:
             self._failure_plan = (int(task_rng.integers(self.task.n)), int(task_rng.integers(6)),
                                   float(task_rng.uniform(0.0, c.max_seconds)))
-        if c.action_mode == "setpoint":
+        if c.action_mode in TRACKED_MODES:
             from agents.control.tracker import PoseTracker  # lazy: only this mode needs it
 
             self._trackers = [PoseTracker(self.task.model) for _ in self.possible_agents]
@@ -289,16 +294,19 @@ class CobotParallelEnv(ParallelEnv):
         merged: dict[tuple[str, int, int], list[float]] = {}
         energy = np.zeros(self.task.n)
         dt = world.dt
-        if self.config.action_mode != "setpoint":
+        if self.config.action_mode not in TRACKED_MODES:
             u = self._apply_failure(self._commands(act), world.time)
             world.set_rotor_commands_many(ids, u)
             world.step(self.substeps)
             _merge(merged, world.contacts())
             energy += self._power(u) * self.control_dt
         else:
-            refs = self._setpoint_references(act)
+            velocity = self.config.action_mode == "velocity"
+            refs = None if velocity else self._setpoint_references(act)
             hold = self.config.physics_hz // (self.config.tracker_hz or self.config.physics_hz)
-            for _ in range(self.substeps // hold):
+            for k in range(self.substeps // hold):
+                if velocity:
+                    refs = self._velocity_references(act, k * hold * dt)
                 u = np.array([tr.step(st, ref).u for tr, st, ref in
                               zip(self._trackers, self._measure(world, ids), refs, strict=True)])
                 u = self._apply_failure(u, world.time)
@@ -330,6 +338,22 @@ class CobotParallelEnv(ParallelEnv):
         quat /= np.linalg.norm(quat, axis=1, keepdims=True)
         return [ReferenceSample(tuple(p.tolist()), quaternion=tuple(q.tolist()))
                 for p, q in zip(pos, quat, strict=True)]
+
+    def _velocity_references(self, act: np.ndarray, tau: float) -> list[Any]:
+        """Velocity mode: the moving reference ``tau`` seconds into the control step."""
+        from agents.control.reference import ReferenceSample
+
+        assert self._frame is not None
+        m = self._frame.measured
+        c = self.config
+        v = act[:, :3] * c.velocity_scale
+        w = act[:, 3:] * c.rate_scale
+        pos = m.position + v * tau
+        quat = m.quaternion if tau == 0.0 else quat_mul(m.quaternion, quat_from_rotvec(w * tau))
+        quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+        return [ReferenceSample(tuple(p.tolist()), tuple(vi.tolist()), quaternion=tuple(q.tolist()),
+                                angular_velocity=tuple(wi.tolist()))
+                for p, vi, q, wi in zip(pos, v, quat, w, strict=True)]
 
     def _read_frame(self, contacts: list[Contact], energy: np.ndarray) -> tuple[Frame, str]:
         """The world read once (robots and loads together) as a :class:`Frame`, and the

@@ -24,7 +24,9 @@ from cobot_envs.world.sensors import SensorNoise
 from cobot_envs.world.sim import WorldConfig, ZeroGWorld
 from cobot_envs.world.station import Station
 
-ACTION_MODES: tuple[str, ...] = ("rotor", "wrench", "setpoint")
+ACTION_MODES: tuple[str, ...] = ("rotor", "wrench", "setpoint", "velocity")
+#: Action modes whose actions the PD + SO(3) tracker follows.
+TRACKED_MODES: tuple[str, ...] = ("setpoint", "velocity")
 CAMERAS: tuple[str, ...] = ("none", "rgb", "depth")
 
 
@@ -39,7 +41,8 @@ class TaskConfig:
         action_mode: ``rotor`` (u in [-1, 1]^6), ``wrench`` (body force / torque
             normalised by the force- and torque-ball radii, allocated) or
             ``setpoint`` (pose increments tracked by the PD + SO(3) tracker at the
-            physics rate).
+            physics rate) or ``velocity`` (linear velocity and body-rate demands
+            tracked by the same tracker, with the matching moving pose reference).
         max_seconds: Episode time limit (s) -> ``truncated``.
         position_noise, attitude_noise, velocity_noise, rate_noise: Std of the
             robots' state-estimate noise in the observations (m, rad, m/s, rad/s).
@@ -50,7 +53,9 @@ class TaskConfig:
         rotor_failure_value: Command of the stuck rotor (0 = dead).
         setpoint_position_scale: Position increment at action 1 (m), setpoint mode.
         setpoint_angle_scale: Attitude increment at action 1 (rad), setpoint mode.
-        tracker_hz: Rate of the setpoint-mode PD + SO(3) tracker (Hz; 0 = the physics
+        velocity_scale: Linear velocity demand at action 1 (m/s, world), velocity mode.
+        rate_scale: Body-rate demand at action 1 (rad/s), velocity mode.
+        tracker_hz: Rate of the setpoint / velocity-mode PD + SO(3) tracker (Hz; 0 = the physics
             rate). Between tracker updates the rotor commands are held, as a flight
             computer does; it must divide ``physics_hz`` and be a multiple of
             ``control_hz``.
@@ -83,6 +88,8 @@ class TaskConfig:
     rotor_failure_value: float = 0.0
     setpoint_position_scale: float = 1.0
     setpoint_angle_scale: float = 0.5
+    velocity_scale: float = 0.5
+    rate_scale: float = math.radians(45.0)
     tracker_hz: int = 0
     safe_separation: float = 0.6
     wall_clearance: float = 0.05
@@ -124,6 +131,8 @@ class TaskConfig:
         check_range(f"{name}.rotor_failure_value", self.rotor_failure_value, -1.0, 1.0)
         check_positive(f"{name}.setpoint_position_scale", self.setpoint_position_scale)
         check_range(f"{name}.setpoint_angle_scale", self.setpoint_angle_scale, 1e-6, math.pi)
+        check_range(f"{name}.velocity_scale", self.velocity_scale, 1e-6, 10.0)
+        check_range(f"{name}.rate_scale", self.rate_scale, 1e-6, 10.0)
         if self.tracker_hz and (self.tracker_hz < 0 or self.physics_hz % self.tracker_hz
                                 or self.tracker_hz % self.control_hz):
             raise ValueError(f"{name}.tracker_hz={self.tracker_hz} must be 0 (physics rate) or "

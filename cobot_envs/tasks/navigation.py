@@ -37,6 +37,8 @@ class NavigationConfig(TaskConfig):
         collision_penalty: Penalty per collision onset of a robot.
         attitude_weight: Reward per radian of attitude-error progress (position
             progress earns 1 per metre).
+        separation_weight: Weight of the separation hinge
+            ``(1 - d / safe_separation)^2`` per robot and step.
     """
 
     n_robots: int = 4
@@ -52,6 +54,7 @@ class NavigationConfig(TaskConfig):
     success_bonus: float = 10.0
     collision_penalty: float = 5.0
     attitude_weight: float = 0.2
+    separation_weight: float = 0.1
 
     def check(self) -> None:
         """Region, tolerances and whether the region holds ``n_robots``."""
@@ -62,6 +65,7 @@ class NavigationConfig(TaskConfig):
             check_positive(f"NavigationConfig.{f}", getattr(self, f))
         check_range("NavigationConfig.spacing", self.spacing, self.safe_separation, 5.0)
         check_range("NavigationConfig.margin", self.margin, 0.0, 0.5)
+        check_range("NavigationConfig.separation_weight", self.separation_weight, 0.0, 1e3)
         check_range("NavigationConfig.max_attitude_angle", self.max_attitude_angle, 0.0, math.pi)
         from cobot_envs.world.station import Station
 
@@ -120,7 +124,8 @@ class NavigationTask(Task):
     Per robot: ``progress`` of the goal distance (1 per metre) and of the
     attitude error (``attitude_weight``, 0.2 per radian), minus ``energy_weight`` per joule,
     minus ``collision_penalty`` per collision onset, minus a separation
-    hinge ``(1 - d / safe_separation)^2`` and a wall hinge; plus
+    hinge ``separation_weight (1 - d / safe_separation)^2`` (``d``: distance to the
+    nearest robot) and a wall hinge; plus
     ``success_bonus`` to everyone when all robots are at their goals.
     ``info['cost']`` counts collisions, separation and clearance violations.
 
@@ -217,7 +222,7 @@ class NavigationTask(Task):
                    + c.attitude_weight * terms.progress(self._prev[1], angle)
                    - c.energy_weight * frame.energy
                    - c.collision_penalty * costs["cost_collision"]
-                   - 0.1 * terms.smooth_hinge(sep, c.safe_separation)
+                   - c.separation_weight * terms.smooth_hinge(sep, c.safe_separation)
                    - 0.1 * terms.smooth_hinge(clear - self.model.radius, 2 * c.wall_clearance))
         if success:
             rewards = rewards + c.success_bonus

@@ -73,7 +73,7 @@ def test_gymnasium_check_env(task: str) -> None:
     env.close()
 
 
-@pytest.mark.parametrize("mode", ["rotor", "wrench", "setpoint"])
+@pytest.mark.parametrize("mode", ["rotor", "wrench", "setpoint", "velocity"])
 @pytest.mark.parametrize("task", TASKS)
 def test_every_action_mode_runs(task: str, mode: str) -> None:
     parallel_api_test(make(task, action_mode=mode), num_cycles=4)
