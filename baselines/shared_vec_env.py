@@ -10,7 +10,9 @@ same black-death convention without that bug:
   ``terminal_observation``), then, until its env ends, observes zeros and
   gets reward 0 (SB3 sees short dummy episodes of a standing robot);
 * when no robot of an env is left the env resets, seeded from its own
-  generator, so a seeded run is reproducible.
+  generator, so a seeded run is reproducible;
+* with ``central_state=True`` each slot observes ``[own observation, env.state()]``
+  (for a centralised critic, :mod:`baselines.central_critic`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 
@@ -29,14 +32,23 @@ class SharedPolicyVecEnv(VecEnv):
         make_env: Factory of a PettingZoo ParallelEnv (every agent with the same spaces).
         n_envs: Number of env copies K.
         seed: Seed of the first reset of env ``k`` is ``seed + k``.
+        central_state: Append the env's global ``state()`` to every slot's observation.
     """
 
-    def __init__(self, make_env: Callable[[], Any], n_envs: int, seed: int = 0) -> None:
+    def __init__(self, make_env: Callable[[], Any], n_envs: int, seed: int = 0,
+                 central_state: bool = False) -> None:
         self.envs = [make_env() for _ in range(n_envs)]
         first = self.envs[0]
         self.agents: list[str] = list(first.possible_agents)
         self.n_agents = len(self.agents)
         obs_space = first.observation_space(self.agents[0])
+        self.central_state = central_state
+        #: Size of one robot's own observation (the leading part of a slot's observation).
+        self.actor_dim = int(obs_space.shape[0])
+        if central_state:
+            size = self.actor_dim + int(first.state_space.shape[0])
+            bound = float(obs_space.high.max())
+            obs_space = spaces.Box(-bound, bound, (size,), np.float32)
         act_space = first.action_space(self.agents[0])
         super().__init__(n_envs * self.n_agents, obs_space, act_space)
         self._seeds: list[int | None] = [seed + k for k in range(n_envs)]
@@ -48,7 +60,8 @@ class SharedPolicyVecEnv(VecEnv):
         obs, infos = self.envs[k].reset(seed=self._seeds[k])
         self._seeds[k] = None  # later resets continue from the env's own generator
         for i, a in enumerate(self.agents):
-            self._obs[k * self.n_agents + i] = obs.get(a, 0.0)
+            self._obs[k * self.n_agents + i, : self.actor_dim] = obs.get(a, 0.0)
+        self._put_state(k)
         return [infos.get(a, {}) for a in self.agents]
 
     def reset(self) -> np.ndarray:
@@ -80,7 +93,12 @@ class SharedPolicyVecEnv(VecEnv):
                     continue
                 rewards[s] = rew.get(a, 0.0)
                 infos[s] = dict(info.get(a, {}))
-                self._obs[s] = obs.get(a, 0.0)
+                self._obs[s, : self.actor_dim] = obs.get(a, 0.0)
+            self._put_state(k, live)
+            for i, a in enumerate(self.agents):
+                s = k * n + i
+                if a not in live:
+                    continue
                 if term.get(a, False) or trunc.get(a, False):
                     dones[s] = True
                     infos[s]["terminal_observation"] = self._obs[s].copy()
@@ -88,6 +106,15 @@ class SharedPolicyVecEnv(VecEnv):
             if not env.agents:
                 self._reset_env(k)
         return self._obs.copy(), rewards, dones, infos
+
+    def _put_state(self, k: int, live: set[str] | None = None) -> None:
+        """Write env ``k``'s global state into its (live) slots' observations."""
+        if not self.central_state:
+            return
+        state = self.envs[k].state()
+        for i, a in enumerate(self.agents):
+            if live is None or a in live:
+                self._obs[k * self.n_agents + i, self.actor_dim:] = state
 
     def close(self) -> None:
         """Close every env."""

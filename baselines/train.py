@@ -48,6 +48,8 @@ class TrainConfig:
         num_env_runners: RLlib env runners (0 = sample in the driver).
         address: Ray cluster address to join (RLlib).
         eval_episodes: Episodes of the final success-rate evaluation.
+        central_critic: Multi-robot PPO: the critic also sees the env's global
+            ``state()`` (:mod:`baselines.central_critic`); the exported actor does not.
         init_from: Start the PPO actor from these exported weights (a ``.safetensors``
             path or a shipped row name such as ``navigation-1``), matching inputs by
             observation slice (:mod:`baselines.warm_start`); ``""`` = random init.
@@ -70,6 +72,7 @@ class TrainConfig:
     address: str | None = None
     eval_episodes: int = 50
     init_from: str = ""
+    central_critic: bool = False
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -96,6 +99,10 @@ class TrainConfig:
         object.__setattr__(self, "env_config", merged)
         if self.init_from and (self.algo != "ppo" or self.backend != "sb3"):
             raise ValueError("TrainConfig.init_from needs algo='ppo' and backend='sb3'")
+        if self.central_critic and (self.algo != "ppo" or self.backend != "sb3"
+                                    or self.n_robots < 2):
+            raise ValueError("TrainConfig.central_critic needs algo='ppo', backend='sb3' and "
+                             "n_robots >= 2")
         if self.algo == "sac" and self.n_robots != 1:
             raise ValueError("TrainConfig.algo='sac' needs a single-robot task (n_robots=1)")
 
@@ -144,7 +151,7 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
     from baselines.shared_vec_env import SharedPolicyVecEnv
 
     vec = SharedPolicyVecEnv(lambda: registry.parallel_env(cfg.task, **cfg.env_config), n,
-                             seed=base_seed)
+                             seed=base_seed, central_state=cfg.central_critic)
     return VecMonitor(vec)
 
 
@@ -252,7 +259,14 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         from stable_baselines3.common.utils import set_random_seed
 
         set_random_seed(cfg.seed)
-        model = algo_cls("MlpPolicy", venv, device="cpu", verbose=0,
+        policy: Any = "MlpPolicy"
+        if cfg.central_critic:
+            from baselines.central_critic import CentralCriticPolicy
+
+            policy = CentralCriticPolicy
+            kwargs = {**kwargs, "policy_kwargs": {**kwargs.get("policy_kwargs", {}),
+                                                  "actor_dim": venv.venv.actor_dim}}
+        model = algo_cls(policy, venv, device="cpu", verbose=0,
                          tensorboard_log=str(run / "tb"), **kwargs)
         if cfg.init_from:
             init_info = _warm_start(cfg, model, venv)
@@ -315,7 +329,7 @@ def run(args: argparse.Namespace) -> int:
                       seed=args.seed, out=args.out or "", checkpoint_every=args.checkpoint_every,
                       env_config=env_config, num_env_runners=args.num_env_runners,
                       address=args.address, eval_episodes=args.eval_episodes,
-                      init_from=args.init_from or "")
+                      init_from=args.init_from or "", central_critic=args.central_critic)
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
 
@@ -349,6 +363,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint-every", type=int, default=50_000)
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint")
+    p.add_argument("--central-critic", action="store_true",
+                   help="multi-robot PPO: the critic also sees the global state()")
     p.add_argument("--init-from", default=None, metavar="WEIGHTS",
                    help="start the PPO actor from exported weights (path or shipped name, "
                         "e.g. navigation-1); inputs matched by observation slice")

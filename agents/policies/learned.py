@@ -134,7 +134,10 @@ def shipped_weights(name: str) -> Path:
 
 def export_sb3(model: Any, path: str | Path, manifest: dict[str, Any],
                vec_normalize: Any = None) -> Path:
-    """Write an SB3 PPO or SAC actor (and VecNormalize statistics) as safetensors + manifest."""
+    """Write an SB3 PPO or SAC actor (and VecNormalize statistics) as safetensors + manifest.
+
+    A centralised-critic policy (:class:`baselines.central_critic.CentralCriticPolicy`)
+    is exported as its decentralised actor: the first ``actor_dim`` inputs only."""
     from safetensors.numpy import save_file
 
     path = Path(path)
@@ -148,14 +151,17 @@ def export_sb3(model: Any, path: str | Path, manifest: dict[str, Any],
         hidden, head = policy.mlp_extractor.policy_net, policy.action_net
         manifest = {**manifest, "activation": "tanh", "squash": False}
     linear = [m for m in hidden if hasattr(m, "weight")]
+    # a centralised-critic policy's actor reads only the first actor_dim inputs
+    keep = getattr(policy, "actor_dim", None)
     for k, layer in enumerate(linear):
-        tensors[f"pi.{k}.weight"] = layer.weight.detach().cpu().numpy().astype(np.float32)
+        weight = layer.weight.detach().cpu().numpy().astype(np.float32)
+        tensors[f"pi.{k}.weight"] = weight[:, :keep] if k == 0 and keep else weight
         tensors[f"pi.{k}.bias"] = layer.bias.detach().cpu().numpy().astype(np.float32)
     tensors["action.weight"] = head.weight.detach().cpu().numpy().astype(np.float32)
     tensors["action.bias"] = head.bias.detach().cpu().numpy().astype(np.float32)
     if vec_normalize is not None and getattr(vec_normalize, "norm_obs", False):
-        tensors["obs_mean"] = vec_normalize.obs_rms.mean.astype(np.float64)
-        tensors["obs_var"] = vec_normalize.obs_rms.var.astype(np.float64)
+        tensors["obs_mean"] = vec_normalize.obs_rms.mean[:keep].astype(np.float64)
+        tensors["obs_var"] = vec_normalize.obs_rms.var[:keep].astype(np.float64)
         manifest = {**manifest, "clip_obs": float(vec_normalize.clip_obs)}
     save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(path))
     path.with_suffix(".json").write_text(json.dumps(manifest, indent=2))

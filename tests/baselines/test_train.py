@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
-pytest.importorskip("supersuit")
 
 from baselines.cli import main  # noqa: E402
 
@@ -83,3 +82,20 @@ def test_multi_robot_parameter_sharing_smoke(tmp_path) -> None:
     manifest = json.loads((out / "policy.json").read_text())
     assert manifest["config"]["env_config"]["n_robots"] == 2
     assert manifest["timesteps"] >= 1024
+
+
+def test_central_critic_and_warm_start_from_the_cli(tmp_path) -> None:
+    from agents.policies.learned import LearnedPolicy
+    from cobot_envs import registry
+
+    out = tmp_path / "cc"
+    assert main(["train", "navigation", "--n-robots", "2", "--timesteps", "512", "--out", str(out),
+                 "--central-critic", "--init-from", "navigation-1", "--action-mode", "setpoint",
+                 *FAST]) == 0
+    manifest = json.loads((out / "policy.json").read_text())
+    assert manifest["config"]["central_critic"] is True
+    assert manifest["init_from"]["new_slices"] == ["neighbors"]
+    env = registry.parallel_env("navigation", **manifest["config"]["env_config"])
+    # the exported actor reads the robot's own observation only
+    assert LearnedPolicy(out / "policy.safetensors").observation_dim == \
+        env.observation_space("robot_0").shape[0]
