@@ -34,6 +34,11 @@ class ApproachConfig(TaskConfig):
         hold_seconds: The success conditions must hold this long (s).
         lost_seconds: Failure when the load is unseen this long (s).
         success_bonus, failure_penalty: Terminal rewards.
+        precision_weight: Weight of a potential-based term sharp near the D2 point,
+            ``w (exp(-e / precision_scale) - exp(-e_prev / precision_scale))`` (it
+            adds up to about ``w`` over an approach, most of it in the last
+            ``precision_scale`` metres); 0 = off.
+        precision_scale: Length scale of that term (m).
     """
 
     max_robots = 2
@@ -52,10 +57,14 @@ class ApproachConfig(TaskConfig):
     lost_seconds: float = 5.0
     success_bonus: float = 10.0
     failure_penalty: float = 5.0
+    precision_weight: float = 0.0
+    precision_scale: float = 0.05
 
     def check(self) -> None:
         """Ranges of the approach fields."""
         check_types(self)
+        check_range("ApproachConfig.precision_weight", self.precision_weight, 0.0, 1e3)
+        check_positive("ApproachConfig.precision_scale", self.precision_scale)
         check_range("ApproachConfig.start_distance_min", self.start_distance_min, 0.0, 3.0)
         check_range("ApproachConfig.start_distance_max", self.start_distance_max,
                     self.start_distance_min, 3.0)
@@ -127,7 +136,8 @@ class ApproachTask(Task):
     Progress of the distance to the D2 point (1 per metre) and of the
     gripper-axis angle (0.2 per radian), +0.01 per step with the load in
     view, minus energy and collision penalties; ``success_bonus`` at
-    success, ``-failure_penalty`` at failure.
+    success, ``-failure_penalty`` at failure; optionally a potential term
+    sharp near D2 (``precision_weight``, ``precision_scale``).
 
     ## Starting State
     Load at a random pose near the module centre with random mass and CoM;
@@ -219,6 +229,9 @@ class ApproachTask(Task):
             failure = "load lost"
         rewards = (terms.progress(self._prev[0], err) + 0.2 * terms.progress(self._prev[1], angle)
                    + 0.01 * seen - c.energy_weight * frame.energy - costs["cost_collision"])
+        if c.precision_weight:
+            k = 1.0 / c.precision_scale
+            rewards = rewards + c.precision_weight * (np.exp(-k * err) - np.exp(-k * self._prev[0]))
         rewards = rewards + (c.success_bonus if success else 0.0) \
             - (c.failure_penalty if failure else 0.0)
         self._prev = (err, angle)

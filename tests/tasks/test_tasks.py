@@ -190,3 +190,46 @@ def test_unload_layout_and_phases() -> None:
     assert env.config.max_seconds == 3 * env.config.seconds_per_load
     with pytest.raises(ValueError, match="n_loads"):
         cobot_envs.parallel_env("unload", n_loads=0)
+
+
+def test_reward_weights_shape_the_reward_exactly() -> None:
+    """precision_weight (approach) and separation_weight (navigation) add their documented
+    terms and nothing else: the same seeded rollout, reward difference = the term."""
+    from cobot_envs.tasks import terms
+
+    def rollout(task: str, chase: bool = False, **config: object) -> tuple[np.ndarray, list]:
+        env = cobot_envs.parallel_env(task, **config)
+        obs, _ = env.reset(seed=4)
+        rng = np.random.default_rng(0)
+        rewards, frames = [], []
+        for _ in range(30):
+            act = {a: rng.uniform(-1, 1, 6) for a in env.agents}
+            if chase:  # robot_0 flies at its nearest neighbour, the others hold
+                nb = obs["robot_0"][env.observation_slices["neighbors"]]
+                act = {a: np.zeros(6) for a in env.agents}
+                act["robot_0"] = np.r_[np.clip(nb[:3], -1, 1), 0, 0, 0]
+            obs, rew, *_ = env.step(act)
+            rewards.append(rew["robot_0"])
+            frames.append(env._frame)  # noqa: SLF001 - the scored frame
+        env.close()
+        return np.array(rewards), frames
+
+    base, frames = rollout("approach")
+    shaped, _ = rollout("approach", precision_weight=2.0, precision_scale=0.5)
+    env = cobot_envs.parallel_env("approach")
+    env.reset(seed=4)
+    task = env.task
+    errs = [cargo.grasp_errors(f.robots, task.model, f.loads[0], task.points_box,
+                               task.normals_box, 0.1)[0][0] for f in frames]
+    env.close()
+    pot = 2.0 * np.exp(-np.array(errs) / 0.5)
+    want = np.diff(np.concatenate([[pot[0]], pot]))  # first step: no previous error
+    np.testing.assert_allclose(shaped - base, want, atol=1e-9)
+    assert np.abs(want).max() > 1e-4  # the term is really there
+
+    nav = {"n_robots": 4, "action_mode": "setpoint", "control_hz": 10, "tracker_hz": 10}
+    n1, frames = rollout("navigation", chase=True, **nav)
+    n2, _ = rollout("navigation", chase=True, separation_weight=3.1, **nav)
+    hinge = terms.smooth_hinge(np.array([f.robots.nearest_distance()[0] for f in frames]), 0.6)
+    np.testing.assert_allclose(n1 - n2, 3.0 * hinge, atol=1e-9)
+    assert hinge.max() > 0.05  # robot_0 really came inside the safe separation
