@@ -43,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``cobot`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # recorded in manifests
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -291,9 +291,23 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     export_sb3(model, weights, manifest, vec_normalize=venv)
     policy = LearnedPolicy(weights)
     manifest["success_rate"] = evaluate_success(cfg, policy, cfg.eval_episodes)
+    manifest["history"] = _append_history(run, manifest, start)
+    manifest["wall_time_total_s"] = sum(leg["wall_time_s"] for leg in manifest["history"])
     export_sb3(model, weights, manifest, vec_normalize=venv)
     venv.close()
     return manifest
+
+
+def _append_history(run: Path, manifest: dict[str, Any], start: int) -> list[dict[str, Any]]:
+    """The run's legs so far (``history.json``): a fresh run starts it, each ``--resume``
+    adds its command, step range, wall time and success rate."""
+    path = run / "history.json"
+    legs = json.loads(path.read_text()) if (start and path.exists()) else []
+    legs.append({"command": manifest["command"], "from_timesteps": start,
+                 "to_timesteps": manifest["timesteps"], "wall_time_s": manifest["wall_time_s"],
+                 "success_rate": manifest["success_rate"]})
+    path.write_text(json.dumps(legs, indent=2))
+    return legs
 
 
 def _warm_start(cfg: TrainConfig, model: Any, venv: Any) -> dict[str, Any]:

@@ -71,6 +71,10 @@ def test_resume_continues_from_checkpoint(tmp_path) -> None:
     manifest = json.loads((out / "policy.json").read_text())
     assert manifest["resumed_from"] == 1024
     assert manifest["timesteps"] == 2048
+    legs = manifest["history"]  # both legs, each with its own command
+    assert [(leg["from_timesteps"], leg["to_timesteps"]) for leg in legs] == [(0, 1024), (1024, 2048)]
+    assert "--resume" in legs[1]["command"] and "--resume" not in legs[0]["command"]
+    assert manifest["wall_time_total_s"] == pytest.approx(sum(leg["wall_time_s"] for leg in legs))
     assert (out / "checkpoints" / "model_2048_steps.zip").exists()
     assert (out / "progress.csv").read_text().count("\n") >= first
 
