@@ -298,6 +298,29 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     return manifest
 
 
+def _value(text: str) -> Any:
+    """A command-line value: JSON when it looks like a number, bool, null, list or dict."""
+    return json.loads(text) if text[:1] in "[{0123456789-tfn" else text
+
+
+def _override(base: dict[str, Any], items: list[str], flag: str) -> dict[str, Any]:
+    """``base`` with ``KEY=VALUE`` items applied; ``a.b=v`` sets a nested key
+    (e.g. ``policy_kwargs.log_std_init=-2``). Unknown top-level keys raise."""
+    out = json.loads(json.dumps(base))
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--{flag} {item!r}: expected KEY=VALUE")
+        path = key.split(".")
+        if path[0] not in out:
+            raise SystemExit(f"--{flag} {key!r}: unknown key; known keys: {sorted(out)}")
+        node = out
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+        node[path[-1]] = _value(value)
+    return out
+
+
 def _append_history(run: Path, manifest: dict[str, Any], start: int) -> list[dict[str, Any]]:
     """The run's legs so far (``history.json``): a fresh run starts it, each ``--resume``
     adds its command, step range, wall time and success rate."""
@@ -337,13 +360,20 @@ def run(args: argparse.Namespace) -> int:
         env_config["action_mode"] = args.action_mode
     for item in args.env or []:
         key, _, value = item.partition("=")
-        env_config[key] = json.loads(value) if value[:1] in "[{0123456789-tfn" else value
+        env_config[key] = _value(value)
+    extra: dict[str, Any] = {}
+    for flag, name in (("ppo", "ppo"), ("sac", "sac")):
+        items = getattr(args, flag, None) or []
+        if items:
+            extra[name] = _override(getattr(TrainConfig, "__dataclass_fields__")[name]
+                                    .default_factory(), items, flag)
     cfg = TrainConfig(task=args.task, algo=args.algo, backend=args.backend,
                       timesteps=args.timesteps, iterations=args.iterations, n_envs=args.n_envs,
                       seed=args.seed, out=args.out or "", checkpoint_every=args.checkpoint_every,
                       env_config=env_config, num_env_runners=args.num_env_runners,
                       address=args.address, eval_episodes=args.eval_episodes,
-                      init_from=args.init_from or "", central_critic=args.central_critic)
+                      init_from=args.init_from or "", central_critic=args.central_critic,
+                      **extra)
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
 
@@ -377,6 +407,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint-every", type=int, default=50_000)
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint")
+    p.add_argument("--ppo", action="append", metavar="KEY=VALUE",
+                   help="PPO hyper-parameter override, e.g. learning_rate=1e-4 or "
+                        "policy_kwargs.log_std_init=-2 (saved in config.json)")
+    p.add_argument("--sac", action="append", metavar="KEY=VALUE", help="SAC override")
     p.add_argument("--central-critic", action="store_true",
                    help="multi-robot PPO: the critic also sees the global state()")
     p.add_argument("--init-from", default=None, metavar="WEIGHTS",

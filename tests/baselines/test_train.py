@@ -103,3 +103,15 @@ def test_central_critic_and_warm_start_from_the_cli(tmp_path) -> None:
     # the exported actor reads the robot's own observation only
     assert LearnedPolicy(out / "policy.safetensors").observation_dim == \
         env.observation_space("robot_0").shape[0]
+
+
+def test_hyperparameter_overrides_are_checked_and_saved(tmp_path) -> None:
+    out = tmp_path / "hp"
+    assert main(["train", "navigation", "--timesteps", "256", "--out", str(out),
+                 "--ppo", "policy_kwargs.log_std_init=-2", "--ppo", "n_steps=64",
+                 "--ppo", "batch_size=64", *FAST]) == 0
+    ppo = json.loads((out / "config.json").read_text())["ppo"]
+    assert ppo["policy_kwargs"]["log_std_init"] == -2 and ppo["n_steps"] == 64
+    assert ppo["learning_rate"] == 3e-4  # the other defaults stay
+    with pytest.raises(SystemExit, match="unknown key"):
+        main(["train", "navigation", "--ppo", "lr=1", "--out", str(out)])
