@@ -24,7 +24,7 @@ import re
 import shlex
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -365,8 +365,8 @@ def run(args: argparse.Namespace) -> int:
     for flag, name in (("ppo", "ppo"), ("sac", "sac")):
         items = getattr(args, flag, None) or []
         if items:
-            extra[name] = _override(getattr(TrainConfig, "__dataclass_fields__")[name]
-                                    .default_factory(), items, flag)
+            defaults = {f.name: f for f in fields(TrainConfig)}[name].default_factory()
+            extra[name] = _override(defaults, items, flag)
     cfg = TrainConfig(task=args.task, algo=args.algo, backend=args.backend,
                       timesteps=args.timesteps, iterations=args.iterations, n_envs=args.n_envs,
                       seed=args.seed, out=args.out or "", checkpoint_every=args.checkpoint_every,

@@ -39,6 +39,8 @@ class ApproachConfig(TaskConfig):
             adds up to about ``w`` over an approach, most of it in the last
             ``precision_scale`` metres); 0 = off.
         precision_scale: Length scale of that term (m).
+        view_reward: Reward per step with the load in view (a survival bonus: set it
+            to 0 when it competes with finishing the approach).
     """
 
     max_robots = 2
@@ -59,12 +61,14 @@ class ApproachConfig(TaskConfig):
     failure_penalty: float = 5.0
     precision_weight: float = 0.0
     precision_scale: float = 0.05
+    view_reward: float = 0.01
 
     def check(self) -> None:
         """Ranges of the approach fields."""
         check_types(self)
         check_range("ApproachConfig.precision_weight", self.precision_weight, 0.0, 1e3)
         check_positive("ApproachConfig.precision_scale", self.precision_scale)
+        check_range("ApproachConfig.view_reward", self.view_reward, 0.0, 10.0)
         check_range("ApproachConfig.start_distance_min", self.start_distance_min, 0.0, 3.0)
         check_range("ApproachConfig.start_distance_max", self.start_distance_max,
                     self.start_distance_min, 3.0)
@@ -134,8 +138,8 @@ class ApproachTask(Task):
 
     ## Rewards
     Progress of the distance to the D2 point (1 per metre) and of the
-    gripper-axis angle (0.2 per radian), +0.01 per step with the load in
-    view, minus energy and collision penalties; ``success_bonus`` at
+    gripper-axis angle (0.2 per radian), ``view_reward`` (0.01) per step with
+    the load in view, minus energy and collision penalties; ``success_bonus`` at
     success, ``-failure_penalty`` at failure; optionally a potential term
     sharp near D2 (``precision_weight``, ``precision_scale``).
 
@@ -228,7 +232,7 @@ class ApproachTask(Task):
         elif np.any(frame.time - self.last_seen > c.lost_seconds):
             failure = "load lost"
         rewards = (terms.progress(self._prev[0], err) + 0.2 * terms.progress(self._prev[1], angle)
-                   + 0.01 * seen - c.energy_weight * frame.energy - costs["cost_collision"])
+                   + c.view_reward * seen - c.energy_weight * frame.energy - costs["cost_collision"])
         if c.precision_weight:
             k = 1.0 / c.precision_scale
             rewards = rewards + c.precision_weight * (np.exp(-k * err) - np.exp(-k * self._prev[0]))

@@ -226,6 +226,10 @@ def test_reward_weights_shape_the_reward_exactly() -> None:
     want = np.diff(np.concatenate([[pot[0]], pot]))  # first step: no previous error
     np.testing.assert_allclose(shaped - base, want, atol=1e-9)
     assert np.abs(want).max() > 1e-4  # the term is really there
+    blind, _ = rollout("approach", view_reward=0.0)
+    seen = np.array([f.robots.cache["load_seen"][0] for f in frames], dtype=float)
+    np.testing.assert_allclose(base - blind, 0.01 * seen, atol=1e-12)
+    assert seen.any()
 
     nav = {"n_robots": 4, "action_mode": "setpoint", "control_hz": 10, "tracker_hz": 10}
     n1, frames = rollout("navigation", chase=True, **nav)
