@@ -104,6 +104,16 @@ def test_learned_env_takes_only_the_interface_fields(tmp_path, monkeypatch) -> N
                         "tracker_hz": 60}
     assert eval_plan.interface_label(eval_plan.interface_of("navigation", e.config)) == \
         "setpoint 20 Hz/tracker 60 Hz"
+    # velocity-mode policies bring their scales (interface fields) and are labelled so
+    manifest["config"]["env_config"] = {"n_robots": 1, "action_mode": "velocity", "control_hz": 10,
+                                        "tracker_hz": 10, "velocity_scale": 0.25,
+                                        "precision_weight": 3.0}
+    (tmp_path / "navigation-1.json").write_text(json.dumps(manifest))
+    e = eval_plan.learned_entry("navigation-1", "navigation", {"n_robots": 1}, None, [0])
+    assert e.config == {"n_robots": 1, "action_mode": "velocity", "control_hz": 10,
+                        "tracker_hz": 10, "velocity_scale": 0.25}
+    assert eval_plan.interface_label(eval_plan.interface_of("navigation", e.config)) == \
+        "velocity 10 Hz/tracker 10 Hz"
     # a row with other robots is refused by name, a missing file is reported
     e4 = eval_plan.learned_entry("navigation-1", "navigation", {"n_robots": 4}, None, [0])
     assert e4.status.startswith("weights mismatch") and "n_robots=1" in e4.status
