@@ -50,6 +50,10 @@ class TrainConfig:
         eval_episodes: Episodes of the final success-rate evaluation.
         central_critic: Multi-robot PPO: the critic also sees the env's global
             ``state()`` (:mod:`baselines.central_critic`); the exported actor does not.
+        bc_episodes: Start the PPO actor by behaviour cloning of the task's scripted
+            baseline over this many episodes of the training config
+            (:mod:`baselines.behaviour_cloning`); 0 = off.
+        bc_epochs: Epochs of that fit.
         init_from: Start the PPO actor from these exported weights (a ``.safetensors``
             path or a shipped row name such as ``navigation-1``), matching inputs by
             observation slice (:mod:`baselines.warm_start`); ``""`` = random init.
@@ -73,6 +77,8 @@ class TrainConfig:
     eval_episodes: int = 50
     init_from: str = ""
     central_critic: bool = False
+    bc_episodes: int = 0
+    bc_epochs: int = 30
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -99,6 +105,13 @@ class TrainConfig:
         object.__setattr__(self, "env_config", merged)
         if self.init_from and (self.algo != "ppo" or self.backend != "sb3"):
             raise ValueError("TrainConfig.init_from needs algo='ppo' and backend='sb3'")
+        if self.bc_episodes < 0 or self.bc_epochs < 1:
+            raise ValueError(f"TrainConfig.bc_episodes must be >= 0 and bc_epochs >= 1, got "
+                             f"{self.bc_episodes} and {self.bc_epochs}")
+        if self.bc_episodes and (self.algo != "ppo" or self.backend != "sb3"
+                                 or self.central_critic):
+            raise ValueError("TrainConfig.bc_episodes needs algo='ppo', backend='sb3' and no "
+                             "central_critic")
         if self.central_critic and (self.algo != "ppo" or self.backend != "sb3"
                                     or self.n_robots < 2):
             raise ValueError("TrainConfig.central_critic needs algo='ppo', backend='sb3' and "
@@ -271,6 +284,14 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         if cfg.init_from:
             init_info = _warm_start(cfg, model, venv)
             (run / "init_from.json").write_text(json.dumps(init_info, indent=2))
+        if cfg.bc_episodes:
+            from baselines.behaviour_cloning import clone, collect
+
+            obs, act, scripted = collect(cfg.task, cfg.env_config, cfg.bc_episodes)
+            bc = {"episodes": cfg.bc_episodes, "samples": int(obs.shape[0]),
+                  "scripted_success": scripted,
+                  **clone(model, venv, obs, act, epochs=cfg.bc_epochs, seed=cfg.seed)}
+            (run / "behaviour_cloning.json").write_text(json.dumps(bc, indent=2))
     remaining = max(0, cfg.timesteps - start)
     t0 = time.perf_counter()
     if remaining:
@@ -285,8 +306,9 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         "wall_time_s": wall, "machine": "2-core development machine",
         "resumed_from": start if latest is not None else None,
     }
-    if (run / "init_from.json").exists():
-        manifest["init_from"] = json.loads((run / "init_from.json").read_text())
+    for key, name in (("init_from", "init_from.json"), ("behaviour_cloning", "behaviour_cloning.json")):
+        if (run / name).exists():
+            manifest[key] = json.loads((run / name).read_text())
     weights = run / "policy.safetensors"
     export_sb3(model, weights, manifest, vec_normalize=venv)
     policy = LearnedPolicy(weights)
@@ -373,6 +395,7 @@ def run(args: argparse.Namespace) -> int:
                       env_config=env_config, num_env_runners=args.num_env_runners,
                       address=args.address, eval_episodes=args.eval_episodes,
                       init_from=args.init_from or "", central_critic=args.central_critic,
+                      bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
                       **extra)
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
@@ -411,6 +434,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="PPO hyper-parameter override, e.g. learning_rate=1e-4 or "
                         "policy_kwargs.log_std_init=-2 (saved in config.json)")
     p.add_argument("--sac", action="append", metavar="KEY=VALUE", help="SAC override")
+    p.add_argument("--bc-episodes", type=int, default=0, metavar="N",
+                   help="start the actor by behaviour cloning of the scripted baseline "
+                        "(N episodes of the training config)")
+    p.add_argument("--bc-epochs", type=int, default=30)
     p.add_argument("--central-critic", action="store_true",
                    help="multi-robot PPO: the critic also sees the global state()")
     p.add_argument("--init-from", default=None, metavar="WEIGHTS",

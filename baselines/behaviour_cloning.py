@@ -1,0 +1,93 @@
+"""``cobot train --bc-episodes N``: start PPO from a behaviour-cloned actor.
+
+The scripted baseline of the task (the same one ``cobot evaluate`` scores)
+flies ``N`` seeded episodes in the *training* configuration; its actions are
+recorded next to the observations every robot saw. The PPO actor's mean
+(``mlp_extractor.policy_net`` + ``action_net``) is then fitted to them by
+mean-squared error on the ``VecNormalize``-normalised observations, whose
+statistics are set from the same data. PPO fine-tunes from there on the
+task's own reward. The critic is not pre-trained. What was done (episodes,
+samples, the scripted success during collection, the fit error before and
+after) goes into the manifest, so a reader knows the learned policy started
+from imitation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+#: Seeds of the demonstration episodes start here (clear of evaluation seeds).
+BC_SEED = 50_000
+
+
+def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC_SEED
+            ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Observations, scripted actions (clipped to [-1, 1]) and the scripted success
+    rate over ``episodes`` seeded episodes of ``task`` under ``env_config``."""
+    from agents.policies.registry import make_scripted
+    from cobot_envs import registry
+
+    env = registry.parallel_env(task, **env_config)
+    policy = make_scripted(task, env)
+    obs_rows: list[np.ndarray] = []
+    act_rows: list[np.ndarray] = []
+    wins = 0
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        infos: dict[str, Any] = {}
+        while env.agents:
+            act, _ = policy.predict(obs)
+            for agent in env.agents:
+                obs_rows.append(np.asarray(obs[agent], dtype=np.float64))
+                act_rows.append(np.clip(np.asarray(act[agent], dtype=np.float64), -1.0, 1.0))
+            obs, _, _, _, step_infos = env.step(act)
+            infos.update(step_infos)
+        wins += int(any(bool(i.get("success")) for i in infos.values()))
+    env.close()
+    return np.array(obs_rows), np.array(act_rows), wins / max(episodes, 1)
+
+
+def clone(model: Any, vec_normalize: Any, observations: np.ndarray, actions: np.ndarray,
+          epochs: int = 30, batch_size: int = 256, learning_rate: float = 1e-3,
+          seed: int = 0) -> dict[str, float]:
+    """Fit the PPO actor mean of ``model`` to ``actions``; returns the MSE before and after
+    (on the whole data set). Sets ``vec_normalize``'s observation statistics from the data."""
+    import torch as th
+
+    if observations.shape[0] != actions.shape[0] or observations.shape[0] == 0:
+        raise ValueError(f"behaviour cloning needs matching, non-empty data; got "
+                         f"{observations.shape[0]} observations and {actions.shape[0]} actions")
+    rms = vec_normalize.obs_rms
+    rms.mean = observations.mean(axis=0)
+    rms.var = observations.var(axis=0)
+    rms.count = float(observations.shape[0])
+    x = np.clip((observations - rms.mean) / np.sqrt(rms.var + vec_normalize.epsilon),
+                -vec_normalize.clip_obs, vec_normalize.clip_obs)
+    xt = th.as_tensor(x, dtype=th.float32)
+    yt = th.as_tensor(actions, dtype=th.float32)
+    policy = model.policy
+    params = list(policy.mlp_extractor.policy_net.parameters()) + \
+        list(policy.action_net.parameters())
+    opt = th.optim.Adam(params, lr=learning_rate)
+    gen = th.Generator().manual_seed(seed)
+
+    def mean_action(batch: th.Tensor) -> th.Tensor:
+        return policy.action_net(policy.mlp_extractor.forward_actor(batch))
+
+    def mse() -> float:
+        with th.no_grad():
+            return float(((mean_action(xt).clamp(-1, 1) - yt) ** 2).mean())
+
+    before = mse()
+    n = xt.shape[0]
+    for _ in range(epochs):
+        order = th.randperm(n, generator=gen)
+        for start in range(0, n, batch_size):
+            idx = order[start:start + batch_size]
+            loss = ((mean_action(xt[idx]) - yt[idx]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return {"mse_before": before, "mse_after": mse()}
