@@ -22,15 +22,21 @@ import numpy as np
 BC_SEED = 50_000
 
 
-def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC_SEED
-            ) -> tuple[np.ndarray, np.ndarray, float]:
-    """Observations, scripted actions (clipped to [-1, 1]) and the scripted success
-    rate over ``episodes`` seeded episodes of ``task`` under ``env_config``."""
+def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC_SEED,
+            actor: Any = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Observations, scripted actions (clipped to [-1, 1]) and the success rate of the
+    policy that flew, over ``episodes`` seeded episodes of ``task`` under ``env_config``.
+
+    Args:
+        actor: ``None``: the scripted policy flies (behaviour cloning). Otherwise a policy
+            with SB3's ``predict`` flies and the scripted one only labels the states it
+            visits (DAgger): the data then covers the learner's own mistakes.
+    """
     from agents.policies.registry import make_scripted
     from cobot_envs import registry
 
     env = registry.parallel_env(task, **env_config)
-    policy = make_scripted(task, env)
+    expert = make_scripted(task, env)
     obs_rows: list[np.ndarray] = []
     act_rows: list[np.ndarray] = []
     wins = 0
@@ -38,15 +44,52 @@ def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC
         obs, _ = env.reset(seed=seed + ep)
         infos: dict[str, Any] = {}
         while env.agents:
-            act, _ = policy.predict(obs)
+            label, _ = expert.predict(obs)
             for agent in env.agents:
                 obs_rows.append(np.asarray(obs[agent], dtype=np.float64))
-                act_rows.append(np.clip(np.asarray(act[agent], dtype=np.float64), -1.0, 1.0))
+                act_rows.append(np.clip(np.asarray(label[agent], dtype=np.float64), -1.0, 1.0))
+            act = label if actor is None else actor.predict(obs)[0]
             obs, _, _, _, step_infos = env.step(act)
             infos.update(step_infos)
         wins += int(any(bool(i.get("success")) for i in infos.values()))
     env.close()
     return np.array(obs_rows), np.array(act_rows), wins / max(episodes, 1)
+
+
+class ModelActor:
+    """SB3 PPO ``model``'s deterministic actor on raw observations (normalised with
+    ``vec_normalize``'s statistics), with ``predict`` over an agent dict."""
+
+    def __init__(self, model: Any, vec_normalize: Any) -> None:
+        self.model, self.vec_normalize = model, vec_normalize
+
+    def predict(self, observation: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], None]:
+        """Mean actions of every agent."""
+        agents = list(observation)
+        x = self.vec_normalize.normalize_obs(np.array([observation[a] for a in agents]))
+        act, _ = self.model.predict(x, deterministic=True)
+        return dict(zip(agents, act, strict=True)), None
+
+
+def dagger(model: Any, vec_normalize: Any, task: str, env_config: dict[str, Any],
+           episodes: int, iterations: int, epochs: int = 30, seed: int = 0
+           ) -> dict[str, Any]:
+    """Behaviour cloning on ``episodes`` scripted episodes, then ``iterations`` DAgger
+    rounds of ``episodes`` learner episodes labelled by the scripted policy, refitting
+    on everything gathered after each. Returns the record for the manifest."""
+    obs, act, scripted = collect(task, env_config, episodes)
+    record: dict[str, Any] = {"episodes": episodes, "scripted_success": scripted,
+                              **clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed)}
+    rounds = []
+    for k in range(iterations):
+        o, a, learner = collect(task, env_config, episodes, seed=BC_SEED + (k + 1) * episodes,
+                                actor=ModelActor(model, vec_normalize))
+        obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
+        fit = clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed + k + 1)
+        rounds.append({"learner_success": learner, "samples": int(obs.shape[0]), **fit})
+    record["samples"] = int(obs.shape[0])
+    record["dagger"] = rounds
+    return record
 
 
 def clone(model: Any, vec_normalize: Any, observations: np.ndarray, actions: np.ndarray,

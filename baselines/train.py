@@ -54,6 +54,8 @@ class TrainConfig:
             baseline over this many episodes of the training config
             (:mod:`baselines.behaviour_cloning`); 0 = off.
         bc_epochs: Epochs of that fit.
+        dagger_iterations: DAgger rounds after the cloning (each flies ``bc_episodes``
+            episodes with the learner, labelled by the scripted policy, and refits).
         init_from: Start the PPO actor from these exported weights (a ``.safetensors``
             path or a shipped row name such as ``navigation-1``), matching inputs by
             observation slice (:mod:`baselines.warm_start`); ``""`` = random init.
@@ -79,6 +81,7 @@ class TrainConfig:
     central_critic: bool = False
     bc_episodes: int = 0
     bc_epochs: int = 30
+    dagger_iterations: int = 0
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -105,6 +108,8 @@ class TrainConfig:
         object.__setattr__(self, "env_config", merged)
         if self.init_from and (self.algo != "ppo" or self.backend != "sb3"):
             raise ValueError("TrainConfig.init_from needs algo='ppo' and backend='sb3'")
+        if self.dagger_iterations < 0 or (self.dagger_iterations and not self.bc_episodes):
+            raise ValueError("TrainConfig.dagger_iterations must be >= 0 and needs bc_episodes")
         if self.bc_episodes < 0 or self.bc_epochs < 1:
             raise ValueError(f"TrainConfig.bc_episodes must be >= 0 and bc_epochs >= 1, got "
                              f"{self.bc_episodes} and {self.bc_epochs}")
@@ -285,13 +290,12 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
             init_info = _warm_start(cfg, model, venv)
             (run / "init_from.json").write_text(json.dumps(init_info, indent=2))
         if cfg.bc_episodes:
-            from baselines.behaviour_cloning import clone, collect
+            from baselines.behaviour_cloning import dagger
 
-            obs, act, scripted = collect(cfg.task, cfg.env_config, cfg.bc_episodes)
-            bc = {"episodes": cfg.bc_episodes, "samples": int(obs.shape[0]),
-                  "scripted_success": scripted,
-                  **clone(model, venv, obs, act, epochs=cfg.bc_epochs, seed=cfg.seed)}
+            bc = dagger(model, venv, cfg.task, cfg.env_config, cfg.bc_episodes,
+                        cfg.dagger_iterations, epochs=cfg.bc_epochs, seed=cfg.seed)
             (run / "behaviour_cloning.json").write_text(json.dumps(bc, indent=2))
+            save_checkpoint(model, run)  # model_0_steps: the imitation alone
     remaining = max(0, cfg.timesteps - start)
     t0 = time.perf_counter()
     if remaining:
@@ -396,6 +400,7 @@ def run(args: argparse.Namespace) -> int:
                       address=args.address, eval_episodes=args.eval_episodes,
                       init_from=args.init_from or "", central_critic=args.central_critic,
                       bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
+                      dagger_iterations=args.dagger_iterations,
                       **extra)
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
@@ -438,6 +443,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="start the actor by behaviour cloning of the scripted baseline "
                         "(N episodes of the training config)")
     p.add_argument("--bc-epochs", type=int, default=30)
+    p.add_argument("--dagger-iterations", type=int, default=0, metavar="K",
+                   help="DAgger rounds after the cloning (learner flies, scripted labels)")
     p.add_argument("--central-critic", action="store_true",
                    help="multi-robot PPO: the critic also sees the global state()")
     p.add_argument("--init-from", default=None, metavar="WEIGHTS",

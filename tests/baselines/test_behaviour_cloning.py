@@ -28,12 +28,15 @@ def test_cloned_actor_is_close_to_the_scripted_one(tmp_path) -> None:
     env_args = [a for k, v in ENV.items() for a in ("--env", f"{k}={v}")]
     assert main(["train", "navigation", "--timesteps", "64", "--n-envs", "1",
                  "--ppo", "n_steps=64", "--ppo", "batch_size=64", "--ppo", "learning_rate=1e-9",
-                 "--bc-episodes", "10", "--bc-epochs", "60", "--eval-episodes", "1",
+                 "--bc-episodes", "10", "--bc-epochs", "60", "--dagger-iterations", "1", "--eval-episodes", "1",
                  "--out", str(out), *env_args]) == 0
     manifest = json.loads((out / "policy.json").read_text())
     bc = manifest["behaviour_cloning"]
-    assert bc["episodes"] == 10 and bc["samples"] > 300
+    assert bc["episodes"] == 10 and bc["samples"] > 600
     assert bc["mse_after"] < 0.2 * bc["mse_before"]
+    (dagger,) = bc["dagger"]  # one DAgger round: the learner flew, the expert labelled
+    assert dagger["samples"] == bc["samples"] > 0 and 0.0 <= dagger["learner_success"] <= 1.0
+    assert (out / "checkpoints" / "model_0_steps.zip").exists()  # the imitation alone
     # held-out episodes: the exported actor acts like the scripted policy
     obs, act, _ = collect("navigation", {"n_robots": 1, **ENV}, episodes=2, seed=7)
     mine, _ = LearnedPolicy(out / "policy.safetensors").predict(obs)
