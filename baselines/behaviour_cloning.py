@@ -23,7 +23,8 @@ BC_SEED = 50_000
 
 
 def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC_SEED,
-            actor: Any = None) -> tuple[np.ndarray, np.ndarray, float]:
+            actor: Any = None, variant: str | None = None
+            ) -> tuple[np.ndarray, np.ndarray, float]:
     """Observations, scripted actions (clipped to [-1, 1]) and the success rate of the
     policy that flew, over ``episodes`` seeded episodes of ``task`` under ``env_config``.
 
@@ -31,12 +32,13 @@ def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC
         actor: ``None``: the scripted policy flies (behaviour cloning). Otherwise a policy
             with SB3's ``predict`` flies and the scripted one only labels the states it
             visits (DAgger): the data then covers the learner's own mistakes.
+        variant: The scripted variant (e.g. ``decentralised`` for transport); None = default.
     """
     from agents.policies.registry import make_scripted
     from cobot_envs import registry
 
     env = registry.parallel_env(task, **env_config)
-    expert = make_scripted(task, env)
+    expert = make_scripted(task, env, variant)
     obs_rows: list[np.ndarray] = []
     act_rows: list[np.ndarray] = []
     wins = 0
@@ -72,18 +74,18 @@ class ModelActor:
 
 
 def dagger(model: Any, vec_normalize: Any, task: str, env_config: dict[str, Any],
-           episodes: int, iterations: int, epochs: int = 30, seed: int = 0
-           ) -> dict[str, Any]:
+           episodes: int, iterations: int, epochs: int = 30, seed: int = 0,
+           variant: str | None = None) -> dict[str, Any]:
     """Behaviour cloning on ``episodes`` scripted episodes, then ``iterations`` DAgger
     rounds of ``episodes`` learner episodes labelled by the scripted policy, refitting
     on everything gathered after each. Returns the record for the manifest."""
-    obs, act, scripted = collect(task, env_config, episodes)
-    record: dict[str, Any] = {"episodes": episodes, "scripted_success": scripted,
+    obs, act, scripted = collect(task, env_config, episodes, variant=variant)
+    record: dict[str, Any] = {"episodes": episodes, "variant": variant, "scripted_success": scripted,
                               **clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed)}
     rounds = []
     for k in range(iterations):
         o, a, learner = collect(task, env_config, episodes, seed=BC_SEED + (k + 1) * episodes,
-                                actor=ModelActor(model, vec_normalize))
+                                actor=ModelActor(model, vec_normalize), variant=variant)
         obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
         fit = clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed + k + 1)
         rounds.append({"learner_success": learner, "samples": int(obs.shape[0]), **fit})

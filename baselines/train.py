@@ -54,6 +54,8 @@ class TrainConfig:
             baseline over this many episodes of the training config
             (:mod:`baselines.behaviour_cloning`); 0 = off.
         bc_epochs: Epochs of that fit.
+        bc_variant: Scripted variant used as the teacher (``""`` = the task's default;
+            ``decentralised`` suits a shared transport policy).
         dagger_iterations: DAgger rounds after the cloning (each flies ``bc_episodes``
             episodes with the learner, labelled by the scripted policy, and refits).
         init_from: Start the PPO actor from these exported weights (a ``.safetensors``
@@ -82,6 +84,7 @@ class TrainConfig:
     bc_episodes: int = 0
     bc_epochs: int = 30
     dagger_iterations: int = 0
+    bc_variant: str = ""
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -293,7 +296,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
             from baselines.behaviour_cloning import dagger
 
             bc = dagger(model, venv, cfg.task, cfg.env_config, cfg.bc_episodes,
-                        cfg.dagger_iterations, epochs=cfg.bc_epochs, seed=cfg.seed)
+                        cfg.dagger_iterations, epochs=cfg.bc_epochs, seed=cfg.seed,
+                        variant=cfg.bc_variant or None)
             (run / "behaviour_cloning.json").write_text(json.dumps(bc, indent=2))
             save_checkpoint(model, run)  # model_0_steps: the imitation alone
     remaining = max(0, cfg.timesteps - start)
@@ -400,7 +404,7 @@ def run(args: argparse.Namespace) -> int:
                       address=args.address, eval_episodes=args.eval_episodes,
                       init_from=args.init_from or "", central_critic=args.central_critic,
                       bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
-                      dagger_iterations=args.dagger_iterations,
+                      dagger_iterations=args.dagger_iterations, bc_variant=args.bc_variant,
                       **extra)
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
@@ -443,6 +447,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="start the actor by behaviour cloning of the scripted baseline "
                         "(N episodes of the training config)")
     p.add_argument("--bc-epochs", type=int, default=30)
+    p.add_argument("--bc-variant", default="", help="scripted variant to imitate")
     p.add_argument("--dagger-iterations", type=int, default=0, metavar="K",
                    help="DAgger rounds after the cloning (learner flies, scripted labels)")
     p.add_argument("--central-critic", action="store_true",

@@ -28,7 +28,8 @@ def test_cloned_actor_is_close_to_the_scripted_one(tmp_path) -> None:
     env_args = [a for k, v in ENV.items() for a in ("--env", f"{k}={v}")]
     assert main(["train", "navigation", "--timesteps", "64", "--n-envs", "1",
                  "--ppo", "n_steps=64", "--ppo", "batch_size=64", "--ppo", "learning_rate=1e-9",
-                 "--bc-episodes", "10", "--bc-epochs", "60", "--dagger-iterations", "1", "--eval-episodes", "1",
+                 "--bc-episodes", "10", "--bc-epochs", "60",
+                 "--dagger-iterations", "1", "--eval-episodes", "1",
                  "--out", str(out), *env_args]) == 0
     manifest = json.loads((out / "policy.json").read_text())
     bc = manifest["behaviour_cloning"]
