@@ -80,7 +80,8 @@ def dagger(model: Any, vec_normalize: Any, task: str, env_config: dict[str, Any]
     rounds of ``episodes`` learner episodes labelled by the scripted policy, refitting
     on everything gathered after each. Returns the record for the manifest."""
     obs, act, scripted = collect(task, env_config, episodes, variant=variant)
-    record: dict[str, Any] = {"episodes": episodes, "variant": variant, "scripted_success": scripted,
+    record: dict[str, Any] = {"episodes": episodes, "variant": variant,
+                              "scripted_success": scripted, "bc_samples": int(obs.shape[0]),
                               **clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed)}
     rounds = []
     for k in range(iterations):
@@ -89,7 +90,7 @@ def dagger(model: Any, vec_normalize: Any, task: str, env_config: dict[str, Any]
         obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
         fit = clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed + k + 1)
         rounds.append({"learner_success": learner, "samples": int(obs.shape[0]), **fit})
-    record["samples"] = int(obs.shape[0])
+    record["samples"] = int(obs.shape[0])  # with the DAgger rounds' data
     record["dagger"] = rounds
     return record
 

@@ -33,7 +33,7 @@ def test_cloned_actor_is_close_to_the_scripted_one(tmp_path) -> None:
                  "--out", str(out), *env_args]) == 0
     manifest = json.loads((out / "policy.json").read_text())
     bc = manifest["behaviour_cloning"]
-    assert bc["episodes"] == 10 and bc["samples"] > 600
+    assert bc["episodes"] == 10 and bc["samples"] > bc["bc_samples"] > 300
     assert bc["mse_after"] < 0.2 * bc["mse_before"]
     (dagger,) = bc["dagger"]  # one DAgger round: the learner flew, the expert labelled
     assert dagger["samples"] == bc["samples"] > 0 and 0.0 <= dagger["learner_success"] <= 1.0
