@@ -38,7 +38,7 @@ class TrainConfig:
         algo: ``ppo`` (any task) or ``sac`` (single-robot only).
         backend: ``sb3`` or ``rllib``.
         timesteps: Environment steps to train for (SB3), summed over robots for
-            shared multi-robot policies.
+            shared multi-robot policies (0 with ``bc_episodes``: imitation only, no PPO).
         iterations: RLlib training iterations.
         n_envs: Parallel environment copies.
         seed: Seed of the policy and of the environments.
@@ -104,8 +104,10 @@ class TrainConfig:
         if self.backend not in ("sb3", "rllib"):
             raise ValueError(f"TrainConfig.backend must be 'sb3' or 'rllib', got {self.backend!r}")
         for name in ("timesteps", "iterations", "n_envs", "checkpoint_every", "eval_episodes"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
+            if int(getattr(self, name)) < 1 and not (name == "timesteps" and self.timesteps == 0
+                                                     and self.bc_episodes > 0):
+                raise ValueError(f"TrainConfig.{name} must be >= 1 (timesteps may be 0 with "
+                                 f"bc_episodes: imitation only), got {getattr(self, name)}")
         # the task's single-robot defaults apply unless overridden
         merged = {**dict(registry.TASKS[self.task].single_defaults), **self.env_config}
         object.__setattr__(self, "env_config", merged)
@@ -261,6 +263,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     from agents.policies.learned import LearnedPolicy, export_sb3
 
     torch.set_num_threads(1)
+    t_start = time.perf_counter()  # wall time counts the imitation phase too
+    pretrain = 0.0
     run = cfg.run_dir
     run.mkdir(parents=True, exist_ok=True)
     (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
@@ -298,6 +302,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
             bc = dagger(model, venv, cfg.task, cfg.env_config, cfg.bc_episodes,
                         cfg.dagger_iterations, epochs=cfg.bc_epochs, seed=cfg.seed,
                         variant=cfg.bc_variant or None)
+            pretrain = time.perf_counter() - t_start
+            bc["wall_time_s"] = pretrain
             (run / "behaviour_cloning.json").write_text(json.dumps(bc, indent=2))
             save_checkpoint(model, run)  # model_0_steps: the imitation alone
     remaining = max(0, cfg.timesteps - start)
@@ -305,7 +311,7 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     if remaining:
         model.learn(remaining, callback=_callbacks(cfg, run, cfg.timesteps, start),
                     reset_num_timesteps=latest is None, tb_log_name=cfg.algo)
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 + pretrain
     save_checkpoint(model, run)
     manifest: dict[str, Any] = {
         "task": cfg.task, "algo": cfg.algo, "backend": "sb3",
