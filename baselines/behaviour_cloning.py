@@ -44,6 +44,7 @@ def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC
     wins = 0
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
+        expert.reset()  # per-episode memory (phases, held loads) starts afresh
         infos: dict[str, Any] = {}
         while env.agents:
             label, _ = expert.predict(obs)

@@ -52,3 +52,10 @@ def test_cloned_actor_is_close_to_the_scripted_one(tmp_path) -> None:
     mine, _ = LearnedPolicy(out / "policy.safetensors").predict(obs)
     err = float(np.mean((mine - act) ** 2))
     assert err < 0.5 * float(np.mean(act ** 2))  # it generalises, from 10 episodes
+
+
+def test_the_expert_starts_every_episode_afresh() -> None:
+    """Placement's scripted policy keeps per-episode memory (phase, release): collected
+    demonstrations must succeed as often as the evaluator's scripted row does (100 %)."""
+    _, _, success = collect("placement", {"max_seconds": 30.0}, episodes=3)
+    assert success == 1.0
