@@ -110,9 +110,7 @@ def clone(model: Any, vec_normalize: Any, observations: np.ndarray, actions: np.
     rms.mean = observations.mean(axis=0)
     rms.var = observations.var(axis=0)
     rms.count = float(observations.shape[0])
-    x = np.clip((observations - rms.mean) / np.sqrt(rms.var + vec_normalize.epsilon),
-                -vec_normalize.clip_obs, vec_normalize.clip_obs)
-    xt = th.as_tensor(x, dtype=th.float32)
+    xt = th.as_tensor(vec_normalize.normalize_obs(observations), dtype=th.float32)
     yt = th.as_tensor(actions, dtype=th.float32)
     policy = model.policy
     params = list(policy.mlp_extractor.policy_net.parameters()) + \

@@ -153,7 +153,9 @@ def interface_label(interface: dict[str, Any]) -> str:
     if not interface:
         return "-"
     text = f"{interface['action_mode']} {interface['control_hz']} Hz"
-    if interface["action_mode"] in ("setpoint", "velocity"):
+    from cobot_envs.tasks.base import TRACKED_MODES
+
+    if interface["action_mode"] in TRACKED_MODES:
         tracker = interface["tracker_hz"] or interface["physics_hz"]
         text += f"/tracker {tracker} Hz"
     return text

@@ -429,6 +429,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot train``."""
     from cobot_envs import registry
+    from cobot_envs.tasks.base import ACTION_MODES
 
     p = sub.add_parser("train", help="train a learned policy (SB3 PPO/SAC or RLlib PPO)")
     p.add_argument("task", choices=list(registry.TASKS))
@@ -438,7 +439,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--iterations", type=int, default=10, help="RLlib training iterations")
     p.add_argument("--n-envs", type=int, default=8)
     p.add_argument("--n-robots", type=int, default=None)
-    p.add_argument("--action-mode", default=None, choices=["rotor", "wrench", "setpoint", "velocity"])
+    p.add_argument("--action-mode", default=None, choices=list(ACTION_MODES))
     p.add_argument("--env", action="append", metavar="FIELD=VALUE", help="task config override")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="run directory")

@@ -12,6 +12,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, ren
 
 import cobot_envs
 from cobot_envs import registry
+from cobot_envs.tasks.base import ACTION_MODES
 
 TASKS = list(registry.TASKS)
 #: Small but complete scenes (unload: one load) so the suite stays fast.
@@ -73,7 +74,7 @@ def test_gymnasium_check_env(task: str) -> None:
     env.close()
 
 
-@pytest.mark.parametrize("mode", ["rotor", "wrench", "setpoint", "velocity"])
+@pytest.mark.parametrize("mode", ACTION_MODES)
 @pytest.mark.parametrize("task", TASKS)
 def test_every_action_mode_runs(task: str, mode: str) -> None:
     parallel_api_test(make(task, action_mode=mode), num_cycles=4)
