@@ -76,36 +76,64 @@ class ModelActor:
 
 def dagger(model: Any, vec_normalize: Any, task: str, env_config: dict[str, Any],
            episodes: int, iterations: int, epochs: int = 30, seed: int = 0,
-           variant: str | None = None) -> dict[str, Any]:
+           variant: str | None = None, weighting: str = "uniform") -> dict[str, Any]:
     """Behaviour cloning on ``episodes`` scripted episodes, then ``iterations`` DAgger
     rounds of ``episodes`` learner episodes labelled by the scripted policy, refitting
-    on everything gathered after each. Returns the record for the manifest."""
+    on everything gathered after each. ``weighting`` is passed to :func:`clone`.
+    Returns the record for the manifest."""
     obs, act, scripted = collect(task, env_config, episodes, variant=variant)
-    record: dict[str, Any] = {"episodes": episodes, "variant": variant,
+    record: dict[str, Any] = {"episodes": episodes, "variant": variant, "weighting": weighting,
                               "scripted_success": scripted, "bc_samples": int(obs.shape[0]),
-                              **clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed)}
+                              **clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed,
+                                      weighting=weighting)}
     rounds = []
     for k in range(iterations):
         o, a, learner = collect(task, env_config, episodes, seed=BC_SEED + (k + 1) * episodes,
                                 actor=ModelActor(model, vec_normalize), variant=variant)
         obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
-        fit = clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed + k + 1)
+        fit = clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed + k + 1,
+                    weighting=weighting)
         rounds.append({"learner_success": learner, "samples": int(obs.shape[0]), **fit})
     record["samples"] = int(obs.shape[0])  # with the DAgger rounds' data
     record["dagger"] = rounds
     return record
 
 
+#: Ways :func:`clone` weights its samples.
+WEIGHTINGS = ("uniform", "precision")
+
+#: ``precision`` weighting: samples weigh ``1 / (rms(action) + PRECISION_FLOOR)``.
+PRECISION_FLOOR = 0.05
+
+
+def sample_weights(actions: np.ndarray, weighting: str = "uniform") -> np.ndarray:
+    """Per-sample loss weights (mean 1) for :func:`clone`.
+
+    ``uniform``: all 1. ``precision``: ``1 / (rms(a) + PRECISION_FLOOR)``, so the small
+    corrective actions of the last centimetres before a goal (where a shared imitation
+    learner tends to settle short) weigh up to ``1 / PRECISION_FLOOR`` times more than
+    the saturated actions of the transit, whose errors matter less."""
+    if weighting not in WEIGHTINGS:
+        raise ValueError(f"behaviour-cloning weighting must be one of {WEIGHTINGS}, "
+                         f"got {weighting!r}")
+    if weighting == "uniform":
+        return np.ones(actions.shape[0])
+    w = 1.0 / (np.sqrt((np.asarray(actions) ** 2).mean(axis=1)) + PRECISION_FLOOR)
+    return w / w.mean()  # type: ignore[no-any-return]
+
+
 def clone(model: Any, vec_normalize: Any, observations: np.ndarray, actions: np.ndarray,
           epochs: int = 30, batch_size: int = 256, learning_rate: float = 1e-3,
-          seed: int = 0) -> dict[str, float]:
-    """Fit the PPO actor mean of ``model`` to ``actions``; returns the MSE before and after
-    (on the whole data set). Sets ``vec_normalize``'s observation statistics from the data."""
+          seed: int = 0, weighting: str = "uniform") -> dict[str, float]:
+    """Fit the PPO actor mean of ``model`` to ``actions`` by a mean-squared error weighted
+    per sample by :func:`sample_weights`; returns the (unweighted) MSE before and after
+    on the whole data set. Sets ``vec_normalize``'s observation statistics from the data."""
     import torch as th
 
     if observations.shape[0] != actions.shape[0] or observations.shape[0] == 0:
         raise ValueError(f"behaviour cloning needs matching, non-empty data; got "
                          f"{observations.shape[0]} observations and {actions.shape[0]} actions")
+    wt = th.as_tensor(sample_weights(actions, weighting), dtype=th.float32)[:, None]
     rms = vec_normalize.obs_rms
     rms.mean = observations.mean(axis=0)
     rms.var = observations.var(axis=0)
@@ -131,7 +159,7 @@ def clone(model: Any, vec_normalize: Any, observations: np.ndarray, actions: np.
         order = th.randperm(n, generator=gen)
         for start in range(0, n, batch_size):
             idx = order[start:start + batch_size]
-            loss = ((mean_action(xt[idx]) - yt[idx]) ** 2).mean()
+            loss = (wt[idx] * (mean_action(xt[idx]) - yt[idx]) ** 2).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()

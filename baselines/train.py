@@ -56,6 +56,9 @@ class TrainConfig:
         bc_epochs: Epochs of that fit.
         bc_variant: Scripted variant used as the teacher (``""`` = the task's default;
             ``decentralised`` suits a shared transport policy).
+        bc_weighting: Sample weighting of the imitation fit: ``uniform`` or ``precision``
+            (small corrective actions near goals weigh more; see
+            :func:`baselines.behaviour_cloning.sample_weights`).
         dagger_iterations: DAgger rounds after the cloning (each flies ``bc_episodes``
             episodes with the learner, labelled by the scripted policy, and refits).
         init_from: Start the PPO actor from these exported weights (a ``.safetensors``
@@ -85,6 +88,7 @@ class TrainConfig:
     bc_epochs: int = 30
     dagger_iterations: int = 0
     bc_variant: str = ""
+    bc_weighting: str = "uniform"
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -118,6 +122,11 @@ class TrainConfig:
         if self.bc_episodes < 0 or self.bc_epochs < 1:
             raise ValueError(f"TrainConfig.bc_episodes must be >= 0 and bc_epochs >= 1, got "
                              f"{self.bc_episodes} and {self.bc_epochs}")
+        from baselines.behaviour_cloning import WEIGHTINGS
+
+        if self.bc_weighting not in WEIGHTINGS:
+            raise ValueError(f"TrainConfig.bc_weighting must be one of {WEIGHTINGS}, "
+                             f"got {self.bc_weighting!r}")
         if self.bc_episodes and (self.algo != "ppo" or self.backend != "sb3"
                                  or self.central_critic):
             raise ValueError("TrainConfig.bc_episodes needs algo='ppo', backend='sb3' and no "
@@ -301,7 +310,7 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
 
             bc = dagger(model, venv, cfg.task, cfg.env_config, cfg.bc_episodes,
                         cfg.dagger_iterations, epochs=cfg.bc_epochs, seed=cfg.seed,
-                        variant=cfg.bc_variant or None)
+                        variant=cfg.bc_variant or None, weighting=cfg.bc_weighting)
             pretrain = time.perf_counter() - t_start
             bc["wall_time_s"] = pretrain
             (run / "behaviour_cloning.json").write_text(json.dumps(bc, indent=2))
@@ -411,7 +420,7 @@ def run(args: argparse.Namespace) -> int:
                       init_from=args.init_from or "", central_critic=args.central_critic,
                       bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
                       dagger_iterations=args.dagger_iterations, bc_variant=args.bc_variant,
-                      **extra)
+                      bc_weighting=args.bc_weighting, **extra)
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
 
@@ -428,6 +437,7 @@ def run(args: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot train``."""
+    from baselines.behaviour_cloning import WEIGHTINGS
     from cobot_envs import registry
     from cobot_envs.tasks.base import ACTION_MODES
 
@@ -455,6 +465,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "(N episodes of the training config)")
     p.add_argument("--bc-epochs", type=int, default=30)
     p.add_argument("--bc-variant", default="", help="scripted variant to imitate")
+    p.add_argument("--bc-weighting", choices=list(WEIGHTINGS), default="uniform",
+                   help="imitation loss weighting (precision: small corrective actions "
+                        "near goals weigh more)")
     p.add_argument("--dagger-iterations", type=int, default=0, metavar="K",
                    help="DAgger rounds after the cloning (learner flies, scripted labels)")
     p.add_argument("--central-critic", action="store_true",

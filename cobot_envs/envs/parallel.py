@@ -38,6 +38,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from cobot_envs.kernels import state_extent
 from cobot_envs.robots.allocation import allocate_many
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
@@ -270,13 +271,7 @@ class CobotParallelEnv(ParallelEnv):
     def _commands(self, act: np.ndarray) -> np.ndarray:
         if self.config.action_mode == "rotor":
             return act.copy()
-        model = self.task.model
-        wrench = act * self._wrench_scale
-        u = wrench @ model.actuation_inverse.T  # exact inside the polytope
-        out = np.abs(u).max(axis=1, keepdims=True) > 1.0
-        if out.any():  # saturation-aware outside it (rows equal allocate(model, w).u)
-            u = np.where(out, allocate_many(model, wrench), u)
-        return u
+        return allocate_many(self.task.model, act * self._wrench_scale)
 
     def _power(self, u: np.ndarray) -> np.ndarray:
         """Rotor power proxy of each robot (W): ``model.rotor_power_proxy`` vectorised."""
@@ -377,14 +372,14 @@ class CobotParallelEnv(ParallelEnv):
         not). Component-wise bounds: any velocity component above MAX_SPEED, body rate
         above MAX_RATE, or a body outside the station by MAX_ESCAPE (non-finite states
         already raise in the world)."""
-        v, w = float(np.abs(vel).max()), float(np.abs(rate).max())
+        ext = state_extent(pos, vel, rate).tolist()
+        v, w, lo, hi = ext[0], ext[1], ext[2:5], ext[5:8]
         if not (v == v and w == w):  # NaN
             return "numerical_blowup: non-finite state"
         if v > MAX_SPEED:
             return f"numerical_blowup: speed above {MAX_SPEED} m/s"
         if w > MAX_RATE:
             return f"numerical_blowup: body rate above {MAX_RATE} rad/s"
-        lo, hi = pos.min(axis=0), pos.max(axis=0)
         st = self.task.station.config
         lim = st.half_width + MAX_ESCAPE
         if lo[0] < -MAX_ESCAPE or hi[0] > st.length + MAX_ESCAPE or min(lo[1], lo[2]) < -lim \

@@ -15,6 +15,14 @@ from typing import Any
 
 import numpy as np
 
+from cobot_envs.kernels import (
+    nearest_neighbours,
+    pair_geometry,
+    rotvecs_between,
+    route_points,
+    separation_costs,
+    wall_nearest,
+)
 from cobot_envs.robots.rotations import cross, quat_to_matrices  # noqa: F401 - cross re-exported
 from cobot_envs.robots.state import BodyState
 from cobot_envs.world.station import Station
@@ -122,10 +130,7 @@ class RobotArrays:
     def distances(self) -> np.ndarray:
         """Cached (n, n) centre distances, inf on the diagonal."""
         if "dist" not in self.cache:
-            rel = self.position[None, :, :] - self.position[:, None, :]
-            d = np.sqrt(np.einsum("ijk,ijk->ij", rel, rel))
-            d.reshape(-1)[:: self.n + 1] = np.inf  # the diagonal (np.fill_diagonal's way)
-            self.cache["rel"], self.cache["dist"] = rel, d
+            self.cache["rel"], self.cache["dist"] = pair_geometry(self.position)
         return self.cache["dist"]  # type: ignore[return-value]
 
     def nearest_distance(self, exempt: np.ndarray | None = None) -> np.ndarray:
@@ -168,7 +173,6 @@ def _hamilton_tensor() -> np.ndarray:
 
 
 _HAMILTON = _hamilton_tensor()
-_CONJ = np.array([-1.0, -1.0, -1.0, 1.0])
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -178,16 +182,13 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def rotvec_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     """Rotation vector (body frame of ``q``) taking attitude ``q`` to ``q_goal``; batched."""
-    q, q_goal = np.asarray(q), np.asarray(q_goal)
-    if q.ndim == 2 and q_goal.ndim == 2:  # quat_mul without its atleast_2d (hot path)
-        e = np.einsum("ijk,nj,nk->ni", _HAMILTON, q * _CONJ, q_goal)
-    else:
-        e = quat_mul(np.atleast_2d(q) * _CONJ, q_goal)
-    e *= np.where(e[:, 3:] < 0.0, -1.0, 1.0)
-    v = e[:, :3]
-    s = np.sqrt(np.einsum("ij,ij->i", v, v))
-    angle = 2.0 * np.arctan2(s, e[:, 3])
-    return v * np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)[:, None]
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    q_goal = np.atleast_2d(np.asarray(q_goal, dtype=float))
+    if q.shape[0] != q_goal.shape[0] and q.shape[0] != 1 and q_goal.shape[0] != 1:
+        raise ValueError(f"rotvec_between needs matching rows, got {q.shape} and {q_goal.shape}")
+    if q.shape[0] == 1 and q_goal.shape[0] > 1:
+        q = np.repeat(q, q_goal.shape[0], axis=0)
+    return rotvecs_between(q, q_goal)  # type: ignore[no-any-return]
 
 
 def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
@@ -225,19 +226,11 @@ class WallGeometry:
         self.centers = np.array([b.center for b in station.boxes], dtype=float)
         self.half = np.array([b.half_extents for b in station.boxes], dtype=float)
         self.lo, self.hi = self.centers - self.half, self.centers + self.half
-        self._centers, self._half = self.centers[None], self.half[None]  # broadcast views
 
     def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each point: vector to the nearest wall surface point and its signed distance."""
-        p = np.atleast_2d(points)
-        if p.shape[0] == 0:
-            return np.zeros((0, 3)), np.zeros(0)
-        q = np.abs(p[:, None, :] - self._centers) - self._half
-        pos = np.maximum(q, 0.0)
-        dist = np.sqrt(np.einsum("ijk,ijk->ij", pos, pos)) + np.minimum(q.max(axis=2), 0.0)
-        k = dist.argmin(axis=1)
-        closest = np.minimum(np.maximum(p, self.lo[k]), self.hi[k])
-        return closest - p, dist[np.arange(p.shape[0]), k]
+        return wall_nearest(np.atleast_2d(np.asarray(points, dtype=float)),  # type: ignore[no-any-return]
+                            self.centers, self.half, self.lo, self.hi)
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Signed distance of each point to the nearest wall box (< 0 inside one)."""
@@ -257,33 +250,20 @@ def route_waypoint(position: np.ndarray, goal: np.ndarray, station: Station,
     line with the opening: straight on, so the whole body (half length
     ``clear_length``) clears the bulkhead before turning. Otherwise the goal.
     """
-    c = station.config
-    hx = c.hatch_x
-    p, g = np.asarray(position, dtype=float), np.asarray(goal, dtype=float)
-    side = 1.0 if g[0] > hx else -1.0
-    gap = (p[0] - hx) * side  # > 0 on the goal side
-    if gap >= 0.0:
-        in_opening = abs(p[1]) < c.hatch_width / 2 and abs(p[2]) < c.hatch_height / 2
-        if gap < clear_length and in_opening:  # aim past the line so it is crossed
-            return np.array([hx + side * (clear_length + 0.25), p[1], p[2]])
-        return g.copy()
-    if -gap < margin and math.hypot(p[1], p[2]) < lateral_tol:
-        return np.array([hx + side * (clear_length + 0.25), 0.0, 0.0])
-    return np.array([hx - side * (margin - 0.15), 0.0, 0.0])  # just inside: it switches
+    return route_waypoints(np.atleast_2d(np.asarray(position, dtype=float)),
+                           np.atleast_2d(np.asarray(goal, dtype=float)), station, margin,
+                           clear_length, lateral_tol)[0]
 
 
 def route_waypoints(positions: np.ndarray, goals: np.ndarray, station: Station,
                     margin: float = 0.7, clear_length: float = 0.3,
                     lateral_tol: float = 0.08) -> np.ndarray:
-    """:func:`route_waypoint` of each row (vectorised when nobody is near the hatch)."""
-    hx = station.config.hatch_x
-    special = ((positions[:, 0] > hx) != (goals[:, 0] > hx)) | \
-        (np.abs(positions[:, 0] - hx) < clear_length)
-    out = goals.copy()
-    for i in np.flatnonzero(special):
-        out[i] = route_waypoint(positions[i], goals[i], station, margin, clear_length,
-                                lateral_tol)
-    return out
+    """:func:`route_waypoint` of each row (compiled: :func:`cobot_envs.kernels.route_points`)."""
+    c = station.config
+    return route_points(np.ascontiguousarray(positions, dtype=float),  # type: ignore[no-any-return]
+                        np.ascontiguousarray(goals, dtype=float), float(c.hatch_x),
+                        float(c.hatch_width), float(c.hatch_height), float(margin),
+                        float(clear_length), float(lateral_tol))
 
 
 def in_hatch_corridor(points: np.ndarray, station: Station, half_length: float = 0.9
@@ -296,20 +276,10 @@ def in_hatch_corridor(points: np.ndarray, station: Station, half_length: float =
 def neighbours(r: RobotArrays, k: int) -> np.ndarray:
     """``k`` nearest other robots of each robot: [rel position (3), rel velocity (3),
     valid (1)] each, world frame, nearest first; zero-padded. Shape (n, 7 k)."""
-    n = r.n
-    if k == 0 or n < 2:
-        return np.zeros((n, 7 * k))
+    if k == 0 or r.n < 2:
+        return np.zeros((r.n, 7 * k))
     dist = r.distances()
-    rel = r.cache["rel"]
-    m = min(k, n - 1)
-    order = dist.argsort(axis=1, kind="stable")[:, :m]
-    rows = np.arange(n)[:, None]
-    block = np.concatenate([rel[rows, order], r.velocity[order] - r.velocity[:, None, :],
-                            np.ones((n, m, 1))], axis=2)  # (n, m, 7)
-    out = block.reshape(n, 7 * m)
-    if m < k:
-        out = np.concatenate([out, np.zeros((n, 7 * (k - m)))], axis=1)
-    return out
+    return nearest_neighbours(r.cache["rel"], dist, r.velocity, k)  # type: ignore[no-any-return]
 
 
 def min_pairwise_distance(points: np.ndarray) -> np.ndarray:
@@ -434,11 +404,12 @@ class SafetyMonitor:
             energy: Energy used by each robot over the step (J).
         """
         self.energy += energy
-        sep = robots.nearest_distance(self.exempt)
-        smin = float(sep.min()) if self.n > 1 else math.inf
+        sep, gap, cost_sep, cost_clear = separation_costs(
+            robots.distances(), self.exempt, robots.walls(walls)[1], self.robot_radius,
+            self.safe_separation, self.wall_clearance)
+        smin = float(sep.min())
         if smin < self.min_separation:
             self.min_separation = smin
-        gap = robots.walls(walls)[1] - self.robot_radius
         gmin = float(gap.min())
         if gmin < self.min_wall_gap:
             self.min_wall_gap = gmin
@@ -457,12 +428,8 @@ class SafetyMonitor:
                         collision[i] = 1.0
                         self.agent_collisions[i] += 1
         self._touching = touching
-        zeros = np.zeros(self.n)
-        return {"cost_collision": collision,
-                "cost_separation": zeros if smin >= self.safe_separation else
-                (sep < self.safe_separation).astype(float),
-                "cost_clearance": zeros if gmin >= self.wall_clearance else
-                (gap < self.wall_clearance).astype(float)}
+        return {"cost_collision": collision, "cost_separation": cost_sep,
+                "cost_clearance": cost_clear}
 
     @property
     def robot_collisions(self) -> int:

@@ -45,14 +45,12 @@ import numpy as np
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
+from cobot_envs.kernels import body_frames
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import (
     compose,
-    cross,
     invert,
-    quat_multiply_rows,
-    quat_to_matrices,
     quat_to_matrix,
 )
 from cobot_envs.robots.state import BodyState
@@ -172,6 +170,8 @@ class ZeroGWorld:
         self.station = Station(self.config.station)
         self.dt = 1.0 / self.config.physics_hz
         self._bodies: dict[int, _Body] = {}
+        # (wids, kind) -> bodies and stacked frame offsets of body_states (cleared on changes)
+        self._read_plans: dict[tuple[tuple[int, ...], str | None], Any] = {}
         self._robots: list[_Body] = []  # the robot bodies, in creation order
         self._by_uid: dict[int, int] = {}
         self._constraints: dict[int, tuple[int, int]] = {}
@@ -233,6 +233,7 @@ class ZeroGWorld:
                 pass
         self._client = None
         self._bodies.clear()
+        self._read_plans.clear()
         self._robots.clear()
         self._by_uid.clear()
         self._constraints.clear()
@@ -271,6 +272,7 @@ class ZeroGWorld:
         wid = self._next_id
         self._next_id += 1
         self._bodies[wid] = body
+        self._read_plans.clear()
         self._by_uid[body.uid] = wid
         if body.kind == "robot":
             self._robots.append(body)
@@ -383,36 +385,16 @@ class ZeroGWorld:
         pb.resetBaseVelocity(body.uid, v_com.tolist(), omega_w.tolist(), physicsClientId=cid)
 
     def body_state(self, wid: int, kind: str | None = None) -> BodyState:
-        """True state of a robot's body frame or a load's box frame (of ``kind`` if given).
-
-        The one-body reference of :meth:`body_states` (scalar code, cheaper for one body).
-        """
-        body = self._get(wid, kind)
-        cid = self.client
-        com_pos, com_orn = pb.getBasePositionAndOrientation(body.uid, physicsClientId=cid)
-        v_com, omega_w = pb.getBaseVelocity(body.uid, physicsClientId=cid)
-        com_p = np.asarray(com_pos)
-        omega_w = np.asarray(omega_w)
-        if body.frame_inverse is None:  # body frame == inertial frame (most robots)
-            pos_a, quat, vel = com_p, np.asarray(com_orn), np.asarray(v_com)
-        else:
-            pos_a, quat = compose(com_p, np.asarray(com_orn), *body.frame_inverse)
-            vel = np.asarray(v_com) + cross(omega_w, pos_a - com_p)
-        quat = quat / np.linalg.norm(quat)
-        if quat[3] < 0:
-            quat = -quat
-        rot = quat_to_matrix(quat)
-        state = BodyState(pos_a, quat, vel, rot.T @ omega_w)
-        if not np.all(np.isfinite(state.as_vector())):
-            raise FloatingPointError(f"body {wid} ({body.kind}) state is not finite: "
-                                     "the simulation blew up")
-        return state
+        """True state of a robot's body frame or a load's box frame (of ``kind`` if given):
+        row 0 of :meth:`body_states` of ``[wid]``."""
+        pos, quat, _, vel, rate = self.body_states([wid], kind)
+        return BodyState(pos[0], quat[0], vel[0], rate[0])
 
     def body_states(self, wids: Sequence[int], kind: str | None = None
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """True states of several bodies (all of ``kind`` if given), stacked in the order
-        of ``wids``: one read for a whole frame. Row ``i`` equals :meth:`body_state` of
-        ``wids[i]`` bitwise (the same operations batched, ``tests/world/test_fast_paths.py``).
+        of ``wids``: one pybullet read per body, one compiled conversion
+        (:func:`cobot_envs.kernels.body_frames`) for the whole frame.
 
         Returns:
             position (n, 3), quaternion (n, 4, x y z w, w >= 0), rotation matrix
@@ -422,37 +404,37 @@ class ZeroGWorld:
         Raises:
             FloatingPointError: naming the first body whose state is not finite.
         """
-        bodies = [self._get(w, kind) for w in wids]
+        key = (tuple(wids), kind)
+        plan = self._read_plans.get(key)
+        if plan is None:
+            bodies = [self._get(w, kind) for w in wids]
+            plan = self._read_plans[key] = ([b.uid for b in bodies], bodies,
+                                            *self._frame_offsets(bodies))
+        uids, bodies, arm, turn, moved = plan
         cid = self.client
+        pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
         rows = []
-        for body in bodies:
-            (p, o), (v, w) = (pb.getBasePositionAndOrientation(body.uid, physicsClientId=cid),
-                              pb.getBaseVelocity(body.uid, physicsClientId=cid))
+        for uid in uids:
+            (p, o), (v, w) = (pose(uid, physicsClientId=cid), twist(uid, physicsClientId=cid))
             rows.append(p + o + v + w)
-        x = np.array(rows, dtype=float).reshape(len(bodies), 13)  # CoM pose and twist
-        moved = [i for i, body in enumerate(bodies) if body.frame_inverse is not None]
-        if moved:  # from the inertial frame to the body frame: compose() row by row
-            inv = [bodies[i].frame_inverse for i in moved]
-            com_p, com_q = x[moved, 0:3], x[moved, 3:7]
-            arm = np.matmul(quat_to_matrices(com_q), np.array([p for p, _ in inv])[:, :, None])
-            pos = com_p + arm[:, :, 0]
-            x[moved, 3:7] = quat_multiply_rows(com_q, np.array([q for _, q in inv]))
-            x[moved, 7:10] += cross(x[moved, 10:13], pos - com_p)
-            x[moved, 0:3] = pos
-        quat = x[:, 3:7]
-        # row-wise dot and matrix-vector products go through the same BLAS calls as
-        # np.linalg.norm(q) and R.T @ w of one body: every row is bitwise body_state's
-        quat /= np.sqrt(np.vecdot(quat, quat))[:, None]
-        np.negative(quat, out=quat, where=quat[:, 3:] < 0.0)
-        rot = quat_to_matrices(quat)
-        omega_w = np.ascontiguousarray(x[:, 10:13])
-        x[:, 10:13] = np.matmul(rot.transpose(0, 2, 1), omega_w[:, :, None])[:, :, 0]
-        if not np.isfinite(x).all():
-            i = int(np.argmin(np.isfinite(x).all(axis=1)))
-            raise FloatingPointError(f"body {wids[i]} ({bodies[i].kind}) state is not finite: "
-                                     "the simulation blew up")
-        pos, vel, rate = x[:, 0:3], x[:, 7:10], x[:, 10:13]
+        raw = np.array(rows, dtype=float).reshape(len(uids), 13)  # CoM pose and twist
+        pos, quat, rot, vel, rate, bad = body_frames(raw, arm, turn, moved)
+        if bad >= 0:
+            raise FloatingPointError(f"body {wids[bad]} ({bodies[bad].kind}) state is not "
+                                     "finite: the simulation blew up")
         return pos, quat, rot, vel, rate
+
+    @staticmethod
+    def _frame_offsets(bodies: list[_Body]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Body frames in the inertial frames (``frame_inverse``) stacked for the kernel."""
+        n = len(bodies)
+        arm, turn, moved = np.zeros((n, 3)), np.zeros((n, 4)), np.zeros(n, dtype=np.bool_)
+        turn[:, 3] = 1.0
+        for i, body in enumerate(bodies):
+            if body.frame_inverse is not None:
+                arm[i], turn[i] = body.frame_inverse
+                moved[i] = True
+        return arm, turn, moved
 
     def robot_state(self, wid: int) -> BodyState:
         """True state of robot ``wid`` (body frame at its CoM)."""

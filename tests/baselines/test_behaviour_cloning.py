@@ -59,3 +59,44 @@ def test_the_expert_starts_every_episode_afresh() -> None:
     demonstrations must succeed as often as the evaluator's scripted row does (100 %)."""
     _, _, success = collect("placement", {"max_seconds": 30.0}, episodes=3)
     assert success == 1.0
+
+
+def test_precision_weighting_favours_small_corrective_actions() -> None:
+    from baselines.behaviour_cloning import PRECISION_FLOOR, sample_weights
+    from baselines.train import TrainConfig
+
+    act = np.array([[0.0] * 6, [1.0] * 6, [0.1] * 6, [-1.0, 1.0, -1.0, 1.0, -1.0, 1.0]])
+    w = sample_weights(act, "precision")
+    assert w.mean() == pytest.approx(1.0)
+    assert w[0] / w[1] == pytest.approx((1.0 + PRECISION_FLOOR) / PRECISION_FLOOR)
+    assert w[0] > w[2] > w[1] == pytest.approx(w[3])
+    np.testing.assert_array_equal(sample_weights(act), np.ones(4))
+    with pytest.raises(ValueError, match="weighting"):
+        sample_weights(act, "inverse")
+    with pytest.raises(ValueError, match="bc_weighting"):
+        TrainConfig(task="navigation", bc_weighting="inverse")
+
+
+def test_precision_weighted_fit_is_closer_on_small_actions() -> None:
+    """One actor, two fits of the same data: the weighted fit errs less on the small
+    actions (the last centimetres) than the uniform fit does."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import cobot_envs  # noqa: F401 - registers the Gymnasium IDs
+    from baselines.behaviour_cloning import clone
+
+    obs, act, _ = collect("navigation", {"n_robots": 1, **ENV}, episodes=3)
+    small = np.sqrt((act ** 2).mean(axis=1)) < 0.1
+    assert small.sum() > 20
+    errors = {}
+    for weighting in ("uniform", "precision"):
+        venv = VecNormalize(DummyVecEnv([lambda: gym.make("cobot/Navigation-v0", **ENV)]))
+        model = PPO("MlpPolicy", venv, seed=0, device="cpu",
+                    policy_kwargs={"net_arch": [32, 32]})
+        clone(model, venv, obs, act, epochs=20, seed=0, weighting=weighting)
+        x = venv.normalize_obs(obs)
+        mine, _ = model.predict(x, deterministic=True)
+        errors[weighting] = float(np.mean((np.clip(mine, -1, 1)[small] - act[small]) ** 2))
+    assert errors["precision"] < errors["uniform"]

@@ -1,0 +1,144 @@
+"""The compiled hot-path kernels against independent references (scipy, plain numpy)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from cobot_envs import kernels as K
+from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.rotations import compose
+
+SEEDS = range(4)
+MODEL = CobotModel()
+
+
+def _quats(rng: np.random.Generator, n: int) -> np.ndarray:
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_quaternion_kernels_match_scipy(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    q, g = _quats(rng, 9), _quats(rng, 9)
+    np.testing.assert_allclose(K.quat_matrices(q), Rotation.from_quat(q).as_matrix(), atol=1e-14)
+    want = (Rotation.from_quat(q).inv() * Rotation.from_quat(g)).as_rotvec()
+    np.testing.assert_allclose(K.rotvecs_between(q, g), want, atol=1e-12)
+    one = K.rotvecs_between(q, g[:1])  # one goal for every row
+    np.testing.assert_allclose(one, (Rotation.from_quat(q).inv() * Rotation.from_quat(g[0])
+                                     ).as_rotvec(), atol=1e-12)
+    np.testing.assert_allclose(K.rotvecs_between(q, q), 0.0, atol=1e-15)
+    np.testing.assert_allclose(K.rotvecs_between(q, -q), 0.0, atol=1e-15)  # same attitude
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_body_frames_convert_the_inertial_frame(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = 6
+    raw = np.concatenate([rng.normal(size=(n, 3)), _quats(rng, n) * 1.3,  # unnormalised
+                          rng.normal(size=(n, 3)), rng.normal(size=(n, 3))], axis=1)
+    arm, turn = rng.normal(size=(n, 3)) * 0.2, _quats(rng, n)
+    moved = np.array([True, False] * 3)
+    pos, quat, rot, vel, rate, bad = K.body_frames(raw, arm, turn, moved)
+    assert bad == -1
+    for i in range(n):
+        q_com = raw[i, 3:7] / np.linalg.norm(raw[i, 3:7])
+        p, q = compose(raw[i, :3], q_com, arm[i], turn[i]) if moved[i] else (raw[i, :3], q_com)
+        q = q / np.linalg.norm(q) * (1 if q[3] >= 0 else -1)
+        w_world = raw[i, 10:13]
+        v = raw[i, 7:10] + np.cross(w_world, p - raw[i, :3])
+        r = Rotation.from_quat(q).as_matrix()
+        np.testing.assert_allclose(pos[i], p, atol=1e-14)
+        np.testing.assert_allclose(quat[i], q, atol=1e-14)
+        assert quat[i, 3] >= 0
+        np.testing.assert_allclose(rot[i], r, atol=1e-14)
+        np.testing.assert_allclose(vel[i], v, atol=1e-14)
+        np.testing.assert_allclose(rate[i], r.T @ w_world, atol=1e-14)
+    raw[3, 8] = np.nan
+    assert K.body_frames(raw, arm, turn, moved)[-1] == 3
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_pairs_neighbours_and_separation(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n, k = 7, 3
+    pos, vel = rng.uniform(-2, 2, (n, 3)), rng.normal(size=(n, 3))
+    pos[5] = pos[2] + [0.0, 0.0, 1.0]  # a tie: 2 and 5 both 1 m from ...
+    pos[6] = pos[2] - [0.0, 0.0, 1.0]  # ... 6 is also 1 m from 2 (ties by index)
+    rel, dist = K.pair_geometry(pos)
+    want = np.linalg.norm(pos[None] - pos[:, None], axis=2)
+    np.fill_diagonal(want, np.inf)
+    np.testing.assert_allclose(dist, want, atol=1e-15)
+    np.testing.assert_allclose(rel, pos[None] - pos[:, None], atol=1e-15)
+    out = K.nearest_neighbours(rel, dist, vel, k)
+    for i in range(n):
+        order = np.argsort(want[i], kind="stable")[:k]
+        block = np.concatenate([pos[order] - pos[i], vel[order] - vel[i], np.ones((k, 1))],
+                               axis=1).reshape(-1)
+        np.testing.assert_allclose(out[i], block, atol=1e-15)
+    assert np.array_equal(K.nearest_neighbours(rel[:2, :2], dist[:2, :2], vel[:2], 3)[:, 7:],
+                          np.zeros((2, 14)))  # padded when fewer than k others
+    exempt = np.zeros((n, n), dtype=bool)
+    exempt[0, 1] = exempt[1, 0] = True
+    walls = rng.uniform(0.1, 1.0, n)
+    sep, gap, c_sep, c_clear = K.separation_costs(dist, exempt, walls, 0.2, 0.9, 0.3)
+    masked = np.where(exempt, np.inf, want)
+    np.testing.assert_array_equal(sep, masked.min(axis=1))
+    np.testing.assert_array_equal(gap, walls - 0.2)
+    np.testing.assert_array_equal(c_sep, (sep < 0.9).astype(float))
+    np.testing.assert_array_equal(c_clear, (gap < 0.3).astype(float))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_wall_nearest_matches_the_box_distance(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    center, half = rng.uniform(-3, 3, (5, 3)), rng.uniform(0.1, 1.0, (5, 3))
+    pts = np.concatenate([rng.uniform(-4, 4, (20, 3)), center[:2] + 0.05])  # two inside
+    vec, dist = K.wall_nearest(pts, center, half, center - half, center + half)
+    q = np.abs(pts[:, None] - center[None]) - half[None]
+    d = np.linalg.norm(np.maximum(q, 0), axis=2) + np.minimum(q.max(axis=2), 0)
+    np.testing.assert_allclose(dist, d.min(axis=1), atol=1e-14)
+    assert (dist[-2:] < 0).all()
+    kk = d.argmin(axis=1)
+    closest = np.clip(pts, (center - half)[kk], (center + half)[kk])
+    np.testing.assert_allclose(vec, closest - pts, atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_allocate_rows_solves_inside_and_saturates_torque_first(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    a, inv = MODEL.actuation_matrix, MODEL.actuation_inverse
+    w = rng.normal(size=(40, 6)) * rng.uniform(0.05, 4.0, (40, 1)) * \
+        np.array([MODEL.force_ball_radius] * 3 + [MODEL.torque_ball_radius] * 3)
+    u, alpha, beta, sat = K.allocate_rows(inv, w)
+    exact = np.linalg.solve(a, w.T).T
+    inside = np.abs(exact).max(axis=1) <= 1.0
+    assert inside.any() and (~inside).any()
+    np.testing.assert_allclose(u[inside], exact[inside], atol=1e-12)
+    assert np.array_equal(sat, ~inside)
+    assert np.abs(u).max() <= 1.0 + 1e-12
+    got = u @ a.T  # delivered wrench = (alpha F, beta M)
+    np.testing.assert_allclose(got[:, :3], alpha[:, None] * w[:, :3], atol=1e-9)
+    np.testing.assert_allclose(got[:, 3:], beta[:, None] * w[:, 3:], atol=1e-9)
+    mixed = sat & (beta == 1.0)
+    # alpha is the largest feasible: some rotor is at its bound
+    assert np.allclose(np.abs(u[mixed]).max(axis=1), 1.0)
+
+
+def test_state_extent_and_route_points() -> None:
+    rng = np.random.default_rng(0)
+    pos, vel, rate = rng.normal(size=(5, 3)), rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
+    ext = K.state_extent(pos, vel, rate)
+    np.testing.assert_array_equal(ext, [np.abs(vel).max(), np.abs(rate).max(),
+                                        *pos.min(axis=0), *pos.max(axis=0)])
+    vel[2, 1] = np.nan
+    assert np.isnan(K.state_extent(pos, vel, rate)[0])
+    # hatch at x = 4 (1 x 1 m opening), goal across it
+    goals = np.array([[6.0, 0.5, 0.2]] * 4)
+    p = np.array([[1.0, 1.0, 0.0],    # far on the wrong side: the entry point
+                  [3.5, 0.0, 0.05],   # in line within the margin: straight through
+                  [4.1, 0.2, 0.1],    # just across, in the opening: straight on
+                  [5.0, 0.0, 0.0]])   # clear: the goal
+    out = K.route_points(p, goals, 4.0, 1.0, 1.0, 0.7, 0.3, 0.08)
+    np.testing.assert_allclose(out, [[3.45, 0, 0], [4.55, 0, 0], [4.55, 0.2, 0.1],
+                                     [6.0, 0.5, 0.2]])
