@@ -18,12 +18,14 @@ Envs are seeded by us (SB3's ``seed=`` fails on SuperSuit vector envs).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import re
 import shlex
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -59,6 +61,9 @@ class TrainConfig:
         bc_weighting: Sample weighting of the imitation fit: ``uniform`` or ``precision``
             (small corrective actions near goals weigh more; see
             :func:`baselines.behaviour_cloning.sample_weights`).
+        critic_warmup: The first this many PPO steps update only the critic (the actor
+            is frozen: :func:`frozen_actor`), so an imitation or warm-started actor is not
+            pushed around by the advantages of a random critic; counted in ``timesteps``.
         dagger_iterations: DAgger rounds after the cloning (each flies ``bc_episodes``
             episodes with the learner, labelled by the scripted policy, and refits).
         init_from: Start the PPO actor from these exported weights (a ``.safetensors``
@@ -89,6 +94,7 @@ class TrainConfig:
     dagger_iterations: int = 0
     bc_variant: str = ""
     bc_weighting: str = "uniform"
+    critic_warmup: int = 0
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -127,6 +133,9 @@ class TrainConfig:
         if self.bc_weighting not in WEIGHTINGS:
             raise ValueError(f"TrainConfig.bc_weighting must be one of {WEIGHTINGS}, "
                              f"got {self.bc_weighting!r}")
+        if self.critic_warmup < 0 or (self.critic_warmup and self.algo != "ppo"):
+            raise ValueError(f"TrainConfig.critic_warmup must be >= 0 and needs algo='ppo', "
+                             f"got {self.critic_warmup} with {self.algo!r}")
         if self.bc_episodes and (self.algo != "ppo" or self.backend != "sb3"
                                  or self.central_critic):
             raise ValueError("TrainConfig.bc_episodes needs algo='ppo', backend='sb3' and no "
@@ -232,6 +241,25 @@ def _callbacks(cfg: TrainConfig, run: Path, total: int, start: int) -> Any:
     return CallbackList([Progress()])
 
 
+@contextlib.contextmanager
+def frozen_actor(model: Any) -> Iterator[None]:
+    """Within the block PPO updates only the critic: the actor's layers, action head and
+    ``log_std`` get no gradient (Adam skips them), so a behaviour-cloned or warm-started
+    actor is kept while the value function catches up with it (``--critic-warmup``)."""
+    policy = model.policy
+    params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+    if getattr(policy, "log_std", None) is not None:
+        params.append(policy.log_std)
+    flags = [p.requires_grad for p in params]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, flag in zip(params, flags, strict=True):
+            p.requires_grad_(flag)
+
+
 def save_checkpoint(model: Any, run: Path) -> Path:
     """Save model and VecNormalize statistics as ``checkpoints/model_<steps>_steps``."""
     ck = run / "checkpoints"
@@ -317,9 +345,17 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
             save_checkpoint(model, run)  # model_0_steps: the imitation alone
     remaining = max(0, cfg.timesteps - start)
     t0 = time.perf_counter()
+    fresh = latest is None
+    warm = max(0, min(cfg.critic_warmup, cfg.timesteps) - start)
+    if warm:  # the critic learns the imitation's values first; the actor stays as it is
+        with frozen_actor(model):
+            model.learn(warm, callback=_callbacks(cfg, run, cfg.timesteps, start),
+                        reset_num_timesteps=fresh, tb_log_name=cfg.algo)
+        fresh, start = False, int(model.num_timesteps)
+        remaining = max(0, cfg.timesteps - start)
     if remaining:
         model.learn(remaining, callback=_callbacks(cfg, run, cfg.timesteps, start),
-                    reset_num_timesteps=latest is None, tb_log_name=cfg.algo)
+                    reset_num_timesteps=fresh, tb_log_name=cfg.algo)
     wall = time.perf_counter() - t0 + pretrain
     save_checkpoint(model, run)
     manifest: dict[str, Any] = {
@@ -420,7 +456,8 @@ def run(args: argparse.Namespace) -> int:
                       init_from=args.init_from or "", central_critic=args.central_critic,
                       bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
                       dagger_iterations=args.dagger_iterations, bc_variant=args.bc_variant,
-                      bc_weighting=args.bc_weighting, **extra)
+                      bc_weighting=args.bc_weighting, critic_warmup=args.critic_warmup,
+                      **extra)
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
 
@@ -470,6 +507,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "near goals weigh more)")
     p.add_argument("--dagger-iterations", type=int, default=0, metavar="K",
                    help="DAgger rounds after the cloning (learner flies, scripted labels)")
+    p.add_argument("--critic-warmup", type=int, default=0, metavar="STEPS",
+                   help="PPO: the first STEPS steps train only the critic (actor frozen), "
+                        "e.g. after --bc-episodes or --init-from")
     p.add_argument("--central-critic", action="store_true",
                    help="multi-robot PPO: the critic also sees the global state()")
     p.add_argument("--init-from", default=None, metavar="WEIGHTS",

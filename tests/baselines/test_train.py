@@ -115,3 +115,33 @@ def test_hyperparameter_overrides_are_checked_and_saved(tmp_path) -> None:
     assert ppo["learning_rate"] == 3e-4  # the other defaults stay
     with pytest.raises(SystemExit, match="unknown key"):
         main(["train", "navigation", "--ppo", "lr=1", "--out", str(out)])
+
+
+def test_critic_warmup_keeps_the_actor_and_trains_the_critic(tmp_path) -> None:
+    """Rollouts of 512 steps (2 envs x 256); checkpoints every 512 steps are written at the
+    end of each rollout, before its update: 512 = the initial model, 1024 = after one
+    warm-up update, and the final 1536 is after the first normal update."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from baselines.train import TrainConfig
+
+    with pytest.raises(ValueError, match="critic_warmup"):
+        TrainConfig(task="navigation", algo="sac", critic_warmup=10)
+    out = tmp_path / "warm"
+    assert main(["train", "navigation", "--timesteps", "1536", "--critic-warmup", "1024",
+                 "--checkpoint-every", "512", "--out", str(out), *FAST]) == 0
+
+    def parts(steps: int) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        p = PPO.load(out / "checkpoints" / f"model_{steps}_steps.zip", device="cpu").policy
+        actor = [*p.mlp_extractor.policy_net.parameters(), *p.action_net.parameters(), p.log_std]
+        critic = [*p.mlp_extractor.value_net.parameters(), *p.value_net.parameters()]
+        return [t.detach().clone() for t in actor], [t.detach().clone() for t in critic]
+
+    a0, c0 = parts(512)
+    a1, c1 = parts(1024)
+    a2, _ = parts(1536)
+    assert all(torch.equal(x, y) for x, y in zip(a0, a1, strict=True))  # actor frozen
+    assert not all(torch.equal(x, y) for x, y in zip(c0, c1, strict=True))  # critic learnt
+    assert not all(torch.equal(x, y) for x, y in zip(a1, a2, strict=True))  # then the actor
+    assert json.loads((out / "config.json").read_text())["critic_warmup"] == 1024
