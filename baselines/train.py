@@ -351,10 +351,11 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         with frozen_actor(model):
             model.learn(warm, callback=_callbacks(cfg, run, cfg.timesteps, start),
                         reset_num_timesteps=fresh, tb_log_name=cfg.algo)
-        fresh, start = False, int(model.num_timesteps)
-        remaining = max(0, cfg.timesteps - start)
+        fresh = False
+        remaining = max(0, cfg.timesteps - int(model.num_timesteps))
     if remaining:
-        model.learn(remaining, callback=_callbacks(cfg, run, cfg.timesteps, start),
+        model.learn(remaining, callback=_callbacks(cfg, run, cfg.timesteps,
+                                                   int(model.num_timesteps)),
                     reset_num_timesteps=fresh, tb_log_name=cfg.algo)
     wall = time.perf_counter() - t0 + pretrain
     save_checkpoint(model, run)

@@ -145,3 +145,5 @@ def test_critic_warmup_keeps_the_actor_and_trains_the_critic(tmp_path) -> None:
     assert not all(torch.equal(x, y) for x, y in zip(c0, c1, strict=True))  # critic learnt
     assert not all(torch.equal(x, y) for x, y in zip(a1, a2, strict=True))  # then the actor
     assert json.loads((out / "config.json").read_text())["critic_warmup"] == 1024
+    (leg,) = json.loads((out / "policy.json").read_text())["history"]  # one fresh leg
+    assert leg["from_timesteps"] == 0 and leg["to_timesteps"] == 1536
