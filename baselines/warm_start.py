@@ -102,4 +102,8 @@ def warm_start(model: Any, vec_normalize: Any, weights: str | Path,
     return {"weights": str(src.path), "command": src.manifest.get("command"),
             "timesteps": src.manifest.get("timesteps"),
             "success_rate": src.manifest.get("success_rate"),
+            # the source's own cost and recipe: the pipeline's wall time is both runs'
+            "wall_time_total_s": src.manifest.get("wall_time_total_s",
+                                                  src.manifest.get("wall_time_s")),
+            "behaviour_cloning": src.manifest.get("behaviour_cloning"),
             "copied_inputs": int(len(tgt_cols)), "new_slices": new}

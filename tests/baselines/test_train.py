@@ -99,6 +99,11 @@ def test_central_critic_and_warm_start_from_the_cli(tmp_path) -> None:
     manifest = json.loads((out / "policy.json").read_text())
     assert manifest["config"]["central_critic"] is True
     assert manifest["init_from"]["new_slices"] == ["neighbors"]
+    from agents.policies.learned import shipped_weights
+
+    source = json.loads(shipped_weights("navigation-1").with_suffix(".json").read_text())
+    # the source run's cost comes along: the pipeline's wall time is both runs'
+    assert manifest["init_from"]["wall_time_total_s"] == source["wall_time_total_s"] > 0
     env = registry.parallel_env("navigation", **manifest["config"]["env_config"])
     # the exported actor reads the robot's own observation only
     assert LearnedPolicy(out / "policy.safetensors").observation_dim == \
