@@ -64,6 +64,9 @@ class TrainConfig:
         critic_warmup: The first this many PPO steps update only the critic (the actor
             is frozen: :func:`frozen_actor`), so an imitation or warm-started actor is not
             pushed around by the advantages of a random critic; counted in ``timesteps``.
+        freeze_obs_norm: Keep ``VecNormalize``'s observation statistics as they are when
+            PPO starts (those of the imitation data or of ``init_from``):
+            :mod:`baselines.frozen_norm`.
         dagger_iterations: DAgger rounds after the cloning (each flies ``bc_episodes``
             episodes with the learner, labelled by the scripted policy, and refits).
         init_from: Start the PPO actor from these exported weights (a ``.safetensors``
@@ -95,6 +98,7 @@ class TrainConfig:
     bc_variant: str = ""
     bc_weighting: str = "uniform"
     critic_warmup: int = 0
+    freeze_obs_norm: bool = False
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -133,6 +137,9 @@ class TrainConfig:
         if self.bc_weighting not in WEIGHTINGS:
             raise ValueError(f"TrainConfig.bc_weighting must be one of {WEIGHTINGS}, "
                              f"got {self.bc_weighting!r}")
+        if self.freeze_obs_norm and not (self.bc_episodes or self.init_from):
+            raise ValueError("TrainConfig.freeze_obs_norm needs bc_episodes or init_from (the "
+                             "statistics to keep)")
         if self.critic_warmup < 0 or (self.critic_warmup and self.algo != "ppo"):
             raise ValueError(f"TrainConfig.critic_warmup must be >= 0 and needs algo='ppo', "
                              f"got {self.critic_warmup} with {self.algo!r}")
@@ -343,6 +350,10 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
             bc["wall_time_s"] = pretrain
             (run / "behaviour_cloning.json").write_text(json.dumps(bc, indent=2))
             save_checkpoint(model, run)  # model_0_steps: the imitation alone
+    if cfg.freeze_obs_norm:
+        from baselines.frozen_norm import freeze_observation_statistics
+
+        freeze_observation_statistics(venv)
     remaining = max(0, cfg.timesteps - start)
     t0 = time.perf_counter()
     fresh = latest is None
@@ -458,7 +469,7 @@ def run(args: argparse.Namespace) -> int:
                       bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
                       dagger_iterations=args.dagger_iterations, bc_variant=args.bc_variant,
                       bc_weighting=args.bc_weighting, critic_warmup=args.critic_warmup,
-                      **extra)
+                      freeze_obs_norm=args.freeze_obs_norm, **extra)
     if cfg.backend == "rllib":
         from baselines.train_rllib import train_rllib
 
@@ -511,6 +522,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--critic-warmup", type=int, default=0, metavar="STEPS",
                    help="PPO: the first STEPS steps train only the critic (actor frozen), "
                         "e.g. after --bc-episodes or --init-from")
+    p.add_argument("--freeze-obs-norm", action="store_true",
+                   help="keep the observation statistics of the imitation / --init-from "
+                        "source while PPO trains")
     p.add_argument("--central-critic", action="store_true",
                    help="multi-robot PPO: the critic also sees the global state()")
     p.add_argument("--init-from", default=None, metavar="WEIGHTS",

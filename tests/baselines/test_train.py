@@ -152,3 +152,30 @@ def test_critic_warmup_keeps_the_actor_and_trains_the_critic(tmp_path) -> None:
     assert json.loads((out / "config.json").read_text())["critic_warmup"] == 1024
     (leg,) = json.loads((out / "policy.json").read_text())["history"]  # one fresh leg
     assert leg["from_timesteps"] == 0 and leg["to_timesteps"] == 1536
+
+
+def test_freeze_obs_norm_keeps_the_imitation_statistics(tmp_path) -> None:
+    """After behaviour cloning, PPO's VecNormalize keeps the demonstrations' observation
+    statistics with --freeze-obs-norm (reward statistics still update); without it they
+    drift."""
+    import pickle
+
+    from baselines.train import TrainConfig
+
+    with pytest.raises(ValueError, match="freeze_obs_norm"):
+        TrainConfig(task="navigation", freeze_obs_norm=True)
+
+    def stats(out, steps: int) -> tuple[np.ndarray, float]:
+        with open(out / "checkpoints" / f"vecnormalize_{steps}_steps.pkl", "rb") as fh:
+            vn = pickle.load(fh)
+        return vn.obs_rms.mean.copy(), float(vn.ret_rms.count)
+
+    means = {}
+    for flag in ([], ["--freeze-obs-norm"]):
+        out = tmp_path / ("frozen" if flag else "drift")
+        assert main(["train", "navigation", "--timesteps", "1024", "--bc-episodes", "1",
+                     "--bc-epochs", "1", "--out", str(out), *flag, *FAST]) == 0
+        (m0, r0), (m1, r1) = stats(out, 0), stats(out, 1024)
+        assert r1 > r0  # the reward statistics learn in both cases
+        means[bool(flag)] = np.abs(m1 - m0).max()
+    assert means[True] == 0.0 < means[False]
