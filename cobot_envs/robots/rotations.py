@@ -67,24 +67,6 @@ def quat_multiply(a: np.ndarray | tuple[float, ...], b: np.ndarray | tuple[float
     ])
 
 
-# quat_multiply's four products per component as (a index, b index, sign), in its order:
-# component = ((t1 + s2 t2) + s3 t3) + s4 t4 with t = a_i b_j
-_MUL_TERMS = (((_W, _X, 1.0), (_X, _W, 1.0), (_Y, _Z, 1.0), (_Z, _Y, -1.0)),
-              ((_W, _Y, 1.0), (_X, _Z, -1.0), (_Y, _W, 1.0), (_Z, _X, 1.0)),
-              ((_W, _Z, 1.0), (_X, _Y, 1.0), (_Y, _X, -1.0), (_Z, _W, 1.0)),
-              ((_W, _W, 1.0), (_X, _X, -1.0), (_Y, _Y, -1.0), (_Z, _Z, -1.0)))
-_MUL_INDEX = [np.array([c[k][0] * 4 + c[k][1] for c in _MUL_TERMS]) for k in range(4)]
-_MUL_SIGN = [np.array([c[k][2] for c in _MUL_TERMS]) for k in range(4)]
-
-
-def quat_multiply_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """:func:`quat_multiply` of each row of (n, 4) arrays: the same products summed in
-    the same order (row by row bitwise equal)."""
-    outer = (a[:, :, None] * b[:, None, :]).reshape(a.shape[0], 16)
-    t = [np.take(outer, idx, axis=1) for idx in _MUL_INDEX]
-    return ((t[0] + _MUL_SIGN[1] * t[1]) + _MUL_SIGN[2] * t[2]) + _MUL_SIGN[3] * t[3]
-
-
 def quat_conjugate(q: np.ndarray | tuple[float, ...]) -> np.ndarray:
     """Inverse of a unit quaternion."""
     x, y, z, w = q

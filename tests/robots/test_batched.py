@@ -7,8 +7,6 @@ from scipy.spatial.transform import Rotation
 from cobot_envs.robots.allocation import allocate, allocate_many
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import (
-    quat_multiply,
-    quat_multiply_rows,
     quat_to_matrices,
     quat_to_matrix,
     rotation_from_matrix,
@@ -45,12 +43,10 @@ def test_quaternion_rows_equal_the_scalar_helpers(seed: int) -> None:
     q = rng.normal(size=(12, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     q[0] = (0.0, -0.0, 0.0, 1.0)  # signed zeros
-    b = np.roll(q, 1, axis=0)
-    mats, prods = quat_to_matrices(q), quat_multiply_rows(q, b)
+    mats = quat_to_matrices(q)
     assert mats.flags.c_contiguous and mats.shape == (12, 3, 3)
     for i in range(len(q)):
         assert _same(mats[i], quat_to_matrix(q[i]))
-        assert _same(prods[i], quat_multiply(q[i], b[i]))
 
 
 @pytest.mark.parametrize("seed", RNG_SEEDS)
