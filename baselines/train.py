@@ -310,6 +310,10 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     t_start = time.perf_counter()  # wall time counts the imitation phase too
     pretrain = 0.0
     run = cfg.run_dir
+    stale = [n for n in ("checkpoints", "progress.csv", "history.json") if (run / n).exists()]
+    if stale and not resume:
+        raise FileExistsError(f"run directory {run} already holds another run ({', '.join(stale)}):"
+                              f" pass --resume to continue it, or choose a new --out")
     run.mkdir(parents=True, exist_ok=True)
     (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
     venv = make_vec_env(cfg)
@@ -477,6 +481,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         try:
             manifest = train_sb3(cfg, resume=args.resume, argv=getattr(args, "argv", None))
+        except FileExistsError as exc:
+            raise SystemExit(f"cobot train: {exc}") from None
         except ImportError as exc:
             raise SystemExit(f"cobot train needs the 'train' extra ({exc.name} is missing): "
                              "pip install torch==2.13.0 && pip install -e '.[train]'") from None

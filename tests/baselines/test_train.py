@@ -67,6 +67,9 @@ def test_resume_continues_from_checkpoint(tmp_path) -> None:
     args = ["train", "navigation", "--out", str(out), "--checkpoint-every", "512", *FAST]
     assert main([*args, "--timesteps", "1024"]) == 0
     first = (out / "progress.csv").read_text().count("\n")
+    # a fresh run into the same directory would mix two runs' checkpoints and history
+    with pytest.raises(SystemExit, match="already holds another run.*--resume"):
+        main([*args, "--timesteps", "2048"])
     assert main([*args, "--timesteps", "2048", "--resume"]) == 0
     manifest = json.loads((out / "policy.json").read_text())
     assert manifest["resumed_from"] == 1024
