@@ -70,7 +70,7 @@ def body_frames(raw: np.ndarray, arm: np.ndarray, turn: np.ndarray, moved: np.nd
 
     Args:
         raw: (n, 13) rows ``[p (3), q (4, x y z w), v (3), w (3, world)]`` of the
-            inertial (CoM) frame as pybullet reports them.
+            inertial (CoM) frame as pybullet reports them (``q`` is renormalised).
         arm, turn: (n, 3) / (n, 4) the body frame in the inertial frame (``frame_inverse``),
             used where ``moved[i]``.
         moved: (n,) bool, the body frame differs from the inertial frame.
@@ -296,8 +296,10 @@ def state_extent(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray) -> np.ndarr
     for i in range(vel.shape[0]):
         for a in range(3):
             x, y = abs(vel[i, a]), abs(rate[i, a])
-            v = x if (x > v or x != x or v != v) and v == v else v
-            w = y if (y > w or y != y or w != w) and w == w else w
+            if v == v and (x != x or x > v):  # a NaN, once met, is kept
+                v = x
+            if w == w and (y != y or y > w):
+                w = y
     out[0], out[1] = v, w
     for a in range(3):
         out[2 + a] = np.inf
