@@ -358,20 +358,19 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         from baselines.frozen_norm import freeze_observation_statistics
 
         freeze_observation_statistics(venv)
-    remaining = max(0, cfg.timesteps - start)
     t0 = time.perf_counter()
     fresh = latest is None
-    warm = max(0, min(cfg.critic_warmup, cfg.timesteps) - start)
-    if warm:  # the critic learns the imitation's values first; the actor stays as it is
-        with frozen_actor(model):
-            model.learn(warm, callback=_callbacks(cfg, run, cfg.timesteps, start),
+    # the critic warm-up (actor frozen: the critic learns the imitation's values first),
+    # then PPO proper; a resumed run skips what it has done already
+    for end, phase in ((min(cfg.critic_warmup, cfg.timesteps), frozen_actor),
+                       (cfg.timesteps, None)):
+        done = int(model.num_timesteps)
+        if end <= done:
+            continue
+        with phase(model) if phase else contextlib.nullcontext():
+            model.learn(end - done, callback=_callbacks(cfg, run, cfg.timesteps, done),
                         reset_num_timesteps=fresh, tb_log_name=cfg.algo)
         fresh = False
-        remaining = max(0, cfg.timesteps - int(model.num_timesteps))
-    if remaining:
-        model.learn(remaining, callback=_callbacks(cfg, run, cfg.timesteps,
-                                                   int(model.num_timesteps)),
-                    reset_num_timesteps=fresh, tb_log_name=cfg.algo)
     wall = time.perf_counter() - t0 + pretrain
     save_checkpoint(model, run)
     manifest: dict[str, Any] = {

@@ -43,16 +43,6 @@ def _quat_matrix_into(q: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def quat_matrices(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (n, 3, 3) of unit quaternions (n, 4), x y z w."""
-    n = q.shape[0]
-    out = np.empty((n, 3, 3))
-    for i in range(n):
-        _quat_matrix_into(q[i], out[i])
-    return out
-
-
-@njit(cache=True)
 def _hamilton(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """``out = a * b`` (Hamilton product, x y z w)."""
     ax, ay, az, aw = a[0], a[1], a[2], a[3]

@@ -21,7 +21,6 @@ def _quats(rng: np.random.Generator, n: int) -> np.ndarray:
 def test_quaternion_kernels_match_scipy(seed: int) -> None:
     rng = np.random.default_rng(seed)
     q, g = _quats(rng, 9), _quats(rng, 9)
-    np.testing.assert_allclose(K.quat_matrices(q), Rotation.from_quat(q).as_matrix(), atol=1e-14)
     want = (Rotation.from_quat(q).inv() * Rotation.from_quat(g)).as_rotvec()
     np.testing.assert_allclose(K.rotvecs_between(q, g), want, atol=1e-12)
     one = K.rotvecs_between(q, g[:1])  # one goal for every row
