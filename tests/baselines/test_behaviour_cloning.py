@@ -99,4 +99,5 @@ def test_precision_weighted_fit_is_closer_on_small_actions() -> None:
         x = venv.normalize_obs(obs)
         mine, _ = model.predict(x, deterministic=True)
         errors[weighting] = float(np.mean((np.clip(mine, -1, 1)[small] - act[small]) ** 2))
+    print(f"MSE on small actions: {errors}")  # the README's figure (pytest -s)
     assert errors["precision"] < errors["uniform"]
