@@ -162,6 +162,22 @@ def wall_nearest(points: np.ndarray, center: np.ndarray, half: np.ndarray, lo: n
 
 
 @njit(cache=True)
+def _rotvec_into(q: np.ndarray, g: np.ndarray, conj: np.ndarray, e: np.ndarray,
+                 out: np.ndarray) -> None:
+    """Rotation vector (body frame of ``q``) taking ``q`` to ``g`` into ``out`` (3);
+    ``conj``, ``e``: scratch (4)."""
+    conj[0], conj[1], conj[2], conj[3] = -q[0], -q[1], -q[2], q[3]
+    _hamilton(conj, g, e)
+    if e[3] < 0.0:
+        for k in range(4):
+            e[k] = -e[k]
+    s = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    f = 2.0 * math.atan2(s, e[3]) / s if s > _EPS else 2.0
+    for k in range(3):
+        out[k] = e[k] * f
+
+
+@njit(cache=True)
 def rotvecs_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     """Rotation vectors (n, 3, body frame of ``q``) taking attitudes ``q`` to ``q_goal``
     (shortest way; rows of (n, 4) x y z w; ``q_goal`` may be one row for all)."""
@@ -171,16 +187,21 @@ def rotvecs_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     e = np.empty(4)
     for i in range(n):
         g = q_goal[i] if q_goal.shape[0] == n else q_goal[0]
-        conj[0], conj[1], conj[2], conj[3] = -q[i, 0], -q[i, 1], -q[i, 2], q[i, 3]
-        _hamilton(conj, g, e)
-        if e[3] < 0.0:
-            for k in range(4):
-                e[k] = -e[k]
-        s = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-        f = 2.0 * math.atan2(s, e[3]) / s if s > _EPS else 2.0
-        for k in range(3):
-            out[i, k] = e[k] * f
+        _rotvec_into(q[i], g, conj, e, out[i])
     return out
+
+
+@njit(cache=True)
+def _neighbours_into(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: int, i: int,
+                     out: np.ndarray) -> None:
+    """Robot ``i``'s block of :func:`nearest_neighbours` into ``out`` (7 k, zeroed)."""
+    order = np.argsort(dist[i], kind="mergesort")  # stable; self (inf) sorts last
+    for s in range(min(k, dist.shape[0] - 1)):
+        j = order[s]
+        for a in range(3):
+            out[7 * s + a] = rel[i, j, a]
+            out[7 * s + 3 + a] = vel[j, a] - vel[i, a]
+        out[7 * s + 6] = 1.0
 
 
 @njit(cache=True)
@@ -189,16 +210,58 @@ def nearest_neighbours(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: in
     ``[rel position (3), rel velocity (3), 1]`` each, zero-padded; shape (n, 7 k)."""
     n = dist.shape[0]
     out = np.zeros((n, 7 * k))
-    m = min(k, n - 1)
     for i in range(n):
-        order = np.argsort(dist[i], kind="mergesort")  # stable; self (inf) sorts last
-        for s in range(m):
-            j = order[s]
-            for a in range(3):
-                out[i, 7 * s + a] = rel[i, j, a]
-                out[i, 7 * s + 3 + a] = vel[j, a] - vel[i, a]
-            out[i, 7 * s + 6] = 1.0
+        _neighbours_into(rel, dist, vel, k, i, out[i])
     return out
+
+
+@njit(cache=True)
+def own_state_rows(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.ndarray,
+                   wall_vec: np.ndarray, wall_dist: np.ndarray, out: np.ndarray) -> None:
+    """The 19 own-state entries of each robot into ``out[:, :19]``: position, velocity,
+    the first two columns of R, body rates, vector and distance to the nearest wall."""
+    for i in range(pos.shape[0]):
+        for a in range(3):
+            out[i, a] = pos[i, a]
+            out[i, 3 + a] = vel[i, a]
+            out[i, 6 + a] = rot[i, a, 0]
+            out[i, 9 + a] = rot[i, a, 1]
+            out[i, 12 + a] = rate[i, a]
+            out[i, 15 + a] = wall_vec[i, a]
+        out[i, 18] = wall_dist[i]
+
+
+@njit(cache=True)
+def _allocate_row(inv: np.ndarray, w: np.ndarray, u: np.ndarray, um: np.ndarray,
+                  uf: np.ndarray) -> tuple[float, float, bool]:
+    """One row of :func:`allocate_rows` into ``u`` (``um``, ``uf``: scratch); returns the
+    force scale, torque scale and whether it saturated."""
+    peak = 0.0
+    for r in range(6):
+        f = inv[r, 0] * w[0] + inv[r, 1] * w[1] + inv[r, 2] * w[2]
+        t = inv[r, 3] * w[3] + inv[r, 4] * w[4] + inv[r, 5] * w[5]
+        uf[r], um[r] = f, t
+        u[r] = f + t
+        peak = max(peak, abs(f + t))
+    if peak <= 1.0:
+        return 1.0, 1.0, False
+    peak_m = 0.0
+    for r in range(6):
+        peak_m = max(peak_m, abs(um[r]))
+    if peak_m > 1.0:
+        for r in range(6):
+            u[r] = um[r] / peak_m
+        return 0.0, 1.0 / peak_m, True
+    a = 1.0
+    for r in range(6):
+        if uf[r] > _EPS:
+            a = min(a, (1.0 - um[r]) / uf[r])
+        elif uf[r] < -_EPS:
+            a = min(a, (-1.0 - um[r]) / uf[r])
+    a = max(a, 0.0)
+    for r in range(6):
+        u[r] = min(max(um[r] + a * uf[r], -1.0), 1.0)
+    return a, 1.0, True
 
 
 @njit(cache=True)
@@ -219,35 +282,40 @@ def allocate_rows(inv: np.ndarray, wrenches: np.ndarray
     um = np.empty(6)
     uf = np.empty(6)
     for i in range(n):
-        peak = 0.0
-        for r in range(6):
-            f = inv[r, 0] * wrenches[i, 0] + inv[r, 1] * wrenches[i, 1] + inv[r, 2] * wrenches[i, 2]
-            t = inv[r, 3] * wrenches[i, 3] + inv[r, 4] * wrenches[i, 4] + inv[r, 5] * wrenches[i, 5]
-            uf[r], um[r] = f, t
-            u[i, r] = f + t
-            peak = max(peak, abs(f + t))
-        if peak <= 1.0:
-            continue
-        saturated[i] = True
-        peak_m = 0.0
-        for r in range(6):
-            peak_m = max(peak_m, abs(um[r]))
-        if peak_m > 1.0:
-            for r in range(6):
-                u[i, r] = um[r] / peak_m
-            alpha[i], beta[i] = 0.0, 1.0 / peak_m
-            continue
-        a = 1.0
-        for r in range(6):
-            if uf[r] > _EPS:
-                a = min(a, (1.0 - um[r]) / uf[r])
-            elif uf[r] < -_EPS:
-                a = min(a, (-1.0 - um[r]) / uf[r])
-        a = max(a, 0.0)
-        alpha[i] = a
-        for r in range(6):
-            u[i, r] = min(max(um[r] + a * uf[r], -1.0), 1.0)
+        alpha[i], beta[i], saturated[i] = _allocate_row(inv, wrenches[i], u[i], um, uf)
     return u, alpha, beta, saturated
+
+
+@njit(cache=True)
+def allocate_commands(inv: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
+    """The ``u`` of :func:`allocate_rows` alone (the environments' hot path)."""
+    n = wrenches.shape[0]
+    u = np.empty((n, 6))
+    um = np.empty(6)
+    uf = np.empty(6)
+    for i in range(n):
+        _allocate_row(inv, wrenches[i], u[i], um, uf)
+    return u
+
+
+@njit(cache=True)
+def _route_into(p: np.ndarray, g: np.ndarray, hatch_x: float, hatch_width: float,
+                hatch_height: float, margin: float, clear_length: float, lateral_tol: float,
+                out: np.ndarray) -> None:
+    """One row of :func:`route_points` into ``out`` (3)."""
+    px, py, pz = p[0], p[1], p[2]
+    through = clear_length + 0.25
+    side = 1.0 if g[0] > hatch_x else -1.0
+    gap = (px - hatch_x) * side  # > 0 on the goal side
+    if gap >= 0.0:
+        if gap < clear_length and abs(py) < hatch_width / 2 and abs(pz) < hatch_height / 2:
+            out[0], out[1], out[2] = hatch_x + side * through, py, pz
+        else:
+            out[0], out[1], out[2] = g[0], g[1], g[2]
+    elif -gap < margin and math.hypot(py, pz) < lateral_tol:
+        out[0], out[1], out[2] = hatch_x + side * through, 0.0, 0.0
+    else:  # to the entry point just inside the margin: it then switches
+        out[0], out[1], out[2] = hatch_x - side * (margin - 0.15), 0.0, 0.0
 
 
 @njit(cache=True)
@@ -259,20 +327,9 @@ def route_points(positions: np.ndarray, goals: np.ndarray, hatch_x: float, hatch
     :func:`cobot_envs.tasks.terms.route_waypoint`, one row per robot)."""
     n = positions.shape[0]
     out = np.empty((n, 3))
-    through = clear_length + 0.25
     for i in range(n):
-        px, py, pz = positions[i, 0], positions[i, 1], positions[i, 2]
-        side = 1.0 if goals[i, 0] > hatch_x else -1.0
-        gap = (px - hatch_x) * side  # > 0 on the goal side
-        if gap >= 0.0:
-            if gap < clear_length and abs(py) < hatch_width / 2 and abs(pz) < hatch_height / 2:
-                out[i, 0], out[i, 1], out[i, 2] = hatch_x + side * through, py, pz
-            else:
-                out[i, 0], out[i, 1], out[i, 2] = goals[i, 0], goals[i, 1], goals[i, 2]
-        elif -gap < margin and math.hypot(py, pz) < lateral_tol:
-            out[i, 0], out[i, 1], out[i, 2] = hatch_x + side * through, 0.0, 0.0
-        else:  # to the entry point just inside the margin: it then switches
-            out[i, 0], out[i, 1], out[i, 2] = hatch_x - side * (margin - 0.15), 0.0, 0.0
+        _route_into(positions[i], goals[i], hatch_x, hatch_width, hatch_height, margin,
+                    clear_length, lateral_tol, out[i])
     return out
 
 
@@ -323,3 +380,55 @@ def separation_costs(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.nda
         if gap[i] < wall_clearance:
             cost_clear[i] = 1.0
     return sep, gap, cost_sep, cost_clear
+
+
+@njit(cache=True)
+def clip_rows(x: np.ndarray, bound: float, out: np.ndarray) -> int:
+    """``out = clip(x, -1, 1)`` row by row; returns the first row holding a non-finite
+    entry or one with ``|x| > bound`` (``-1`` when there is none; ``out`` is then
+    complete). ``bound = inf`` checks finiteness only."""
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            v = x[i, j]
+            if not (v - v == 0.0) or abs(v) > bound:  # NaN or +-inf, or out of bounds
+                return i
+            out[i, j] = min(max(v, -1.0), 1.0)
+    return -1
+
+
+@njit(cache=True)
+def rotor_wrenches(actuation: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] = A u_i``: body force and torque (eq. 3) of each robot's rotor commands,
+    summed in column order (deterministic on every machine, unlike BLAS)."""
+    for i in range(u.shape[0]):
+        for r in range(6):
+            s = 0.0
+            for j in range(6):
+                s += actuation[r, j] * u[i, j]
+            out[i, r] = s
+
+
+@njit(cache=True)
+def add_rotor_energy(energy: np.ndarray, u: np.ndarray, coeff: float, dt: float) -> None:
+    """``energy_i += coeff * sum_r |u_ir|^1.5 * dt``: the rotor power proxy over ``dt``."""
+    for i in range(u.shape[0]):
+        s = 0.0
+        for r in range(u.shape[1]):
+            s += abs(u[i, r]) ** 1.5
+        energy[i] += coeff * s * dt
+
+
+@njit(cache=True)
+def bounded_float32(x: np.ndarray, bound: float, out: np.ndarray) -> int:
+    """``out = float32(clip(x, -bound, bound))`` with NaN -> 0; returns how many NaN
+    entries were replaced (observations are never handed out non-finite)."""
+    bad = 0
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            v = x[i, j]
+            if v != v:
+                out[i, j] = 0.0
+                bad += 1
+            else:
+                out[i, j] = min(max(v, -bound), bound)
+    return bad

@@ -38,7 +38,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cobot_envs.kernels import state_extent
+from cobot_envs.kernels import add_rotor_energy, bounded_float32, clip_rows, state_extent
 from cobot_envs.robots.allocation import allocate_many
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
@@ -107,6 +107,7 @@ class CobotParallelEnv(ParallelEnv):
         self._world: ZeroGWorld | None = None
         self._viewer: Any = None
         self._trackers: list[Any] = []
+        self._noisy = False  # the world's sensor noise is on (set at reset)
         model = task.model
         self._wrench_scale = np.array([model.force_ball_radius] * 3
                                       + [model.torque_ball_radius] * 3)
@@ -170,6 +171,7 @@ class CobotParallelEnv(ParallelEnv):
         if c.rotor_failure_probability > 0 and task_rng.random() < c.rotor_failure_probability:
             self._failure_plan = (int(task_rng.integers(self.task.n)), int(task_rng.integers(6)),
                                   float(task_rng.uniform(0.0, c.max_seconds)))
+        self._noisy = self._world.config.sensor_noise.any
         if c.action_mode in TRACKED_MODES:
             from agents.control.tracker import PoseTracker  # lazy: only this mode needs it
 
@@ -232,8 +234,10 @@ class CobotParallelEnv(ParallelEnv):
         if isinstance(actions, Mapping) and len(actions) == len(self.agents):
             try:  # fast path: every agent present, all well formed
                 arr = np.array([actions[a] for a in self.possible_agents], dtype=float)
-                if arr.shape == (self.task.n, 6) and np.isfinite(arr).all():
-                    return _clip(arr, -1.0, 1.0)
+                if arr.shape == (self.task.n, 6):
+                    out = np.empty((self.task.n, 6))
+                    if clip_rows(arr, math.inf, out) < 0:  # all finite: clipped to [-1, 1]
+                        return out
             except (KeyError, TypeError, ValueError):
                 pass
         return self._validate_slow(actions)
@@ -273,10 +277,6 @@ class CobotParallelEnv(ParallelEnv):
             return act.copy()
         return allocate_many(self.task.model, act * self._wrench_scale)
 
-    def _power(self, u: np.ndarray) -> np.ndarray:
-        """Rotor power proxy of each robot (W): ``model.rotor_power_proxy`` vectorised."""
-        return self._power_coeff * np.add.reduce(np.abs(u) ** 1.5, axis=-1)  # = np.sum
-
     def _apply_failure(self, u: np.ndarray, time: float) -> np.ndarray:
         plan = self._failure_plan
         if plan is not None and time >= plan[2]:
@@ -293,8 +293,11 @@ class CobotParallelEnv(ParallelEnv):
             u = self._apply_failure(self._commands(act), world.time)
             world.set_rotor_commands_many(ids, u)
             world.step(self.substeps)
-            _merge(merged, world.contacts())
-            energy += self._power(u) * self.control_dt
+            contacts = world.contacts()
+            add_rotor_energy(energy, u, self._power_coeff, self.control_dt)
+            if not contacts:
+                return contacts, energy
+            _merge(merged, contacts)
         else:
             velocity = self.config.action_mode == "velocity"
             refs = None if velocity else self._setpoint_references(act)
@@ -308,7 +311,7 @@ class CobotParallelEnv(ParallelEnv):
                 world.set_rotor_commands_many(ids, u)
                 world.step(hold)
                 _merge(merged, world.contacts())
-                energy += self._power(u) * (dt * hold)
+                add_rotor_energy(energy, u, self._power_coeff, dt * hold)
         contacts = [Contact(k, a, b, v[0], v[1]) for (k, a, b), v in sorted(merged.items())]
         return contacts, energy
 
@@ -359,10 +362,10 @@ class CobotParallelEnv(ParallelEnv):
         pos, quat, rot, vel, rate = world.body_states(ids + load_ids)  # one read per step
         robots = RobotArrays(pos[:n], quat[:n], rot[:n], vel[:n], rate[:n])
         measured = robots
-        if world.config.sensor_noise.any:
+        if self._noisy:
             measured = RobotArrays.stack(self._measure(world, ids, robots))
         loads = [BodyState(*row) for row in zip(pos[n:], quat[n:], vel[n:], rate[n:],
-                                                strict=True)]
+                                                strict=True)] if load_ids else []
         frame = Frame(world.time, robots, measured, loads, contacts, energy, list(ids),
                       list(load_ids))
         return frame, self._blowup_reason(pos, vel, rate)
@@ -394,9 +397,8 @@ class CobotParallelEnv(ParallelEnv):
                 (self.task.n, self.task.layout.size), np.float32)
         else:
             raw = self.task.observe(frame)
-            obs = _clip(raw, -OBS_BOUND, OBS_BOUND).astype(np.float32)
-            if not np.isfinite(obs).all():  # never hand out NaN, whatever a task computed
-                obs = np.nan_to_num(obs, nan=0.0)
+            obs = np.empty(raw.shape, np.float32)
+            bounded_float32(raw, OBS_BOUND, obs)  # never NaN, whatever a task computed
             self._last_obs = obs
         live = [(i, a) for i, a in enumerate(self.possible_agents) if a in self.agents]
         if self.config.camera == "none":
@@ -516,12 +518,6 @@ class CobotParallelEnv(ParallelEnv):
     def unwrapped(self) -> CobotParallelEnv:
         """This environment."""
         return self
-
-
-def _clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """``np.clip(x, lo, hi)`` (the same ``min(max(x, lo), hi)``, NaN kept) without the
-    overhead of its Python-level dispatch, which dominates on the small arrays here."""
-    return np.minimum(np.maximum(x, lo), hi)
 
 
 def _merge(acc: dict[tuple[str, int, int], list[float]], contacts: list[Contact]) -> None:

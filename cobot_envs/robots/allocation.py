@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs.kernels import allocate_rows
+from cobot_envs.kernels import allocate_commands, allocate_rows
 from cobot_envs.robots.cobot import CobotModel
 
 
@@ -73,4 +73,5 @@ def allocate_many(model: CobotModel, wrenches: np.ndarray) -> np.ndarray:
     equals ``allocate(model, wrenches[i]).u`` bitwise. Inputs are trusted (finite,
     shape (n, 6)): this is the environments' hot path.
     """
-    return allocate_rows(model.actuation_inverse, np.ascontiguousarray(wrenches, dtype=float))[0]
+    return allocate_commands(model.actuation_inverse,  # type: ignore[no-any-return]
+                             np.ascontiguousarray(wrenches, dtype=float))

@@ -9,6 +9,7 @@ import numpy as np
 
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.navigation_kernels import navigation_observation, navigation_scores
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -173,61 +174,42 @@ class NavigationTask(Task):
         for p in starts:
             q = terms.random_quaternion(rng, c.max_attitude_angle)
             self.robot_ids.append(world.add_robot(self.model, p, q))
-        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        # last step's goal distance and attitude error (NaN: no step yet)
+        self._prev = np.full((self.n, 2), np.nan)
         self.success_time = -1.0
 
-    def _rotvec(self, r: terms.RobotArrays) -> np.ndarray:
-        return r.cached("goal_rotvec",  # type: ignore[no-any-return]
-                        lambda: terms.rotvec_between(r.quaternion, self.goal_quaternion))
-
-    def _goal(self, r: terms.RobotArrays) -> tuple[np.ndarray, np.ndarray]:
-        """Goal minus position and its norm (cached per frame)."""
-        def compute() -> tuple[np.ndarray, np.ndarray]:
-            rel = self.goal_position - r.position
-            return rel, terms.norms(rel)
-        return r.cached("goal", compute)  # type: ignore[no-any-return]
-
-    def _errors(self, r: terms.RobotArrays) -> tuple[np.ndarray, np.ndarray]:
-        dist = self._goal(r)[1]
-        angle = terms.norms(self._rotvec(r))
-        return dist, angle
-
     def observe(self, frame: Frame) -> np.ndarray:
-        """See the class docstring's Observation Space."""
+        """See the class docstring's Observation Space (one compiled pass:
+        :func:`~cobot_envs.tasks.navigation_kernels.navigation_observation`)."""
         m = frame.measured
         k = min(self.config.k_neighbors, self.n - 1)
-        rel, dist = self._goal(m)
-        way = terms.route_waypoints(m.position, self.goal_position, self.station) - m.position
-        left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
-        return np.concatenate([
-            terms.own_state(m, self.walls), rel,
-            self._rotvec(m), way, m.speeds()[:, None], dist[:, None],
-            terms.neighbours(m, k), left], axis=1)
+        wall_vec, wall_dist = m.walls(self.walls)
+        dist = m.distances()
+        h = self.station.config
+        return navigation_observation(  # type: ignore[no-any-return]
+            m.position, m.quaternion, m.rotation, m.velocity, m.angular_velocity, wall_vec,
+            wall_dist, m.cache["rel"], dist, self.goal_position, self.goal_quaternion,
+            h.hatch_x, h.hatch_width, h.hatch_height, k,
+            max(0.0, 1.0 - frame.time / self.config.max_seconds))
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
-        """Progress rewards, safety penalties, team success."""
+        """Progress rewards, safety penalties, team success (the Rewards section; one
+        compiled pass: :func:`~cobot_envs.tasks.navigation_kernels.navigation_scores`)."""
         c = self.config
         r = frame.robots
         costs = self.safety_costs(frame)
-        dist, angle = self._errors(r)
-        if self._prev is None:
-            self._prev = (dist, angle)
-        speed = r.speeds()
-        at_goal = (dist < c.goal_tolerance) & (angle < c.attitude_tolerance) & \
-            (speed < c.speed_tolerance)
-        success = bool(at_goal.all())
-        sep = r.nearest_distance()
-        clear = r.walls(self.walls)[1]
-        rewards = (terms.progress(self._prev[0], dist)
-                   + c.attitude_weight * terms.progress(self._prev[1], angle)
-                   - c.energy_weight * frame.energy
-                   - c.collision_penalty * costs["cost_collision"]
-                   - c.separation_weight * terms.smooth_hinge(sep, c.safe_separation)
-                   - 0.1 * terms.smooth_hinge(clear - self.model.radius, 2 * c.wall_clearance))
+        scores = navigation_scores(
+            r.position, r.quaternion, r.velocity, r.walls(self.walls)[1], r.distances(),
+            self.goal_position, self.goal_quaternion, self._prev, frame.energy,
+            costs["cost_collision"], self.model.radius, c.goal_tolerance, c.attitude_tolerance,
+            c.speed_tolerance, c.attitude_weight, c.energy_weight, c.collision_penalty,
+            c.separation_weight, c.safe_separation, c.wall_clearance)
+        rewards, dist, angle, at_goal = scores.T
+        self._prev = scores[:, 1:3].copy()
+        success = bool(at_goal.min() > 0.5)
         if success:
             rewards = rewards + c.success_bonus
             self.success_time = frame.time
-        self._prev = (dist, angle)
         failure = None
         if c.terminate_on_collision and self.safety.robot_collisions > 0:
             failure = "collision"

@@ -17,6 +17,7 @@ import numpy as np
 
 from cobot_envs.kernels import (
     nearest_neighbours,
+    own_state_rows,
     pair_geometry,
     rotvecs_between,
     route_points,
@@ -149,9 +150,9 @@ class RobotArrays:
 def own_state(r: RobotArrays, walls: WallGeometry) -> np.ndarray:
     """The :data:`OWN_STATE_BLOCKS` of every robot, shape (n, 19)."""
     vec, dist = r.walls(walls)
-    att = r.rotation[:, :, :2].transpose(0, 2, 1).reshape(r.n, 6)
-    return np.concatenate([r.position, r.velocity, att, r.angular_velocity, vec,
-                           dist[:, None]], axis=1)
+    out = np.empty((r.n, 19))
+    own_state_rows(r.position, r.velocity, r.rotation, r.angular_velocity, vec, dist, out)
+    return out
 
 
 # ============================================================================ geometry
@@ -380,6 +381,7 @@ class SafetyMonitor:
     _touching: set[tuple[int, int]] = field(default_factory=set)
 
     def __post_init__(self) -> None:
+        self._contact_summary = self._contact_metrics()
         self.agent_collisions = np.zeros(self.n, dtype=int)
         self.energy = np.zeros(self.n)
         self.exempt = np.zeros((self.n, self.n), dtype=bool)
@@ -428,6 +430,8 @@ class SafetyMonitor:
                         collision[i] = 1.0
                         self.agent_collisions[i] += 1
         self._touching = touching
+        if contacts:
+            self._contact_summary = self._contact_metrics()
         return {"cost_collision": collision, "cost_separation": cost_sep,
                 "cost_clearance": cost_clear}
 
@@ -438,12 +442,17 @@ class SafetyMonitor:
 
     def summary(self) -> dict[str, float]:
         """Episode metrics (JSON-ready floats)."""
-        c = self.collisions
         out = {"min_separation": _finite(self.min_separation),
                "min_wall_gap": _finite(self.min_wall_gap),
-               "collisions": float(sum(c.get(k, 0) for k in _COLLISION_SUM)),
-               "robot_collisions": float(c.get("robot-robot", 0) + c.get("robot-wall", 0)),
                "energy": float(self.energy.sum())}
+        out.update(self._contact_summary)
+        return out
+
+    def _contact_metrics(self) -> dict[str, float]:
+        """The contact part of :meth:`summary` (recomputed only when contacts change it)."""
+        c = self.collisions
+        out = {"collisions": float(sum(c.get(k, 0) for k in _COLLISION_SUM)),
+               "robot_collisions": float(c.get("robot-robot", 0) + c.get("robot-wall", 0))}
         impulse, peak = self.impulse, self.peak_impulse
         for kind, impulse_key, peak_key in _IMPULSE_KEYS:
             out[impulse_key] = float(impulse.get(kind, 0.0))

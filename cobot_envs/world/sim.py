@@ -45,7 +45,7 @@ import numpy as np
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
-from cobot_envs.kernels import body_frames
+from cobot_envs.kernels import body_frames, clip_rows, rotor_wrenches
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import (
@@ -172,6 +172,8 @@ class ZeroGWorld:
         self._bodies: dict[int, _Body] = {}
         # (wids, kind) -> bodies and stacked frame offsets of body_states (cleared on changes)
         self._read_plans: dict[tuple[tuple[int, ...], str | None], Any] = {}
+        # robot ids -> bodies and whether their wrenches batch (set_rotor_commands_many)
+        self._command_plans: dict[tuple[int, ...], Any] = {}
         self._robots: list[_Body] = []  # the robot bodies, in creation order
         self._by_uid: dict[int, int] = {}
         self._constraints: dict[int, tuple[int, int]] = {}
@@ -234,6 +236,7 @@ class ZeroGWorld:
         self._client = None
         self._bodies.clear()
         self._read_plans.clear()
+        self._command_plans.clear()
         self._robots.clear()
         self._by_uid.clear()
         self._constraints.clear()
@@ -273,6 +276,7 @@ class ZeroGWorld:
         self._next_id += 1
         self._bodies[wid] = body
         self._read_plans.clear()
+        self._command_plans.clear()
         self._by_uid[body.uid] = wid
         if body.kind == "robot":
             self._robots.append(body)
@@ -477,18 +481,35 @@ class ZeroGWorld:
 
     def set_rotor_commands_many(self, wids: Sequence[int], u: Any) -> None:
         """:meth:`set_rotor_commands` of several robots: row ``i`` of ``u`` (n, 6) on robot
-        ``wids[i]`` (one validation for the whole array; errors name the robot)."""
-        bodies = [self._get(w, "robot") for w in wids]
+        ``wids[i]`` (one compiled validation for the whole array; errors name the robot).
+        Robots whose wrench is steady get it computed here, all in one kernel call."""
+        key = tuple(wids)
+        plan = self._command_plans.get(key)
+        if plan is None:
+            bodies = [self._get(w, "robot") for w in wids]
+            models = {id(b.model) for b in bodies}
+            batch = len(models) == 1 and all(b.steady and b.inertial_rot_t is None
+                                             for b in bodies)
+            plan = self._command_plans[key] = (bodies, batch)
+        bodies, batch = plan
         arr = np.asarray(u, dtype=float)
-        # not (max <= bound) also catches NaN; the per-robot checks then say what is wrong
-        if arr.shape != (len(bodies), 6) or not np.abs(arr).max(initial=0.0) <= 1.0 + 1e-9:
-            if arr.ndim != 2 or arr.shape[0] != len(bodies):
-                raise ValueError(f"rotor commands of robots {list(wids)} must have shape "
-                                 f"({len(bodies)}, 6), got {arr.shape}")
-            for wid, row in zip(wids, arr, strict=True):  # raises naming the first bad robot
-                self.set_rotor_commands(wid, row)
-        for body, row in zip(bodies, np.minimum(np.maximum(arr, -1.0), 1.0), strict=True):
-            self._hold(body, row)  # (np.clip's arithmetic without its dispatch overhead)
+        if arr.shape != (len(bodies), 6):
+            raise ValueError(f"rotor commands of robots {list(wids)} must have shape "
+                             f"({len(bodies)}, 6), got {arr.shape}")
+        clipped = np.empty((len(bodies), 6))
+        bad = clip_rows(arr, 1.0 + 1e-9, clipped)
+        if bad >= 0:  # raises naming the robot and saying what is wrong
+            self.set_rotor_commands(wids[bad], arr[bad])
+        if not batch:
+            for body, row in zip(bodies, clipped, strict=True):
+                self._hold(body, row)
+            return
+        wrench = np.empty((len(bodies), 6))
+        rotor_wrenches(bodies[0].model.actuation_matrix, clipped, wrench)  # type: ignore[union-attr]
+        for body, row, w in zip(bodies, clipped, wrench.tolist(), strict=True):
+            body.u_cmd = body.u_act = row  # steady: no lag, no actuator noise
+            body.wrench = None
+            body.local = (w[:3], w[3:])
 
     @staticmethod
     def _hold(body: _Body, u: np.ndarray) -> None:
@@ -539,13 +560,16 @@ class ZeroGWorld:
             held = all(b.steady for b in robots)
             plan = self._body_wrenches(robots) if held else []
             force, torque, link = pb.applyExternalForce, pb.applyExternalTorque, pb.LINK_FRAME
+            simulate, contact_points = pb.stepSimulation, pb.getContactPoints
             for _ in range(n_substeps):
                 for uid, f, t in (plan if held else self._body_wrenches(robots)):
                     force(uid, -1, f, _ORIGIN, link, physicsClientId=cid)
                     torque(uid, -1, t, link, physicsClientId=cid)
-                pb.stepSimulation(physicsClientId=cid)
-                self.steps += 1
-                self._accumulate_contacts(cid)
+                simulate(physicsClientId=cid)
+                points = contact_points(physicsClientId=cid)
+                if points:
+                    self._fold_contacts(points)
+            self.steps += n_substeps
         if track:
             for body, v in zip(robots, v0):
                 v1 = pb.getBaseVelocity(body.uid, physicsClientId=cid)[0]
@@ -580,7 +604,9 @@ class ZeroGWorld:
         assert model is not None
         if body.wrench is not None and body.steady:
             return body.wrench
-        wrench = (model.actuation_matrix @ self._effective_u(body)).reshape(2, 3).T
+        row = np.empty((1, 6))
+        rotor_wrenches(model.actuation_matrix, self._effective_u(body)[None, :], row)
+        wrench = row.reshape(2, 3).T
         body.wrench = wrench
         return wrench
 
@@ -643,16 +669,25 @@ class ZeroGWorld:
     def _accumulate_contacts(self, cid: int) -> set[int]:
         """Accumulate this substep's contacts; returns the pybullet uids in contact."""
         points = pb.getContactPoints(physicsClientId=cid)
+        self._fold_contacts(points)
         touching: set[int] = set()
         for pt in points:
             touching.add(pt[1])
             touching.add(pt[2])
-            a, b, force = self._by_uid.get(pt[1], -1), self._by_uid.get(pt[2], -1), pt[9]
-            key = (a, b) if a <= b else (b, a)
-            acc = self._contacts.setdefault(key, [0.0, 0.0])
-            acc[0] += force * self.dt
-            acc[1] = max(acc[1], force)
         return touching
+
+    def _fold_contacts(self, points: Sequence[Any]) -> None:
+        """Add one substep's contact points to the per-pair impulse and peak force."""
+        by_uid, acc_all, dt = self._by_uid, self._contacts, self.dt
+        for pt in points:
+            a, b, force = by_uid.get(pt[1], -1), by_uid.get(pt[2], -1), pt[9]
+            key = (a, b) if a <= b else (b, a)
+            acc = acc_all.get(key)
+            if acc is None:
+                acc = acc_all[key] = [0.0, 0.0]
+            acc[0] += force * dt
+            if force > acc[1]:
+                acc[1] = force
 
     def contacts(self) -> list[Contact]:
         """Contacts accumulated over the last :meth:`step`, one entry per body pair."""
