@@ -53,10 +53,22 @@ def _hamilton(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[3] = aw * bw - ax * bx - ay * by - az * bz
 
 
-@njit(cache=True)
 def body_frames(raw: np.ndarray, arm: np.ndarray, turn: np.ndarray, moved: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """Body-frame states from pybullet's centre-of-mass states.
+    """:func:`body_frames_into` into new arrays: ``(pos, quat, rot, vel, rate, bad)``."""
+    n = raw.shape[0]
+    pos, quat, vel, rate = np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
+    rot = np.empty((n, 3, 3))
+    bad = body_frames_into(raw, arm, turn, moved, pos, quat, rot, vel, rate)
+    return pos, quat, rot, vel, rate, bad
+
+
+@njit(cache=True)
+def body_frames_into(raw: np.ndarray, arm: np.ndarray, turn: np.ndarray, moved: np.ndarray,
+                     pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: np.ndarray,
+                     rate: np.ndarray) -> int:
+    """Body-frame states from pybullet's centre-of-mass states, into the given arrays
+    (new arrays returned from compiled code cost more than the conversion itself).
 
     Args:
         raw: (n, 13) rows ``[p (3), q (4, x y z w), v (3), w (3, world)]`` of the
@@ -65,14 +77,14 @@ def body_frames(raw: np.ndarray, arm: np.ndarray, turn: np.ndarray, moved: np.nd
             used where ``moved[i]``.
         moved: (n,) bool, the body frame differs from the inertial frame.
 
+        pos, quat, rot, vel, rate: outputs: position (n, 3), quaternion (n, 4, unit,
+            w >= 0), rotation (n, 3, 3, world <- body), velocity (n, 3, world) and body
+            rate (n, 3, body frame) of each body frame.
+
     Returns:
-        position (n, 3), quaternion (n, 4, unit, w >= 0), rotation (n, 3, 3, world <-
-        body), velocity (n, 3, world) and body rate (n, 3, body frame) of each body
-        frame, and the first row that is not finite (-1 if none).
+        The first row that is not finite (-1 if none).
     """
     n = raw.shape[0]
-    pos, quat, vel, rate = np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
-    rot = np.empty((n, 3, 3))
     tmp = np.empty((3, 3))
     q = np.empty(4)
     bad = -1
@@ -111,16 +123,22 @@ def body_frames(raw: np.ndarray, arm: np.ndarray, turn: np.ndarray, moved: np.nd
             for k in range(4):
                 if not math.isfinite(qi[k]):
                     bad = i
-    return pos, quat, rot, vel, rate, bad
+    return bad
+
+
+def pair_geometry(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Relative positions ``rel[i, j] = p_j - p_i`` (n, n, 3) and centre distances (n, n),
+    inf on the diagonal (:func:`pair_geometry_into` into new arrays)."""
+    n = pos.shape[0]
+    rel, dist = np.zeros((n, n, 3)), np.empty((n, n))
+    pair_geometry_into(pos, rel, dist)
+    return rel, dist
 
 
 @njit(cache=True)
-def pair_geometry(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Relative positions ``rel[i, j] = p_j - p_i`` (n, n, 3) and centre distances (n, n),
-    inf on the diagonal."""
+def pair_geometry_into(pos: np.ndarray, rel: np.ndarray, dist: np.ndarray) -> None:
+    """:func:`pair_geometry` into ``rel`` (zeroed) and ``dist``."""
     n = pos.shape[0]
-    rel = np.zeros((n, n, 3))
-    dist = np.empty((n, n))
     for i in range(n):
         dist[i, i] = np.inf
         for j in range(i + 1, n):
@@ -130,18 +148,24 @@ def pair_geometry(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             d = math.sqrt(dx * dx + dy * dy + dz * dz)
             dist[i, j] = d
             dist[j, i] = d
-    return rel, dist
 
 
-@njit(cache=True)
 def wall_nearest(points: np.ndarray, center: np.ndarray, half: np.ndarray, lo: np.ndarray,
                  hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each point: the vector to the nearest point of the nearest wall box (centres
     ``center``, half extents ``half``, corners ``lo = center - half``, ``hi``) and the
-    signed distance to that box (< 0 inside)."""
+    signed distance to that box (< 0 inside) (:func:`wall_nearest_into`, new arrays)."""
+    n = points.shape[0]
+    vec, out = np.empty((n, 3)), np.empty(n)
+    wall_nearest_into(points, center, half, lo, hi, vec, out)
+    return vec, out
+
+
+@njit(cache=True)
+def wall_nearest_into(points: np.ndarray, center: np.ndarray, half: np.ndarray,
+                      lo: np.ndarray, hi: np.ndarray, vec: np.ndarray, out: np.ndarray) -> None:
+    """:func:`wall_nearest` into ``vec`` (n, 3) and ``out`` (n)."""
     n, m = points.shape[0], lo.shape[0]
-    vec = np.empty((n, 3))
-    out = np.empty(n)
     for i in range(n):
         best, kbest = np.inf, 0
         for k in range(m):
@@ -158,7 +182,6 @@ def wall_nearest(points: np.ndarray, center: np.ndarray, half: np.ndarray, lo: n
         out[i] = best
         for a in range(3):
             vec[i, a] = min(max(points[i, a], lo[kbest, a]), hi[kbest, a]) - points[i, a]
-    return vec, out
 
 
 @njit(cache=True)
@@ -287,15 +310,13 @@ def allocate_rows(inv: np.ndarray, wrenches: np.ndarray
 
 
 @njit(cache=True)
-def allocate_commands(inv: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
-    """The ``u`` of :func:`allocate_rows` alone (the environments' hot path)."""
-    n = wrenches.shape[0]
-    u = np.empty((n, 6))
+def allocate_commands(inv: np.ndarray, wrenches: np.ndarray, u: np.ndarray) -> None:
+    """The ``u`` (n, 6) of :func:`allocate_rows` alone, in place (the environments' hot
+    path)."""
     um = np.empty(6)
     uf = np.empty(6)
-    for i in range(n):
+    for i in range(wrenches.shape[0]):
         _allocate_row(inv, wrenches[i], u[i], um, uf)
-    return u
 
 
 @njit(cache=True)
@@ -360,26 +381,25 @@ def state_extent(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray) -> np.ndarr
 
 @njit(cache=True)
 def separation_costs(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.ndarray,
-                     radius: float, safe_separation: float, wall_clearance: float
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per robot: distance to the nearest robot not ``exempt`` from the pair (inf when
-    none), bounding-sphere gap to the nearest wall, and the 0/1 separation and
-    clearance violation indicators (``sep < safe_separation``, ``gap < wall_clearance``)."""
+                     radius: float, safe_separation: float, wall_clearance: float,
+                     costs: np.ndarray) -> tuple[float, float]:
+    """Separation and clearance violations of each robot into rows 1 and 2 of ``costs``
+    (3, n) as 0/1 indicators (``sep < safe_separation``, ``gap < wall_clearance``; row 0,
+    collisions, is left alone), where ``sep`` is the distance to the nearest robot not
+    ``exempt`` from the pair (inf when none) and ``gap`` the bounding sphere's gap to
+    the nearest wall. Returns the fleet's smallest ``sep`` and ``gap``."""
     n = dist.shape[0]
-    sep, gap = np.empty(n), np.empty(n)
-    cost_sep, cost_clear = np.zeros(n), np.zeros(n)
+    smin, gmin = np.inf, np.inf
     for i in range(n):
         d = np.inf
         for j in range(n):
             if j != i and not exempt[i, j] and dist[i, j] < d:
                 d = dist[i, j]
-        sep[i] = d
-        gap[i] = wall_distance[i] - radius
-        if d < safe_separation:
-            cost_sep[i] = 1.0
-        if gap[i] < wall_clearance:
-            cost_clear[i] = 1.0
-    return sep, gap, cost_sep, cost_clear
+        gap = wall_distance[i] - radius
+        smin, gmin = min(smin, d), min(gmin, gap)
+        costs[1, i] = 1.0 if d < safe_separation else 0.0
+        costs[2, i] = 1.0 if gap < wall_clearance else 0.0
+    return smin, gmin
 
 
 @njit(cache=True)

@@ -80,12 +80,16 @@ def test_pairs_neighbours_and_separation(seed: int) -> None:
     exempt = np.zeros((n, n), dtype=bool)
     exempt[0, 1] = exempt[1, 0] = True
     walls = rng.uniform(0.1, 1.0, n)
-    sep, gap, c_sep, c_clear = K.separation_costs(dist, exempt, walls, 0.2, 0.9, 0.3)
-    masked = np.where(exempt, np.inf, want)
-    np.testing.assert_array_equal(sep, masked.min(axis=1))
-    np.testing.assert_array_equal(gap, walls - 0.2)
-    np.testing.assert_array_equal(c_sep, (sep < 0.9).astype(float))
-    np.testing.assert_array_equal(c_clear, (gap < 0.3).astype(float))
+    sep = np.where(exempt, np.inf, want).min(axis=1)
+    gap = walls - 0.2
+    safe, clear = float(np.median(sep)), float(np.median(gap))  # both outcomes occur
+    costs = np.full((3, n), 7.0)
+    smin, gmin = K.separation_costs(dist, exempt, walls, 0.2, safe, clear, costs)
+    assert (smin, gmin) == (sep.min(), gap.min())
+    np.testing.assert_array_equal(costs[0], 7.0)  # the collision row is left alone
+    np.testing.assert_array_equal(costs[1], (sep < safe).astype(float))
+    np.testing.assert_array_equal(costs[2], (gap < clear).astype(float))
+    assert 0 < costs[1].sum() < n and 0 < costs[2].sum() < n  # both outcomes exercised
 
 
 @pytest.mark.parametrize("seed", SEEDS)

@@ -218,8 +218,8 @@ class CobotParallelEnv(ParallelEnv):
         truncated = not terminated and self._step_count >= self.max_steps
         obs = self._observe(frame)
         infos = self._infos(frame, outcome, "time_limit" if truncated else "")
-        rewards = {a: float(outcome.rewards[i]) for i, a in enumerate(self.possible_agents)
-                   if a in self.agents}
+        rewards = dict(zip(self.possible_agents, np.asarray(outcome.rewards, float).tolist(),
+                           strict=True))
         terms = dict.fromkeys(self.agents, bool(terminated))
         truncs = dict.fromkeys(self.agents, bool(truncated))
         if terminated or truncated:
@@ -400,7 +400,8 @@ class CobotParallelEnv(ParallelEnv):
             obs = np.empty(raw.shape, np.float32)
             bounded_float32(raw, OBS_BOUND, obs)  # never NaN, whatever a task computed
             self._last_obs = obs
-        live = [(i, a) for i, a in enumerate(self.possible_agents) if a in self.agents]
+        # agents all live until the episode ends, together
+        live = list(enumerate(self.possible_agents)) if self.agents else []
         if self.config.camera == "none":
             return {a: obs[i].copy() for i, a in live}
         return {a: {"vector": obs[i].copy(), "camera": self._camera_image(i, frame)}
@@ -432,21 +433,15 @@ class CobotParallelEnv(ParallelEnv):
         costs = outcome.costs
         total = sum(costs.values()) if costs else np.zeros(self.task.n)
         failed = self._failure_plan[0] if (self._failure_active and self._failure_plan) else -1
-        per = {name: arr.tolist() for name, arr in costs.items()}
-        total_l, coll, energy, step_e = (total.tolist(), safety.agent_collisions.tolist(),
-                                         safety.energy.tolist(), frame.energy.tolist())
+        keys = ("cost", "agent_collisions", "agent_energy", "energy_step", "rotor_failure",
+                *costs)
+        columns = [total.tolist(), safety.agent_collisions.tolist(), safety.energy.tolist(),
+                   frame.energy.tolist(), [i == failed for i in range(self.task.n)],
+                   *(arr.tolist() for arr in costs.values())]
         infos = {}
-        for i, agent in enumerate(self.possible_agents):
-            if agent not in self.agents:
-                continue
-            info = dict(shared)
-            info["cost"] = total_l[i]
-            info["agent_collisions"] = coll[i]
-            info["agent_energy"] = energy[i]
-            info["energy_step"] = step_e[i]
-            info["rotor_failure"] = failed == i
-            for name, vals in per.items():
-                info[name] = vals[i]
+        for agent, row in zip(self.agents, zip(*columns, strict=True), strict=True):
+            info = shared.copy()
+            info.update(zip(keys, row, strict=True))
             infos[agent] = info
         return infos
 

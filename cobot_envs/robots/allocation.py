@@ -73,5 +73,7 @@ def allocate_many(model: CobotModel, wrenches: np.ndarray) -> np.ndarray:
     equals ``allocate(model, wrenches[i]).u`` bitwise. Inputs are trusted (finite,
     shape (n, 6)): this is the environments' hot path.
     """
-    return allocate_commands(model.actuation_inverse,  # type: ignore[no-any-return]
-                             np.ascontiguousarray(wrenches, dtype=float))
+    w = np.ascontiguousarray(wrenches, dtype=float)
+    u = np.empty(w.shape)
+    allocate_commands(model.actuation_inverse, w, u)
+    return u

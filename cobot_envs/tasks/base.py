@@ -281,7 +281,7 @@ class Task:
 
     def safety_costs(self, frame: Frame) -> dict[str, np.ndarray]:
         """Fold a frame into the safety monitor; the per-robot cost components."""
-        index = {wid: i for i, wid in enumerate(frame.robot_ids)}
+        index = {wid: i for i, wid in enumerate(frame.robot_ids)} if frame.contacts else {}
         return self.safety.update(frame.robots, self.walls, frame.contacts, index, frame.energy)
 
     def state_size(self) -> int:

@@ -186,11 +186,13 @@ class NavigationTask(Task):
         wall_vec, wall_dist = m.walls(self.walls)
         dist = m.distances()
         h = self.station.config
-        return navigation_observation(  # type: ignore[no-any-return]
+        out = np.zeros((self.n, self.layout.size))
+        navigation_observation(
             m.position, m.quaternion, m.rotation, m.velocity, m.angular_velocity, wall_vec,
             wall_dist, m.cache["rel"], dist, self.goal_position, self.goal_quaternion,
             h.hatch_x, h.hatch_width, h.hatch_height, k,
-            max(0.0, 1.0 - frame.time / self.config.max_seconds))
+            max(0.0, 1.0 - frame.time / self.config.max_seconds), out)
+        return out
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Progress rewards, safety penalties, team success (the Rewards section; one
@@ -198,24 +200,21 @@ class NavigationTask(Task):
         c = self.config
         r = frame.robots
         costs = self.safety_costs(frame)
-        scores = navigation_scores(
+        scores = np.empty((self.n, 4))
+        success, sum_d, max_d, sum_a, count = navigation_scores(
             r.position, r.quaternion, r.velocity, r.walls(self.walls)[1], r.distances(),
             self.goal_position, self.goal_quaternion, self._prev, frame.energy,
             costs["cost_collision"], self.model.radius, c.goal_tolerance, c.attitude_tolerance,
             c.speed_tolerance, c.attitude_weight, c.energy_weight, c.collision_penalty,
-            c.separation_weight, c.safe_separation, c.wall_clearance)
-        rewards, dist, angle, at_goal = scores.T
-        self._prev = scores[:, 1:3].copy()
-        success = bool(at_goal.min() > 0.5)
+            c.separation_weight, c.safe_separation, c.wall_clearance, scores)
+        rewards = scores[:, 0]
         if success:
             rewards = rewards + c.success_bonus
             self.success_time = frame.time
         failure = None
         if c.terminate_on_collision and self.safety.robot_collisions > 0:
             failure = "collision"
-        dl = dist.tolist()
-        metrics = {"distance_to_goal": sum(dl) / self.n, "max_distance_to_goal": max(dl),
-                   "attitude_error": sum(angle.tolist()) / self.n,
-                   "at_goal": sum(at_goal.tolist()) / self.n,
+        metrics = {"distance_to_goal": sum_d / self.n, "max_distance_to_goal": max_d,
+                   "attitude_error": sum_a / self.n, "at_goal": count / self.n,
                    "time_to_goal": float(self.success_time)}
         return Outcome(rewards, costs, success, failure, metrics)

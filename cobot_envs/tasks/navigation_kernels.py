@@ -35,12 +35,12 @@ def navigation_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray,
                            wall_dist: np.ndarray, rel: np.ndarray, dist: np.ndarray,
                            goal_p: np.ndarray, goal_q: np.ndarray, hatch_x: float,
                            hatch_width: float, hatch_height: float, k: int,
-                           time_left: float) -> np.ndarray:
-    """Observations (n, 31 + 7 k) in the layout of ``NavigationTask.observation_layout``:
-    own state (19), goal minus position, rotation vector to the goal attitude, next
-    route waypoint minus position, speed, goal distance, ``k`` neighbours, time left."""
+                           time_left: float, out: np.ndarray) -> None:
+    """Observations into ``out`` (n, 31 + 7 k, zeroed) in the layout of
+    ``NavigationTask.observation_layout``: own state (19), goal minus position, rotation
+    vector to the goal attitude, next route waypoint minus position, speed, goal
+    distance, ``k`` neighbours, time left."""
     n = pos.shape[0]
-    out = np.zeros((n, 31 + 7 * k))
     own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, out)
     conj, e, way = np.empty(4), np.empty(4), np.empty(3)
     for i in range(n):
@@ -57,7 +57,6 @@ def navigation_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray,
         if k > 0:
             _neighbours_into(rel, dist, vel, k, i, row[30:30 + 7 * k])
         row[30 + 7 * k] = time_left
-    return out
 
 
 @njit(cache=True)
@@ -75,16 +74,22 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
                       attitude_tolerance: float, speed_tolerance: float,
                       attitude_weight: float, energy_weight: float, collision_penalty: float,
                       separation_weight: float, safe_separation: float,
-                      wall_clearance: float) -> np.ndarray:
-    """Per robot ``[reward, goal distance, attitude error, at goal (0/1)]`` (n, 4), the
-    rewards without the team success bonus (the task's Rewards section).
+                      wall_clearance: float, out: np.ndarray
+                      ) -> tuple[bool, float, float, float, float]:
+    """Per robot ``[reward, goal distance, attitude error, at goal (0/1)]`` into ``out``
+    (n, 4), the rewards without the team success bonus (the task's Rewards section).
 
     ``prev`` (n, 2) holds last step's goal distance and attitude error (NaN on the
-    first step of an episode: no progress then); ``dist`` is the (n, n) centre
-    distance matrix (inf on the diagonal).
+    first step of an episode: no progress then) and is updated to this step's;
+    ``dist`` is the (n, n) centre distance matrix (inf on the diagonal).
+
+    Returns:
+        Whether every robot is at its goal, and the sums (in robot order) of the goal
+        distances, their maximum, the sum of the attitude errors and the number of
+        robots at their goals.
     """
     n = pos.shape[0]
-    out = np.empty((n, 4))
+    team, sum_d, max_d, sum_a, count = True, 0.0, -np.inf, 0.0, 0.0
     conj, e, rv, rg = np.empty(4), np.empty(4), np.empty(3), np.empty(3)
     for i in range(n):
         for a in range(3):
@@ -105,4 +110,7 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
         out[i, 1], out[i, 2] = d, angle
         ok = d < goal_tolerance and angle < attitude_tolerance and speed < speed_tolerance
         out[i, 3] = 1.0 if ok else 0.0
-    return out
+        prev[i, 0], prev[i, 1] = d, angle
+        team = team and ok
+        sum_d, max_d, sum_a, count = sum_d + d, max(max_d, d), sum_a + angle, count + out[i, 3]
+    return team, sum_d, max_d, sum_a, count

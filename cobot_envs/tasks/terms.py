@@ -18,11 +18,11 @@ import numpy as np
 from cobot_envs.kernels import (
     nearest_neighbours,
     own_state_rows,
-    pair_geometry,
+    pair_geometry_into,
     rotvecs_between,
     route_points,
     separation_costs,
-    wall_nearest,
+    wall_nearest_into,
 )
 from cobot_envs.robots.rotations import cross, quat_to_matrices  # noqa: F401 - cross re-exported
 from cobot_envs.robots.state import BodyState
@@ -131,7 +131,10 @@ class RobotArrays:
     def distances(self) -> np.ndarray:
         """Cached (n, n) centre distances, inf on the diagonal."""
         if "dist" not in self.cache:
-            self.cache["rel"], self.cache["dist"] = pair_geometry(self.position)
+            n = self.n
+            rel, dist = np.zeros((n, n, 3)), np.empty((n, n))
+            pair_geometry_into(self.position, rel, dist)
+            self.cache["rel"], self.cache["dist"] = rel, dist
         return self.cache["dist"]  # type: ignore[return-value]
 
     def nearest_distance(self, exempt: np.ndarray | None = None) -> np.ndarray:
@@ -230,8 +233,11 @@ class WallGeometry:
 
     def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each point: vector to the nearest wall surface point and its signed distance."""
-        return wall_nearest(np.atleast_2d(np.asarray(points, dtype=float)),  # type: ignore[no-any-return]
-                            self.centers, self.half, self.lo, self.hi)
+        p = points if type(points) is np.ndarray and points.ndim == 2 else \
+            np.atleast_2d(np.asarray(points, dtype=float))
+        vec, dist = np.empty((p.shape[0], 3)), np.empty(p.shape[0])
+        wall_nearest_into(p, self.centers, self.half, self.lo, self.hi, vec, dist)
+        return vec, dist
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Signed distance of each point to the nearest wall box (< 0 inside one)."""
@@ -406,16 +412,15 @@ class SafetyMonitor:
             energy: Energy used by each robot over the step (J).
         """
         self.energy += energy
-        sep, gap, cost_sep, cost_clear = separation_costs(
-            robots.distances(), self.exempt, robots.walls(walls)[1], self.robot_radius,
-            self.safe_separation, self.wall_clearance)
-        smin = float(sep.min())
+        costs = np.zeros((3, self.n))  # collision, separation, clearance
+        smin, gmin = separation_costs(robots.distances(), self.exempt, robots.walls(walls)[1],
+                                      self.robot_radius, self.safe_separation,
+                                      self.wall_clearance, costs)
         if smin < self.min_separation:
             self.min_separation = smin
-        gmin = float(gap.min())
         if gmin < self.min_wall_gap:
             self.min_wall_gap = gmin
-        collision = np.zeros(self.n)
+        collision = costs[0]
         touching: set[tuple[int, int]] = set()
         for c in contacts:
             kind, pair, imp = c.kind, (c.a, c.b), c.impulse
@@ -432,8 +437,8 @@ class SafetyMonitor:
         self._touching = touching
         if contacts:
             self._contact_summary = self._contact_metrics()
-        return {"cost_collision": collision, "cost_separation": cost_sep,
-                "cost_clearance": cost_clear}
+        return {"cost_collision": collision, "cost_separation": costs[1],
+                "cost_clearance": costs[2]}
 
     @property
     def robot_collisions(self) -> int:

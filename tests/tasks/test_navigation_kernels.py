@@ -45,11 +45,12 @@ def test_observation_matches_numpy_terms(n: int) -> None:
         m = _frame(rng, n)
         h = task.station.config
         wall_vec, wall_dist = m.walls(task.walls)
-        got = navigation_observation(m.position, m.quaternion, m.rotation, m.velocity,
-                                     m.angular_velocity, wall_vec, wall_dist, *_pairs(m),
-                                     task.goal_position, task.goal_quaternion, h.hatch_x,
-                                     h.hatch_width, h.hatch_height,
-                                     min(task.config.k_neighbors, n - 1), 0.25)
+        got = np.zeros((n, task.layout.size))
+        navigation_observation(m.position, m.quaternion, m.rotation, m.velocity,
+                               m.angular_velocity, wall_vec, wall_dist, *_pairs(m),
+                               task.goal_position, task.goal_quaternion, h.hatch_x,
+                               h.hatch_width, h.hatch_height,
+                               min(task.config.k_neighbors, n - 1), 0.25, got)
         want = _numpy_observation(task, m, 0.25)
         assert got.shape == (n, task.layout.size)
         np.testing.assert_array_equal(got, want)
@@ -75,14 +76,17 @@ def test_scores_match_numpy_terms(n: int) -> None:
             r.cache.clear()
         energy, collision = rng.uniform(0, 0.01, n), (rng.uniform(size=n) < 0.3) * 1.0
         wall = r.walls(task.walls)[1]
-        got = navigation_scores(r.position, r.quaternion, r.velocity, wall, r.distances(),
-                                goal_p, goal_q, prev, energy, collision, task.model.radius,
-                                c.goal_tolerance, c.attitude_tolerance, c.speed_tolerance,
-                                c.attitude_weight, c.energy_weight, c.collision_penalty,
-                                c.separation_weight, c.safe_separation, c.wall_clearance)
+        p0, p1 = prev[:, 0].copy(), prev[:, 1].copy()
+        got = np.empty((n, 4))
+        team = navigation_scores(r.position, r.quaternion, r.velocity, wall, r.distances(),
+                                 goal_p, goal_q, prev, energy, collision, task.model.radius,
+                                 c.goal_tolerance, c.attitude_tolerance, c.speed_tolerance,
+                                 c.attitude_weight, c.energy_weight, c.collision_penalty,
+                                 c.separation_weight, c.safe_separation, c.wall_clearance, got)
         dist = terms.norms(goal_p - r.position)
         angle = terms.norms(terms.rotvec_between(r.quaternion, goal_q))
-        p0, p1 = (dist, angle) if np.isnan(prev[0, 0]) else (prev[:, 0], prev[:, 1])
+        if np.isnan(p0[0]):
+            p0, p1 = dist, angle
         want = (terms.progress(p0, dist) + c.attitude_weight * terms.progress(p1, angle)
                 - c.energy_weight * energy - c.collision_penalty * collision
                 - c.separation_weight * terms.smooth_hinge(r.nearest_distance(),
@@ -94,6 +98,8 @@ def test_scores_match_numpy_terms(n: int) -> None:
         np.testing.assert_array_equal(got[:, 1], dist)
         np.testing.assert_array_equal(got[:, 2], angle)
         np.testing.assert_array_equal(got[:, 3] > 0.5, at_goal)
+        assert team == (bool(at_goal.all()), sum(dist.tolist()), max(dist.tolist()),
+                        sum(angle.tolist()), float(at_goal.sum()))
+        np.testing.assert_array_equal(prev, got[:, 1:3])  # updated for the next step
         if step == 5:
             assert got[0, 3] == 1.0
-        prev = got[:, 1:3].copy()
