@@ -355,28 +355,29 @@ def route_points(positions: np.ndarray, goals: np.ndarray, hatch_x: float, hatch
 
 
 @njit(cache=True)
-def state_extent(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray) -> np.ndarray:
-    """``[max |v_i|, max |w_i|, min x, min y, min z, max x, max y, max z]`` over all rows
-    and components (NaN in either maximum if any velocity or rate is NaN)."""
-    out = np.empty(8)
+def blowup_code(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, max_speed: float,
+                max_rate: float, lo: np.ndarray, hi: np.ndarray) -> int:
+    """The numerical guard's verdict on stacked body states: 0 sound, 1 a velocity or
+    rate is NaN, 2 a velocity component above ``max_speed``, 3 a body-rate component
+    above ``max_rate``, 4 a position outside the box ``[lo, hi]`` (checked in that
+    order over all rows)."""
     v = 0.0
     w = 0.0
     for i in range(vel.shape[0]):
         for a in range(3):
             x, y = abs(vel[i, a]), abs(rate[i, a])
-            if v == v and (x != x or x > v):  # a NaN, once met, is kept
-                v = x
-            if w == w and (y != y or y > w):
-                w = y
-    out[0], out[1] = v, w
-    for a in range(3):
-        out[2 + a] = np.inf
-        out[5 + a] = -np.inf
+            if x != x or y != y:
+                return 1
+            v, w = max(v, x), max(w, y)
+    if v > max_speed:
+        return 2
+    if w > max_rate:
+        return 3
     for i in range(pos.shape[0]):
         for a in range(3):
-            out[2 + a] = min(out[2 + a], pos[i, a])
-            out[5 + a] = max(out[5 + a], pos[i, a])
-    return out
+            if pos[i, a] < lo[a] or pos[i, a] > hi[a]:
+                return 4
+    return 0
 
 
 @njit(cache=True)
@@ -451,4 +452,15 @@ def bounded_float32(x: np.ndarray, bound: float, out: np.ndarray) -> int:
                 bad += 1
             else:
                 out[i, j] = min(max(v, -bound), bound)
+    return bad
+
+
+@njit(cache=True)
+def held_wrenches(actuation: np.ndarray, u: np.ndarray, bound: float, clipped: np.ndarray,
+                  wrench: np.ndarray) -> int:
+    """:func:`clip_rows` of rotor commands ``u`` into ``clipped`` then, when every row is
+    sound, :func:`rotor_wrenches` of them into ``wrench``; returns ``clip_rows``'s row."""
+    bad = clip_rows(u, bound, clipped)
+    if bad < 0:
+        rotor_wrenches(actuation, clipped, wrench)
     return bad

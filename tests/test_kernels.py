@@ -128,14 +128,21 @@ def test_allocate_rows_solves_inside_and_saturates_torque_first(seed: int) -> No
     assert np.allclose(np.abs(u[mixed]).max(axis=1), 1.0)
 
 
-def test_state_extent_and_route_points() -> None:
+def test_blowup_code_and_route_points() -> None:
     rng = np.random.default_rng(0)
     pos, vel, rate = rng.normal(size=(5, 3)), rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
-    ext = K.state_extent(pos, vel, rate)
-    np.testing.assert_array_equal(ext, [np.abs(vel).max(), np.abs(rate).max(),
-                                        *pos.min(axis=0), *pos.max(axis=0)])
-    vel[2, 1] = np.nan
-    assert np.isnan(K.state_extent(pos, vel, rate)[0])
+    lo, hi = np.full(3, -10.0), np.full(3, 10.0)
+
+    def code(p: np.ndarray, v: np.ndarray, w: np.ndarray) -> int:
+        return int(K.blowup_code(p, v, w, 5.0, 6.0, lo, hi))
+
+    assert code(pos, vel, rate) == 0
+    fast, spun, out = vel.copy(), rate.copy(), pos.copy()
+    fast[3, 2], spun[1, 0], out[4, 1] = -5.5, 6.5, 10.5
+    assert code(pos, fast, rate) == 2 and code(pos, vel, spun) == 3
+    assert code(out, vel, rate) == 4 and code(out, fast, spun) == 2  # checked in order
+    fast[0, 0] = np.nan
+    assert code(out, fast, spun) == 1  # NaN comes first
     # hatch at x = 4 (1 x 1 m opening), goal across it
     goals = np.array([[6.0, 0.5, 0.2]] * 4)
     p = np.array([[1.0, 1.0, 0.0],    # far on the wrong side: the entry point

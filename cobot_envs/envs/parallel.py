@@ -38,7 +38,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cobot_envs.kernels import add_rotor_energy, bounded_float32, clip_rows, state_extent
+from cobot_envs.kernels import add_rotor_energy, blowup_code, bounded_float32, clip_rows
 from cobot_envs.robots.allocation import allocate_many
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
@@ -60,6 +60,11 @@ MAX_RATE = 60.0
 MAX_ESCAPE = 1.0
 #: Observation bound: every entry is clipped to [-OBS_BOUND, OBS_BOUND].
 OBS_BOUND = 1e3
+#: The guard's verdicts, indexed by :func:`cobot_envs.kernels.blowup_code`.
+_BLOWUPS = ("", "numerical_blowup: non-finite state",
+            f"numerical_blowup: speed above {MAX_SPEED} m/s",
+            f"numerical_blowup: body rate above {MAX_RATE} rad/s",
+            "numerical_blowup: a body left the station")
 
 
 class CobotParallelEnv(ParallelEnv):
@@ -108,6 +113,11 @@ class CobotParallelEnv(ParallelEnv):
         self._viewer: Any = None
         self._trackers: list[Any] = []
         self._noisy = False  # the world's sensor noise is on (set at reset)
+        st = task.station.config  # the numerical guard's box: the station plus MAX_ESCAPE
+        lim = st.half_width + MAX_ESCAPE
+        self._escape_box = (np.array([-MAX_ESCAPE, -lim, -lim]),
+                            np.array([st.length + MAX_ESCAPE, lim, lim]))
+        self._tracked = self.config.action_mode in TRACKED_MODES
         model = task.model
         self._wrench_scale = np.array([model.force_ball_radius] * 3
                                       + [model.torque_ball_radius] * 3)
@@ -289,8 +299,10 @@ class CobotParallelEnv(ParallelEnv):
         merged: dict[tuple[str, int, int], list[float]] = {}
         energy = np.zeros(self.task.n)
         dt = world.dt
-        if self.config.action_mode not in TRACKED_MODES:
-            u = self._apply_failure(self._commands(act), world.time)
+        if not self._tracked:
+            u = self._commands(act)
+            if self._failure_plan is not None:
+                u = self._apply_failure(u, world.time)
             world.set_rotor_commands_many(ids, u)
             world.step(self.substeps)
             contacts = world.contacts()
@@ -360,7 +372,8 @@ class CobotParallelEnv(ParallelEnv):
         ids, load_ids = self.task.robot_ids, self.task.load_ids
         n = len(ids)
         pos, quat, rot, vel, rate = world.body_states(ids + load_ids)  # one read per step
-        robots = RobotArrays(pos[:n], quat[:n], rot[:n], vel[:n], rate[:n])
+        robots = RobotArrays(pos[:n], quat[:n], rot[:n], vel[:n], rate[:n]) if load_ids else \
+            RobotArrays(pos, quat, rot, vel, rate)
         measured = robots
         if self._noisy:
             measured = RobotArrays.stack(self._measure(world, ids, robots))
@@ -375,20 +388,7 @@ class CobotParallelEnv(ParallelEnv):
         not). Component-wise bounds: any velocity component above MAX_SPEED, body rate
         above MAX_RATE, or a body outside the station by MAX_ESCAPE (non-finite states
         already raise in the world)."""
-        ext = state_extent(pos, vel, rate).tolist()
-        v, w, lo, hi = ext[0], ext[1], ext[2:5], ext[5:8]
-        if not (v == v and w == w):  # NaN
-            return "numerical_blowup: non-finite state"
-        if v > MAX_SPEED:
-            return f"numerical_blowup: speed above {MAX_SPEED} m/s"
-        if w > MAX_RATE:
-            return f"numerical_blowup: body rate above {MAX_RATE} rad/s"
-        st = self.task.station.config
-        lim = st.half_width + MAX_ESCAPE
-        if lo[0] < -MAX_ESCAPE or hi[0] > st.length + MAX_ESCAPE or min(lo[1], lo[2]) < -lim \
-                or max(hi[1], hi[2]) > lim:
-            return "numerical_blowup: a body left the station"
-        return ""
+        return _BLOWUPS[blowup_code(pos, vel, rate, MAX_SPEED, MAX_RATE, *self._escape_box)]
 
     # ------------------------------------------------------------ observation
     def _observe(self, frame: Frame | None) -> dict[str, np.ndarray]:
@@ -427,17 +427,19 @@ class CobotParallelEnv(ParallelEnv):
         safety = self.task.safety
         shared: dict[str, Any] = {"time": frame.time, "success": bool(outcome.success),
                                   "failure": outcome.failure or "",
-                                  "truncation_reason": truncation}
-        shared.update(safety.summary())
-        shared.update(outcome.metrics)
+                                  "truncation_reason": truncation, **safety.summary(),
+                                  **outcome.metrics}
         costs = outcome.costs
-        total = sum(costs.values()) if costs else np.zeros(self.task.n)
+        parts = list(costs.values())
+        total = parts[0] if parts else np.zeros(self.task.n)
+        for part in parts[1:]:
+            total = total + part
         failed = self._failure_plan[0] if (self._failure_active and self._failure_plan) else -1
         keys = ("cost", "agent_collisions", "agent_energy", "energy_step", "rotor_failure",
                 *costs)
         columns = [total.tolist(), safety.agent_collisions.tolist(), safety.energy.tolist(),
                    frame.energy.tolist(), [i == failed for i in range(self.task.n)],
-                   *(arr.tolist() for arr in costs.values())]
+                   *(arr.tolist() for arr in parts)]
         infos = {}
         for agent, row in zip(self.agents, zip(*columns, strict=True), strict=True):
             info = shared.copy()

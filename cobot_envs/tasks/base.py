@@ -252,6 +252,8 @@ class Task:
             raise ValueError(f"{type(self).__name__} needs a {self.config_class.__name__}, "
                              f"got {type(config).__name__}")
         self.config = config
+        #: Number of robots (``config.n_robots``; the config is frozen).
+        self.n: int = config.n_robots
         self.model = config.robot_model()
         self.station = Station()
         self.walls = WallGeometry(self.station)
@@ -261,11 +263,6 @@ class Task:
         self.safety = self._new_monitor()
 
     # ----------------------------------------------------------------- shared
-    @property
-    def n(self) -> int:
-        """Number of robots."""
-        return self.config.n_robots
-
     def agents(self) -> list[str]:
         """Agent names, ``robot_0 ...``."""
         return [f"robot_{i}" for i in range(self.n)]

@@ -45,7 +45,7 @@ import numpy as np
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
-from cobot_envs.kernels import body_frames_into, clip_rows, rotor_wrenches
+from cobot_envs.kernels import body_frames_into, clip_rows, held_wrenches, rotor_wrenches
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import (
@@ -495,20 +495,23 @@ class ZeroGWorld:
                                              for b in bodies)
             plan = self._command_plans[key] = (bodies, batch)
         bodies, batch = plan
-        arr = np.asarray(u, dtype=float)
-        if arr.shape != (len(bodies), 6):
+        arr = u if type(u) is np.ndarray and u.dtype == np.float64 else np.asarray(u, dtype=float)
+        n = len(bodies)
+        if arr.shape != (n, 6):
             raise ValueError(f"rotor commands of robots {list(wids)} must have shape "
-                             f"({len(bodies)}, 6), got {arr.shape}")
-        clipped = np.empty((len(bodies), 6))
-        bad = clip_rows(arr, 1.0 + 1e-9, clipped)
+                             f"({n}, 6), got {arr.shape}")
+        clipped, wrench = np.empty((n, 6)), np.empty((n, 6))
+        if batch:
+            bad = held_wrenches(bodies[0].model.actuation_matrix,  # type: ignore[union-attr]
+                                arr, 1.0 + 1e-9, clipped, wrench)
+        else:
+            bad = clip_rows(arr, 1.0 + 1e-9, clipped)
         if bad >= 0:  # raises naming the robot and saying what is wrong
             self.set_rotor_commands(wids[bad], arr[bad])
         if not batch:
             for body, row in zip(bodies, clipped, strict=True):
                 self._hold(body, row)
             return
-        wrench = np.empty((len(bodies), 6))
-        rotor_wrenches(bodies[0].model.actuation_matrix, clipped, wrench)  # type: ignore[union-attr]
         for body, row, w in zip(bodies, clipped, wrench.tolist(), strict=True):
             body.u_cmd = body.u_act = row  # steady: no lag, no actuator noise
             body.wrench = None
@@ -543,11 +546,12 @@ class ZeroGWorld:
         """Advance ``n_substeps`` physics steps, applying every robot's wrench at each."""
         if not isinstance(n_substeps, int) or n_substeps < 1:
             raise ValueError(f"n_substeps must be a positive int, got {n_substeps!r}")
-        cid = self.client
+        cid = self._client if self._client is not None else self.client
         robots = self._robots
         track = self.config.track_acceleration
         v0 = [pb.getBaseVelocity(b.uid, physicsClientId=cid)[0] for b in robots] if track else []
-        self._contacts.clear()
+        if self._contacts:
+            self._contacts.clear()
         if self.config.exact_free_flight:
             for _ in range(n_substeps):
                 applied = self._apply_world_wrenches(cid, robots)
