@@ -38,8 +38,13 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cobot_envs.kernels import add_rotor_energy, blowup_code, bounded_float32, clip_rows
-from cobot_envs.robots.allocation import allocate_many
+from cobot_envs.kernels import (
+    add_rotor_energy,
+    allocate_commands,
+    blowup_code,
+    bounded_float32,
+    clip_rows,
+)
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
 from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
@@ -119,6 +124,7 @@ class CobotParallelEnv(ParallelEnv):
                             np.array([st.length + MAX_ESCAPE, lim, lim]))
         self._tracked = self.config.action_mode in TRACKED_MODES
         model = task.model
+        self._actuation_inverse = model.actuation_inverse
         self._wrench_scale = np.array([model.force_ball_radius] * 3
                                       + [model.torque_ball_radius] * 3)
         # sum_i 2 pi K2 |n_i|^3 with |n_i| = sqrt|u_i| n_max: the model's power at |u_i| = 1
@@ -285,7 +291,9 @@ class CobotParallelEnv(ParallelEnv):
     def _commands(self, act: np.ndarray) -> np.ndarray:
         if self.config.action_mode == "rotor":
             return act.copy()
-        return allocate_many(self.task.model, act * self._wrench_scale)
+        u = np.empty(act.shape)  # allocate_many's rule, without its input conversion
+        allocate_commands(self._actuation_inverse, act * self._wrench_scale, u)
+        return u
 
     def _apply_failure(self, u: np.ndarray, time: float) -> np.ndarray:
         plan = self._failure_plan
@@ -430,18 +438,22 @@ class CobotParallelEnv(ParallelEnv):
                                   "truncation_reason": truncation, **safety.summary(),
                                   **outcome.metrics}
         costs = outcome.costs
-        parts = list(costs.values())
-        total = parts[0] if parts else np.zeros(self.task.n)
-        for part in parts[1:]:
-            total = total + part
+        n = self.task.n
+        # per-agent columns: total cost, collisions, energies, then each cost component
+        table = np.empty((4 + len(costs), n))
+        total = table[0]
+        total[:] = 0.0
+        for j, part in enumerate(costs.values()):
+            table[4 + j] = part
+            total += part
+        table[1], table[2], table[3] = safety.agent_collisions, safety.energy, frame.energy
+        keys = ("cost", "agent_collisions", "agent_energy", "energy_step", *costs,
+                "rotor_failure")
         failed = self._failure_plan[0] if (self._failure_active and self._failure_plan) else -1
-        keys = ("cost", "agent_collisions", "agent_energy", "energy_step", "rotor_failure",
-                *costs)
-        columns = [total.tolist(), safety.agent_collisions.tolist(), safety.energy.tolist(),
-                   frame.energy.tolist(), [i == failed for i in range(self.task.n)],
-                   *(arr.tolist() for arr in parts)]
         infos = {}
-        for agent, row in zip(self.agents, zip(*columns, strict=True), strict=True):
+        for i, (agent, row) in enumerate(zip(self.agents, table.T.tolist(), strict=True)):
+            row[1] = int(row[1])  # a count
+            row.append(i == failed)
             info = shared.copy()
             info.update(zip(keys, row, strict=True))
             infos[agent] = info

@@ -9,7 +9,11 @@ import numpy as np
 
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.navigation_kernels import navigation_observation, navigation_scores
+from cobot_envs.tasks.navigation_kernels import (
+    navigation_observation,
+    navigation_scores,
+    score_params,
+)
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -174,6 +178,7 @@ class NavigationTask(Task):
         for p in starts:
             q = terms.random_quaternion(rng, c.max_attitude_angle)
             self.robot_ids.append(world.add_robot(self.model, p, q))
+        self._score_params = score_params(c, self.model.radius)
         # last step's goal distance and attitude error (NaN: no step yet)
         self._prev = np.full((self.n, 2), np.nan)
         self.success_time = -1.0
@@ -204,9 +209,7 @@ class NavigationTask(Task):
         success, sum_d, max_d, sum_a, count = navigation_scores(
             r.position, r.quaternion, r.velocity, r.walls(self.walls)[1], r.distances(),
             self.goal_position, self.goal_quaternion, self._prev, frame.energy,
-            costs["cost_collision"], self.model.radius, c.goal_tolerance, c.attitude_tolerance,
-            c.speed_tolerance, c.attitude_weight, c.energy_weight, c.collision_penalty,
-            c.separation_weight, c.safe_separation, c.wall_clearance, scores)
+            costs["cost_collision"], self._score_params, scores)
         rewards = scores[:, 0]
         if success:
             rewards = rewards + c.success_bonus

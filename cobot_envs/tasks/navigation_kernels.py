@@ -14,6 +14,7 @@ checks both passes against the numpy terms).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -59,6 +60,14 @@ def navigation_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray,
         row[30 + 7 * k] = time_left
 
 
+def score_params(config: Any, radius: float) -> np.ndarray:
+    """The constants of :func:`navigation_scores` from a ``NavigationConfig``, packed."""
+    c = config
+    return np.array([radius, c.goal_tolerance, c.attitude_tolerance, c.speed_tolerance,
+                     c.attitude_weight, c.energy_weight, c.collision_penalty,
+                     c.separation_weight, c.safe_separation, c.wall_clearance], dtype=float)
+
+
 @njit(cache=True)
 def _hinge(x: float, threshold: float) -> float:
     """``max(0, 1 - x / threshold)^2`` (:func:`cobot_envs.tasks.terms.smooth_hinge`)."""
@@ -70,18 +79,15 @@ def _hinge(x: float, threshold: float) -> float:
 def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
                       wall_dist: np.ndarray, dist: np.ndarray, goal_p: np.ndarray,
                       goal_q: np.ndarray, prev: np.ndarray, energy: np.ndarray,
-                      collision: np.ndarray, radius: float, goal_tolerance: float,
-                      attitude_tolerance: float, speed_tolerance: float,
-                      attitude_weight: float, energy_weight: float, collision_penalty: float,
-                      separation_weight: float, safe_separation: float,
-                      wall_clearance: float, out: np.ndarray
+                      collision: np.ndarray, params: np.ndarray, out: np.ndarray
                       ) -> tuple[bool, float, float, float, float]:
     """Per robot ``[reward, goal distance, attitude error, at goal (0/1)]`` into ``out``
     (n, 4), the rewards without the team success bonus (the task's Rewards section).
 
     ``prev`` (n, 2) holds last step's goal distance and attitude error (NaN on the
     first step of an episode: no progress then) and is updated to this step's;
-    ``dist`` is the (n, n) centre distance matrix (inf on the diagonal).
+    ``dist`` is the (n, n) centre distance matrix (inf on the diagonal); ``params``
+    is :func:`score_params` of the task's config and robot radius.
 
     Returns:
         Whether every robot is at its goal, and the sums (in robot order) of the goal
@@ -89,6 +95,10 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
         robots at their goals.
     """
     n = pos.shape[0]
+    (radius, goal_tolerance, attitude_tolerance, speed_tolerance, attitude_weight, energy_weight,
+     collision_penalty, separation_weight, safe_separation, wall_clearance) = (
+        params[0], params[1], params[2], params[3], params[4], params[5], params[6], params[7],
+        params[8], params[9])
     team, sum_d, max_d, sum_a, count = True, 0.0, -np.inf, 0.0, 0.0
     conj, e, rv, rg = np.empty(4), np.empty(4), np.empty(3), np.empty(3)
     for i in range(n):

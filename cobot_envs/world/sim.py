@@ -60,6 +60,8 @@ from cobot_envs.world.station import Station, StationConfig
 
 _IDENTITY_Q = (0.0, 0.0, 0.0, 1.0)
 _ORIGIN = (0.0, 0.0, 0.0)
+#: Body kinds in the order a contact's kind names them ('robot-wall', 'load-wall', ...).
+_KIND_ORDER = {"robot": 0, "load": 1, "wall": 2}
 
 
 @dataclass(frozen=True)
@@ -698,7 +700,9 @@ class ZeroGWorld:
 
     def contacts(self) -> list[Contact]:
         """Contacts accumulated over the last :meth:`step`, one entry per body pair."""
-        order = {"robot": 0, "load": 1, "wall": 2}
+        if not self._contacts:
+            return []
+        order = _KIND_ORDER
         out = []
         for (a, b), (impulse, peak) in sorted(self._contacts.items()):
             if a not in self._bodies or b not in self._bodies:

@@ -6,7 +6,11 @@ import pytest
 from cobot_envs.robots.rotations import quat_to_matrices
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.navigation import NavigationConfig, NavigationTask
-from cobot_envs.tasks.navigation_kernels import navigation_observation, navigation_scores
+from cobot_envs.tasks.navigation_kernels import (
+    navigation_observation,
+    navigation_scores,
+    score_params,
+)
 
 
 def _frame(rng: np.random.Generator, n: int) -> terms.RobotArrays:
@@ -79,10 +83,8 @@ def test_scores_match_numpy_terms(n: int) -> None:
         p0, p1 = prev[:, 0].copy(), prev[:, 1].copy()
         got = np.empty((n, 4))
         team = navigation_scores(r.position, r.quaternion, r.velocity, wall, r.distances(),
-                                 goal_p, goal_q, prev, energy, collision, task.model.radius,
-                                 c.goal_tolerance, c.attitude_tolerance, c.speed_tolerance,
-                                 c.attitude_weight, c.energy_weight, c.collision_penalty,
-                                 c.separation_weight, c.safe_separation, c.wall_clearance, got)
+                                 goal_p, goal_q, prev, energy, collision,
+                                 score_params(c, task.model.radius), got)
         dist = terms.norms(goal_p - r.position)
         angle = terms.norms(terms.rotvec_between(r.quaternion, goal_q))
         if np.isnan(p0[0]):
