@@ -294,14 +294,21 @@ class ZeroGWorld:
         pb.changeDynamics(uid, -1, **kwargs)
 
     def _build_station(self) -> None:
+        """The station's wall boxes as one static compound body (one ``createMultiBody``
+        instead of one per box: a third of an environment reset)."""
         cid = self._client
-        for box in self.station.boxes:
-            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=box.half_extents,
-                                          physicsClientId=cid)
-            vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=box.half_extents,
-                                       rgbaColor=[0.75, 0.78, 0.82, 1.0], physicsClientId=cid)
-            uid = pb.createMultiBody(0.0, col, vis, basePosition=box.center, physicsClientId=cid)
-            self._register(_Body("wall", uid, 0.0, (0.0, 0.0, 0.0), _IDENTITY_Q))
+        boxes = self.station.boxes
+        n = len(boxes)
+        half = [list(b.half_extents) for b in boxes]
+        centers = [list(b.center) for b in boxes]
+        col = pb.createCollisionShapeArray([pb.GEOM_BOX] * n, halfExtents=half,
+                                           collisionFramePositions=centers, physicsClientId=cid)
+        vis = pb.createVisualShapeArray([pb.GEOM_BOX] * n, halfExtents=half,
+                                        visualFramePositions=centers,
+                                        rgbaColors=[[0.75, 0.78, 0.82, 1.0]] * n,
+                                        physicsClientId=cid)
+        uid = pb.createMultiBody(0.0, col, vis, basePosition=[0.0, 0.0, 0.0], physicsClientId=cid)
+        self._register(_Body("wall", uid, 0.0, (0.0, 0.0, 0.0), _IDENTITY_Q))
 
     def add_robot(self, model: CobotModel, position: Any, quaternion: Any = _IDENTITY_Q,
                   linear_velocity: Any = (0.0, 0.0, 0.0),
