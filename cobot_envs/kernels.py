@@ -464,3 +464,96 @@ def held_wrenches(actuation: np.ndarray, u: np.ndarray, bound: float, clipped: n
     if bad < 0:
         rotor_wrenches(actuation, clipped, wrench)
     return bad
+
+
+@njit(cache=True)
+def _mat_vec(m: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    """``out = m v`` for a 3x3 matrix (row by row, in column order)."""
+    for r in range(3):
+        out[r] = m[r, 0] * v[0] + m[r, 1] * v[1] + m[r, 2] * v[2]
+
+
+@njit(cache=True)
+def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def grasp_geometry(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray, rate: np.ndarray,
+                   gripper_point: np.ndarray, gripper_axis: np.ndarray, load_pos: np.ndarray,
+                   load_quat: np.ndarray, load_vel: np.ndarray, load_rate: np.ndarray,
+                   points_box: np.ndarray, normals_box: np.ndarray, standoff: float,
+                   out: np.ndarray) -> None:
+    """Per robot ``i`` into ``out[i]``: the distance from its gripper point to the grasp
+    point ``points_box[i]`` (box frame) pushed out by ``standoff`` along the face
+    normal ``normals_box[i]``, the gripper-to-grasp distance, the relative speed of
+    the two points and the angle between the gripper axis and the inward normal.
+
+    Robot states: position, rotation (world <- body), velocity (world), body rates;
+    the load's: box-frame position, quaternion, velocity (world), body rates. The
+    gripper point and axis are body-frame vectors of the robot model.
+    """
+    rot_l = np.empty((3, 3))
+    _quat_matrix_into(load_quat, rot_l)
+    w_l = np.empty(3)
+    _mat_vec(rot_l, load_rate, w_l)
+    arm, grip, w, t, axis, nrm = (np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+                                  np.empty(3), np.empty(3))
+    for i in range(pos.shape[0]):
+        _mat_vec(rot[i], gripper_point, arm)  # gripper point and its velocity
+        for a in range(3):
+            grip[a] = pos[i, a] + arm[a]
+        _mat_vec(rot[i], rate[i], w)
+        _cross_into(w, arm, t)
+        gv0, gv1, gv2 = vel[i, 0] + t[0], vel[i, 1] + t[1], vel[i, 2] + t[2]
+        _mat_vec(rot_l, points_box[i], arm)  # grasp point and its velocity
+        _cross_into(w_l, arm, t)
+        _mat_vec(rot_l, normals_box[i], nrm)
+        _mat_vec(rot[i], gripper_axis, axis)
+        e2, d2, s2, c = 0.0, 0.0, 0.0, 0.0
+        lv = (gv0 - (load_vel[0] + t[0]), gv1 - (load_vel[1] + t[1]), gv2 - (load_vel[2] + t[2]))
+        for a in range(3):
+            gp = load_pos[a] + arm[a]
+            e = grip[a] - (gp + standoff * nrm[a])
+            d = grip[a] - gp
+            e2 += e * e
+            d2 += d * d
+            s2 += lv[a] * lv[a]
+            c += axis[a] * nrm[a]
+        out[i, 0], out[i, 1], out[i, 2] = math.sqrt(e2), math.sqrt(d2), math.sqrt(s2)
+        out[i, 3] = math.acos(max(-1.0, min(1.0, -c)))
+
+
+@njit(cache=True)
+def matrix_rotvecs(m: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vectors (n, 3) of rotation matrices (n, 3, 3) into ``out``: Shepperd's
+    quaternion (the largest of trace and diagonal picks the stable formula),
+    normalised, ``w >= 0``, then ``2 atan2(|v|, w) v / |v|`` (scipy's ``as_rotvec``
+    of ``from_matrix`` to round-off)."""
+    q = np.empty(4)
+    for i in range(m.shape[0]):
+        a = m[i]
+        tr = a[0, 0] + a[1, 1] + a[2, 2]
+        k = 3
+        best = tr
+        for d in range(3):
+            if a[d, d] > best:
+                best, k = a[d, d], d
+        if k == 3:
+            q[3] = 1.0 + tr
+            q[0], q[1], q[2] = a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]
+        else:
+            j, m2 = (k + 1) % 3, (k + 2) % 3
+            q[k] = 1.0 - tr + 2.0 * a[k, k]
+            q[j] = a[j, k] + a[k, j]
+            q[m2] = a[m2, k] + a[k, m2]
+            q[3] = a[m2, j] - a[j, m2]
+        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        sign = -1.0 if q[3] < 0.0 else 1.0
+        x, y, z, w = (sign * q[0] / norm, sign * q[1] / norm, sign * q[2] / norm,
+                      sign * q[3] / norm)
+        s = math.sqrt(x * x + y * y + z * z)
+        f = 2.0 * math.atan2(s, w) / s if s > _EPS else 2.0
+        out[i, 0], out[i, 1], out[i, 2] = x * f, y * f, z * f

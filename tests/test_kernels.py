@@ -152,3 +152,22 @@ def test_blowup_code_and_route_points() -> None:
     out = K.route_points(p, goals, 4.0, 1.0, 1.0, 0.7, 0.3, 0.08)
     np.testing.assert_allclose(out, [[3.45, 0, 0], [4.55, 0, 0], [4.55, 0.2, 0.1],
                                      [6.0, 0.5, 0.2]])
+
+
+def test_matrix_rotvecs_match_scipy() -> None:
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(3)
+    rot = Rotation.random(200, random_state=4)
+    vecs = rot.as_rotvec()
+    extra = np.array([[0.0, 0.0, 0.0], [1e-9, -2e-9, 0.0], [np.pi - 1e-9, 0.0, 0.0],
+                      [0.0, -np.pi + 1e-7, 0.0], [0.0, 0.0, 3.0]])
+    vecs = np.concatenate([vecs, extra, rng.normal(size=(20, 3)) * 0.01])
+    mats = Rotation.from_rotvec(vecs).as_matrix()
+    out = np.empty((len(mats), 3))
+    K.matrix_rotvecs(mats, out)
+    want = Rotation.from_matrix(mats).as_rotvec()
+    near_pi = np.linalg.norm(want, axis=1) > np.pi - 1e-6  # +-pi: either sign is the rotation
+    np.testing.assert_allclose(out[~near_pi], want[~near_pi], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(np.abs(out[near_pi]), np.abs(want[near_pi]), atol=1e-6)
+    np.testing.assert_allclose(Rotation.from_rotvec(out).as_matrix(), mats, atol=1e-12)

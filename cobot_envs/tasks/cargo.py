@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from cobot_envs.kernels import grasp_geometry
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import quat_to_matrix, rotation_from_matrix
@@ -139,22 +140,20 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
     """Per robot: distance gripper point -> (grasp point + standoff n), gripper-to-grasp
     distance, relative speed of the two points, angle between gripper axis and -n.
 
-    Robot ``i`` uses ``points_box[i]`` / ``normals_box[i]``; rows are computed together
-    with the arithmetic of :func:`point_on_load` and ``np.linalg.norm`` per robot.
+    Robot ``i`` uses ``points_box[i]`` / ``normals_box[i]``; one compiled pass
+    (:func:`cobot_envs.kernels.grasp_geometry`) with the arithmetic of
+    :func:`gripper_points` and :func:`point_on_load`.
     """
-    grip, grip_v = gripper_points(r, model)
-    rot = quat_to_matrix(load.quaternion)
-    m = r.n
-    arm = np.matmul(rot, np.asarray(points_box, dtype=float)[:m, :, None])[:, :, 0]
-    gp = load.position + arm
-    gv = load.linear_velocity + cross(rot @ load.angular_velocity, arm)
-    n = np.matmul(rot, np.asarray(normals_box, dtype=float)[:m, :, None])[:, :, 0]
-    axis = r.rotation @ np.asarray(model.gripper_axis)
-    err, dist, speed = (np.sqrt(np.vecdot(d, d)) for d in
-                        (grip - (gp + standoff * n), grip - gp, grip_v - gv))
-    cosines = np.vecdot(axis, n).tolist()
-    angle = np.array([math.acos(max(-1.0, min(1.0, -c))) for c in cosines])
-    return err, dist, speed, angle
+    out = np.empty((r.n, 4))
+    grasp_geometry(r.position, r.rotation, r.velocity, r.angular_velocity,
+                   np.asarray(model.gripper_point, dtype=float),
+                   np.asarray(model.gripper_axis, dtype=float),
+                   np.asarray(load.position, dtype=float), np.asarray(load.quaternion, dtype=float),
+                   np.asarray(load.linear_velocity, dtype=float),
+                   np.asarray(load.angular_velocity, dtype=float),
+                   np.asarray(points_box, dtype=float), np.asarray(normals_box, dtype=float),
+                   float(standoff), out)
+    return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
 
 
 def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,

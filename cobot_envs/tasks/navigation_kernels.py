@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from cobot_envs.kernels import _neighbours_into, _route_into, _rotvec_into, own_state_rows
+from cobot_envs.kernels import _neighbours_into, _rotvec_into, _route_into, own_state_rows
 
 #: Route parameters of :func:`cobot_envs.tasks.terms.route_waypoints` (its defaults).
 ROUTE_MARGIN, ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL = 0.7, 0.3, 0.08

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from cobot_envs.loads import CTB_PRESETS, random_ctb
-from cobot_envs.robots.rotations import rotation_from_matrix
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.terms import ObsLayout
@@ -172,7 +171,7 @@ class PlacementTask(Task):
         k = min(self.config.k_neighbors, self.n - 1)
         left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
         return np.concatenate([terms.own_state(m, self.walls), carry, target,
-                               rotation_from_matrix(rel).as_rotvec(), target, clear[:, None],
+                               terms.matrix_rotvec(rel), target, clear[:, None],
                                terms.neighbours(m, k), left], axis=1)
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from cobot_envs.kernels import (
+    matrix_rotvecs,
     nearest_neighbours,
     own_state_rows,
     pair_geometry_into,
@@ -193,6 +194,15 @@ def rotvec_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     if q.shape[0] == 1 and q_goal.shape[0] > 1:
         q = np.repeat(q, q_goal.shape[0], axis=0)
     return rotvecs_between(q, q_goal)  # type: ignore[no-any-return]
+
+
+def matrix_rotvec(matrices: np.ndarray) -> np.ndarray:
+    """Rotation vectors (n, 3) of rotation matrices (n, 3, 3 or one 3x3), compiled
+    (:func:`cobot_envs.kernels.matrix_rotvecs`; scipy's ``as_rotvec`` to round-off)."""
+    m = np.ascontiguousarray(matrices, dtype=float).reshape(-1, 3, 3)
+    out = np.empty((m.shape[0], 3))
+    matrix_rotvecs(m, out)
+    return out
 
 
 def quat_from_rotvec(v: np.ndarray) -> np.ndarray:

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from cobot_envs.loads import CTB_PRESETS, random_ctb
-from cobot_envs.robots.rotations import rotation_from_matrix
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.terms import ObsLayout
@@ -181,7 +180,7 @@ class TransportTask(Task):
         pos, rot = cargo.carried_pose(carry)
         target = self.target_position - pos
         rel = np.einsum("nji,jk->nik", rot, terms.quat_to_matrices(self.target_quaternion[None])[0])
-        rv = rotation_from_matrix(rel).as_rotvec()
+        rv = terms.matrix_rotvec(rel)
         way = self._routes(pos) - pos
         k = min(self.config.k_neighbors, self.n - 1)
         left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))

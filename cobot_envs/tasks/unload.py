@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from cobot_envs.loads import CTB_PRESETS, random_ctb
-from cobot_envs.robots.rotations import rotation_from_matrix
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.terms import ObsLayout
@@ -321,7 +320,7 @@ class UnloadTask(Task):
             way, quat, fin = self.load_goal(job, pos[0])
             load_way[i] = way - pos[0]
             rel = rot[0].T @ terms.quat_to_matrices(quat[None])[0]
-            load_rv[i] = rotation_from_matrix(rel).as_rotvec()
+            load_rv[i] = terms.matrix_rotvec(rel)[0]
             final[i] = float(fin)
         robot_way = terms.route_waypoints(m.position, goal_p, self.station)
         for i in range(n):
