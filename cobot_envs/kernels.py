@@ -557,3 +557,90 @@ def matrix_rotvecs(m: np.ndarray, out: np.ndarray) -> None:
         s = math.sqrt(x * x + y * y + z * z)
         f = 2.0 * math.atan2(s, w) / s if s > _EPS else 2.0
         out[i, 0], out[i, 1], out[i, 2] = x * f, y * f, z * f
+
+
+@njit(cache=True)
+def load_detections(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray,
+                    gripper_point: np.ndarray, load_pos: np.ndarray, load_quat: np.ndarray,
+                    load_vel: np.ndarray, load_rate: np.ndarray, points_box: np.ndarray,
+                    normals_box: np.ndarray, seen: np.ndarray, z: np.ndarray,
+                    scales: np.ndarray, out: np.ndarray) -> None:
+    """The 22 load-detection entries of each robot that ``seen[i]`` into ``out[i]``
+    (zeroed rows stay for the others): ``[1, p, R[:, 0], R[:, 1], v, w, grasp point
+    from gripper, face normal]``, the load relative to the robot in its body frame.
+
+    Detector noise: the ``k``-th seen robot uses the standard normals ``z[k]``
+    (position 3, attitude 3, velocity 3, rate 3), times ``scales`` (position,
+    attitude, velocity, velocity std); no noise when ``z`` has no rows. The attitude
+    noise is the rotation ``exp(attitude std * z[3:6])`` applied on the left.
+    """
+    rot_l = np.empty((3, 3))
+    _quat_matrix_into(load_quat, rot_l)
+    w_l = np.empty(3)
+    _mat_vec(rot_l, load_rate, w_l)
+    rel_p, rel_v, rate, tmp, dq = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(4)
+    rel_r, turn, noisy = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    noise = z.shape[0] > 0
+    k = 0
+    for i in range(pos.shape[0]):
+        if not seen[i]:
+            continue
+        rt = rot[i]
+        for a in range(3):  # R^T (.) column by column
+            rel_p[a] = (rt[0, a] * (load_pos[0] - pos[i, 0]) + rt[1, a] * (load_pos[1] - pos[i, 1])
+                        + rt[2, a] * (load_pos[2] - pos[i, 2]))
+            rel_v[a] = (rt[0, a] * (load_vel[0] - vel[i, 0]) + rt[1, a] * (load_vel[1] - vel[i, 1])
+                        + rt[2, a] * (load_vel[2] - vel[i, 2]))
+            rate[a] = rt[0, a] * w_l[0] + rt[1, a] * w_l[1] + rt[2, a] * w_l[2]
+            for b in range(3):
+                rel_r[a, b] = rt[0, a] * rot_l[0, b] + rt[1, a] * rot_l[1, b] + rt[2, a] * rot_l[2, b]
+        if noise:
+            for a in range(3):
+                rel_p[a] = rel_p[a] + (0.0 + scales[0] * z[k, a])
+            if scales[1] > 0:
+                vx, vy, vz = (0.0 + scales[1] * z[k, 3], 0.0 + scales[1] * z[k, 4],
+                              0.0 + scales[1] * z[k, 5])
+                angle = math.sqrt(vx * vx + vy * vy + vz * vz)
+                half = 0.5 * angle
+                f = math.sin(half) / max(angle, 1e-12) if angle > 1e-12 else 0.5
+                dq[0], dq[1], dq[2], dq[3] = vx * f, vy * f, vz * f, math.cos(half)
+                _quat_matrix_into(dq, turn)
+                for a in range(3):
+                    for b in range(3):
+                        noisy[a, b] = (turn[a, 0] * rel_r[0, b] + turn[a, 1] * rel_r[1, b]
+                                       + turn[a, 2] * rel_r[2, b])
+                rel_r[:, :] = noisy
+            for a in range(3):
+                rel_v[a] = rel_v[a] + (0.0 + scales[2] * z[k, 6 + a])
+                rate[a] = rate[a] + (0.0 + scales[3] * z[k, 9 + a])
+            k += 1
+        row = out[i]
+        row[0] = 1.0
+        _mat_vec(rel_r, points_box[i], tmp)
+        for a in range(3):
+            row[1 + a] = rel_p[a]
+            row[4 + a] = rel_r[a, 0]
+            row[7 + a] = rel_r[a, 1]
+            row[10 + a] = rel_v[a]
+            row[13 + a] = rate[a]
+            row[16 + a] = rel_p[a] + tmp[a] - gripper_point[a]
+        _mat_vec(rel_r, normals_box[i], tmp)
+        for a in range(3):
+            row[19 + a] = tmp[a]
+
+
+@njit(cache=True)
+def camera_sees(pos: np.ndarray, rot: np.ndarray, gripper_point: np.ndarray,
+                gripper_axis: np.ndarray, target: np.ndarray, camera_range: float,
+                cos_fov: float, out: np.ndarray) -> None:
+    """Whether each robot's camera (at the gripper point, looking along the gripper
+    axis) sees ``target``: within ``camera_range`` and ``cos(angle) >= cos_fov``."""
+    cam, axis = np.empty(3), np.empty(3)
+    for i in range(pos.shape[0]):
+        _mat_vec(rot[i], gripper_point, cam)
+        _mat_vec(rot[i], gripper_axis, axis)
+        r0, r1, r2 = (target[0] - (pos[i, 0] + cam[0]), target[1] - (pos[i, 1] + cam[1]),
+                      target[2] - (pos[i, 2] + cam[2]))
+        dist = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        cosang = (r0 * axis[0] + r1 * axis[1] + r2 * axis[2]) / max(dist, 1e-9)
+        out[i] = dist <= camera_range and cosang >= cos_fov

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.kernels import grasp_geometry
+from cobot_envs.kernels import camera_sees, grasp_geometry, load_detections
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import quat_to_matrix, rotation_from_matrix
@@ -158,42 +158,50 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
 
 def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
             det: DetectorConfig) -> np.ndarray:
-    """Which robots' cameras see the load centre (range and field of view)."""
-    axis = r.rotation @ np.asarray(model.gripper_axis)
-    cam = r.position + r.rotation @ np.asarray(model.gripper_point)
-    rel = load_position[None, :] - cam
-    dist = np.sqrt(np.add.reduce(rel * rel, axis=-1))
-    cosang = np.einsum("ij,ij->i", rel, axis) / np.maximum(dist, 1e-9)
-    return (dist <= det.camera_range) & (cosang >= math.cos(det.camera_fov))
+    """Which robots' cameras see the load centre (range and field of view; compiled:
+    :func:`cobot_envs.kernels.camera_sees`)."""
+    out = np.empty(r.n, dtype=np.bool_)
+    camera_sees(r.position, r.rotation, np.asarray(model.gripper_point, dtype=float),
+                np.asarray(model.gripper_axis, dtype=float),
+                np.asarray(load_position, dtype=float), float(det.camera_range),
+                math.cos(det.camera_fov), out)
+    return out
 
 
 def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
                      normals_box: np.ndarray, seen: np.ndarray, det: DetectorConfig | None,
                      rng: np.random.Generator) -> np.ndarray:
-    """The :data:`LOAD_BLOCKS` of every robot, shape (n, 22); noise from ``det`` (None: exact)."""
-    out = np.zeros((r.n, 22))
-    rot_l = quat_to_matrix(load.quaternion)
-    w_l = rot_l @ load.angular_velocity
-    g = np.asarray(model.gripper_point)
-    for i in np.flatnonzero(seen):
-        rt = r.rotation[i].T
-        rel_p = rt @ (load.position - r.position[i])
-        rel_r = rt @ rot_l
-        rel_v = rt @ (load.linear_velocity - r.velocity[i])
-        rate = rt @ w_l
-        if det is not None:
-            rel_p = rel_p + rng.normal(0.0, det.position_noise, 3)
-            if det.attitude_noise > 0:
-                from cobot_envs.tasks.terms import quat_from_rotvec
+    """The :data:`LOAD_BLOCKS` of every robot, shape (n, 22); noise from ``det`` (None: exact).
 
-                dq = quat_from_rotvec(rng.normal(0.0, det.attitude_noise, 3))[0]
-                rel_r = quat_to_matrix(dq) @ rel_r
-            rel_v = rel_v + rng.normal(0.0, det.velocity_noise, 3)
-            rate = rate + rng.normal(0.0, det.velocity_noise, 3)
-        gp = rel_p + rel_r @ points_box[i] - g
-        out[i] = np.concatenate([[1.0], rel_p, rel_r[:, 0], rel_r[:, 1], rel_v, rate, gp,
-                                 rel_r @ normals_box[i]])
+    The detector's noise is drawn robot after robot (position, attitude when its std
+    is positive, velocity, rate); the rows are computed in one compiled pass
+    (:func:`cobot_envs.kernels.load_detections`).
+    """
+    out = np.zeros((r.n, 22))
+    seen = np.asarray(seen, dtype=np.bool_)
+    count = int(np.count_nonzero(seen))
+    if det is None or count == 0:
+        z, scales = _NO_NOISE, _NO_SCALES
+    else:
+        if det.attitude_noise > 0:
+            z = rng.standard_normal((count, 12))
+        else:  # no attitude draws: zero columns in their place
+            z = np.zeros((count, 12))
+            drawn = rng.standard_normal((count, 9))
+            z[:, 0:3], z[:, 6:12] = drawn[:, 0:3], drawn[:, 3:9]
+        scales = np.array([det.position_noise, det.attitude_noise, det.velocity_noise,
+                           det.velocity_noise])
+    load_detections(r.position, r.rotation, r.velocity,
+                    np.asarray(model.gripper_point, dtype=float),
+                    np.asarray(load.position, dtype=float), np.asarray(load.quaternion, dtype=float),
+                    np.asarray(load.linear_velocity, dtype=float),
+                    np.asarray(load.angular_velocity, dtype=float),
+                    np.asarray(points_box, dtype=float), np.asarray(normals_box, dtype=float),
+                    seen, z, scales, out)
     return out
+
+
+_NO_NOISE, _NO_SCALES = np.zeros((0, 12)), np.zeros(4)
 
 
 # ================================================================ carried loads

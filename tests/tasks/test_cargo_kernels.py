@@ -58,3 +58,61 @@ def test_grasp_errors_match_the_numpy_formulas() -> None:
     r.position[0] = point - np.asarray(model.gripper_point)
     got = cargo.grasp_errors(r, model, load, point[None], normal[None], 0.0)
     np.testing.assert_allclose(np.concatenate(got), 0.0, atol=1e-7)
+
+
+def _reference_detections(r: terms.RobotArrays, model: CobotModel, load: BodyState,
+                          points: np.ndarray, normals: np.ndarray, seen: np.ndarray,
+                          det: cargo.DetectorConfig | None, rng: np.random.Generator
+                          ) -> np.ndarray:
+    """The pre-kernel numpy implementation of ``cargo.load_observation``."""
+    out = np.zeros((r.n, 22))
+    rot_l = quat_to_matrix(load.quaternion)
+    w_l = rot_l @ load.angular_velocity
+    g = np.asarray(model.gripper_point)
+    for i in np.flatnonzero(seen):
+        rt = r.rotation[i].T
+        rel_p, rel_r = rt @ (load.position - r.position[i]), rt @ rot_l
+        rel_v, rate = rt @ (load.linear_velocity - r.velocity[i]), rt @ w_l
+        if det is not None:
+            rel_p = rel_p + rng.normal(0.0, det.position_noise, 3)
+            if det.attitude_noise > 0:
+                dq = terms.quat_from_rotvec(rng.normal(0.0, det.attitude_noise, 3))[0]
+                rel_r = quat_to_matrix(dq) @ rel_r
+            rel_v = rel_v + rng.normal(0.0, det.velocity_noise, 3)
+            rate = rate + rng.normal(0.0, det.velocity_noise, 3)
+        gp = rel_p + rel_r @ points[i] - g
+        out[i] = np.concatenate([[1.0], rel_p, rel_r[:, 0], rel_r[:, 1], rel_v, rate, gp,
+                                 rel_r @ normals[i]])
+    return out
+
+
+def test_detections_and_visibility_match_the_numpy_formulas() -> None:
+    rng = np.random.default_rng(11)
+    model = CobotModel()
+    dets = [None, cargo.DetectorConfig(), cargo.DetectorConfig(attitude_noise=0.0)]
+    n = 3
+    for trial in range(12):
+        quat = rng.normal(size=(n, 4))
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        r = terms.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
+                              rng.normal(0, 0.3, (n, 3)), rng.normal(0, 0.5, (n, 3)))
+        lq = rng.normal(size=4)
+        load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq), rng.normal(0, 0.1, 3),
+                         rng.normal(0, 0.3, 3))
+        points, normals = rng.uniform(-0.3, 0.3, (n, 3)), rng.normal(size=(n, 3))
+        seen = rng.uniform(size=n) < 0.6
+        det = dets[trial % 3]
+        got = cargo.load_observation(r, model, load, points, normals, seen, det,
+                                     np.random.default_rng(trial))
+        want = _reference_detections(r, model, load, points, normals, seen, det,
+                                     np.random.default_rng(trial))
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(got[:, 0], seen.astype(float))
+        # visibility: range and half-angle of the camera at the gripper point
+        cfg = cargo.DetectorConfig(camera_range=1.5)
+        axis = r.rotation @ np.asarray(model.gripper_axis)
+        cam = r.position + r.rotation @ np.asarray(model.gripper_point)
+        rel = load.position - cam
+        dist = np.linalg.norm(rel, axis=1)
+        want_seen = (dist <= 1.5) & (np.sum(rel * axis, axis=1) / dist >= np.cos(cfg.camera_fov))
+        assert np.array_equal(cargo.visible(r, model, load.position, cfg), want_seen)
