@@ -30,18 +30,24 @@ def _reference(r: terms.RobotArrays, model: CobotModel, load: BodyState, points:
     return np.stack([err, dist, speed, angle], axis=1)
 
 
+def _scene(rng: np.random.Generator, n: int) -> tuple[terms.RobotArrays, BodyState]:
+    """``n`` robots and a load in random states near the origin."""
+    quat = rng.normal(size=(n, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    r = terms.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
+                          rng.normal(0, 0.3, (n, 3)), rng.normal(0, 0.5, (n, 3)))
+    lq = rng.normal(size=4)
+    load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq), rng.normal(0, 0.1, 3),
+                     rng.normal(0, 0.3, 3))
+    return r, load
+
+
 def test_grasp_errors_match_the_numpy_formulas() -> None:
     rng = np.random.default_rng(7)
     model = CobotModel()
     for n in (1, 3):
         for _ in range(10):
-            quat = rng.normal(size=(n, 4))
-            quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-            r = terms.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
-                                  rng.normal(0, 0.3, (n, 3)), rng.normal(0, 0.5, (n, 3)))
-            lq = rng.normal(size=4)
-            load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq),
-                             rng.normal(0, 0.1, 3), rng.normal(0, 0.3, 3))
+            r, load = _scene(rng, n)
             points = rng.uniform(-0.3, 0.3, (4, 3))  # more rows than robots, as tasks pass
             normals = rng.normal(size=(4, 3))
             normals /= np.linalg.norm(normals, axis=1, keepdims=True)
@@ -92,13 +98,7 @@ def test_detections_and_visibility_match_the_numpy_formulas() -> None:
     dets = [None, cargo.DetectorConfig(), cargo.DetectorConfig(attitude_noise=0.0)]
     n = 3
     for trial in range(12):
-        quat = rng.normal(size=(n, 4))
-        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-        r = terms.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
-                              rng.normal(0, 0.3, (n, 3)), rng.normal(0, 0.5, (n, 3)))
-        lq = rng.normal(size=4)
-        load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq), rng.normal(0, 0.1, 3),
-                         rng.normal(0, 0.3, 3))
+        r, load = _scene(rng, n)
         points, normals = rng.uniform(-0.3, 0.3, (n, 3)), rng.normal(size=(n, 3))
         seen = rng.uniform(size=n) < 0.6
         det = dets[trial % 3]
