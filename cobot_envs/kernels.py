@@ -381,14 +381,20 @@ def blowup_code(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, max_speed: f
 
 
 @njit(cache=True)
-def separation_costs(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.ndarray,
-                     radius: float, safe_separation: float, wall_clearance: float,
-                     costs: np.ndarray) -> tuple[float, float]:
-    """Separation and clearance violations of each robot into rows 1 and 2 of ``costs``
-    (3, n) as 0/1 indicators (``sep < safe_separation``, ``gap < wall_clearance``; row 0,
-    collisions, is left alone), where ``sep`` is the distance to the nearest robot not
-    ``exempt`` from the pair (inf when none) and ``gap`` the bounding sphere's gap to
-    the nearest wall. Returns the fleet's smallest ``sep`` and ``gap``."""
+def safety_step(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.ndarray,
+                radius: float, safe_separation: float, wall_clearance: float,
+                energy_total: np.ndarray, energy_step: np.ndarray,
+                agent_collisions: np.ndarray, table: np.ndarray) -> tuple[float, float]:
+    """One control step of the safety bookkeeping, per robot, into the rows of ``table``
+    (7, n): 0 collision onsets (filled by the caller, read here), 1 separation and
+    2 clearance violations as 0/1 (``sep < safe_separation``, ``gap < wall_clearance``),
+    3 their sum with row 0 (the step cost), 4 ``agent_collisions``, 5 ``energy_total``
+    after adding ``energy_step`` to it (in place), 6 ``energy_step``.
+
+    ``sep`` is the distance to the nearest robot not ``exempt`` from the pair (inf when
+    none), ``gap`` the bounding sphere's gap to the nearest wall. Returns the fleet's
+    smallest ``sep`` and ``gap``.
+    """
     n = dist.shape[0]
     smin, gmin = np.inf, np.inf
     for i in range(n):
@@ -398,8 +404,13 @@ def separation_costs(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.nda
                 d = dist[i, j]
         gap = wall_distance[i] - radius
         smin, gmin = min(smin, d), min(gmin, gap)
-        costs[1, i] = 1.0 if d < safe_separation else 0.0
-        costs[2, i] = 1.0 if gap < wall_clearance else 0.0
+        table[1, i] = 1.0 if d < safe_separation else 0.0
+        table[2, i] = 1.0 if gap < wall_clearance else 0.0
+        table[3, i] = table[0, i] + table[1, i] + table[2, i]
+        table[4, i] = agent_collisions[i]
+        energy_total[i] += energy_step[i]
+        table[5, i] = energy_total[i]
+        table[6, i] = energy_step[i]
     return smin, gmin
 
 

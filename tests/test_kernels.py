@@ -83,12 +83,20 @@ def test_pairs_neighbours_and_separation(seed: int) -> None:
     sep = np.where(exempt, np.inf, want).min(axis=1)
     gap = walls - 0.2
     safe, clear = float(np.median(sep)), float(np.median(gap))  # both outcomes occur
-    costs = np.full((3, n), 7.0)
-    smin, gmin = K.separation_costs(dist, exempt, walls, 0.2, safe, clear, costs)
+    table = np.zeros((7, n))
+    table[0, 2] = 1.0  # a collision onset of robot 2
+    total, step, hits = rng.uniform(0, 5, n), rng.uniform(0, 1, n), np.arange(n)
+    before = total.copy()
+    smin, gmin = K.safety_step(dist, exempt, walls, 0.2, safe, clear, total, step, hits, table)
     assert (smin, gmin) == (sep.min(), gap.min())
-    np.testing.assert_array_equal(costs[0], 7.0)  # the collision row is left alone
+    costs = table
     np.testing.assert_array_equal(costs[1], (sep < safe).astype(float))
     np.testing.assert_array_equal(costs[2], (gap < clear).astype(float))
+    np.testing.assert_array_equal(costs[3], costs[0] + costs[1] + costs[2])
+    np.testing.assert_array_equal(costs[4], hits)
+    np.testing.assert_array_equal(total, before + step)  # accumulated in place
+    np.testing.assert_array_equal(costs[5], total)
+    np.testing.assert_array_equal(costs[6], step)
     assert 0 < costs[1].sum() < n and 0 < costs[2].sum() < n  # both outcomes exercised
 
 

@@ -22,7 +22,7 @@ from cobot_envs.kernels import (
     pair_geometry_into,
     rotvecs_between,
     route_points,
-    separation_costs,
+    safety_step,
     wall_nearest_into,
 )
 from cobot_envs.robots.rotations import cross, quat_to_matrices  # noqa: F401 - cross re-exported
@@ -398,6 +398,8 @@ class SafetyMonitor:
 
     def __post_init__(self) -> None:
         self._contact_summary = self._contact_metrics()
+        self.table = np.zeros((7, self.n))
+        self.costs: dict[str, np.ndarray] = {}
         self.agent_collisions = np.zeros(self.n, dtype=int)
         self.energy = np.zeros(self.n)
         self.exempt = np.zeros((self.n, self.n), dtype=bool)
@@ -421,16 +423,8 @@ class SafetyMonitor:
             robot_index: World robot id -> agent index.
             energy: Energy used by each robot over the step (J).
         """
-        self.energy += energy
-        costs = np.zeros((3, self.n))  # collision, separation, clearance
-        smin, gmin = separation_costs(robots.distances(), self.exempt, robots.walls(walls)[1],
-                                      self.robot_radius, self.safe_separation,
-                                      self.wall_clearance, costs)
-        if smin < self.min_separation:
-            self.min_separation = smin
-        if gmin < self.min_wall_gap:
-            self.min_wall_gap = gmin
-        collision = costs[0]
+        table = np.zeros((7, self.n))  # the rows of cobot_envs.kernels.safety_step
+        collision = table[0]
         touching: set[tuple[int, int]] = set()
         for c in contacts:
             kind, pair, imp = c.kind, (c.a, c.b), c.impulse
@@ -447,8 +441,18 @@ class SafetyMonitor:
         self._touching = touching
         if contacts:
             self._contact_summary = self._contact_metrics()
-        return {"cost_collision": collision, "cost_separation": costs[1],
-                "cost_clearance": costs[2]}
+        smin, gmin = safety_step(robots.distances(), self.exempt, robots.walls(walls)[1],
+                                 self.robot_radius, self.safe_separation, self.wall_clearance,
+                                 self.energy, energy, self.agent_collisions, table)
+        if smin < self.min_separation:
+            self.min_separation = smin
+        if gmin < self.min_wall_gap:
+            self.min_wall_gap = gmin
+        #: This step's per-robot columns (:data:`INFO_COLUMNS` order) and cost dict.
+        self.table = table
+        self.costs = {"cost_collision": collision, "cost_separation": table[1],
+                      "cost_clearance": table[2]}
+        return self.costs
 
     @property
     def robot_collisions(self) -> int:
@@ -475,6 +479,9 @@ class SafetyMonitor:
         return out
 
 
+#: The info keys of the rows of :attr:`SafetyMonitor.table` (per robot, each step).
+INFO_COLUMNS = ("cost_collision", "cost_separation", "cost_clearance", "cost",
+                "agent_collisions", "agent_energy", "energy_step")
 #: Contact kinds summed into ``collisions`` (in this order).
 _COLLISION_SUM = ("robot-robot", "robot-wall", "load-wall", "load-load", "robot-load")
 #: (kind, impulse key, peak-impulse key) of :meth:`SafetyMonitor.summary`, in its order.

@@ -176,6 +176,8 @@ class ZeroGWorld:
         self._read_plans: dict[tuple[tuple[int, ...], str | None], Any] = {}
         # robot ids -> bodies and whether their wrenches batch (set_rotor_commands_many)
         self._command_plans: dict[tuple[int, ...], Any] = {}
+        # (uid, force, torque) of every robot while all are held by one batched call
+        self._substep_plan: list[tuple[int, list[float], list[float]]] | None = None
         self._robots: list[_Body] = []  # the robot bodies, in creation order
         self._by_uid: dict[int, int] = {}
         self._constraints: dict[int, tuple[int, int]] = {}
@@ -239,6 +241,7 @@ class ZeroGWorld:
         self._bodies.clear()
         self._read_plans.clear()
         self._command_plans.clear()
+        self._substep_plan = None
         self._robots.clear()
         self._by_uid.clear()
         self._constraints.clear()
@@ -279,6 +282,7 @@ class ZeroGWorld:
         self._bodies[wid] = body
         self._read_plans.clear()
         self._command_plans.clear()
+        self._substep_plan = None
         self._by_uid[body.uid] = wid
         if body.kind == "robot":
             self._robots.append(body)
@@ -502,8 +506,11 @@ class ZeroGWorld:
             models = {id(b.model) for b in bodies}
             batch = len(models) == 1 and all(b.steady and b.inertial_rot_t is None
                                              for b in bodies)
-            plan = self._command_plans[key] = (bodies, batch)
-        bodies, batch = plan
+            # every robot of the world, in its order: the substep plan can be kept as is
+            whole = [id(b) for b in bodies] == [id(b) for b in self._robots]
+            plan = self._command_plans[key] = (bodies, batch, whole)
+        bodies, batch, whole = plan
+        self._substep_plan = None
         arr = u if type(u) is np.ndarray and u.dtype == np.float64 else np.asarray(u, dtype=float)
         n = len(bodies)
         if arr.shape != (n, 6):
@@ -525,12 +532,14 @@ class ZeroGWorld:
             body.u_cmd = body.u_act = row  # steady: no lag, no actuator noise
             body.wrench = None
             body.local = (w[:3], w[3:])
+        if whole:  # what step() would build from the bodies, built once here
+            self._substep_plan = [(b.uid, *b.local) for b in bodies]  # type: ignore[misc]
 
-    @staticmethod
-    def _hold(body: _Body, u: np.ndarray) -> None:
+    def _hold(self, body: _Body, u: np.ndarray) -> None:
         body.u_cmd = u
         body.wrench = None
         body.local = None
+        self._substep_plan = None
 
     def rotor_commands(self, wid: int) -> np.ndarray:
         """The effective rotor commands of robot ``wid`` (after lag) at the last substep."""
@@ -574,7 +583,7 @@ class ZeroGWorld:
         else:
             # held commands (no lag, no actuator noise): one wrench for every substep
             held = all(b.steady for b in robots)
-            plan = self._body_wrenches(robots) if held else []
+            plan = (self._substep_plan or self._body_wrenches(robots)) if held else []
             force, torque, link = pb.applyExternalForce, pb.applyExternalTorque, pb.LINK_FRAME
             simulate, contact_points = pb.stepSimulation, pb.getContactPoints
             for _ in range(n_substeps):
