@@ -102,7 +102,7 @@ def _env_rate(env: Any, steps: int, rng: np.random.Generator) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 3,
+def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
                **config: Any) -> dict[str, Any]:
     """Env-steps/s, agent-steps/s and the floor for one task and robot count."""
     from cobot_envs import registry
@@ -131,7 +131,7 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 3,
 
 
 def bench_envs(tasks: list[str] | None = None, counts: tuple[int, ...] = COUNTS,
-               steps: int = 500, repeats: int = 3, action_mode: str | None = None
+               steps: int = 500, repeats: int = 5, action_mode: str | None = None
                ) -> list[dict[str, Any]]:
     """Rows of :func:`bench_task` for every task (default: all) and robot count it allows.
 

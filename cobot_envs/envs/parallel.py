@@ -247,7 +247,8 @@ class CobotParallelEnv(ParallelEnv):
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
         """Actions as an (n, 6) array in agent order, clipped to [-1, 1]; raises naming the
         agent on a missing, unknown, misshaped or non-finite action."""
-        if isinstance(actions, Mapping) and len(actions) == len(self.agents):
+        if (type(actions) is dict or isinstance(actions, Mapping)) and \
+                len(actions) == len(self.agents):
             try:  # fast path: every agent present, all well formed
                 arr = np.array([actions[a] for a in self.possible_agents], dtype=float)
                 if arr.shape == (self.task.n, 6):

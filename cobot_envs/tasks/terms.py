@@ -461,11 +461,9 @@ class SafetyMonitor:
 
     def summary(self) -> dict[str, float]:
         """Episode metrics (JSON-ready floats)."""
-        out = {"min_separation": _finite(self.min_separation),
-               "min_wall_gap": _finite(self.min_wall_gap),
-               "energy": float(self.energy.sum())}
-        out.update(self._contact_summary)
-        return out
+        return {"min_separation": _finite(self.min_separation),
+                "min_wall_gap": _finite(self.min_wall_gap), "energy": float(self.energy.sum()),
+                **self._contact_summary}
 
     def _contact_metrics(self) -> dict[str, float]:
         """The contact part of :meth:`summary` (recomputed only when contacts change it)."""
