@@ -655,3 +655,17 @@ def camera_sees(pos: np.ndarray, rot: np.ndarray, gripper_point: np.ndarray,
         dist = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
         cosang = (r0 * axis[0] + r1 * axis[1] + r2 * axis[2]) / max(dist, 1e-9)
         out[i] = dist <= camera_range and cosang >= cos_fov
+
+
+@njit(cache=True)
+def frames_from_columns(c1: np.ndarray, c2: np.ndarray, out: np.ndarray) -> None:
+    """Rotation matrices (n, 3, 3) into ``out`` with columns ``c1``, ``c2`` and
+    ``c1 x c2`` (the arithmetic of :func:`cobot_envs.robots.rotations.cross`)."""
+    for i in range(c1.shape[0]):
+        a, b = c1[i], c2[i]
+        for r in range(3):
+            out[i, r, 0] = a[r]
+            out[i, r, 1] = b[r]
+        out[i, 0, 2] = a[1] * b[2] - a[2] * b[1]
+        out[i, 1, 2] = a[2] * b[0] - a[0] * b[2]
+        out[i, 2, 2] = a[0] * b[1] - a[1] * b[0]

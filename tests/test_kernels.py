@@ -179,3 +179,15 @@ def test_matrix_rotvecs_match_scipy() -> None:
     np.testing.assert_allclose(out[~near_pi], want[~near_pi], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(np.abs(out[near_pi]), np.abs(want[near_pi]), atol=1e-6)
     np.testing.assert_allclose(Rotation.from_rotvec(out).as_matrix(), mats, atol=1e-12)
+
+
+def test_frames_from_columns_complete_the_rotation() -> None:
+    from scipy.spatial.transform import Rotation
+
+    mats = Rotation.random(30, random_state=5).as_matrix()
+    out = np.empty_like(mats)
+    K.frames_from_columns(np.ascontiguousarray(mats[:, :, 0]), np.ascontiguousarray(mats[:, :, 1]),
+                          out)
+    np.testing.assert_array_equal(out[:, :, :2], mats[:, :, :2])
+    np.testing.assert_array_equal(out[:, :, 2], np.cross(mats[:, :, 0], mats[:, :, 1]))
+    np.testing.assert_allclose(out, mats, atol=1e-15)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.kernels import camera_sees, grasp_geometry, load_detections
+from cobot_envs.kernels import camera_sees, frames_from_columns, grasp_geometry, load_detections
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import quat_to_matrix, rotation_from_matrix
@@ -287,6 +287,6 @@ def carried_observation(r: RobotArrays, load: BodyState, spec: LoadSpec, attache
 
 def carried_pose(carry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Load position (n, 3) and rotation (n, 3, 3) from :func:`carried_observation` rows."""
-    pos = carry[:, 0:3]
-    c1, c2 = carry[:, 6:9], carry[:, 9:12]
-    return pos, np.stack([c1, c2, cross(c1, c2)], axis=2)
+    rot = np.empty((carry.shape[0], 3, 3))
+    frames_from_columns(carry[:, 6:9], carry[:, 9:12], rot)  # [c1, c2, c1 x c2]
+    return carry[:, 0:3], rot

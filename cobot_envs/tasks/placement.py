@@ -140,6 +140,7 @@ class PlacementTask(Task):
         self.slot = slot
         self.target_position = np.asarray(slot.position, dtype=float)
         self.target_quaternion = np.asarray(slot.quaternion, dtype=float)
+        self._target_rotation = terms.quat_to_matrices(self.target_quaternion[None])[0]
         inward = -np.sign(self.target_position[1])
         start = self.target_position + np.array([
             rng.uniform(-0.1, 0.1), inward * rng.uniform(c.start_distance_min,
@@ -166,7 +167,7 @@ class PlacementTask(Task):
         carry = cargo.carried_observation(m, load, self.spec, self.attached, noise, self.rng)
         pos, rot = cargo.carried_pose(carry)
         target = self.target_position - pos
-        rel = np.einsum("nji,jk->nik", rot, terms.quat_to_matrices(self.target_quaternion[None])[0])
+        rel = np.einsum("nji,jk->nik", rot, self._target_rotation)
         clear = box_distance(m.position, load, self.spec) - self.model.radius
         k = min(self.config.k_neighbors, self.n - 1)
         left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))

@@ -147,6 +147,7 @@ class TransportTask(Task):
         q0 = yaw_quaternion(rng.uniform(-0.08, 0.08))
         self.target_position = np.array([rng.uniform(4.5, 6.0), *rng.uniform(-0.15, 0.15, 2)])
         self.target_quaternion = yaw_quaternion(rng.uniform(-c.max_goal_yaw, c.max_goal_yaw))
+        self._target_rotation = terms.quat_to_matrices(self.target_quaternion[None])[0]
         self.load_ids.append(world.add_load(self.spec, start, q0))
         ids, self.attachments, self.points_box = cargo.attach_formation(
             world, self.model, self.load_ids[0], self.spec, start, q0,
@@ -163,13 +164,10 @@ class TransportTask(Task):
                                     margin=1.3, clear_length=CLEAR_LENGTH, lateral_tol=0.06)
 
     def _routes(self, load_pos: np.ndarray) -> np.ndarray:
-        """:meth:`_route` of each row; equal rows (the robots' views of the load agree
-        without noise) are computed once."""
-        memo: dict[bytes, np.ndarray] = {}
-        for p in load_pos:
-            if p.tobytes() not in memo:
-                memo[p.tobytes()] = self._route(p)
-        return np.array([memo[p.tobytes()] for p in load_pos])
+        """:meth:`_route` of each row, in one compiled call."""
+        goals = np.broadcast_to(self.target_position, load_pos.shape)
+        return terms.route_waypoints(load_pos, goals, self.station, margin=1.3,
+                                     clear_length=CLEAR_LENGTH, lateral_tol=0.06)
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space."""
@@ -179,7 +177,7 @@ class TransportTask(Task):
         carry = cargo.carried_observation(m, load, self.spec, self.attached, noise, self.rng)
         pos, rot = cargo.carried_pose(carry)
         target = self.target_position - pos
-        rel = np.einsum("nji,jk->nik", rot, terms.quat_to_matrices(self.target_quaternion[None])[0])
+        rel = np.einsum("nji,jk->nik", rot, self._target_rotation)
         rv = terms.matrix_rotvec(rel)
         way = self._routes(pos) - pos
         k = min(self.config.k_neighbors, self.n - 1)
