@@ -669,3 +669,20 @@ def frames_from_columns(c1: np.ndarray, c2: np.ndarray, out: np.ndarray) -> None
         out[i, 0, 2] = a[1] * b[2] - a[2] * b[1]
         out[i, 1, 2] = a[2] * b[0] - a[0] * b[2]
         out[i, 2, 2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def box_surface_distance(points: np.ndarray, center: np.ndarray, quat: np.ndarray,
+                         half: np.ndarray, out: np.ndarray) -> None:
+    """Distance (n) from world points to the surface of the box at ``center`` with
+    attitude ``quat`` (x y z w) and half extents ``half``, into ``out`` (0 inside)."""
+    rot = np.empty((3, 3))
+    _quat_matrix_into(quat, rot)
+    for i in range(points.shape[0]):
+        d0, d1, d2 = points[i, 0] - center[0], points[i, 1] - center[1], points[i, 2] - center[2]
+        s = 0.0
+        for a in range(3):
+            q = abs(d0 * rot[0, a] + d1 * rot[1, a] + d2 * rot[2, a]) - half[a]
+            if q > 0.0:
+                s += q * q
+        out[i] = math.sqrt(s)

@@ -191,3 +191,18 @@ def test_frames_from_columns_complete_the_rotation() -> None:
     np.testing.assert_array_equal(out[:, :, :2], mats[:, :, :2])
     np.testing.assert_array_equal(out[:, :, 2], np.cross(mats[:, :, 0], mats[:, :, 1]))
     np.testing.assert_allclose(out, mats, atol=1e-15)
+
+
+def test_box_surface_distance_matches_the_box_formula() -> None:
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(9)
+    rot = Rotation.random(random_state=2)
+    center, half = rng.normal(size=3), np.array([0.3, 0.2, 0.1])
+    pts = np.concatenate([rng.normal(size=(40, 3)), center[None] + 0.01])  # one inside
+    out = np.empty(len(pts))
+    K.box_surface_distance(pts, center, rot.as_quat(), half, out)
+    local = (pts - center) @ rot.as_matrix()
+    want = np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=1)
+    np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-14)
+    assert out[-1] == 0.0 and (out[:-1] > 0).all()

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs.kernels import box_surface_distance
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
@@ -66,10 +67,12 @@ class PlacementConfig(TaskConfig):
 
 def box_distance(points: np.ndarray, box: object, spec: object) -> np.ndarray:
     """Distance from world points to the surface of a load's box (0 inside)."""
-    rot = terms.quat_to_matrices(box.quaternion[None])[0]  # type: ignore[attr-defined]
-    local = (points - box.position) @ rot  # type: ignore[attr-defined]
-    q = np.abs(local) - np.asarray(spec.size) / 2  # type: ignore[attr-defined]
-    return np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    p = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+    out = np.empty(p.shape[0])
+    box_surface_distance(p, np.asarray(box.position, dtype=float),  # type: ignore[attr-defined]
+                         np.asarray(box.quaternion, dtype=float),  # type: ignore[attr-defined]
+                         np.asarray(spec.size, dtype=float) / 2, out)  # type: ignore[attr-defined]
+    return out
 
 
 class PlacementTask(Task):
