@@ -538,33 +538,47 @@ def grasp_geometry(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray, rate: np.n
 
 
 @njit(cache=True)
+def _matrix_quat_into(a: np.ndarray, q: np.ndarray) -> None:
+    """Unit quaternion (x y z w, ``w >= 0``) of rotation matrix ``a`` into ``q``:
+    Shepperd's method (the largest of trace and diagonal picks the stable formula)."""
+    tr = a[0, 0] + a[1, 1] + a[2, 2]
+    k = 3
+    best = tr
+    for d in range(3):
+        if a[d, d] > best:
+            best, k = a[d, d], d
+    if k == 3:
+        q[3] = 1.0 + tr
+        q[0], q[1], q[2] = a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]
+    else:
+        j, m2 = (k + 1) % 3, (k + 2) % 3
+        q[k] = 1.0 - tr + 2.0 * a[k, k]
+        q[j] = a[j, k] + a[k, j]
+        q[m2] = a[m2, k] + a[k, m2]
+        q[3] = a[m2, j] - a[j, m2]
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = -1.0 if q[3] < 0.0 else 1.0
+    for c in range(4):
+        q[c] = sign * q[c] / norm
+
+
+@njit(cache=True)
+def matrix_quaternions(m: np.ndarray, out: np.ndarray) -> None:
+    """Unit quaternions (n, 4, x y z w, ``w >= 0``) of rotation matrices (n, 3, 3)
+    into ``out`` (scipy's ``from_matrix(...).as_quat()`` to round-off, sign fixed)."""
+    for i in range(m.shape[0]):
+        _matrix_quat_into(m[i], out[i])
+
+
+@njit(cache=True)
 def matrix_rotvecs(m: np.ndarray, out: np.ndarray) -> None:
-    """Rotation vectors (n, 3) of rotation matrices (n, 3, 3) into ``out``: Shepperd's
-    quaternion (the largest of trace and diagonal picks the stable formula),
-    normalised, ``w >= 0``, then ``2 atan2(|v|, w) v / |v|`` (scipy's ``as_rotvec``
-    of ``from_matrix`` to round-off)."""
+    """Rotation vectors (n, 3) of rotation matrices (n, 3, 3) into ``out``: the
+    quaternion of :func:`matrix_quaternions`, then ``2 atan2(|v|, w) v / |v|``
+    (scipy's ``as_rotvec`` of ``from_matrix`` to round-off)."""
     q = np.empty(4)
     for i in range(m.shape[0]):
-        a = m[i]
-        tr = a[0, 0] + a[1, 1] + a[2, 2]
-        k = 3
-        best = tr
-        for d in range(3):
-            if a[d, d] > best:
-                best, k = a[d, d], d
-        if k == 3:
-            q[3] = 1.0 + tr
-            q[0], q[1], q[2] = a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]
-        else:
-            j, m2 = (k + 1) % 3, (k + 2) % 3
-            q[k] = 1.0 - tr + 2.0 * a[k, k]
-            q[j] = a[j, k] + a[k, j]
-            q[m2] = a[m2, k] + a[k, m2]
-            q[3] = a[m2, j] - a[j, m2]
-        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        sign = -1.0 if q[3] < 0.0 else 1.0
-        x, y, z, w = (sign * q[0] / norm, sign * q[1] / norm, sign * q[2] / norm,
-                      sign * q[3] / norm)
+        _matrix_quat_into(m[i], q)
+        x, y, z, w = q[0], q[1], q[2], q[3]
         s = math.sqrt(x * x + y * y + z * z)
         f = 2.0 * math.atan2(s, w) / s if s > _EPS else 2.0
         out[i, 0], out[i, 1], out[i, 2] = x * f, y * f, z * f

@@ -206,3 +206,15 @@ def test_box_surface_distance_matches_the_box_formula() -> None:
     want = np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=1)
     np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-14)
     assert out[-1] == 0.0 and (out[:-1] > 0).all()
+
+
+def test_matrix_quaternions_match_scipy() -> None:
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.random(100, random_state=6)
+    out = np.empty((100, 4))
+    K.matrix_quaternions(rot.as_matrix(), out)
+    want = rot.as_quat()
+    want[want[:, 3] < 0] *= -1
+    np.testing.assert_allclose(out, want, atol=1e-14)
+    assert (out[:, 3] >= 0).all()

@@ -22,10 +22,16 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.kernels import camera_sees, frames_from_columns, grasp_geometry, load_detections
+from cobot_envs.kernels import (
+    camera_sees,
+    frames_from_columns,
+    grasp_geometry,
+    load_detections,
+    matrix_quaternions,
+)
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotations import quat_to_matrix, rotation_from_matrix
+from cobot_envs.robots.rotations import quat_to_matrix
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.terms import RobotArrays, cross
 from cobot_envs.validation import check_range
@@ -113,9 +119,11 @@ def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None)
 
 
 def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix."""
-    q = rotation_from_matrix(rot).as_quat()
-    return q if q[3] >= 0 else -q
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (compiled:
+    :func:`cobot_envs.kernels.matrix_quaternions`)."""
+    out = np.empty((1, 4))
+    matrix_quaternions(np.ascontiguousarray(rot, dtype=float).reshape(1, 3, 3), out)
+    return out[0]
 
 
 def gripper_points(r: RobotArrays, model: CobotModel) -> tuple[np.ndarray, np.ndarray]:
