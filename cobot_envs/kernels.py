@@ -384,7 +384,7 @@ def blowup_code(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, max_speed: f
 def safety_step(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.ndarray,
                 radius: float, safe_separation: float, wall_clearance: float,
                 energy_total: np.ndarray, energy_step: np.ndarray,
-                agent_collisions: np.ndarray, table: np.ndarray) -> tuple[float, float]:
+                agent_collisions: np.ndarray, table: np.ndarray) -> tuple[float, float, float]:
     """One control step of the safety bookkeeping, per robot, into the rows of ``table``
     (7, n): 0 collision onsets (filled by the caller, read here), 1 separation and
     2 clearance violations as 0/1 (``sep < safe_separation``, ``gap < wall_clearance``),
@@ -393,10 +393,10 @@ def safety_step(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.ndarray,
 
     ``sep`` is the distance to the nearest robot not ``exempt`` from the pair (inf when
     none), ``gap`` the bounding sphere's gap to the nearest wall. Returns the fleet's
-    smallest ``sep`` and ``gap``.
+    smallest ``sep`` and ``gap`` and its total energy (summed in robot order).
     """
     n = dist.shape[0]
-    smin, gmin = np.inf, np.inf
+    smin, gmin, energy = np.inf, np.inf, 0.0
     for i in range(n):
         d = np.inf
         for j in range(n):
@@ -411,7 +411,8 @@ def safety_step(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.ndarray,
         energy_total[i] += energy_step[i]
         table[5, i] = energy_total[i]
         table[6, i] = energy_step[i]
-    return smin, gmin
+        energy += energy_total[i]
+    return smin, gmin, energy
 
 
 @njit(cache=True)

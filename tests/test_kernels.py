@@ -87,8 +87,10 @@ def test_pairs_neighbours_and_separation(seed: int) -> None:
     table[0, 2] = 1.0  # a collision onset of robot 2
     total, step, hits = rng.uniform(0, 5, n), rng.uniform(0, 1, n), np.arange(n)
     before = total.copy()
-    smin, gmin = K.safety_step(dist, exempt, walls, 0.2, safe, clear, total, step, hits, table)
+    smin, gmin, energy = K.safety_step(dist, exempt, walls, 0.2, safe, clear, total, step, hits,
+                                       table)
     assert (smin, gmin) == (sep.min(), gap.min())
+    assert energy == sum((before + step).tolist())
     costs = table
     np.testing.assert_array_equal(costs[1], (sep < safe).astype(float))
     np.testing.assert_array_equal(costs[2], (gap < clear).astype(float))

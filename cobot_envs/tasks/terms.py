@@ -400,6 +400,7 @@ class SafetyMonitor:
         self._contact_summary = self._contact_metrics()
         self.table = np.zeros((7, self.n))
         self.costs: dict[str, np.ndarray] = {}
+        self.energy_total = 0.0  # sum of ``energy`` (robot order)
         self.agent_collisions = np.zeros(self.n, dtype=int)
         self.energy = np.zeros(self.n)
         self.exempt = np.zeros((self.n, self.n), dtype=bool)
@@ -441,7 +442,7 @@ class SafetyMonitor:
         self._touching = touching
         if contacts:
             self._contact_summary = self._contact_metrics()
-        smin, gmin = safety_step(robots.distances(), self.exempt, robots.walls(walls)[1],
+        smin, gmin, self.energy_total = safety_step(robots.distances(), self.exempt, robots.walls(walls)[1],
                                  self.robot_radius, self.safe_separation, self.wall_clearance,
                                  self.energy, energy, self.agent_collisions, table)
         if smin < self.min_separation:
@@ -462,7 +463,7 @@ class SafetyMonitor:
     def summary(self) -> dict[str, float]:
         """Episode metrics (JSON-ready floats)."""
         return {"min_separation": _finite(self.min_separation),
-                "min_wall_gap": _finite(self.min_wall_gap), "energy": float(self.energy.sum()),
+                "min_wall_gap": _finite(self.min_wall_gap), "energy": self.energy_total,
                 **self._contact_summary}
 
     def _contact_metrics(self) -> dict[str, float]:
