@@ -128,3 +128,34 @@ def test_set_rotor_commands_many_names_the_bad_robot() -> None:
     for wid, row in zip(ids, u, strict=True):
         assert np.array_equal(world._bodies[wid].u_cmd, row)  # noqa: SLF001
     world.close()
+
+
+def test_batched_commands_and_their_substep_plan_equal_single_commands() -> None:
+    """One model for every robot: the batched call builds the substep wrench plan.
+    A later single-robot command must replace it; the result equals a world whose
+    commands were all set one robot at a time, bitwise."""
+    rng = np.random.default_rng(8)
+    starts = [(rng.uniform(-3, 3, 3), random_quaternion(rng, 3.0)) for _ in range(3)]
+    u, change = rng.uniform(-1, 1, (3, 6)), rng.uniform(-1, 1, 6)
+    worlds = []
+    for batched in (True, False):
+        world = ZeroGWorld(WorldConfig(with_station=False))
+        ids = [world.add_robot(MODEL, p, q) for p, q in starts]
+        if batched:
+            world.set_rotor_commands_many(ids, u)
+            world.step(3)  # on the batched plan
+        else:
+            for wid, row in zip(ids, u, strict=True):
+                world.set_rotor_commands(wid, row)
+            world.step(3)
+        world.set_rotor_commands(ids[1], change)  # one robot changes: the plan must too
+        world.step(3)
+        worlds.append((world, ids))
+    (a, ids_a), (b, ids_b) = worlds
+    for wa, wb in zip(ids_a, ids_b, strict=True):
+        np.testing.assert_array_equal(_raw(a, wa), _raw(b, wb))
+    assert np.array_equal(a.rotor_commands(ids_a[1]), change)
+    moved = _raw(a, ids_a[1])[7:] - _raw(a, ids_a[0])[7:]
+    assert np.abs(moved).max() > 0  # the commands act
+    a.close()
+    b.close()
