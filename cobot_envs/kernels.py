@@ -194,6 +194,13 @@ def _rotvec_into(q: np.ndarray, g: np.ndarray, conj: np.ndarray, e: np.ndarray,
     if e[3] < 0.0:
         for k in range(4):
             e[k] = -e[k]
+    _log_into(e, out)
+
+
+@njit(cache=True)
+def _log_into(e: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vector (3) of unit quaternion ``e`` (x y z w, ``w >= 0``) into ``out``:
+    ``2 atan2(|v|, w) v / |v|`` (``2 v`` near the identity)."""
     s = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
     f = 2.0 * math.atan2(s, e[3]) / s if s > _EPS else 2.0
     for k in range(3):
@@ -579,10 +586,7 @@ def matrix_rotvecs(m: np.ndarray, out: np.ndarray) -> None:
     q = np.empty(4)
     for i in range(m.shape[0]):
         _matrix_quat_into(m[i], q)
-        x, y, z, w = q[0], q[1], q[2], q[3]
-        s = math.sqrt(x * x + y * y + z * z)
-        f = 2.0 * math.atan2(s, w) / s if s > _EPS else 2.0
-        out[i, 0], out[i, 1], out[i, 2] = x * f, y * f, z * f
+        _log_into(q, out[i])
 
 
 @njit(cache=True)

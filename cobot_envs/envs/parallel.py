@@ -40,11 +40,11 @@ from pettingzoo import ParallelEnv
 
 from cobot_envs.kernels import (
     add_rotor_energy,
-    allocate_commands,
     blowup_code,
     bounded_float32,
     clip_rows,
 )
+from cobot_envs.robots.allocation import allocate_many
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
 from cobot_envs.tasks.terms import INFO_COLUMNS, RobotArrays, quat_from_rotvec, quat_mul
@@ -124,7 +124,6 @@ class CobotParallelEnv(ParallelEnv):
                             np.array([st.length + MAX_ESCAPE, lim, lim]))
         self._tracked = self.config.action_mode in TRACKED_MODES
         model = task.model
-        self._actuation_inverse = model.actuation_inverse
         self._wrench_scale = np.array([model.force_ball_radius] * 3
                                       + [model.torque_ball_radius] * 3)
         # sum_i 2 pi K2 |n_i|^3 with |n_i| = sqrt|u_i| n_max: the model's power at |u_i| = 1
@@ -292,9 +291,7 @@ class CobotParallelEnv(ParallelEnv):
     def _commands(self, act: np.ndarray) -> np.ndarray:
         if self.config.action_mode == "rotor":
             return act.copy()
-        u = np.empty(act.shape)  # allocate_many's rule, without its input conversion
-        allocate_commands(self._actuation_inverse, act * self._wrench_scale, u)
-        return u
+        return allocate_many(self.task.model, act * self._wrench_scale)
 
     def _apply_failure(self, u: np.ndarray, time: float) -> np.ndarray:
         plan = self._failure_plan

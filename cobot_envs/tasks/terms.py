@@ -19,11 +19,11 @@ from cobot_envs.kernels import (
     matrix_rotvecs,
     nearest_neighbours,
     own_state_rows,
-    pair_geometry_into,
+    pair_geometry,
     rotvecs_between,
     route_points,
     safety_step,
-    wall_nearest_into,
+    wall_nearest,
 )
 from cobot_envs.robots.rotations import cross, quat_to_matrices  # noqa: F401 - cross re-exported
 from cobot_envs.robots.state import BodyState
@@ -132,10 +132,7 @@ class RobotArrays:
     def distances(self) -> np.ndarray:
         """Cached (n, n) centre distances, inf on the diagonal."""
         if "dist" not in self.cache:
-            n = self.n
-            rel, dist = np.zeros((n, n, 3)), np.empty((n, n))
-            pair_geometry_into(self.position, rel, dist)
-            self.cache["rel"], self.cache["dist"] = rel, dist
+            self.cache["rel"], self.cache["dist"] = pair_geometry(self.position)
         return self.cache["dist"]  # type: ignore[return-value]
 
     def nearest_distance(self, exempt: np.ndarray | None = None) -> np.ndarray:
@@ -243,11 +240,8 @@ class WallGeometry:
 
     def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For each point: vector to the nearest wall surface point and its signed distance."""
-        p = points if type(points) is np.ndarray and points.ndim == 2 else \
-            np.atleast_2d(np.asarray(points, dtype=float))
-        vec, dist = np.empty((p.shape[0], 3)), np.empty(p.shape[0])
-        wall_nearest_into(p, self.centers, self.half, self.lo, self.hi, vec, dist)
-        return vec, dist
+        return wall_nearest(np.atleast_2d(np.asarray(points, dtype=float)), self.centers,
+                            self.half, self.lo, self.hi)
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Signed distance of each point to the nearest wall box (< 0 inside one)."""

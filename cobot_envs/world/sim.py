@@ -45,7 +45,7 @@ import numpy as np
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
-from cobot_envs.kernels import body_frames_into, clip_rows, held_wrenches, rotor_wrenches
+from cobot_envs.kernels import body_frames, clip_rows, held_wrenches, rotor_wrenches
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import (
@@ -411,7 +411,7 @@ class ZeroGWorld:
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """True states of several bodies (all of ``kind`` if given), stacked in the order
         of ``wids``: one pybullet read per body, one compiled conversion
-        (:func:`cobot_envs.kernels.body_frames_into`) for the whole frame.
+        (:func:`cobot_envs.kernels.body_frames`) for the whole frame.
 
         Returns:
             position (n, 3), quaternion (n, 4, x y z w, w >= 0), rotation matrix
@@ -435,10 +435,7 @@ class ZeroGWorld:
             (p, o), (v, w) = (pose(uid, physicsClientId=cid), twist(uid, physicsClientId=cid))
             rows.append(p + o + v + w)
         raw = np.array(rows, dtype=float).reshape(len(uids), 13)  # CoM pose and twist
-        n = len(uids)
-        pos, quat, vel, rate = np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
-        rot = np.empty((n, 3, 3))
-        bad = body_frames_into(raw, arm, turn, moved, pos, quat, rot, vel, rate)
+        pos, quat, rot, vel, rate, bad = body_frames(raw, arm, turn, moved)
         if bad >= 0:
             raise FloatingPointError(f"body {wids[bad]} ({bodies[bad].kind}) state is not "
                                      "finite: the simulation blew up")
@@ -511,7 +508,7 @@ class ZeroGWorld:
             plan = self._command_plans[key] = (bodies, batch, whole)
         bodies, batch, whole = plan
         self._substep_plan = None
-        arr = u if type(u) is np.ndarray and u.dtype == np.float64 else np.asarray(u, dtype=float)
+        arr = np.asarray(u, dtype=float)
         n = len(bodies)
         if arr.shape != (n, 6):
             raise ValueError(f"rotor commands of robots {list(wids)} must have shape "
