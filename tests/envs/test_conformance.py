@@ -262,3 +262,29 @@ def test_rotor_failure_is_injected_and_reported() -> None:
             assert u[rotor] == 0.5 and np.all(np.delete(u, rotor) == -0.2)
     assert seen and 0.0 <= at <= 1.0
     env.close()
+
+
+def test_infos_carry_a_task_s_own_cost_components() -> None:
+    """A task adding a cost component beyond the safety monitor's: ``info`` has it and
+    ``cost`` sums every component (the adapter's general path, not the monitor's
+    ready columns)."""
+    env = make("navigation", n_robots=2)
+    env.reset(seed=4)
+    evaluate = env.task.evaluate
+
+    def with_extra(world, frame):  # noqa: ANN001, ANN202 - a test double
+        out = evaluate(world, frame)
+        out.costs = {**out.costs, "cost_extra": np.array([0.25, 0.5])}
+        return out
+
+    env.task.evaluate = with_extra
+    _, _, _, _, infos = env.step({a: np.zeros(6) for a in env.agents})
+    for i, agent in enumerate(env.possible_agents):
+        info = infos[agent]
+        assert info["cost_extra"] == [0.25, 0.5][i]
+        parts = [info[k] for k in ("cost_collision", "cost_separation", "cost_clearance",
+                                   "cost_extra")]
+        assert info["cost"] == pytest.approx(sum(parts)) and info["cost"] >= 0.25
+        assert isinstance(info["agent_collisions"], int) and info["rotor_failure"] is False
+        assert info["agent_energy"] == pytest.approx(env.task.safety.energy[i])
+    env.close()
