@@ -208,6 +208,15 @@ def _log_into(e: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def attitude_error(q: np.ndarray, q_goal: np.ndarray) -> float:
+    """Angle (rad) of the shortest rotation taking attitude ``q`` to ``q_goal`` (x y z w):
+    the norm of their :func:`rotvecs_between` row."""
+    conj, e, rv = np.empty(4), np.empty(4), np.empty(3)
+    _rotvec_into(q, q_goal, conj, e, rv)
+    return math.sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2])
+
+
+@njit(cache=True)
 def rotvecs_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     """Rotation vectors (n, 3, body frame of ``q``) taking attitudes ``q`` to ``q_goal``
     (shortest way; rows of (n, 4) x y z w; ``q_goal`` may be one row for all)."""

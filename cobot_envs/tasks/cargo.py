@@ -33,6 +33,7 @@ from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import quat_to_matrix
 from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks.cargo_kernels import facing_frame
 from cobot_envs.tasks.terms import RobotArrays, cross
 from cobot_envs.validation import check_range
 
@@ -107,15 +108,16 @@ def grasp_point(spec: LoadSpec, face: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None) -> np.ndarray:
-    """Rotation (world <- body) with body +Y along ``normal_world`` (gripper facing the face)."""
-    y = np.asarray(normal_world, dtype=float)
-    y = y / np.linalg.norm(y)
-    hint = np.array([0.0, 0.0, 1.0]) if up_hint is None else np.asarray(up_hint, dtype=float)
-    if abs(float(hint @ y)) > 0.9:
-        hint = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    z = hint - (hint @ y) * y
-    z /= np.linalg.norm(z)
-    return np.column_stack([cross(y, z), y, z])
+    """Rotation (world <- body) with body +Y along ``normal_world`` (gripper facing the face),
+    body Z towards ``up_hint`` (default world +Z; compiled:
+    :func:`cobot_envs.tasks.cargo_kernels.facing_frame`)."""
+    out = np.empty((3, 3))
+    facing_frame(np.asarray(normal_world, dtype=float),
+                 _UP if up_hint is None else np.asarray(up_hint, dtype=float), out)
+    return out
+
+
+_UP = np.array([0.0, 0.0, 1.0])
 
 
 def matrix_quaternion(rot: np.ndarray) -> np.ndarray:

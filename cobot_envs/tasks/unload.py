@@ -7,9 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs.kernels import attitude_error
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.cargo_kernels import carried_rows, face_goal, unload_observation
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.tasks.transport import CLEAR_LENGTH, yaw_quaternion
 from cobot_envs.validation import check_range
@@ -27,6 +29,9 @@ PARKING = ((11.7, 0.45, 0.45), (11.7, -0.45, 0.45), (11.7, 0.45, -0.45), (11.7, 
 #: zone in which robots whose route crosses the hatch ask for it (m from the bulkhead).
 CORRIDOR = CLEAR_LENGTH + 0.9
 REQUEST_ZONE = CORRIDOR + 1.0
+#: The load route's margin and lateral tolerance (:meth:`UnloadTask.load_goal`).
+LOAD_ROUTE_MARGIN, LOAD_ROUTE_LATERAL_TOL = 1.3, 0.06
+_UP = np.array([0.0, 0.0, 1.0])  # the facing frames' up hint
 
 
 @dataclass(frozen=True)
@@ -94,6 +99,7 @@ class LoadJob:
     slot: np.ndarray
     slot_quaternion: np.ndarray
     plan: list[tuple[np.ndarray, np.ndarray]]
+    plan_rotations: np.ndarray  # (len(plan), 3, 3): the plan attitudes as matrices
     stage: int = PARKED  # the phase of its robot while the job is active
     step: int = 0  # index into plan
     hold_since: float = -1.0
@@ -198,7 +204,8 @@ class UnloadTask(Task):
                     (np.array([slot[0], 0.0, 0.0]), q_slot),
                     (np.array([slot[0], slot[1] - np.sign(slot[1]) * 0.45, 0.0]), q_slot),
                     (slot, q_slot)]
-            self.jobs.append(LoadJob(k, k % self.n, pick, q_pick, slot, q_slot, plan))
+            self.jobs.append(LoadJob(k, k % self.n, pick, q_pick, slot, q_slot, plan,
+                                     terms.quat_to_matrices(np.array([q for _, q in plan]))))
         self.parking = []
         for i in range(self.n):
             self.parking.append(np.array(PARKING[i], dtype=float))
@@ -207,6 +214,13 @@ class UnloadTask(Task):
         self.hold = [(p.copy(), yaw_quaternion(math.pi / 2)) for p in self.parking]
         self._face_goals: dict[int, tuple[object, int, tuple[np.ndarray, np.ndarray]]] = {}
         self.face_point, self.face_normal = cargo.grasp_point(self.specs[0], "-y")
+        self._face_points = [cargo.grasp_point(spec, "-y")[0] for spec in self.specs]
+        self._sizes = [np.asarray(spec.size, dtype=float) for spec in self.specs]
+        self._goal_memo: tuple[object, ...] | None = None
+        h = self.station.config
+        self._station_params = np.array([h.hatch_x, h.hatch_width, h.hatch_height,
+                                         LOAD_ROUTE_MARGIN, CLEAR_LENGTH, LOAD_ROUTE_LATERAL_TOL,
+                                         CORRIDOR, REQUEST_ZONE])
         self.rng = rng
         self.holder = np.full(self.n, -1)  # job index each robot works on (-1: none)
         self.hatch_owner = -1
@@ -240,22 +254,42 @@ class UnloadTask(Task):
             # identity means this frame)
             memo = self._face_goals.get(k)
             if memo is None or memo[0] is not loads[k] or memo[1] != job.stage:
-                point, n = self._face(job, loads[k])
                 d = self.config.d1 if job.stage == APPROACH else 0.0
-                rot = cargo.facing_rotation(n)
-                goal = (point + n * (d + self.model.radius), cargo.matrix_quaternion(rot))
-                memo = self._face_goals[k] = (loads[k], job.stage, goal)
+                pose = np.empty(7)  # face centre + normal (d + radius), facing it
+                load = loads[k]
+                face_goal(load.position, load.quaternion,  # type: ignore[attr-defined]
+                          self._face_points[k], self.face_normal, d + self.model.radius,
+                          _UP, pose)
+                memo = self._face_goals[k] = (loads[k], job.stage, (pose[:3], pose[3:]))
             return memo[2]  # type: ignore[no-any-return]
         if job.stage == RETREAT and job.retreat_goal is not None:
             return job.retreat_goal, self.hold[i][1]
         return self.hold[i]
 
+    def robot_goals(self, frame: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`robot_goal` of every robot stacked (positions (n, 3), quaternions (n, 4))
+        and each robot's phase index; kept while the frame, the robots' jobs and the
+        jobs' phases are the same (the goals are a function of them)."""
+        key = (frame, tuple(self.holder.tolist()), tuple(j.stage for j in self.jobs))
+        memo = self._goal_memo
+        if memo is not None and memo[0] is frame and memo[1:3] == key[1:]:
+            return memo[3], memo[4], memo[5]  # type: ignore[return-value]
+        n = self.n
+        goal_p, goal_q, stage = np.empty((n, 3)), np.empty((n, 4)), np.zeros(n, dtype=np.int64)
+        for i in range(n):
+            goal_p[i], goal_q[i] = self.robot_goal(i, frame.loads)
+            k = self.holder[i]
+            if k >= 0:
+                stage[i] = self.jobs[k].stage
+        self._goal_memo = (*key, goal_p, goal_q, stage)
+        return goal_p, goal_q, stage
+
     def load_goal(self, job: LoadJob, load_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         """The load's next plan pose (hatch-aware, waiting for the grant) and whether it is
         the slot."""
         pos, quat = job.plan[min(job.step, len(job.plan) - 1)]
-        way = terms.route_waypoint(load_pos, pos, self.station, margin=1.3,
-                                   clear_length=CLEAR_LENGTH, lateral_tol=0.06)
+        way = terms.route_waypoint(load_pos, pos, self.station, margin=LOAD_ROUTE_MARGIN,
+                                   clear_length=CLEAR_LENGTH, lateral_tol=LOAD_ROUTE_LATERAL_TOL)
         if not self.granted[job.robot]:
             way = self._wait_point(load_pos, way)
         return way, quat, job.step >= len(job.plan) - 1
@@ -268,25 +302,26 @@ class UnloadTask(Task):
             return np.array([hx + side * REQUEST_ZONE, 0.0, 0.0])
         return way
 
-    def _crosses(self, i: int, frame: Frame) -> tuple[bool, float]:
-        """Whether robot ``i``'s current route crosses the hatch, and the x of what it moves."""
+    def _crosses(self, i: int, frame: Frame, goal_x: float) -> tuple[bool, float]:
+        """Whether robot ``i``'s current route (to its goal at x ``goal_x`` when free)
+        crosses the hatch, and the x of what it moves."""
         hx = self.station.config.hatch_x
         k = self.holder[i]
         if k >= 0 and self.jobs[k].attachment >= 0:
             job = self.jobs[k]
-            x = frame.loads[k].position[0]
+            x = float(frame.loads[k].position[0])
             target = job.plan[min(job.step, len(job.plan) - 1)][0][0]
         else:
-            x = frame.robots.position[i, 0]
-            target = self.robot_goal(i, frame.loads)[0][0]
+            x, target = float(frame.robots.position[i, 0]), goal_x
         return (target - hx) * (x - hx) < 0 or abs(x - hx) < CORRIDOR, x
 
     def _update_hatch(self, frame: Frame) -> None:
         """Grant the corridor to one requesting robot at a time (lowest index first)."""
         hx = self.station.config.hatch_x
         requesting = []
+        goal_x = self.robot_goals(frame)[0][:, 0].tolist()
         for i in range(self.n):
-            cross, x = self._crosses(i, frame)
+            cross, x = self._crosses(i, frame, goal_x[i])
             if cross and abs(x - hx) < REQUEST_ZONE:
                 requesting.append(i)
         if self.hatch_owner not in requesting:
@@ -297,44 +332,41 @@ class UnloadTask(Task):
 
     # ------------------------------------------------------------- observe
     def observe(self, frame: Frame) -> np.ndarray:
-        """See the class docstring's Observation Space."""
+        """See the class docstring's Observation Space (one compiled pass:
+        :func:`~cobot_envs.tasks.cargo_kernels.unload_observation`)."""
         m = frame.measured
         c = self.config
         n = self.n
-        phase = np.zeros((n, len(PHASES)))
-        goal_p, goal_q = np.zeros((n, 3)), np.zeros((n, 4))
+        goal_p, goal_q, stage = self.robot_goals(frame)
         carry = np.zeros((n, 23))
-        load_way, load_rv, final = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 1))
+        plan_p, plan_rot, final = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
         noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
+        noisy = any(noise)
         for i in range(n):
             k = self.holder[i]
-            job = self.jobs[k] if k >= 0 else None
-            phase[i, job.stage if job else PARKED] = 1.0
-            goal_p[i], goal_q[i] = self.robot_goal(i, frame.loads)
-            if job is None:
+            if k < 0:
                 continue
-            att = np.array([job.attachment >= 0])
-            carry[i] = cargo.carried_observation(_one(m, i), frame.loads[k], self.specs[k], att,
-                                                 noise, self.rng)[0]
-            pos, rot = cargo.carried_pose(carry[i:i + 1])
-            way, quat, fin = self.load_goal(job, pos[0])
-            load_way[i] = way - pos[0]
-            rel = rot[0].T @ terms.quat_to_matrices(quat[None])[0]
-            load_rv[i] = terms.matrix_rotvec(rel)[0]
-            final[i] = float(fin)
-        robot_way = terms.route_waypoints(m.position, goal_p, self.station)
-        for i in range(n):
-            robot_way[i] = aisle_waypoint(m.position[i], robot_way[i])
-            if not self.granted[i]:
-                robot_way[i] = self._wait_point(m.position[i], robot_way[i])
-        robot_way -= m.position
-        granted = self.granted.astype(float)
-        k_nb = min(c.k_neighbors, n - 1)
-        left = np.full((n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))
-        return np.concatenate([terms.own_state(m, self.walls), phase, goal_p - m.position,
-                               terms.rotvec_between(m.quaternion, goal_q), robot_way, carry,
-                               load_way, load_rv, final, granted[:, None],
-                               terms.neighbours(m, k_nb), left], axis=1)
+            job, load = self.jobs[k], frame.loads[k]
+            if noisy:  # the robot's estimate of the load, noise drawn robot after robot
+                carry[i] = cargo.carried_observation(
+                    _one(m, i), load, self.specs[k], np.array([job.attachment >= 0]), noise,
+                    self.rng)[0]
+            else:
+                carried_rows(m.position[i:i + 1], load.position, load.quaternion,
+                             load.linear_velocity, load.angular_velocity, self._sizes[k],
+                             np.array([1.0 if job.attachment >= 0 else 0.0]), carry[i:i + 1])
+            s = min(job.step, len(job.plan) - 1)
+            plan_p[i], plan_rot[i] = job.plan[s][0], job.plan_rotations[s]
+            final[i] = 1.0 if job.step >= len(job.plan) - 1 else 0.0
+        wall_vec, wall_dist = m.walls(self.walls)
+        dist = m.distances()
+        out = np.zeros((n, self.layout.size))
+        unload_observation(m.position, m.quaternion, m.rotation, m.velocity, m.angular_velocity,
+                           wall_vec, wall_dist, m.cache["rel"], dist, stage, goal_p, goal_q,
+                           carry, plan_p, plan_rot, final, self.granted, self._station_params,
+                           min(c.k_neighbors, n - 1), max(0.0, 1.0 - frame.time / c.max_seconds),
+                           out)
+        return out
 
     # ------------------------------------------------------------ evaluate
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
@@ -343,9 +375,7 @@ class UnloadTask(Task):
         costs = self.safety_costs(frame)
         r = frame.robots
         rewards = np.zeros(self.n)
-        goal_dist = np.zeros(self.n)
-        for i in range(self.n):
-            goal_dist[i] = float(np.linalg.norm(self.robot_goal(i, frame.loads)[0] - r.position[i]))
+        goal_dist = np.linalg.norm(self.robot_goals(frame)[0] - r.position, axis=1)
         for job in self.jobs:
             if job.done or job.stage == PARKED:
                 continue
@@ -357,7 +387,7 @@ class UnloadTask(Task):
                 goal_dist[i] = float(np.linalg.norm(way - frame.loads[k].position))
         progress = self._prev_goal - goal_dist
         self._prev_goal = goal_dist
-        rewards += np.clip(progress, -0.1, 0.1) + self._phase_bonus
+        rewards += np.minimum(np.maximum(progress, -0.1), 0.1) + self._phase_bonus
         self._phase_bonus[:] = 0.0
         self._schedule(frame)
         self._update_hatch(frame)
@@ -369,7 +399,7 @@ class UnloadTask(Task):
             + (10.0 if success else 0.0)
         metrics = {"loads_stowed": float(stowed), "loads_total": float(len(self.jobs)),
                    "load_success_rate": stowed / len(self.jobs),
-                   "phase_mean": float(np.mean([j.stage for j in self.jobs]))}
+                   "phase_mean": sum(j.stage for j in self.jobs) / len(self.jobs)}
         return Outcome(rewards, costs, success, failure, metrics)
 
     def _advance(self, world: ZeroGWorld, frame: Frame, job: LoadJob) -> float:
@@ -380,9 +410,9 @@ class UnloadTask(Task):
         r = frame.robots
         if job.stage == APPROACH:
             goal, quat = self.robot_goal(i, frame.loads)
-            err = float(np.linalg.norm(goal - r.position[i]))
-            ang = float(np.linalg.norm(terms.rotvec_between(r.quaternion[i], quat)))
-            if err < 0.03 and ang < math.radians(5) and np.linalg.norm(r.velocity[i]) < 0.03:
+            err = math.dist(goal, r.position[i])
+            ang = attitude_error(r.quaternion[i], quat)
+            if err < 0.03 and ang < math.radians(5) and math.hypot(*r.velocity[i]) < 0.03:
                 job.stage = GRASP
                 self._phase_bonus[i] += 1.0
         elif job.stage == GRASP:
@@ -397,8 +427,8 @@ class UnloadTask(Task):
                 self._phase_bonus[i] += 1.0
         elif job.stage in (CARRY, PLACE):
             pos, quat = job.plan[job.step]
-            err = float(np.linalg.norm(pos - load.position))
-            ang = float(np.linalg.norm(terms.rotvec_between(load.quaternion, quat)))
+            err = math.dist(pos, load.position)
+            ang = attitude_error(load.quaternion, quat)
             final = job.step == len(job.plan) - 1
             if not final and err < c.waypoint_tolerance and ang < c.waypoint_angle:
                 job.step += 1

@@ -1,0 +1,211 @@
+"""Compiled terms of the cargo tasks (approach, grasp, transport, placement, unload).
+
+Like :mod:`cobot_envs.tasks.navigation_kernels`, these are compositions of the
+shared row kernels of :mod:`cobot_envs.kernels`, so that a cargo task's
+per-frame observation is one compiled pass instead of dozens of small numpy
+operations: the grasp-facing frame and goal of a face, the carried-load
+blocks (:data:`cobot_envs.tasks.cargo.CARRY_BLOCKS`) and the unload
+mission's observation. ``tests/tasks/test_cargo_kernels.py`` checks each
+against the numpy formulas it replaces.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from cobot_envs.kernels import (
+    _log_into,
+    _mat_vec,
+    _matrix_quat_into,
+    _neighbours_into,
+    _quat_matrix_into,
+    _rotvec_into,
+    _route_into,
+    own_state_rows,
+)
+
+#: Route parameters of :func:`cobot_envs.tasks.terms.route_waypoints` (its defaults).
+ROUTE_MARGIN, ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL = 0.7, 0.3, 0.08
+
+
+@njit(cache=True)
+def _dot3(a: np.ndarray, b: np.ndarray) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def facing_frame(normal: np.ndarray, hint: np.ndarray, out: np.ndarray) -> None:
+    """Rotation (world <- body) with body +Y along ``normal`` into ``out`` (3, 3): body Z
+    is ``hint`` made orthogonal to Y (another axis when ``hint`` is within 0.9 of
+    ``normal``), X = Y x Z (:func:`cobot_envs.tasks.cargo.facing_rotation`)."""
+    ny = math.sqrt(_dot3(normal, normal))
+    y = np.empty(3)
+    for a in range(3):
+        y[a] = normal[a] / ny
+    h = np.empty(3)
+    for a in range(3):
+        h[a] = hint[a]
+    d = _dot3(h, y)
+    if abs(d) > 0.9:
+        h[0], h[1], h[2] = (1.0, 0.0, 0.0) if abs(y[0]) < 0.9 else (0.0, 1.0, 0.0)
+        d = _dot3(h, y)
+    z = np.empty(3)
+    for a in range(3):
+        z[a] = h[a] - d * y[a]
+    nz = math.sqrt(_dot3(z, z))
+    for a in range(3):
+        z[a] = z[a] / nz
+    out[0, 0] = y[1] * z[2] - y[2] * z[1]
+    out[1, 0] = y[2] * z[0] - y[0] * z[2]
+    out[2, 0] = y[0] * z[1] - y[1] * z[0]
+    for a in range(3):
+        out[a, 1] = y[a]
+        out[a, 2] = z[a]
+
+
+@njit(cache=True)
+def face_goal(load_pos: np.ndarray, load_quat: np.ndarray, point_box: np.ndarray,
+              normal_box: np.ndarray, offset: float, up: np.ndarray,
+              goal: np.ndarray) -> None:
+    """The body pose facing a load's face from ``offset`` along its outward normal into
+    ``goal`` (7: position, quaternion x y z w with ``w >= 0``): the face's centre
+    ``point_box`` and normal ``normal_box`` (box frame) moved to the world, the
+    position pushed out by ``offset``, the attitude :func:`facing_frame` of the
+    normal with hint ``up``."""
+    rot = np.empty((3, 3))
+    _quat_matrix_into(load_quat, rot)
+    arm, n = np.empty(3), np.empty(3)
+    _mat_vec(rot, point_box, arm)
+    _mat_vec(rot, normal_box, n)
+    for a in range(3):
+        goal[a] = load_pos[a] + arm[a] + n[a] * offset
+    face = np.empty((3, 3))
+    facing_frame(n, up, face)
+    _matrix_quat_into(face, goal[3:7])
+
+
+@njit(cache=True)
+def carried_rows(robot_pos: np.ndarray, load_pos: np.ndarray, load_quat: np.ndarray,
+                 load_vel: np.ndarray, load_rate: np.ndarray, size: np.ndarray,
+                 attached: np.ndarray, out: np.ndarray) -> None:
+    """The exact (noise-free) :data:`cobot_envs.tasks.cargo.CARRY_BLOCKS` of each robot
+    into ``out`` (n, 23): load position, velocity, first two rotation columns, world
+    angular velocity, size, own position in the box frame, attached, attached count."""
+    rot = np.empty((3, 3))
+    _quat_matrix_into(load_quat, rot)
+    w = np.empty(3)
+    _mat_vec(rot, load_rate, w)
+    count = 0.0
+    for i in range(attached.shape[0]):
+        count += attached[i]
+    for i in range(robot_pos.shape[0]):
+        row = out[i]
+        for a in range(3):
+            row[a] = load_pos[a]
+            row[3 + a] = load_vel[a]
+            row[6 + a] = rot[a, 0]
+            row[9 + a] = rot[a, 1]
+            row[12 + a] = w[a]
+            row[15 + a] = size[a]
+        d0, d1, d2 = (robot_pos[i, 0] - load_pos[0], robot_pos[i, 1] - load_pos[1],
+                      robot_pos[i, 2] - load_pos[2])
+        for a in range(3):
+            row[18 + a] = rot[0, a] * d0 + rot[1, a] * d1 + rot[2, a] * d2
+        row[21] = attached[i]
+        row[22] = count
+
+
+@njit(cache=True)
+def _carried_frame(row: np.ndarray, rot: np.ndarray) -> None:
+    """The carried load's rotation from a carried row's two columns (third = c1 x c2)."""
+    for r in range(3):
+        rot[r, 0] = row[6 + r]
+        rot[r, 1] = row[9 + r]
+    rot[0, 2] = row[7] * row[11] - row[8] * row[10]
+    rot[1, 2] = row[8] * row[9] - row[6] * row[11]
+    rot[2, 2] = row[6] * row[10] - row[7] * row[9]
+
+
+@njit(cache=True)
+def _wait_point(position: np.ndarray, way: np.ndarray, hatch_x: float, corridor: float,
+                zone: float) -> None:
+    """Unload's hold outside the hatch corridor (in place on ``way``) when the route
+    enters the corridor or crosses the bulkhead without the grant."""
+    if abs(way[0] - hatch_x) < corridor or (way[0] - hatch_x) * (position[0] - hatch_x) < 0:
+        side = 1.0 if position[0] > hatch_x else -1.0
+        way[0], way[1], way[2] = hatch_x + side * zone, 0.0, 0.0
+
+
+@njit(cache=True)
+def _aisle(position: np.ndarray, way: np.ndarray, axis_tol: float, near: float) -> None:
+    """:func:`cobot_envs.tasks.unload.aisle_waypoint` in place on ``way``."""
+    if abs(position[0] - way[0]) <= near:
+        return
+    if math.hypot(position[1], position[2]) > axis_tol:
+        way[0], way[1], way[2] = position[0], 0.0, 0.0
+    else:
+        way[1], way[2] = 0.0, 0.0
+
+
+@njit(cache=True)
+def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: np.ndarray,
+                       rate: np.ndarray, wall_vec: np.ndarray, wall_dist: np.ndarray,
+                       rel: np.ndarray, dist: np.ndarray, stage: np.ndarray,
+                       goal_p: np.ndarray, goal_q: np.ndarray, carry: np.ndarray,
+                       plan_p: np.ndarray, plan_rot: np.ndarray, final: np.ndarray,
+                       granted: np.ndarray, station: np.ndarray, k: int, time_left: float,
+                       out: np.ndarray) -> None:
+    """Observations into ``out`` (n, 66 + 7 k, zeroed) in the layout of
+    ``UnloadTask.observation_layout``.
+
+    Per robot: ``stage`` its phase index, ``goal_p`` / ``goal_q`` its goal pose; the
+    robots with a job (``stage > 0``) also have their carried row ``carry`` (23), the
+    load's plan point ``plan_p`` with attitude ``plan_rot`` and ``final`` (1 when the
+    plan point is the slot). ``station`` packs hatch x, width, height, the load route's
+    margin, clear length and lateral tolerance, the corridor and request zone
+    (:mod:`cobot_envs.tasks.unload`)."""
+    hatch_x, hatch_w, hatch_h = station[0], station[1], station[2]
+    margin, clear, lateral, corridor, zone = (station[3], station[4], station[5],
+                                              station[6], station[7])
+    n = pos.shape[0]
+    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, out)
+    conj, e, way = np.empty(4), np.empty(4), np.empty(3)
+    rot_l, rel_rot, q = np.empty((3, 3)), np.empty((3, 3)), np.empty(4)
+    for i in range(n):
+        row = out[i]
+        row[19 + stage[i]] = 1.0
+        for a in range(3):
+            row[25 + a] = goal_p[i, a] - pos[i, a]
+        _rotvec_into(quat[i], goal_q[i], conj, e, row[28:31])
+        _route_into(pos[i], goal_p[i], hatch_x, hatch_w, hatch_h, ROUTE_MARGIN,
+                    ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL, way)
+        _aisle(pos[i], way, 0.15, 0.3)
+        if not granted[i]:
+            _wait_point(pos[i], way, hatch_x, corridor, zone)
+        for a in range(3):
+            row[31 + a] = way[a] - pos[i, a]
+        if stage[i] > 0:
+            c = carry[i]
+            for j in range(23):
+                row[34 + j] = c[j]
+            _route_into(c[0:3], plan_p[i], hatch_x, hatch_w, hatch_h, margin, clear, lateral,
+                        way)
+            if not granted[i]:
+                _wait_point(c[0:3], way, hatch_x, corridor, zone)
+            for a in range(3):
+                row[57 + a] = way[a] - c[a]
+            _carried_frame(c, rot_l)
+            for r in range(3):  # rot_l^T plan_rot
+                for s in range(3):
+                    rel_rot[r, s] = (rot_l[0, r] * plan_rot[i, 0, s] + rot_l[1, r] * plan_rot[i, 1, s]
+                                     + rot_l[2, r] * plan_rot[i, 2, s])
+            _matrix_quat_into(rel_rot, q)
+            _log_into(q, row[60:63])
+            row[63] = final[i]
+        row[64] = 1.0 if granted[i] else 0.0
+        if k > 0:
+            _neighbours_into(rel, dist, vel, k, i, row[65:65 + 7 * k])
+        row[65 + 7 * k] = time_left

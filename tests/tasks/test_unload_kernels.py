@@ -1,0 +1,146 @@
+"""The compiled cargo terms and unload observation equal the numpy formulas they replaced."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import cobot_envs
+from agents.policies.registry import make_scripted
+from cobot_envs.loads import random_ctb
+from cobot_envs.robots.rotations import cross, quat_to_matrices, quat_to_matrix
+from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks import cargo, terms, unload
+from cobot_envs.tasks.cargo_kernels import carried_rows, face_goal, facing_frame
+
+
+def _facing_reference(normal: np.ndarray, hint: np.ndarray) -> np.ndarray:
+    """The pre-kernel numpy ``cargo.facing_rotation``."""
+    y = normal / np.linalg.norm(normal)
+    if abs(float(hint @ y)) > 0.9:
+        hint = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    z = hint - (hint @ y) * y
+    z /= np.linalg.norm(z)
+    return np.column_stack([cross(y, z), y, z])
+
+
+def test_facing_frame_matches_the_numpy_formula_and_is_a_rotation() -> None:
+    rng = np.random.default_rng(3)
+    up = np.array([0.0, 0.0, 1.0])
+    normals = list(rng.normal(size=(200, 3))) + [np.array([0.0, 0.0, 2.0]),  # along the hint
+                                                  np.array([0.95, 0.0, 0.3]),
+                                                  np.array([0.0, 0.0, -1.0])]
+    for n in normals:
+        got = np.empty((3, 3))
+        facing_frame(n, up, got)
+        np.testing.assert_allclose(got, _facing_reference(n, up), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(got @ got.T, np.eye(3), atol=1e-14)
+        assert np.linalg.det(got) > 0.999
+        np.testing.assert_allclose(got[:, 1], n / np.linalg.norm(n), atol=1e-15)
+    assert np.array_equal(cargo.facing_rotation(normals[0]), _facing_rotation_via_kernel(
+        normals[0]))
+
+
+def _facing_rotation_via_kernel(n: np.ndarray) -> np.ndarray:
+    out = np.empty((3, 3))
+    facing_frame(n, np.array([0.0, 0.0, 1.0]), out)
+    return out
+
+
+def test_face_goal_matches_the_numpy_formula() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        pos, point = rng.uniform(-2, 2, 3), rng.uniform(-0.3, 0.3, 3)
+        normal = np.array([0.0, -1.0, 0.0])
+        rot = quat_to_matrix(q)
+        n = rot @ normal
+        want_p = pos + rot @ point + n * 0.55
+        want_q = cargo.matrix_quaternion(_facing_reference(n, np.array([0.0, 0.0, 1.0])))
+        got = np.empty(7)
+        face_goal(pos, q, point, normal, 0.55, np.array([0.0, 0.0, 1.0]), got)
+        np.testing.assert_allclose(got[:3], want_p, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(got[3:], want_q, rtol=0, atol=1e-14)
+        assert got[6] >= 0.0
+
+
+def test_carried_rows_match_the_numpy_observation() -> None:
+    rng = np.random.default_rng(5)
+    spec = random_ctb(np.random.default_rng(1), "ctb_1.0")
+    for n in (1, 2, 4):
+        quat = rng.normal(size=(n, 4))
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        r = terms.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
+                              rng.normal(size=(n, 3)), rng.normal(size=(n, 3)))
+        lq = rng.normal(size=4)
+        load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq), rng.normal(size=3),
+                         rng.normal(size=3))
+        attached = rng.random(n) < 0.5
+        want = cargo.carried_observation(r, load, spec, attached, (0.0, 0.0, 0.0, 0.0),
+                                         np.random.default_rng(0))
+        got = np.empty((n, 23))
+        carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
+                     load.angular_velocity, np.asarray(spec.size, dtype=float),
+                     attached.astype(float), got)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
+
+
+def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
+    """The pre-kernel numpy ``UnloadTask.observe`` (noise-free)."""
+    m = frame.measured  # type: ignore[attr-defined]
+    c, n = task.config, task.n
+    phase = np.zeros((n, len(unload.PHASES)))
+    goal_p, goal_q = np.zeros((n, 3)), np.zeros((n, 4))
+    carry = np.zeros((n, 23))
+    load_way, load_rv, final = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 1))
+    for i in range(n):
+        k = task.holder[i]
+        job = task.jobs[k] if k >= 0 else None
+        phase[i, job.stage if job else unload.PARKED] = 1.0
+        goal_p[i], goal_q[i] = task.robot_goal(i, frame.loads)  # type: ignore[attr-defined]
+        if job is None:
+            continue
+        one = terms.RobotArrays(m.position[i:i + 1], m.quaternion[i:i + 1],
+                                m.rotation[i:i + 1], m.velocity[i:i + 1],
+                                m.angular_velocity[i:i + 1])
+        carry[i] = cargo.carried_observation(one, frame.loads[k], task.specs[k],  # type: ignore
+                                             np.array([job.attachment >= 0]),
+                                             (0.0, 0.0, 0.0, 0.0), task.rng)[0]
+        pos, rot = cargo.carried_pose(carry[i:i + 1])
+        way, quat, fin = task.load_goal(job, pos[0])
+        load_way[i] = way - pos[0]
+        load_rv[i] = terms.matrix_rotvec(rot[0].T @ quat_to_matrix(quat))[0]
+        final[i] = float(fin)
+    robot_way = terms.route_waypoints(m.position, goal_p, task.station)
+    for i in range(n):
+        robot_way[i] = unload.aisle_waypoint(m.position[i], robot_way[i])
+        if not task.granted[i]:
+            robot_way[i] = task._wait_point(m.position[i], robot_way[i])  # noqa: SLF001
+    left = np.full((n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
+    return np.concatenate([terms.own_state(m, task.walls), phase, goal_p - m.position,
+                           terms.rotvec_between(m.quaternion, goal_q), robot_way - m.position,
+                           carry, load_way, load_rv, final, task.granted.astype(float)[:, None],
+                           terms.neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
+
+
+def test_unload_observation_matches_the_numpy_formulas_through_the_phases() -> None:
+    env = cobot_envs.parallel_env("unload", n_robots=3, n_loads=2)
+    policy = make_scripted("unload", env)
+    obs, _ = env.reset(seed=11)
+    task = env.task
+    seen_stages: set[int] = set()
+    for t in range(9000):
+        act, _ = policy.predict(obs, episode_start=t == 0)
+        obs, _, _, _, _ = env.step(act)
+        if not env.agents or unload.RETREAT in seen_stages:
+            break
+        if t % 11:
+            continue
+        frame = env._frame  # noqa: SLF001
+        seen_stages.update(j.stage for j in task.jobs)
+        np.testing.assert_allclose(task.observe(frame), _observe_reference(task, frame),
+                                   rtol=0, atol=1e-12)
+    # the comparison covered every phase of a job
+    assert {unload.APPROACH, unload.GRASP, unload.CARRY, unload.PLACE, unload.RETREAT} <= \
+        seen_stages
+    env.close()
