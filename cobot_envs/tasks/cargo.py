@@ -33,7 +33,7 @@ from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import quat_to_matrix
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.cargo_kernels import facing_frame
+from cobot_envs.tasks.cargo_kernels import carried_rows, facing_frame
 from cobot_envs.tasks.terms import RobotArrays, cross
 from cobot_envs.validation import check_range
 
@@ -268,15 +268,15 @@ def carried_observation(r: RobotArrays, load: BodyState, spec: LoadSpec, attache
     same noise as its own state estimate (``noise`` = position, attitude,
     velocity and rate std).
     """
-    rot_l = quat_to_matrix(load.quaternion)
-    if not any(noise):  # every robot sees the same load state: fill the rows together
+    if not any(noise):  # every robot sees the same load state: one compiled pass
         out = np.empty((r.n, 23))
-        out[:, 0:3], out[:, 3:6] = load.position, load.linear_velocity
-        out[:, 6:9], out[:, 9:12] = rot_l[:, 0], rot_l[:, 1]
-        out[:, 12:15], out[:, 15:18] = rot_l @ load.angular_velocity, spec.size
-        out[:, 18:21] = np.matmul(rot_l.T, (r.position - load.position)[:, :, None])[:, :, 0]
-        out[:, 21], out[:, 22] = attached, float(attached.sum())
+        carried_rows(r.position, np.asarray(load.position, dtype=float),
+                     np.asarray(load.quaternion, dtype=float),
+                     np.asarray(load.linear_velocity, dtype=float),
+                     np.asarray(load.angular_velocity, dtype=float),
+                     np.asarray(spec.size, dtype=float), np.asarray(attached, dtype=float), out)
         return out
+    rot_l = quat_to_matrix(load.quaternion)
     out = np.zeros((r.n, 23))
     for i in range(r.n):  # noise drawn robot after robot
         pos, rot, vel = load.position, rot_l, load.linear_velocity

@@ -151,6 +151,20 @@ def _aisle(position: np.ndarray, way: np.ndarray, axis_tol: float, near: float) 
 
 
 @njit(cache=True)
+def _load_target_into(c: np.ndarray, target_rot: np.ndarray, rot_l: np.ndarray,
+                      rel_rot: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vector (box frame) from a carried row's load attitude to ``target_rot``
+    into ``out`` (3); ``rot_l``, ``rel_rot`` (3, 3), ``q`` (4): scratch."""
+    _carried_frame(c, rot_l)
+    for r in range(3):  # rot_l^T target_rot
+        for s in range(3):
+            rel_rot[r, s] = (rot_l[0, r] * target_rot[0, s] + rot_l[1, r] * target_rot[1, s]
+                             + rot_l[2, r] * target_rot[2, s])
+    _matrix_quat_into(rel_rot, q)
+    _log_into(q, out)
+
+
+@njit(cache=True)
 def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: np.ndarray,
                        rate: np.ndarray, wall_vec: np.ndarray, wall_dist: np.ndarray,
                        rel: np.ndarray, dist: np.ndarray, stage: np.ndarray,
@@ -197,15 +211,50 @@ def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: 
                 _wait_point(c[0:3], way, hatch_x, corridor, zone)
             for a in range(3):
                 row[57 + a] = way[a] - c[a]
-            _carried_frame(c, rot_l)
-            for r in range(3):  # rot_l^T plan_rot
-                for s in range(3):
-                    rel_rot[r, s] = (rot_l[0, r] * plan_rot[i, 0, s] + rot_l[1, r] * plan_rot[i, 1, s]
-                                     + rot_l[2, r] * plan_rot[i, 2, s])
-            _matrix_quat_into(rel_rot, q)
-            _log_into(q, row[60:63])
+            _load_target_into(c, plan_rot[i], rot_l, rel_rot, q, row[60:63])
             row[63] = final[i]
         row[64] = 1.0 if granted[i] else 0.0
         if k > 0:
             _neighbours_into(rel, dist, vel, k, i, row[65:65 + 7 * k])
         row[65 + 7 * k] = time_left
+
+
+@njit(cache=True)
+def carrier_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.ndarray,
+                        wall_vec: np.ndarray, wall_dist: np.ndarray, rel: np.ndarray,
+                        dist: np.ndarray, carry: np.ndarray, target_p: np.ndarray,
+                        target_rot: np.ndarray, route: np.ndarray, clearance: np.ndarray,
+                        k: int, time_left: float, out: np.ndarray) -> None:
+    """Observations of robots carrying one load into ``out`` (n, 51 [+ 1] + 7 k + 1,
+    zeroed), the layout of the transport and placement tasks: own state (19), the
+    carried rows ``carry`` (23), target minus load position, rotation vector from the
+    load's to the target attitude ``target_rot`` (box frame), the next waypoint minus
+    the load position, then (when ``clearance`` has n entries) each robot's clearance,
+    ``k`` neighbours and the time left.
+
+    ``route`` packs [use the hatch route (1) or go straight (0), hatch x, width, height,
+    margin, clear length, lateral tolerance] (:func:`cobot_envs.kernels.route_points`).
+    Every quantity of the load is the robot's own estimate (its carried row)."""
+    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, out)
+    rot_l, rel_rot, q, way = np.empty((3, 3)), np.empty((3, 3)), np.empty(4), np.empty(3)
+    use_route = route[0] > 0.5
+    extra = 1 if clearance.shape[0] == pos.shape[0] else 0
+    for i in range(pos.shape[0]):
+        row, c = out[i], carry[i]
+        for j in range(23):
+            row[19 + j] = c[j]
+        for a in range(3):
+            row[42 + a] = target_p[a] - c[a]
+        _load_target_into(c, target_rot, rot_l, rel_rot, q, row[45:48])
+        if use_route:
+            _route_into(c[0:3], target_p, route[1], route[2], route[3], route[4], route[5],
+                        route[6], way)
+        else:
+            way[0], way[1], way[2] = target_p[0], target_p[1], target_p[2]
+        for a in range(3):
+            row[48 + a] = way[a] - c[a]
+        if extra:
+            row[51] = clearance[i]
+        if k > 0:
+            _neighbours_into(rel, dist, vel, k, i, row[51 + extra:51 + extra + 7 * k])
+        row[51 + extra + 7 * k] = time_left

@@ -7,10 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs.kernels import box_surface_distance
+from cobot_envs.kernels import attitude_error, box_surface_distance
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.cargo_kernels import carrier_observation
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.tasks.transport import yaw_quaternion
 from cobot_envs.validation import check_positive, check_range
@@ -63,6 +64,10 @@ class PlacementConfig(TaskConfig):
                   "stow_tolerance", "clear_distance", "max_impulse"):
             check_positive(f"PlacementConfig.{f}", getattr(self, f))
         check_range("PlacementConfig.hold_seconds", self.hold_seconds, 0.0, 60.0)
+
+
+#: carrier_observation's route parameters for the straight way to the slot (no hatch).
+_STRAIGHT = np.zeros(7)
 
 
 def box_distance(points: np.ndarray, box: object, spec: object) -> np.ndarray:
@@ -163,31 +168,32 @@ class PlacementTask(Task):
         self._prev: tuple[float, float, np.ndarray] | None = None
 
     def observe(self, frame: Frame) -> np.ndarray:
-        """See the class docstring's Observation Space."""
+        """See the class docstring's Observation Space (one compiled pass:
+        :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`)."""
         m, load = frame.measured, frame.loads[0]
         c = self.config
         noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
         carry = cargo.carried_observation(m, load, self.spec, self.attached, noise, self.rng)
-        pos, rot = cargo.carried_pose(carry)
-        target = self.target_position - pos
-        rel = np.einsum("nji,jk->nik", rot, self._target_rotation)
         clear = box_distance(m.position, load, self.spec) - self.model.radius
-        k = min(self.config.k_neighbors, self.n - 1)
-        left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
-        return np.concatenate([terms.own_state(m, self.walls), carry, target,
-                               terms.matrix_rotvec(rel), target, clear[:, None],
-                               terms.neighbours(m, k), left], axis=1)
+        wall_vec, wall_dist = m.walls(self.walls)
+        dist = m.distances()
+        out = np.zeros((self.n, self.layout.size))
+        carrier_observation(m.position, m.velocity, m.rotation, m.angular_velocity, wall_vec,
+                            wall_dist, m.cache["rel"], dist, carry, self.target_position,
+                            self._target_rotation, _STRAIGHT, clear,
+                            min(c.k_neighbors, self.n - 1),
+                            max(0.0, 1.0 - frame.time / c.max_seconds), out)
+        return out
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Slot approach, release, retreat."""
         c = self.config
         costs = self.safety_costs(frame)
         load = frame.loads[0]
-        dist = float(np.linalg.norm(self.target_position - load.position))
-        angle = float(np.linalg.norm(terms.rotvec_between(load.quaternion,
-                                                          self.target_quaternion)))
-        speed = float(np.linalg.norm(load.linear_velocity))
-        rate = float(np.linalg.norm(load.angular_velocity))
+        dist = math.dist(self.target_position, load.position)
+        angle = attitude_error(load.quaternion, self.target_quaternion)
+        speed = math.hypot(*load.linear_velocity)
+        rate = math.hypot(*load.angular_velocity)
         clear = box_distance(frame.robots.position, load, self.spec) - self.model.radius
         if self._prev is None:
             self._prev = (dist, angle, clear)

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from cobot_envs.kernels import (
+    _route_into,
     matrix_rotvecs,
     nearest_neighbours,
     own_state_rows,
@@ -261,9 +262,12 @@ def route_waypoint(position: np.ndarray, goal: np.ndarray, station: Station,
     line with the opening: straight on, so the whole body (half length
     ``clear_length``) clears the bulkhead before turning. Otherwise the goal.
     """
-    return route_waypoints(np.atleast_2d(np.asarray(position, dtype=float)),
-                           np.atleast_2d(np.asarray(goal, dtype=float)), station, margin,
-                           clear_length, lateral_tol)[0]
+    c = station.config
+    out = np.empty(3)  # one row of route_waypoints, the same compiled rule
+    _route_into(np.asarray(position, dtype=float).reshape(3), np.asarray(goal, dtype=float).reshape(3),
+                float(c.hatch_x), float(c.hatch_width), float(c.hatch_height), float(margin),
+                float(clear_length), float(lateral_tol), out)
+    return out
 
 
 def route_waypoints(positions: np.ndarray, goals: np.ndarray, station: Station,

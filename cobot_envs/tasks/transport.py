@@ -7,9 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs.kernels import attitude_error
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.cargo_kernels import carrier_observation
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -18,6 +20,10 @@ ROUTES = ("auto", "hatch", "module")
 
 #: Formation half length along the module axis used for the hatch corridor (m).
 CLEAR_LENGTH = 0.85
+#: A carried load's route: margin from the bulkhead and lateral tolerance
+#: (:func:`cobot_envs.tasks.terms.route_waypoint`).
+LOAD_ROUTE_MARGIN, LOAD_ROUTE_LATERAL_TOL = 1.3, 0.06
+_NO_CLEARANCE = np.zeros(0)  # carrier_observation without the clearance block
 
 
 @dataclass(frozen=True)
@@ -158,32 +164,32 @@ class TransportTask(Task):
         self.attached = np.ones(self.n, dtype=bool)
         self.hold_since = -1.0
         self._prev: tuple[float, float] | None = None
+        h = self.station.config
+        self._route_params = np.array([1.0, h.hatch_x, h.hatch_width, h.hatch_height,
+                                       LOAD_ROUTE_MARGIN, CLEAR_LENGTH, LOAD_ROUTE_LATERAL_TOL])
 
     def _route(self, load_pos: np.ndarray) -> np.ndarray:
         return terms.route_waypoint(load_pos, self.target_position, self.station,
-                                    margin=1.3, clear_length=CLEAR_LENGTH, lateral_tol=0.06)
-
-    def _routes(self, load_pos: np.ndarray) -> np.ndarray:
-        """:meth:`_route` of each row, in one compiled call."""
-        goals = np.broadcast_to(self.target_position, load_pos.shape)
-        return terms.route_waypoints(load_pos, goals, self.station, margin=1.3,
-                                     clear_length=CLEAR_LENGTH, lateral_tol=0.06)
+                                    margin=LOAD_ROUTE_MARGIN, clear_length=CLEAR_LENGTH,
+                                    lateral_tol=LOAD_ROUTE_LATERAL_TOL)
 
     def observe(self, frame: Frame) -> np.ndarray:
-        """See the class docstring's Observation Space."""
-        m, load = frame.measured, frame.loads[0]
+        """See the class docstring's Observation Space (one compiled pass:
+        :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`)."""
+        m = frame.measured
         c = self.config
         noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
-        carry = cargo.carried_observation(m, load, self.spec, self.attached, noise, self.rng)
-        pos, rot = cargo.carried_pose(carry)
-        target = self.target_position - pos
-        rel = np.einsum("nji,jk->nik", rot, self._target_rotation)
-        rv = terms.matrix_rotvec(rel)
-        way = self._routes(pos) - pos
-        k = min(self.config.k_neighbors, self.n - 1)
-        left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
-        return np.concatenate([terms.own_state(m, self.walls), carry, target, rv, way,
-                               terms.neighbours(m, k), left], axis=1)
+        carry = cargo.carried_observation(m, frame.loads[0], self.spec, self.attached, noise,
+                                          self.rng)
+        wall_vec, wall_dist = m.walls(self.walls)
+        dist = m.distances()
+        out = np.zeros((self.n, self.layout.size))
+        carrier_observation(m.position, m.velocity, m.rotation, m.angular_velocity, wall_vec,
+                            wall_dist, m.cache["rel"], dist, carry, self.target_position,
+                            self._target_rotation, self._route_params, _NO_CLEARANCE,
+                            min(c.k_neighbors, self.n - 1),
+                            max(0.0, 1.0 - frame.time / c.max_seconds), out)
+        return out
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Route progress, wall contacts, target reached."""
@@ -191,15 +197,13 @@ class TransportTask(Task):
         costs = self.safety_costs(frame)
         load = frame.loads[0]
         way = self._route(load.position)
-        route = float(np.linalg.norm(way - load.position) + np.linalg.norm(self.target_position
-                                                                           - way))
-        angle = float(np.linalg.norm(terms.rotvec_between(load.quaternion,
-                                                          self.target_quaternion)))
+        route = math.dist(way, load.position) + math.dist(self.target_position, way)
+        angle = attitude_error(load.quaternion, self.target_quaternion)
         if self._prev is None:
             self._prev = (route, angle)
-        dist = float(np.linalg.norm(self.target_position - load.position))
-        rate = float(np.linalg.norm(load.angular_velocity))
-        speed = float(np.linalg.norm(load.linear_velocity))
+        dist = math.dist(self.target_position, load.position)
+        rate = math.hypot(*load.angular_velocity)
+        speed = math.hypot(*load.linear_velocity)
         ok = dist < c.goal_tolerance and angle < c.attitude_tolerance and \
             speed < c.speed_tolerance and rate < c.rate_tolerance
         if not ok:

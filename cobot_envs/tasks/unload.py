@@ -13,7 +13,12 @@ from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import carried_rows, face_goal, unload_observation
 from cobot_envs.tasks.terms import ObsLayout
-from cobot_envs.tasks.transport import CLEAR_LENGTH, yaw_quaternion
+from cobot_envs.tasks.transport import (
+    CLEAR_LENGTH,
+    LOAD_ROUTE_LATERAL_TOL,
+    LOAD_ROUTE_MARGIN,
+    yaw_quaternion,
+)
 from cobot_envs.validation import check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -29,8 +34,6 @@ PARKING = ((11.7, 0.45, 0.45), (11.7, -0.45, 0.45), (11.7, 0.45, -0.45), (11.7, 
 #: zone in which robots whose route crosses the hatch ask for it (m from the bulkhead).
 CORRIDOR = CLEAR_LENGTH + 0.9
 REQUEST_ZONE = CORRIDOR + 1.0
-#: The load route's margin and lateral tolerance (:meth:`UnloadTask.load_goal`).
-LOAD_ROUTE_MARGIN, LOAD_ROUTE_LATERAL_TOL = 1.3, 0.06
 _UP = np.array([0.0, 0.0, 1.0])  # the facing frames' up hint
 
 

@@ -1,4 +1,5 @@
-"""The compiled cargo terms and unload observation equal the numpy formulas they replaced."""
+"""The compiled cargo terms and observation passes (transport, placement, unload) equal the
+numpy formulas they replaced."""
 
 from __future__ import annotations
 
@@ -76,13 +77,30 @@ def test_carried_rows_match_the_numpy_observation() -> None:
         load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq), rng.normal(size=3),
                          rng.normal(size=3))
         attached = rng.random(n) < 0.5
-        want = cargo.carried_observation(r, load, spec, attached, (0.0, 0.0, 0.0, 0.0),
-                                         np.random.default_rng(0))
+        rot_l = quat_to_matrix(load.quaternion)  # the pre-kernel numpy rows
+        want = np.empty((n, 23))
+        want[:, 0:3], want[:, 3:6] = load.position, load.linear_velocity
+        want[:, 6:9], want[:, 9:12] = rot_l[:, 0], rot_l[:, 1]
+        want[:, 12:15], want[:, 15:18] = rot_l @ load.angular_velocity, spec.size
+        want[:, 18:21] = np.matmul(rot_l.T, (r.position - load.position)[:, :, None])[:, :, 0]
+        want[:, 21], want[:, 22] = attached, float(attached.sum())
+        np.testing.assert_array_equal(cargo.carried_observation(
+            r, load, spec, attached, (0.0, 0.0, 0.0, 0.0), np.random.default_rng(0)),
+            _carried(r, load, spec, attached))
         got = np.empty((n, 23))
         carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
                      load.angular_velocity, np.asarray(spec.size, dtype=float),
                      attached.astype(float), got)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
+
+
+def _carried(r: terms.RobotArrays, load: BodyState, spec: object,
+             attached: np.ndarray) -> np.ndarray:
+    out = np.empty((r.n, 23))
+    carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
+                 load.angular_velocity, np.asarray(spec.size, dtype=float),  # type: ignore
+                 attached.astype(float), out)
+    return out
 
 
 def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
@@ -144,3 +162,47 @@ def test_unload_observation_matches_the_numpy_formulas_through_the_phases() -> N
     assert {unload.APPROACH, unload.GRASP, unload.CARRY, unload.PLACE, unload.RETREAT} <= \
         seen_stages
     env.close()
+
+
+def _carrier_reference(task: object, frame: object) -> np.ndarray:
+    """The pre-kernel numpy ``TransportTask.observe`` / ``PlacementTask.observe``."""
+    m, load = frame.measured, frame.loads[0]  # type: ignore[attr-defined]
+    c = task.config  # type: ignore[attr-defined]
+    carry = cargo.carried_observation(m, load, task.spec, task.attached,  # type: ignore
+                                      (0.0, 0.0, 0.0, 0.0), np.random.default_rng(0))
+    pos, rot = cargo.carried_pose(carry)
+    target = task.target_position - pos  # type: ignore[attr-defined]
+    rel = np.einsum("nji,jk->nik", rot, quat_to_matrix(task.target_quaternion))  # type: ignore
+    blocks = [terms.own_state(m, task.walls), carry, target,  # type: ignore[attr-defined]
+              terms.matrix_rotvec(rel)]
+    if task.name == "transport":  # type: ignore[attr-defined]
+        goals = np.broadcast_to(task.target_position, pos.shape)  # type: ignore[attr-defined]
+        blocks.append(terms.route_waypoints(pos, goals, task.station, margin=1.3,  # type: ignore
+                                            clear_length=0.85, lateral_tol=0.06) - pos)
+    else:
+        from cobot_envs.tasks.placement import box_distance
+
+        blocks += [target, (box_distance(m.position, load, task.spec)  # type: ignore
+                            - task.model.radius)[:, None]]  # type: ignore[attr-defined]
+    left = np.full((task.n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
+    blocks += [terms.neighbours(m, min(c.k_neighbors, task.n - 1)), left]  # type: ignore
+    return np.concatenate(blocks, axis=1)
+
+
+def test_carrier_observation_matches_the_numpy_formulas() -> None:
+    for task_name, config in (("transport", {"n_robots": 1}), ("transport", {"n_robots": 3}),
+                              ("transport", {"n_robots": 2, "route": "module"}),
+                              ("placement", {"n_robots": 2}), ("placement", {"n_robots": 1})):
+        env = cobot_envs.parallel_env(task_name, **config)
+        env.reset(seed=2)
+        rng = np.random.default_rng(0)
+        for t in range(40):
+            if not env.agents:
+                env.reset()
+            env.step({a: rng.uniform(-1, 1, 6) for a in env.agents})
+            frame = env._frame  # noqa: SLF001
+            if t % 5 == 0 and frame is not None:
+                np.testing.assert_allclose(env.task.observe(frame),
+                                           _carrier_reference(env.task, frame), rtol=0,
+                                           atol=1e-12, err_msg=f"{task_name} {config}")
+        env.close()
