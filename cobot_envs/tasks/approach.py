@@ -11,6 +11,7 @@ from cobot_envs.loads import random_ctb
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.cargo_kernels import approach_scores, detector_observation
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -106,12 +107,32 @@ def spawn_load_with_robots(task: Task, world: ZeroGWorld, rng: np.random.Generat
     rot_l = terms.quat_to_matrices(q_load[None])[0]
     for p_box, n_box in pts:
         n = rot_l @ n_box
-        side = terms.unit(np.cross(n, rng.normal(size=3)))
+        side = terms.unit(terms.cross(n, rng.normal(size=3)))
         grip = pos + rot_l @ p_box + n * rng.uniform(*distance) + side * rng.uniform(0, lateral)
         rot = cargo.facing_rotation(n)
         q = terms.quat_mul(cargo.matrix_quaternion(rot), terms.random_quaternion(rng, angle))[0]
         centre = grip - terms.quat_to_matrices(q[None])[0] @ task.model.gripper_point
         task.robot_ids.append(world.add_robot(task.model, centre, q, drift))
+
+
+def detector_rows(task: Task, frame: Frame, det: np.ndarray, unseen: np.ndarray,
+                  standoff: float, attached: np.ndarray) -> np.ndarray:
+    """The approach / grasp observation of ``task`` from its detector rows ``det``
+    (:func:`~cobot_envs.tasks.cargo_kernels.detector_observation`; ``attached`` empty
+    for the approach layout)."""
+    m = frame.measured
+    c = task.config
+    wall_vec, wall_dist = m.walls(task.walls)
+    dist = m.distances()
+    out = np.zeros((task.n, task.layout.size))
+    detector_observation(m.position, m.velocity, m.rotation, m.angular_velocity, wall_vec,
+                         wall_dist, m.cache["rel"], dist, det, unseen, float(standoff),
+                         attached, min(c.k_neighbors, task.n - 1),
+                         max(0.0, 1.0 - frame.time / c.max_seconds), out)
+    return out
+
+
+_NO_FLAGS = np.zeros(0, dtype=np.bool_)  # detector_observation without the attached block
 
 
 class ApproachTask(Task):
@@ -187,6 +208,9 @@ class ApproachTask(Task):
         self.last_seen = np.zeros(self.n)
         self.hold_since = -1.0
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        self._score_params = np.array([c.success_tolerance, c.success_speed, c.success_angle,
+                                       c.view_reward, c.energy_weight, c.precision_weight,
+                                       c.precision_scale], dtype=float)
 
     def _seen(self, r: terms.RobotArrays, load: BodyState) -> np.ndarray:
         """Which robots see the load (cached per frame: evaluate and observe ask)."""
@@ -194,18 +218,15 @@ class ApproachTask(Task):
                         lambda: cargo.visible(r, self.model, load.position, self.detector))
 
     def observe(self, frame: Frame) -> np.ndarray:
-        """See the class docstring's Observation Space."""
+        """See the class docstring's Observation Space (one compiled pass:
+        :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
         seen = self._seen(m, load)
         self.last_seen[seen] = frame.time
         det = cargo.load_observation(m, self.model, load, self.points_box, self.normals_box, seen,
                                      self.detector, self.rng)
-        k = min(self.config.k_neighbors, self.n - 1)
-        unseen = np.minimum(frame.time - self.last_seen, 10.0)[:, None]
-        left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
-        return np.concatenate([terms.own_state(m, self.walls), det, unseen,
-                               np.full((self.n, 1), self.config.d2), terms.neighbours(m, k),
-                               left], axis=1)
+        return detector_rows(self, frame, det, np.minimum(frame.time - self.last_seen, 10.0),
+                             self.config.d2, _NO_FLAGS)
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Approach progress, visibility, contacts, success / failure."""
@@ -217,8 +238,10 @@ class ApproachTask(Task):
         seen = self._seen(frame.robots, load)
         if self._prev is None:
             self._prev = (err, angle)
-        ok = bool(np.all((err < c.success_tolerance) & (speed < c.success_speed)
-                         & (angle < c.success_angle) & seen))
+        rewards = np.empty(self.n)  # shaped, before the terminal bonus (the Rewards section)
+        ok, err_max, speed_max, angle_max, in_view = approach_scores(
+            err, speed, angle, seen, self._prev[0], self._prev[1], frame.energy,
+            costs["cost_collision"], self._score_params, rewards)
         if not ok:
             self.hold_since = -1.0
         elif self.hold_since < 0:
@@ -231,14 +254,9 @@ class ApproachTask(Task):
             failure = "robot-wall collision"
         elif np.any(frame.time - self.last_seen > c.lost_seconds):
             failure = "load lost"
-        rewards = (terms.progress(self._prev[0], err) + 0.2 * terms.progress(self._prev[1], angle)
-                   + c.view_reward * seen - c.energy_weight * frame.energy - costs["cost_collision"])
-        if c.precision_weight:
-            k = 1.0 / c.precision_scale
-            rewards = rewards + c.precision_weight * (np.exp(-k * err) - np.exp(-k * self._prev[0]))
         rewards = rewards + (c.success_bonus if success else 0.0) \
             - (c.failure_penalty if failure else 0.0)
         self._prev = (err, angle)
-        metrics = {"standoff_error": float(err.max()), "relative_speed": float(speed.max()),
-                   "gripper_angle": float(angle.max()), "in_view": float(seen.mean())}
+        metrics = {"standoff_error": err_max, "relative_speed": speed_max,
+                   "gripper_angle": angle_max, "in_view": in_view}
         return Outcome(rewards, costs, success, failure, metrics)

@@ -258,3 +258,92 @@ def carrier_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate:
         if k > 0:
             _neighbours_into(rel, dist, vel, k, i, row[51 + extra:51 + extra + 7 * k])
         row[51 + extra + 7 * k] = time_left
+
+
+@njit(cache=True)
+def detector_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.ndarray,
+                         wall_vec: np.ndarray, wall_dist: np.ndarray, rel: np.ndarray,
+                         dist: np.ndarray, det: np.ndarray, unseen: np.ndarray, standoff: float,
+                         attached: np.ndarray, k: int, time_left: float, out: np.ndarray
+                         ) -> None:
+    """Observations of robots seeing a load through the detector into ``out`` (n, 43 [+ 1]
+    + 7 k + 1, zeroed), the layout of the approach and grasp tasks: own state (19), the
+    detector rows ``det`` (22, :data:`cobot_envs.tasks.cargo.LOAD_BLOCKS`), the time
+    ``unseen`` since the load was seen, the ``standoff`` target, then (when
+    ``attached`` has n entries) the attached flag, ``k`` neighbours and the time left."""
+    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, out)
+    extra = 1 if attached.shape[0] == pos.shape[0] else 0
+    for i in range(pos.shape[0]):
+        row = out[i]
+        for j in range(22):
+            row[19 + j] = det[i, j]
+        row[41] = unseen[i]
+        row[42] = standoff
+        if extra:
+            row[43] = 1.0 if attached[i] else 0.0
+        if k > 0:
+            _neighbours_into(rel, dist, vel, k, i, row[43 + extra:43 + extra + 7 * k])
+        row[43 + extra + 7 * k] = time_left
+
+
+@njit(cache=True)
+def approach_scores(err: np.ndarray, speed: np.ndarray, angle: np.ndarray, seen: np.ndarray,
+                    prev_err: np.ndarray, prev_angle: np.ndarray, energy: np.ndarray,
+                    collision: np.ndarray, params: np.ndarray, rewards: np.ndarray
+                    ) -> tuple[bool, float, float, float, float]:
+    """The approach task's per-robot rewards without the terminal bonus into ``rewards``
+    (its Rewards section, the arithmetic of its numpy form), from the D2 errors, speeds,
+    gripper angles, views, last step's errors and angles, energies and collision costs.
+
+    ``params`` packs [success tolerance, success speed, success angle, view reward,
+    energy weight, precision weight, precision scale].
+
+    Returns:
+        Whether every robot is within the success tolerances with the load in view, and
+        the largest error, speed and angle and the share of robots seeing the load.
+    """
+    tol, tol_speed, tol_angle, view, w_energy, w_precision, scale = (
+        params[0], params[1], params[2], params[3], params[4], params[5], params[6])
+    ok = True
+    e_max, s_max, a_max, seen_sum = -np.inf, -np.inf, -np.inf, 0.0
+    for i in range(err.shape[0]):
+        v = 1.0 if seen[i] else 0.0
+        r = ((prev_err[i] - err[i]) + 0.2 * (prev_angle[i] - angle[i]) + view * v
+             - w_energy * energy[i] - collision[i])
+        if w_precision:
+            kk = 1.0 / scale
+            r = r + w_precision * (math.exp(-kk * err[i]) - math.exp(-kk * prev_err[i]))
+        rewards[i] = r
+        ok = ok and err[i] < tol and speed[i] < tol_speed and angle[i] < tol_angle and seen[i]
+        e_max, s_max, a_max = max(e_max, err[i]), max(s_max, speed[i]), max(a_max, angle[i])
+        seen_sum += v
+    return ok, e_max, s_max, a_max, seen_sum / err.shape[0]
+
+
+@njit(cache=True)
+def grasp_scores(dist: np.ndarray, speed: np.ndarray, angle: np.ndarray,
+                 attached: np.ndarray, newly: np.ndarray, step_impulse: np.ndarray,
+                 impulse_before: np.ndarray, prev: np.ndarray, energy: np.ndarray,
+                 reach: float, energy_weight: float, rewards: np.ndarray
+                 ) -> tuple[bool, float, float, float, float, float]:
+    """The grasp task's per-robot rewards without the terminal bonus into ``rewards``
+    (its Rewards section, the arithmetic of its numpy form): progress of the gripper
+    distances ``dist`` from ``prev`` while not ``attached``, +1 where ``newly``
+    attached, minus 10 per N s of this step's contact impulse and the energy.
+
+    Returns:
+        Whether an unattached gripper is farther than ``reach``, and the largest
+        distance, speed, angle, the share attached and the largest contact impulse
+        before the grasp (``impulse_before``).
+    """
+    far = False
+    d_max, s_max, a_max, i_max, share = -np.inf, -np.inf, -np.inf, -np.inf, 0.0
+    for i in range(dist.shape[0]):
+        free = 0.0 if attached[i] else 1.0
+        rewards[i] = (((prev[i] - dist[i]) * free + newly[i]) - 10.0 * step_impulse[i]
+                      - energy_weight * energy[i])
+        far = far or (not attached[i] and dist[i] > reach)
+        d_max, s_max, a_max = max(d_max, dist[i]), max(s_max, speed[i]), max(a_max, angle[i])
+        i_max = max(i_max, impulse_before[i])
+        share += 1.0 - free
+    return far, d_max, s_max, a_max, share / dist.shape[0], i_max

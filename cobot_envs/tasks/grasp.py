@@ -8,8 +8,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cobot_envs.tasks import cargo, terms
-from cobot_envs.tasks.approach import check_types, spawn_load_with_robots
+from cobot_envs.tasks.approach import check_types, detector_rows, spawn_load_with_robots
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.cargo_kernels import grasp_scores
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -129,17 +130,13 @@ class GraspTask(Task):
         self._prev: np.ndarray | None = None
 
     def observe(self, frame: Frame) -> np.ndarray:
-        """See the class docstring's Observation Space."""
+        """See the class docstring's Observation Space (one compiled pass:
+        :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
         seen = cargo.visible(m, self.model, load.position, self.detector) | self.attached
         det = cargo.load_observation(m, self.model, load, self.points_box, self.normals_box, seen,
                                      self.detector, self.rng)
-        k = min(self.config.k_neighbors, self.n - 1)
-        left = np.full((self.n, 1), max(0.0, 1.0 - frame.time / self.config.max_seconds))
-        return np.concatenate([terms.own_state(m, self.walls), det,
-                               np.where(seen, 0.0, 10.0)[:, None], np.zeros((self.n, 1)),
-                               self.attached[:, None].astype(float), terms.neighbours(m, k),
-                               left], axis=1)
+        return detector_rows(self, frame, det, np.where(seen, 0.0, 10.0), 0.0, self.attached)
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Attach when within tolerances; detect pushes."""
@@ -148,12 +145,13 @@ class GraspTask(Task):
         load = frame.loads[0]
         _, dist, speed, angle = cargo.grasp_errors(frame.robots, self.model, load,
                                                    self.points_box, self.normals_box, 0.0)
-        index = {wid: i for i, wid in enumerate(frame.robot_ids)}
         step_impulse = np.zeros(self.n)
-        for ct in frame.contacts:
-            if ct.kind == "robot-load" and ct.a in index:
-                step_impulse[index[ct.a]] += ct.impulse
-        self.impulse_before += np.where(self.attached, 0.0, step_impulse)
+        if frame.contacts:
+            index = {wid: i for i, wid in enumerate(frame.robot_ids)}
+            for ct in frame.contacts:
+                if ct.kind == "robot-load" and ct.a in index:
+                    step_impulse[index[ct.a]] += ct.impulse
+            self.impulse_before += np.where(self.attached, 0.0, step_impulse)
         newly = np.zeros(self.n)
         for i in range(self.n):
             if not self.attached[i] and dist[i] < c.attach_distance and \
@@ -163,22 +161,24 @@ class GraspTask(Task):
                              load_point=self.points_box[i], max_gap=c.attach_distance + 0.01)
                 self.attached[i] = True
                 newly[i] = 1.0
+        if self._prev is None:
+            self._prev = dist
+        rewards = np.empty(self.n)  # shaped, before the terminal bonus (the Rewards section)
+        far, dist_max, speed_max, angle_max, share, pushed = grasp_scores(
+            dist, speed, angle, self.attached, newly, step_impulse, self.impulse_before,
+            self._prev, frame.energy, c.reach, c.energy_weight, rewards)
         success = bool(self.attached.all())
         failure = None
-        if np.any(self.impulse_before > c.max_contact_impulse):
+        if pushed > c.max_contact_impulse:
             failure = "pushed the load away"
         elif self.safety.collisions.get("robot-wall", 0):
             failure = "robot-wall collision"
-        elif np.any(~self.attached & (dist > c.reach)):
+        elif far:
             failure = "load out of reach"
-        if self._prev is None:
-            self._prev = dist
-        rewards = (terms.progress(self._prev, dist) * ~self.attached + newly
-                   - 10.0 * step_impulse - c.energy_weight * frame.energy
-                   + (c.success_bonus if success else 0.0)
-                   - (c.failure_penalty if failure else 0.0))
+        rewards = rewards + (c.success_bonus if success else 0.0) \
+            - (c.failure_penalty if failure else 0.0)
         self._prev = dist
-        metrics = {"grasp_distance": float(dist.max()), "relative_speed": float(speed.max()),
-                   "gripper_angle": float(angle.max()), "attached": float(self.attached.mean()),
-                   "contact_impulse_before_grasp": float(self.impulse_before.max())}
+        metrics = {"grasp_distance": dist_max, "relative_speed": speed_max,
+                   "gripper_angle": angle_max, "attached": share,
+                   "contact_impulse_before_grasp": pushed}
         return Outcome(rewards, costs, success, failure, metrics)

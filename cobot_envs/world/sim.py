@@ -50,6 +50,7 @@ from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import (
     compose,
+    cross,
     invert,
     quat_to_matrix,
 )
@@ -164,12 +165,16 @@ class ZeroGWorld:
 
     def __init__(self, config: WorldConfig | None = None) -> None:
         self._client: int | None = None
+        # robot inertia (bytes) -> principal moments, frame and whether it is the body frame
+        self._robot_frames: dict[bytes, tuple[np.ndarray, tuple[float, ...], bool]] = {}
         self._start(config or WorldConfig())
 
     def _start(self, config: WorldConfig) -> None:
         """The fields of a new, empty world (the pybullet client is left alone)."""
         self.config = config
-        self.station = Station(self.config.station)
+        old = getattr(self, "station", None)  # immutable: kept while its config is the same
+        self.station = old if old is not None and old.config == config.station else \
+            Station(config.station)
         self.dt = 1.0 / self.config.physics_hz
         self._bodies: dict[int, _Body] = {}
         # (wids, kind) -> bodies and stacked frame offsets of body_states (cleared on changes)
@@ -325,14 +330,20 @@ class ZeroGWorld:
                                       height=model.body_height, physicsClientId=cid)
         vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=model.radius, length=model.body_height,
                                    rgbaColor=[0.1, 0.35, 0.8, 1.0], physicsClientId=cid)
-        moments, orn = principal_axes(model.inertia_matrix)
+        inertia = np.asarray(model.inertia_matrix, dtype=float)
+        frame = self._robot_frames.get(inertia.tobytes())
+        if frame is None:  # the same for every robot of a model: computed once
+            moments, orn = principal_axes(inertia)
+            frame = self._robot_frames[inertia.tobytes()] = (
+                moments, orn, bool(np.allclose(orn, _IDENTITY_Q)))
+        moments, orn, aligned = frame[0].copy(), frame[1], frame[2]
         uid = pb.createMultiBody(model.mass, col, vis, basePosition=[0, 0, 0],
                                  baseInertialFramePosition=[0, 0, 0],
                                  baseInertialFrameOrientation=orn, physicsClientId=cid)
         self._free_dynamics(uid, moments)
         body = _Body("robot", uid, model.mass, (0.0, 0.0, 0.0), orn, model=model,
                      u_cmd=np.zeros(6), u_act=np.zeros(6), moments=moments)
-        if not np.allclose(orn, _IDENTITY_Q):
+        if not aligned:
             body.inertial_rot_t = quat_to_matrix(orn).T
         wid = self._register(body)
         self.set_body_state(wid, position, quaternion, linear_velocity, angular_velocity_body)
@@ -396,7 +407,7 @@ class ZeroGWorld:
         com_pos, com_orn = compose(pos, quat, np.asarray(body.inertial_pos),
                                    np.asarray(body.inertial_orn))
         omega_w = quat_to_matrix(quat) @ rate
-        v_com = vel + np.cross(omega_w, com_pos - pos)
+        v_com = vel + cross(omega_w, com_pos - pos)
         pb.resetBasePositionAndOrientation(body.uid, com_pos.tolist(), com_orn.tolist(),
                                           physicsClientId=cid)
         pb.resetBaseVelocity(body.uid, v_com.tolist(), omega_w.tolist(), physicsClientId=cid)

@@ -11,7 +11,13 @@ from cobot_envs.loads import random_ctb
 from cobot_envs.robots.rotations import cross, quat_to_matrices, quat_to_matrix
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms, unload
-from cobot_envs.tasks.cargo_kernels import carried_rows, face_goal, facing_frame
+from cobot_envs.tasks.cargo_kernels import (
+    approach_scores,
+    carried_rows,
+    face_goal,
+    facing_frame,
+    grasp_scores,
+)
 
 
 def _facing_reference(normal: np.ndarray, hint: np.ndarray) -> np.ndarray:
@@ -206,3 +212,79 @@ def test_carrier_observation_matches_the_numpy_formulas() -> None:
                                            _carrier_reference(env.task, frame), rtol=0,
                                            atol=1e-12, err_msg=f"{task_name} {config}")
         env.close()
+
+
+def _detector_reference(task: object, frame: object, grasp: bool) -> np.ndarray:
+    """The pre-kernel numpy ``ApproachTask.observe`` / ``GraspTask.observe`` (after the
+    task's own detector rows, which ``test_cargo_kernels`` checks)."""
+    m, load = frame.measured, frame.loads[0]  # type: ignore[attr-defined]
+    c, n = task.config, task.n  # type: ignore[attr-defined]
+    seen = cargo.visible(m, task.model, load.position, task.detector)  # type: ignore
+    if grasp:
+        seen = seen | task.attached  # type: ignore[attr-defined]
+    det = cargo.load_observation(m, task.model, load, task.points_box,  # type: ignore
+                                 task.normals_box, seen, task.detector,  # type: ignore
+                                 np.random.default_rng(0))
+    if grasp:
+        extra = [np.where(seen, 0.0, 10.0)[:, None], np.zeros((n, 1)),
+                 task.attached[:, None].astype(float)]  # type: ignore[attr-defined]
+    else:
+        extra = [np.minimum(frame.time - task.last_seen, 10.0)[:, None],  # type: ignore
+                 np.full((n, 1), c.d2)]
+    left = np.full((n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
+    return np.concatenate([terms.own_state(m, task.walls), det, *extra,  # type: ignore
+                           terms.neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
+
+
+def test_detector_observation_matches_the_numpy_formulas() -> None:
+    for task_name, n in (("approach", 1), ("approach", 2), ("grasp", 1), ("grasp", 2)):
+        # a noise-free detector: the reference draws no noise of its own
+        env = cobot_envs.parallel_env(task_name, n_robots=n, detector={
+            "position_noise": 0.0, "attitude_noise": 0.0, "velocity_noise": 0.0})
+        env.reset(seed=4)
+        rng = np.random.default_rng(1)
+        checked = 0
+        for t in range(60):
+            if not env.agents:
+                env.reset()
+            env.step({a: rng.uniform(-0.3, 0.3, 6) for a in env.agents})
+            if t % 6 == 0 and env.agents:
+                frame = env._frame  # noqa: SLF001
+                np.testing.assert_allclose(env.task.observe(frame),
+                                           _detector_reference(env.task, frame,
+                                                               task_name == "grasp"),
+                                           rtol=0, atol=1e-12, err_msg=f"{task_name} {n}")
+                checked += 1
+        assert checked >= 5
+        env.close()
+
+
+def test_approach_and_grasp_scores_match_the_numpy_formulas() -> None:
+    rng = np.random.default_rng(8)
+    for n in (1, 2, 3):
+        err, speed, angle = rng.uniform(0, 0.2, n), rng.uniform(0, 0.1, n), rng.uniform(0, 1, n)
+        prev_e, prev_a = rng.uniform(0, 0.2, n), rng.uniform(0, 1, n)
+        seen, energy, coll = rng.random(n) < 0.7, rng.uniform(0, 0.1, n), rng.random(n) < 0.2
+        for weight in (0.0, 0.3):
+            params = np.array([0.05, 0.05, 0.3, 0.01, 1e-3, weight, 0.02])
+            got = np.empty(n)
+            ok, e_max, s_max, a_max, view = approach_scores(err, speed, angle, seen, prev_e, prev_a,
+                                                            energy, coll.astype(float), params, got)
+            want = (terms.progress(prev_e, err) + 0.2 * terms.progress(prev_a, angle)
+                    + 0.01 * seen - 1e-3 * energy - coll.astype(float))
+            if weight:
+                want = want + weight * (np.exp(-50.0 * err) - np.exp(-50.0 * prev_e))
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+            assert ok == bool(np.all((err < 0.05) & (speed < 0.05) & (angle < 0.3) & seen))
+            assert (e_max, s_max, a_max, view) == (err.max(), speed.max(), angle.max(),
+                                                   seen.mean())
+        attached, newly = rng.random(n) < 0.5, (rng.random(n) < 0.3).astype(float)
+        imp, before = rng.uniform(0, 0.1, n), rng.uniform(0, 1, n)
+        got = np.empty(n)
+        far, d_max, s_max, a_max, share, pushed = grasp_scores(
+            err, speed, angle, attached, newly, imp, before, prev_e, energy, 0.1, 1e-3, got)
+        want = (terms.progress(prev_e, err) * ~attached + newly - 10.0 * imp - 1e-3 * energy)
+        assert np.array_equal(got, want)
+        assert far == bool(np.any(~attached & (err > 0.1)))
+        assert (d_max, s_max, a_max, share, pushed) == (err.max(), speed.max(), angle.max(),
+                                                        attached.mean(), before.max())
