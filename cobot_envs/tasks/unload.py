@@ -273,9 +273,9 @@ class UnloadTask(Task):
         """:meth:`robot_goal` of every robot stacked (positions (n, 3), quaternions (n, 4))
         and each robot's phase index; kept while the frame, the robots' jobs and the
         jobs' phases are the same (the goals are a function of them)."""
-        key = (frame, tuple(self.holder.tolist()), tuple(j.stage for j in self.jobs))
+        key = (frame, self.holder.tobytes(), [j.stage for j in self.jobs])
         memo = self._goal_memo
-        if memo is not None and memo[0] is frame and memo[1:3] == key[1:]:
+        if memo is not None and memo[0] is frame and memo[1] == key[1] and memo[2] == key[2]:
             return memo[3], memo[4], memo[5]  # type: ignore[return-value]
         n = self.n
         goal_p, goal_q, stage = np.empty((n, 3)), np.empty((n, 4)), np.zeros(n, dtype=np.int64)
@@ -305,27 +305,24 @@ class UnloadTask(Task):
             return np.array([hx + side * REQUEST_ZONE, 0.0, 0.0])
         return way
 
-    def _crosses(self, i: int, frame: Frame, goal_x: float) -> tuple[bool, float]:
-        """Whether robot ``i``'s current route (to its goal at x ``goal_x`` when free)
-        crosses the hatch, and the x of what it moves."""
-        hx = self.station.config.hatch_x
-        k = self.holder[i]
-        if k >= 0 and self.jobs[k].attachment >= 0:
-            job = self.jobs[k]
-            x = float(frame.loads[k].position[0])
-            target = job.plan[min(job.step, len(job.plan) - 1)][0][0]
-        else:
-            x, target = float(frame.robots.position[i, 0]), goal_x
-        return (target - hx) * (x - hx) < 0 or abs(x - hx) < CORRIDOR, x
-
     def _update_hatch(self, frame: Frame) -> None:
-        """Grant the corridor to one requesting robot at a time (lowest index first)."""
+        """Grant the corridor to one requesting robot at a time (lowest index first): a
+        robot requests it when its current route (its load's plan point while carrying,
+        else its goal) crosses the bulkhead or runs in the corridor, and what it moves is
+        within the request zone."""
         hx = self.station.config.hatch_x
-        requesting = []
         goal_x = self.robot_goals(frame)[0][:, 0].tolist()
-        for i in range(self.n):
-            cross, x = self._crosses(i, frame, goal_x[i])
-            if cross and abs(x - hx) < REQUEST_ZONE:
+        robot_x = frame.robots.position[:, 0].tolist()
+        requesting = []
+        for i, k in enumerate(self.holder.tolist()):
+            job = self.jobs[k] if k >= 0 else None
+            if job is not None and job.attachment >= 0:
+                x = float(frame.loads[k].position[0])
+                target = job.plan[min(job.step, len(job.plan) - 1)][0][0]
+            else:
+                x, target = robot_x[i], goal_x[i]
+            crosses = (target - hx) * (x - hx) < 0 or abs(x - hx) < CORRIDOR
+            if crosses and abs(x - hx) < REQUEST_ZONE:
                 requesting.append(i)
         if self.hatch_owner not in requesting:
             self.hatch_owner = requesting[0] if requesting else -1
