@@ -13,6 +13,15 @@ body. Timings interleave env and floor and keep the best of ``repeats``
 ``cobot bench world``) is the one place outside :mod:`cobot_envs.world` that
 calls pybullet: it measures the engine
 without the world, by definition.
+
+Per row: ``ratio`` (env-steps/s over floor steps/s, resets included, the
+issue's figure), ``step_ratio`` (the same with the time spent in ``reset()``
+taken out, measured in the same timing: the step path alone against the
+floor), ``resets_per_1k_steps`` and ``reset_ms`` (mean wall time of one reset).
+The floor has no resets: a task whose random-action episodes are short (grasp
+ends every ~70 steps) pays pybullet's ``resetSimulation`` and body creation
+(about 2 ms a reset on this machine) out of its ratio whatever the Python side
+costs.
 """
 
 from __future__ import annotations
@@ -89,17 +98,22 @@ def _floor(env: Any, steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def _env_rate(env: Any, steps: int, rng: np.random.Generator) -> float:
+def _env_rate(env: Any, steps: int, rng: np.random.Generator) -> tuple[float, float, int]:
     """Env-steps per second with uniform random actions (resets included, actions drawn
-    before the clock starts)."""
+    before the clock starts), the seconds of it spent in ``reset()`` and the resets."""
     actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in env.possible_agents}
                for _ in range(steps)]
-    t0 = time.perf_counter()
+    clock = time.perf_counter
+    in_reset, resets = 0.0, 0
+    t0 = clock()
     for act in actions:
         if not env.agents:
+            t1 = clock()
             env.reset()
+            in_reset += clock() - t1
+            resets += 1
         env.step(act)
-    return steps / (time.perf_counter() - t0)
+    return steps / (clock() - t0), in_reset, resets
 
 
 def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
@@ -117,9 +131,12 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
     for e in extra:
         e.close()
     rng = np.random.default_rng(0)
-    best_env, best_floor = 0.0, 0.0
+    best_env, best_floor, best_step, resets, reset_s = 0.0, 0.0, 0.0, 0, 0.0
     for _ in range(repeats):
-        best_env = max(best_env, _env_rate(env, steps, rng))
+        rate, in_reset, count = _env_rate(env, steps, rng)
+        best_env = max(best_env, rate)
+        best_step = max(best_step, steps / (steps / rate - in_reset) if in_reset else rate)
+        resets, reset_s = resets + count, reset_s + in_reset
         env.reset(seed=1)
         best_floor = max(best_floor, _floor(env, steps))
         env.reset(seed=2)
@@ -127,6 +144,9 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
     return {"task": task, "robots": n_robots, "substeps": env.substeps,
             "env_steps_per_s": best_env, "agent_steps_per_s": best_env * n_robots,
             "floor_steps_per_s": best_floor, "ratio": best_env / best_floor,
+            "step_ratio": best_step / best_floor,
+            "resets_per_1k_steps": 1000.0 * resets / (repeats * steps),
+            "reset_ms": 1e3 * reset_s / resets if resets else 0.0,
             "env_memory_mb": per_env}
 
 
@@ -164,9 +184,11 @@ def bench_envs(tasks: list[str] | None = None, counts: tuple[int, ...] = COUNTS,
 def format_rows(rows: list[dict[str, Any]]) -> str:
     """A plain-text table of :func:`bench_envs` rows."""
     head = ("task", "robots", "action_mode", "substeps", "env_steps_per_s",
-            "agent_steps_per_s", "floor_steps_per_s", "ratio", "env_memory_mb")
-    lines = [" | ".join(f"{h:>17}" for h in head)]
+            "agent_steps_per_s", "floor_steps_per_s", "ratio", "step_ratio",
+            "resets_per_1k_steps", "reset_ms", "env_memory_mb")
+    width = max(len(h) for h in head)
+    lines = [" | ".join(f"{h:>{width}}" for h in head)]
     for r in rows:
-        lines.append(" | ".join(f"{r[h]:>17.4g}" if isinstance(r[h], float) else f"{r[h]!s:>17}"
-                                for h in head))
+        lines.append(" | ".join(f"{r[h]:>{width}.4g}" if isinstance(r[h], float)
+                                else f"{r[h]!s:>{width}}" for h in head))
     return "\n".join(lines)
