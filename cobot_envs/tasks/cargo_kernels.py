@@ -130,6 +130,16 @@ def _carried_frame(row: np.ndarray, rot: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def _tail_into(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: int, i: int,
+               time_left: float, row: np.ndarray, start: int) -> None:
+    """The observation tail of robot ``i`` from ``row[start]``: its ``k`` nearest
+    neighbours (7 k, zeroed) then the time left."""
+    if k > 0:
+        _neighbours_into(rel, dist, vel, k, i, row[start:start + 7 * k])
+    row[start + 7 * k] = time_left
+
+
+@njit(cache=True)
 def _wait_point(position: np.ndarray, way: np.ndarray, hatch_x: float, corridor: float,
                 zone: float) -> None:
     """Unload's hold outside the hatch corridor (in place on ``way``) when the route
@@ -214,9 +224,7 @@ def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: 
             _load_target_into(c, plan_rot[i], rot_l, rel_rot, q, row[60:63])
             row[63] = final[i]
         row[64] = 1.0 if granted[i] else 0.0
-        if k > 0:
-            _neighbours_into(rel, dist, vel, k, i, row[65:65 + 7 * k])
-        row[65 + 7 * k] = time_left
+        _tail_into(rel, dist, vel, k, i, time_left, row, 65)
 
 
 @njit(cache=True)
@@ -255,9 +263,7 @@ def carrier_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate:
             row[48 + a] = way[a] - c[a]
         if extra:
             row[51] = clearance[i]
-        if k > 0:
-            _neighbours_into(rel, dist, vel, k, i, row[51 + extra:51 + extra + 7 * k])
-        row[51 + extra + 7 * k] = time_left
+        _tail_into(rel, dist, vel, k, i, time_left, row, 51 + extra)
 
 
 @njit(cache=True)
@@ -281,9 +287,7 @@ def detector_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate
         row[42] = standoff
         if extra:
             row[43] = 1.0 if attached[i] else 0.0
-        if k > 0:
-            _neighbours_into(rel, dist, vel, k, i, row[43 + extra:43 + extra + 7 * k])
-        row[43 + extra + 7 * k] = time_left
+        _tail_into(rel, dist, vel, k, i, time_left, row, 43 + extra)
 
 
 @njit(cache=True)
