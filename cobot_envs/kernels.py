@@ -397,6 +397,23 @@ def blowup_code(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, max_speed: f
 
 
 @njit(cache=True)
+def frame_geometry(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, n: int,
+                   max_speed: float, max_rate: float, lo: np.ndarray, hi: np.ndarray,
+                   centers: np.ndarray, half: np.ndarray, wall_lo: np.ndarray,
+                   wall_hi: np.ndarray, rel: np.ndarray, dist: np.ndarray,
+                   wall_vec: np.ndarray, wall_dist: np.ndarray) -> int:
+    """One pass over a frame's stacked body states: :func:`blowup_code` of every row,
+    then :func:`pair_geometry_into` (``rel`` zeroed, ``dist``) and
+    :func:`wall_nearest_into` (``wall_vec``, ``wall_dist``) of the first ``n`` rows
+    (the robots); returns the guard's verdict."""
+    code = blowup_code(pos, vel, rate, max_speed, max_rate, lo, hi)
+    robots = pos[:n]
+    pair_geometry_into(robots, rel, dist)
+    wall_nearest_into(robots, centers, half, wall_lo, wall_hi, wall_vec, wall_dist)
+    return code
+
+
+@njit(cache=True)
 def safety_step(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.ndarray,
                 radius: float, safe_separation: float, wall_clearance: float,
                 energy_total: np.ndarray, energy_step: np.ndarray,

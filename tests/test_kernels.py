@@ -220,3 +220,31 @@ def test_matrix_quaternions_match_scipy() -> None:
     want[want[:, 3] < 0] *= -1
     np.testing.assert_allclose(out, want, atol=1e-14)
     assert (out[:, 3] >= 0).all()
+
+
+def test_frame_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
+    from cobot_envs.tasks.terms import WallGeometry
+    from cobot_envs.world.station import Station
+
+    walls = WallGeometry(Station())
+    rng = np.random.default_rng(12)
+    lo, hi = np.array([-1.0, -2.0, -2.0]), np.array([13.0, 2.0, 2.0])
+    for n_robots, n_loads in ((1, 0), (3, 1), (5, 2)):
+        m = n_robots + n_loads
+        pos = rng.uniform([0.5, -0.8, -0.8], [11.5, 0.8, 0.8], (m, 3))
+        vel, rate = rng.normal(0, 1, (m, 3)), rng.normal(0, 1, (m, 3))
+        for case in range(3):
+            if case == 1:
+                vel[-1, 0] = 25.0  # too fast: verdict 2
+            if case == 2:
+                pos[-1, 1] = 3.0  # outside the box: verdict 4 once the speed is sound
+                vel[-1, 0] = 0.0
+            rel, dist = np.zeros((n_robots, n_robots, 3)), np.empty((n_robots, n_robots))
+            vec, gap = np.empty((n_robots, 3)), np.empty(n_robots)
+            code = K.frame_geometry(pos, vel, rate, n_robots, 20.0, 60.0, lo, hi, walls.centers,
+                                    walls.half, walls.lo, walls.hi, rel, dist, vec, gap)
+            assert code == K.blowup_code(pos, vel, rate, 20.0, 60.0, lo, hi) == (0, 2, 4)[case]
+            want_rel, want_dist = K.pair_geometry(pos[:n_robots])
+            want_vec, want_gap = walls.nearest(pos[:n_robots])
+            for got, want in ((rel, want_rel), (dist, want_dist), (vec, want_vec), (gap, want_gap)):
+                assert np.array_equal(got, want)

@@ -40,9 +40,9 @@ from pettingzoo import ParallelEnv
 
 from cobot_envs.kernels import (
     add_rotor_energy,
-    blowup_code,
     bounded_float32,
     clip_rows,
+    frame_geometry,
 )
 from cobot_envs.robots.allocation import allocate_many
 from cobot_envs.robots.state import BodyState
@@ -373,7 +373,9 @@ class CobotParallelEnv(ParallelEnv):
 
     def _read_frame(self, contacts: list[Contact], energy: np.ndarray) -> tuple[Frame, str]:
         """The world read once (robots and loads together) as a :class:`Frame`, and the
-        numerical guard's verdict on it (:meth:`_blowup_reason`)."""
+        numerical guard's verdict on it: any velocity component above MAX_SPEED, body
+        rate above MAX_RATE, or a body outside the station by MAX_ESCAPE ('' if none;
+        non-finite states already raise in the world)."""
         world = self.world
         ids, load_ids = self.task.robot_ids, self.task.load_ids
         n = len(ids)
@@ -387,14 +389,17 @@ class CobotParallelEnv(ParallelEnv):
                                                 strict=True)] if load_ids else []
         frame = Frame(world.time, robots, measured, loads, contacts, energy, list(ids),
                       list(load_ids))
-        return frame, self._blowup_reason(pos, vel, rate)
-
-    def _blowup_reason(self, pos: np.ndarray, vel: np.ndarray, rate: np.ndarray) -> str:
-        """Why the state (every robot and load, stacked) is numerically broken ('' if it is
-        not). Component-wise bounds: any velocity component above MAX_SPEED, body rate
-        above MAX_RATE, or a body outside the station by MAX_ESCAPE (non-finite states
-        already raise in the world)."""
-        return _BLOWUPS[blowup_code(pos, vel, rate, MAX_SPEED, MAX_RATE, *self._escape_box)]
+        # the guard's verdict and the robots' pair and wall geometry (the safety monitor
+        # and the observations read them from the frame's cache) in one compiled pass
+        walls = self.task.walls
+        rel, dist = np.zeros((n, n, 3)), np.empty((n, n))
+        wall_vec, wall_dist = np.empty((n, 3)), np.empty(n)
+        code = frame_geometry(pos, vel, rate, n, MAX_SPEED, MAX_RATE, *self._escape_box,
+                              walls.centers, walls.half, walls.lo, walls.hi, rel, dist,
+                              wall_vec, wall_dist)
+        robots.cache["rel"], robots.cache["dist"] = rel, dist
+        robots.cache["walls"] = (wall_vec, wall_dist)
+        return frame, _BLOWUPS[code]
 
     # ------------------------------------------------------------ observation
     def _observe(self, frame: Frame | None) -> dict[str, np.ndarray]:
