@@ -47,7 +47,7 @@ from cobot_envs.kernels import (
 from cobot_envs.robots.allocation import allocate_many
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
-from cobot_envs.tasks.terms import INFO_COLUMNS, RobotArrays, quat_from_rotvec, quat_mul
+from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
 from cobot_envs.world.sensors import noisy_state
 from cobot_envs.world.sim import Contact, ZeroGWorld
 
@@ -441,19 +441,24 @@ class CobotParallelEnv(ParallelEnv):
                                   "truncation_reason": truncation, **safety.summary(),
                                   **outcome.metrics}
         costs = outcome.costs
-        if costs is safety.costs:  # the monitor's own components: its columns, ready
-            keys, table = INFO_COLUMNS, safety.table
-        else:  # a task with its own cost components
-            table = np.empty((4 + len(costs), self.task.n))
-            total = table[0]
-            total[:] = 0.0
-            for j, part in enumerate(costs.values()):
-                table[4 + j] = part
-                total += part
-            table[1], table[2], table[3] = safety.agent_collisions, safety.energy, frame.energy
-            keys = ("cost", "agent_collisions", "agent_energy", "energy_step", *costs)
-        count = keys.index("agent_collisions")
         failed = self._failure_plan[0] if (self._failure_active and self._failure_plan) else -1
+        if costs is safety.costs:  # the monitor's own components: its columns, ready
+            cc, cs, cl, cost, coll, energy, step = safety.table.tolist()  # INFO_COLUMNS
+            return {agent: {**shared, "cost_collision": cc[i], "cost_separation": cs[i],
+                            "cost_clearance": cl[i], "cost": cost[i],
+                            "agent_collisions": int(coll[i]), "agent_energy": energy[i],
+                            "energy_step": step[i], "rotor_failure": i == failed}
+                    for i, agent in enumerate(self.agents)}
+        # a task with its own cost components
+        table = np.empty((4 + len(costs), self.task.n))
+        total = table[0]
+        total[:] = 0.0
+        for j, part in enumerate(costs.values()):
+            table[4 + j] = part
+            total += part
+        table[1], table[2], table[3] = safety.agent_collisions, safety.energy, frame.energy
+        keys = ("cost", "agent_collisions", "agent_energy", "energy_step", *costs)
+        count = keys.index("agent_collisions")
         keys = (*keys, "rotor_failure")
         infos = {}
         for i, (agent, row) in enumerate(zip(self.agents, table.T.tolist(), strict=True)):

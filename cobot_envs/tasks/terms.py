@@ -460,9 +460,10 @@ class SafetyMonitor:
 
     def summary(self) -> dict[str, float]:
         """Episode metrics (JSON-ready floats)."""
-        return {"min_separation": _finite(self.min_separation),
-                "min_wall_gap": _finite(self.min_wall_gap), "energy": self.energy_total,
-                **self._contact_summary}
+        sep, gap = self.min_separation, self.min_wall_gap
+        return {"min_separation": float(sep) if sep < math.inf else _CAP,
+                "min_wall_gap": float(gap) if gap < math.inf else _CAP,
+                "energy": self.energy_total, **self._contact_summary}
 
     def _contact_metrics(self) -> dict[str, float]:
         """The contact part of :meth:`summary` (recomputed only when contacts change it)."""
@@ -487,6 +488,4 @@ _IMPULSE_KEYS = tuple((k, f"impulse_{k.replace('-', '_')}", f"peak_impulse_{k.re
                                 "load-load"))
 
 
-def _finite(x: float, cap: float = 1e3) -> float:
-    """JSON-friendly: inf (no neighbour) becomes ``cap``."""
-    return float(x) if math.isfinite(x) else cap
+_CAP = 1e3  # what an infinite distance (no neighbour) reads as in info

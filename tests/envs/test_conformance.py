@@ -288,3 +288,23 @@ def test_infos_carry_a_task_s_own_cost_components() -> None:
         assert isinstance(info["agent_collisions"], int) and info["rotor_failure"] is False
         assert info["agent_energy"] == pytest.approx(env.task.safety.energy[i])
     env.close()
+
+
+def test_infos_carry_the_safety_monitor_s_columns() -> None:
+    """The monitor's own cost components: each agent's info holds its column of the
+    monitor's table under the names of ``INFO_COLUMNS`` (the adapter unpacks it)."""
+    from cobot_envs.tasks.terms import INFO_COLUMNS
+
+    env = make("navigation", n_robots=3, wall_clearance=0.9)  # clearance costs on
+    env.reset(seed=5)
+    _, _, _, _, infos = env.step({a: np.zeros(6) for a in env.agents})
+    table = env.task.safety.table
+    assert table[2].sum() > 0  # something to see
+    for i, agent in enumerate(env.possible_agents):
+        info = infos[agent]
+        for row, key in enumerate(INFO_COLUMNS):
+            assert info[key] == table[row, i], key
+        assert isinstance(info["agent_collisions"], int) and info["rotor_failure"] is False
+        assert info["cost"] == info["cost_collision"] + info["cost_separation"] + \
+            info["cost_clearance"]
+    env.close()
