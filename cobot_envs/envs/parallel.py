@@ -168,7 +168,10 @@ class CobotParallelEnv(ParallelEnv):
             self._np_random = np.random.default_rng(seed)
         episode_seed = int(self._np_random.integers(0, 2**62))
         task_rng = np.random.default_rng([episode_seed, 1])
-        world_config = self.config.world_config(episode_seed % (2**31))
+        # visual shapes only where something draws them (render modes, cameras)
+        world_config = self.config.world_config(
+            episode_seed % (2**31),
+            visuals=self.render_mode is not None or self.config.camera != "none")
         if self._world is None:
             self._world = ZeroGWorld(world_config)
         else:  # a new, empty world on the same pybullet client (see ZeroGWorld.restart)

@@ -177,12 +177,13 @@ class TaskConfig:
         return CobotModel(rotor_time_constant=self.rotor_lag,
                           actuator_noise_std=self.actuator_noise)
 
-    def world_config(self, seed: int) -> WorldConfig:
-        """World settings for one episode."""
+    def world_config(self, seed: int, visuals: bool = True) -> WorldConfig:
+        """World settings for one episode (``visuals``: bodies get visual shapes, for
+        rendering and cameras)."""
         noise = SensorNoise(position=self.position_noise, attitude=self.attitude_noise,
                             linear_velocity=self.velocity_noise, angular_velocity=self.rate_noise)
         return WorldConfig(physics_hz=self.physics_hz, sensor_noise=noise, seed=seed,
-                           exact_free_flight=self.exact_free_flight)
+                           exact_free_flight=self.exact_free_flight, visuals=visuals)
 
     def replace(self, **changes: Any) -> TaskConfig:
         """A validated copy with some fields changed."""

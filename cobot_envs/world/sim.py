@@ -82,6 +82,8 @@ class WorldConfig:
             every body that is free (no contact in that substep, no attachment) by an
             RK4 step of eq. 6 (Euler's equations with the gyroscopic term). Bounds the
             momentum/energy drift of fast tumbles at 240 Hz; costs about 2x per body.
+        visuals: Give bodies visual shapes (what rendering and cameras draw). Without
+            them a reset is cheaper and the dynamics are the same.
     """
 
     physics_hz: int = 240
@@ -93,6 +95,7 @@ class WorldConfig:
     constraint_max_force: float = 1e5
     track_acceleration: bool = False
     exact_free_flight: bool = False
+    visuals: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.physics_hz, int) or isinstance(self.physics_hz, bool):
@@ -315,7 +318,7 @@ class ZeroGWorld:
         vis = pb.createVisualShapeArray([pb.GEOM_BOX] * n, halfExtents=half,
                                         visualFramePositions=centers,
                                         rgbaColors=[[0.75, 0.78, 0.82, 1.0]] * n,
-                                        physicsClientId=cid)
+                                        physicsClientId=cid) if self.config.visuals else -1
         uid = pb.createMultiBody(0.0, col, vis, basePosition=[0.0, 0.0, 0.0], physicsClientId=cid)
         self._register(_Body("wall", uid, 0.0, (0.0, 0.0, 0.0), _IDENTITY_Q))
 
@@ -329,7 +332,8 @@ class ZeroGWorld:
         col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=model.radius,
                                       height=model.body_height, physicsClientId=cid)
         vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=model.radius, length=model.body_height,
-                                   rgbaColor=[0.1, 0.35, 0.8, 1.0], physicsClientId=cid)
+                                   rgbaColor=[0.1, 0.35, 0.8, 1.0],
+                                   physicsClientId=cid) if self.config.visuals else -1
         inertia = np.asarray(model.inertia_matrix, dtype=float)
         frame = self._robot_frames.get(inertia.tobytes())
         if frame is None:  # the same for every robot of a model: computed once
@@ -359,7 +363,7 @@ class ZeroGWorld:
         half = [s / 2 for s in spec.size]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.93, 0.9, 0.8, 1.0],
-                                   physicsClientId=cid)
+                                   physicsClientId=cid) if self.config.visuals else -1
         moments, orn = principal_axes(spec.inertia_matrix)
         uid = pb.createMultiBody(spec.mass, col, vis, basePosition=[0, 0, 0],
                                  baseInertialFramePosition=spec.com_offset,

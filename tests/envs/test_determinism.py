@@ -15,9 +15,10 @@ import cobot_envs
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def rollout_digest(task: str, seed: int, steps: int, **config) -> tuple[str, list]:
+def rollout_digest(task: str, seed: int, steps: int, render_mode: str | None = None,
+                   **config) -> tuple[str, list]:
     """SHA-256 of every observation, reward, flag and info of a seeded random rollout."""
-    env = cobot_envs.parallel_env(task, **config)
+    env = cobot_envs.parallel_env(task, render_mode=render_mode, **config)
     h = hashlib.sha256()
     obs, infos = env.reset(seed=seed)
     rng = np.random.default_rng(seed + 1)
@@ -72,3 +73,12 @@ def test_unseeded_reset_continues_the_seeded_stream() -> None:
     b = env.reset()[0]["robot_0"]
     assert a.tobytes() == b.tobytes()
     env.close()
+
+
+def test_visual_shapes_do_not_change_the_dynamics() -> None:
+    """Envs that never draw build their bodies without visual shapes (cheaper resets);
+    a rendering env has them. The rollouts are bitwise the same."""
+    for task, config in (("grasp", {}), ("transport", {"n_robots": 2})):
+        plain = rollout_digest(task, 3, 80, **config)
+        drawn = rollout_digest(task, 3, 80, render_mode="rgb_array", **config)
+        assert plain == drawn
