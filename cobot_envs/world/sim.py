@@ -540,12 +540,15 @@ class ZeroGWorld:
             for body, row in zip(bodies, clipped, strict=True):
                 self._hold(body, row)
             return
+        plan = []
         for body, row, w in zip(bodies, clipped, wrench.tolist(), strict=True):
             body.u_cmd = body.u_act = row  # steady: no lag, no actuator noise
             body.wrench = None
-            body.local = (w[:3], w[3:])
+            force, torque = w[:3], w[3:]
+            body.local = (force, torque)
+            plan.append((body.uid, force, torque))
         if whole:  # what step() would build from the bodies, built once here
-            self._substep_plan = [(b.uid, *b.local) for b in bodies]  # type: ignore[misc]
+            self._substep_plan = plan
 
     def _hold(self, body: _Body, u: np.ndarray) -> None:
         body.u_cmd = u
