@@ -7,11 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs.kernels import attitude_error, box_surface_distance
+from cobot_envs.kernels import box_surface_distance
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import carrier_observation
+from cobot_envs.tasks.cargo_kernels import carrier_observation, load_errors
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.tasks.transport import yaw_quaternion
 from cobot_envs.validation import check_positive, check_range
@@ -190,10 +190,10 @@ class PlacementTask(Task):
         c = self.config
         costs = self.safety_costs(frame)
         load = frame.loads[0]
-        dist = math.dist(self.target_position, load.position)
-        angle = attitude_error(load.quaternion, self.target_quaternion)
-        speed = math.hypot(*load.linear_velocity)
-        rate = math.hypot(*load.angular_velocity)
+        errors = np.empty(5)  # distance, attitude error, speed, rate (straight route)
+        load_errors(load.position, load.quaternion, load.linear_velocity, load.angular_velocity,
+                    self.target_position, self.target_quaternion, _STRAIGHT, errors)
+        dist, angle, speed, rate, _ = errors.tolist()
         clear = box_distance(frame.robots.position, load, self.spec) - self.model.radius
         if self._prev is None:
             self._prev = (dist, angle, clear)

@@ -7,11 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs.kernels import attitude_error
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import carrier_observation
+from cobot_envs.tasks.cargo_kernels import carrier_observation, load_errors
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -168,11 +167,6 @@ class TransportTask(Task):
         self._route_params = np.array([1.0, h.hatch_x, h.hatch_width, h.hatch_height,
                                        LOAD_ROUTE_MARGIN, CLEAR_LENGTH, LOAD_ROUTE_LATERAL_TOL])
 
-    def _route(self, load_pos: np.ndarray) -> np.ndarray:
-        return terms.route_waypoint(load_pos, self.target_position, self.station,
-                                    margin=LOAD_ROUTE_MARGIN, clear_length=CLEAR_LENGTH,
-                                    lateral_tol=LOAD_ROUTE_LATERAL_TOL)
-
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
         :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`)."""
@@ -196,14 +190,12 @@ class TransportTask(Task):
         c = self.config
         costs = self.safety_costs(frame)
         load = frame.loads[0]
-        way = self._route(load.position)
-        route = math.dist(way, load.position) + math.dist(self.target_position, way)
-        angle = attitude_error(load.quaternion, self.target_quaternion)
+        errors = np.empty(5)  # distance, attitude error, speed, rate, route length
+        load_errors(load.position, load.quaternion, load.linear_velocity, load.angular_velocity,
+                    self.target_position, self.target_quaternion, self._route_params, errors)
+        dist, angle, speed, rate, route = errors.tolist()
         if self._prev is None:
             self._prev = (route, angle)
-        dist = math.dist(self.target_position, load.position)
-        rate = math.hypot(*load.angular_velocity)
-        speed = math.hypot(*load.linear_velocity)
         ok = dist < c.goal_tolerance and angle < c.attitude_tolerance and \
             speed < c.speed_tolerance and rate < c.rate_tolerance
         if not ok:

@@ -17,6 +17,7 @@ from cobot_envs.tasks.cargo_kernels import (
     face_goal,
     facing_frame,
     grasp_scores,
+    load_errors,
 )
 
 
@@ -288,3 +289,27 @@ def test_approach_and_grasp_scores_match_the_numpy_formulas() -> None:
         assert far == bool(np.any(~attached & (err > 0.1)))
         assert (d_max, s_max, a_max, share, pushed) == (err.max(), speed.max(), angle.max(),
                                                         attached.mean(), before.max())
+
+
+def test_load_errors_match_the_numpy_formulas() -> None:
+    from cobot_envs.world.station import Station
+
+    rng = np.random.default_rng(9)
+    station = Station()
+    h = station.config
+    route = np.array([1.0, h.hatch_x, h.hatch_width, h.hatch_height, 1.3, 0.85, 0.06])
+    for k in range(40):
+        q, g = rng.normal(size=4), rng.normal(size=4)
+        q, g = q / np.linalg.norm(q), g / np.linalg.norm(g)
+        pos = np.array([rng.uniform(1.0, 11.0), *rng.uniform(-0.3, 0.3, 2)])
+        target = np.array([rng.uniform(1.0, 11.0), *rng.uniform(-0.3, 0.3, 2)])
+        vel, rate = rng.normal(size=3), rng.normal(size=3)
+        got = np.empty(5)
+        straight = k % 2 == 1
+        load_errors(pos, q, vel, rate, target, g, np.zeros(7) if straight else route, got)
+        way = target if straight else terms.route_waypoint(pos, target, station, margin=1.3,
+                                                           clear_length=0.85, lateral_tol=0.06)
+        want = [np.linalg.norm(target - pos), np.linalg.norm(terms.rotvec_between(q, g)),
+                np.linalg.norm(vel), np.linalg.norm(rate),
+                np.linalg.norm(way - pos) + np.linalg.norm(target - way)]
+        np.testing.assert_allclose(got, want, rtol=1e-15, atol=1e-15)
