@@ -388,8 +388,8 @@ class CobotParallelEnv(ParallelEnv):
         measured = robots
         if self._noisy:
             measured = RobotArrays.stack(self._measure(world, ids, robots))
-        loads = [BodyState(*row) for row in zip(pos[n:], quat[n:], vel[n:], rate[n:],
-                                                strict=True)] if load_ids else []
+        loads = [BodyState(pos[k], quat[k], vel[k], rate[k])
+                 for k in range(n, n + len(load_ids))]
         frame = Frame(world.time, robots, measured, loads, contacts, energy, list(ids),
                       list(load_ids))
         # the guard's verdict and the robots' pair and wall geometry (the safety monitor

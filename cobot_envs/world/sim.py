@@ -443,13 +443,16 @@ class ZeroGWorld:
             plan = self._read_plans[key] = ([b.uid for b in bodies], bodies,
                                             *self._frame_offsets(bodies))
         uids, bodies, arm, turn, moved = plan
-        cid = self.client
+        cid = self._client if self._client is not None else self.client
         pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
-        rows = []
+        flat: list[float] = []  # one flat list converts faster than a list of rows
         for uid in uids:
             (p, o), (v, w) = (pose(uid, physicsClientId=cid), twist(uid, physicsClientId=cid))
-            rows.append(p + o + v + w)
-        raw = np.array(rows, dtype=float).reshape(len(uids), 13)  # CoM pose and twist
+            flat += p
+            flat += o
+            flat += v
+            flat += w
+        raw = np.array(flat, dtype=float).reshape(len(uids), 13)  # CoM pose and twist
         pos, quat, rot, vel, rate, bad = body_frames(raw, arm, turn, moved)
         if bad >= 0:
             raise FloatingPointError(f"body {wids[bad]} ({bodies[bad].kind}) state is not "
