@@ -133,7 +133,7 @@ class CobotParallelEnv(ParallelEnv):
     def _init_episode_fields(self) -> None:
         self._step_count = 0
         self._frame: Frame | None = None
-        self._last_obs: np.ndarray | None = None
+        self._last_obs: np.ndarray | None = None  # the task's last observation rows (float64)
         self._failure_plan: tuple[int, int, float] | None = None
         self._failure_active = False
         self._episode_over = False
@@ -406,19 +406,19 @@ class CobotParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------ observation
     def _observe(self, frame: Frame | None) -> dict[str, np.ndarray]:
-        if frame is None:  # blow-up: repeat the last finite observation
-            obs = self._last_obs if self._last_obs is not None else np.zeros(
-                (self.task.n, self.task.layout.size), np.float32)
-        else:
-            raw = self.task.observe(frame)
-            obs = np.empty(raw.shape, np.float32)
-            bounded_float32(raw, OBS_BOUND, obs)  # never NaN, whatever a task computed
-            self._last_obs = obs
+        # a new array every step, each agent's observation a row of it; the task's own
+        # (never handed out) is kept to repeat the last finite observation after a blow-up
+        raw = self._last_obs if frame is None else self.task.observe(frame)
+        if raw is None:
+            raw = np.zeros((self.task.n, self.task.layout.size))
+        self._last_obs = raw
+        obs = np.empty(raw.shape, np.float32)
+        bounded_float32(raw, OBS_BOUND, obs)  # never NaN, whatever a task computed
         # agents all live until the episode ends, together
         live = list(enumerate(self.possible_agents)) if self.agents else []
         if self.config.camera == "none":
-            return {a: obs[i].copy() for i, a in live}
-        return {a: {"vector": obs[i].copy(), "camera": self._camera_image(i, frame)}
+            return {a: obs[i] for i, a in live}
+        return {a: {"vector": obs[i], "camera": self._camera_image(i, frame)}
                 for i, a in live}
 
     def _camera_image(self, i: int, frame: Frame | None) -> np.ndarray:

@@ -125,3 +125,19 @@ def test_human_mode_is_refused_without_display(monkeypatch) -> None:
     with pytest.raises(RuntimeError, match="needs a display"):
         env.render()
     env.close()
+
+
+def test_blow_up_repeats_the_last_observation_whatever_the_caller_did_to_it(env) -> None:
+    """Each agent's observation is a row of a fresh array; a caller writing into it
+    changes neither the other agents' rows nor what a blow-up repeats."""
+    obs, *_ = env.step(zeros(env))
+    before = {a: o.copy() for a, o in obs.items()}
+    obs["robot_0"][:] = 123.0  # the caller normalises in place
+    assert np.array_equal(obs["robot_1"], before["robot_1"])
+    rid = env.task.robot_ids[0]
+    st = env.world.robot_state(rid)
+    env.world.set_body_state(rid, st.position, st.quaternion, [500.0, 0, 0])
+    again, _, _, trunc, _ = env.step(zeros(env))
+    assert all(trunc.values())
+    for a in before:
+        assert np.array_equal(again[a], before[a])
