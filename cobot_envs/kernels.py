@@ -336,6 +336,18 @@ def allocate_commands(inv: np.ndarray, wrenches: np.ndarray, u: np.ndarray) -> N
 
 
 @njit(cache=True)
+def allocate_scaled(actions: np.ndarray, scale: np.ndarray, inv: np.ndarray,
+                    u: np.ndarray) -> None:
+    """:func:`allocate_commands` of the wrenches ``actions * scale`` (rows (n, 6) times
+    (6,), the wrench action mode's normalised force and torque), into ``u``."""
+    um, uf, w = np.empty(6), np.empty(6), np.empty(6)
+    for i in range(actions.shape[0]):
+        for r in range(6):
+            w[r] = actions[i, r] * scale[r]
+        _allocate_row(inv, w, u[i], um, uf)
+
+
+@njit(cache=True)
 def _route_into(p: np.ndarray, g: np.ndarray, hatch_x: float, hatch_width: float,
                 hatch_height: float, margin: float, clear_length: float, lateral_tol: float,
                 out: np.ndarray) -> None:

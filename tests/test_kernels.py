@@ -248,3 +248,16 @@ def test_frame_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
             want_vec, want_gap = walls.nearest(pos[:n_robots])
             for got, want in ((rel, want_rel), (dist, want_dist), (vec, want_vec), (gap, want_gap)):
                 assert np.array_equal(got, want)
+
+
+def test_allocate_scaled_is_the_allocation_of_the_scaled_actions() -> None:
+    from cobot_envs.robots.allocation import allocate_many
+
+    model = CobotModel()
+    scale = np.array([model.force_ball_radius] * 3 + [model.torque_ball_radius] * 3)
+    rng = np.random.default_rng(13)
+    for n in (1, 4, 16):
+        act = rng.uniform(-1, 1, (n, 6))  # most of them saturate: both branches run
+        got = np.empty((n, 6))
+        K.allocate_scaled(act, scale, model.actuation_inverse, got)
+        assert np.array_equal(got, allocate_many(model, act * scale))

@@ -40,11 +40,11 @@ from pettingzoo import ParallelEnv
 
 from cobot_envs.kernels import (
     add_rotor_energy,
+    allocate_scaled,
     bounded_float32,
     clip_rows,
     frame_geometry,
 )
-from cobot_envs.robots.allocation import allocate_many
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
 from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
@@ -294,7 +294,9 @@ class CobotParallelEnv(ParallelEnv):
     def _commands(self, act: np.ndarray) -> np.ndarray:
         if self.config.action_mode == "rotor":
             return act.copy()
-        return allocate_many(self.task.model, act * self._wrench_scale)
+        u = np.empty(act.shape)  # allocate_many of act * scale, in one compiled pass
+        allocate_scaled(act, self._wrench_scale, self.task.model.actuation_inverse, u)
+        return u
 
     def _apply_failure(self, u: np.ndarray, time: float) -> np.ndarray:
         plan = self._failure_plan
