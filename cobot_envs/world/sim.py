@@ -600,8 +600,10 @@ class ZeroGWorld:
                         self._exact_step(body, snap, applied.get(uid))
         else:
             # held commands (no lag, no actuator noise): one wrench for every substep
-            held = all(b.steady for b in robots)
-            plan = (self._substep_plan or self._body_wrenches(robots)) if held else []
+            plan = self._substep_plan  # set only when every robot is held
+            held = plan is not None or all(b.steady for b in robots)
+            if held and plan is None:
+                plan = self._body_wrenches(robots)
             force, torque, link = pb.applyExternalForce, pb.applyExternalTorque, pb.LINK_FRAME
             simulate, contact_points = pb.stepSimulation, pb.getContactPoints
             for _ in range(n_substeps):
