@@ -167,6 +167,13 @@ class PlacementTask(Task):
         self.released_at = -1.0
         self._prev: tuple[float, float, np.ndarray] | None = None
 
+    def _clearance(self, r: terms.RobotArrays, load: object) -> np.ndarray:
+        """Each robot's bounding sphere to the load box surface (m), computed once per
+        frame (evaluate and observe ask; the same arrays when the robots' estimates are
+        exact)."""
+        return r.cached("load_clearance",  # type: ignore[no-any-return]
+                        lambda: box_distance(r.position, load, self.spec) - self.model.radius)
+
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
         :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`)."""
@@ -174,7 +181,7 @@ class PlacementTask(Task):
         c = self.config
         noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
         carry = cargo.carried_observation(m, load, self.spec, self.attached, noise, self.rng)
-        clear = box_distance(m.position, load, self.spec) - self.model.radius
+        clear = self._clearance(m, load)
         wall_vec, wall_dist = m.walls(self.walls)
         dist = m.distances()
         out = np.zeros((self.n, self.layout.size))
@@ -194,7 +201,7 @@ class PlacementTask(Task):
         load_errors(load.position, load.quaternion, load.linear_velocity, load.angular_velocity,
                     self.target_position, self.target_quaternion, _STRAIGHT, errors)
         dist, angle, speed, rate, _ = errors.tolist()
-        clear = box_distance(frame.robots.position, load, self.spec) - self.model.radius
+        clear = self._clearance(frame.robots, load)
         if self._prev is None:
             self._prev = (dist, angle, clear)
         released = self.released_at >= 0
