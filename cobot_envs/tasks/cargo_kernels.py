@@ -354,9 +354,17 @@ def grasp_scores(dist: np.ndarray, speed: np.ndarray, angle: np.ndarray,
 
 
 @njit(cache=True)
-def _dist3(a: np.ndarray, b: np.ndarray) -> float:
+def dist3(a: np.ndarray, b: np.ndarray) -> float:
+    """Distance between two 3-vectors (a compiled call: cheaper than numpy's or
+    ``math.dist`` on arrays)."""
     dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
     return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True)
+def norm3(a: np.ndarray) -> float:
+    """Norm of a 3-vector (compiled, like :func:`dist3`)."""
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
 @njit(cache=True)
@@ -366,16 +374,16 @@ def load_errors(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray, rate: np.nda
     """A carried load's errors to its target pose into ``out`` (5): distance, attitude
     error (rad), speed, body-rate norm and the length of the route through its next
     waypoint (``route`` as in :func:`carrier_observation`; straight: the distance)."""
-    out[0] = _dist3(target_p, pos)
+    out[0] = dist3(target_p, pos)
     conj, e, rv = np.empty(4), np.empty(4), np.empty(3)
     _rotvec_into(quat, target_q, conj, e, rv)
-    out[1] = math.sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2])
-    out[2] = math.sqrt(vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2])
-    out[3] = math.sqrt(rate[0] * rate[0] + rate[1] * rate[1] + rate[2] * rate[2])
+    out[1] = norm3(rv)
+    out[2] = norm3(vel)
+    out[3] = norm3(rate)
     if route[0] > 0.5:
         way = np.empty(3)
         _route_into(pos, target_p, route[1], route[2], route[3], route[4], route[5], route[6],
                     way)
-        out[4] = _dist3(way, pos) + _dist3(target_p, way)
+        out[4] = dist3(way, pos) + dist3(target_p, way)
     else:
         out[4] = out[0]

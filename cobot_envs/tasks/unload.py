@@ -11,7 +11,13 @@ from cobot_envs.kernels import attitude_error
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import carried_rows, face_goal, unload_observation
+from cobot_envs.tasks.cargo_kernels import (
+    carried_rows,
+    dist3,
+    face_goal,
+    norm3,
+    unload_observation,
+)
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.tasks.transport import (
     CLEAR_LENGTH,
@@ -410,9 +416,9 @@ class UnloadTask(Task):
         r = frame.robots
         if job.stage == APPROACH:
             goal, quat = self.robot_goal(i, frame.loads)
-            err = math.dist(goal, r.position[i])
+            err = dist3(goal, r.position[i])
             ang = attitude_error(r.quaternion[i], quat)
-            if err < 0.03 and ang < math.radians(5) and math.hypot(*r.velocity[i]) < 0.03:
+            if err < 0.03 and ang < math.radians(5) and norm3(r.velocity[i]) < 0.03:
                 job.stage = GRASP
                 self._phase_bonus[i] += 1.0
         elif job.stage == GRASP:
@@ -427,7 +433,7 @@ class UnloadTask(Task):
                 self._phase_bonus[i] += 1.0
         elif job.stage in (CARRY, PLACE):
             pos, quat = job.plan[job.step]
-            err = math.dist(pos, load.position)
+            err = dist3(pos, load.position)
             ang = attitude_error(load.quaternion, quat)
             final = job.step == len(job.plan) - 1
             if not final and err < c.waypoint_tolerance and ang < c.waypoint_angle:
@@ -436,8 +442,8 @@ class UnloadTask(Task):
                     job.stage = PLACE
                 self._phase_bonus[i] += 0.2
             elif final:
-                still = np.linalg.norm(load.linear_velocity) < c.release_speed and \
-                    np.linalg.norm(load.angular_velocity) < 2 * c.release_speed
+                still = norm3(load.linear_velocity) < c.release_speed and \
+                    norm3(load.angular_velocity) < 2 * c.release_speed
                 ok = err < c.slot_tolerance and ang < c.slot_angle and still
                 job.hold_since = (-1.0 if not ok else
                                   (frame.time if job.hold_since < 0 else job.hold_since))
