@@ -31,6 +31,7 @@ import time
 from typing import Any
 
 import numpy as np
+import pybullet as pb  # the floor measures the bare engine (module doc)
 
 #: Robot counts of the benchmark.
 COUNTS = (1, 4, 16)
@@ -47,26 +48,31 @@ def _rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def floor_substep(client: int, uids: list[int], wrenches: list[tuple[list[float], list[float]]]) -> None:
-    """One bare-engine physics substep: body-frame force and torque on each body, step, contacts.
+def floor_substep(client: int, uids: list[int], wrenches: list[tuple[list[float], list[float]]],
+                  substeps: int = 1) -> None:
+    """Bare-engine physics substeps: body-frame force and torque on each body, step,
+    contacts, ``substeps`` times.
 
     The fastest bare way to do what the world does per substep: pybullet rotates
     the ``LINK_FRAME`` wrench itself (the force acts at the base origin, which the
-    world puts at the centre of mass). Shared by ``cobot bench envs`` and
-    ``cobot bench world``.
+    world puts at the centre of mass), the engine's functions bound once, no Python
+    beyond the loop. Shared by ``cobot bench envs`` and ``cobot bench world``.
 
     Args:
         client: pybullet client id.
         uids: pybullet body ids.
         wrenches: ``(force, torque)`` per body, body frame, as lists.
+        substeps: Physics substeps with these wrenches.
     """
-    import pybullet as pb  # the floor measures the bare engine (module doc)
-
-    for uid, (force, torque) in zip(uids, wrenches, strict=True):
-        pb.applyExternalForce(uid, -1, force, _ORIGIN, pb.LINK_FRAME, physicsClientId=client)
-        pb.applyExternalTorque(uid, -1, torque, pb.LINK_FRAME, physicsClientId=client)
-    pb.stepSimulation(physicsClientId=client)
-    pb.getContactPoints(physicsClientId=client)
+    force, torque, link = pb.applyExternalForce, pb.applyExternalTorque, pb.LINK_FRAME
+    simulate, contact_points = pb.stepSimulation, pb.getContactPoints
+    plan = [(uid, f, t) for uid, (f, t) in zip(uids, wrenches, strict=True)]
+    for _ in range(substeps):
+        for uid, f, t in plan:
+            force(uid, -1, f, _ORIGIN, link, physicsClientId=client)
+            torque(uid, -1, t, link, physicsClientId=client)
+        simulate(physicsClientId=client)
+        contact_points(physicsClientId=client)
 
 
 _ORIGIN = (0.0, 0.0, 0.0)
@@ -74,8 +80,6 @@ _ORIGIN = (0.0, 0.0, 0.0)
 
 def _floor(env: Any, steps: int) -> float:
     """Env-steps per second of the bare-engine floor on ``env``'s bodies."""
-    import pybullet as pb  # the floor measures the bare engine (module doc)
-
     world = env.world
     cid = world.client
     robots = [world._bodies[i].uid for i in env.task.robot_ids]  # noqa: SLF001 - same bodies
@@ -88,13 +92,13 @@ def _floor(env: Any, steps: int) -> float:
         w = [model.actuation_matrix @ rng.uniform(-1.0, 1.0, 6) for _ in robots]
         wrenches.append([(wr[:3].tolist(), wr[3:].tolist()) for wr in w])
     sub = env.substeps
+    pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
     t0 = time.perf_counter()
     for wrench in wrenches:
-        for _ in range(sub):
-            floor_substep(cid, robots, wrench)
+        floor_substep(cid, robots, wrench, sub)
         for uid in bodies:
-            pb.getBasePositionAndOrientation(uid, physicsClientId=cid)
-            pb.getBaseVelocity(uid, physicsClientId=cid)
+            pose(uid, physicsClientId=cid)
+            twist(uid, physicsClientId=cid)
     return steps / (time.perf_counter() - t0)
 
 
