@@ -424,22 +424,24 @@ class SafetyMonitor:
         """
         table = np.zeros((7, self.n))  # the rows of cobot_envs.kernels.safety_step
         collision = table[0]
-        touching: set[tuple[int, int]] = set()
-        for c in contacts:
-            kind, pair, imp = c.kind, (c.a, c.b), c.impulse
-            touching.add(pair)
-            self.impulse[kind] = self.impulse.get(kind, 0.0) + imp
-            self.peak_impulse[kind] = max(self.peak_impulse.get(kind, 0.0), imp)
-            if pair not in self._touching:
-                self.collisions[kind] = self.collisions.get(kind, 0) + 1
-                for wid in pair:
-                    i = robot_index.get(wid)
-                    if i is not None:
-                        collision[i] = 1.0
-                        self.agent_collisions[i] += 1
-        self._touching = touching
         if contacts:
+            touching: set[tuple[int, int]] = set()
+            for c in contacts:
+                kind, pair, imp = c.kind, (c.a, c.b), c.impulse
+                touching.add(pair)
+                self.impulse[kind] = self.impulse.get(kind, 0.0) + imp
+                self.peak_impulse[kind] = max(self.peak_impulse.get(kind, 0.0), imp)
+                if pair not in self._touching:
+                    self.collisions[kind] = self.collisions.get(kind, 0) + 1
+                    for wid in pair:
+                        i = robot_index.get(wid)
+                        if i is not None:
+                            collision[i] = 1.0
+                            self.agent_collisions[i] += 1
+            self._touching = touching
             self._contact_summary = self._contact_metrics()
+        elif self._touching:  # every contact ended: the next one is an onset
+            self._touching = set()
         smin, gmin, self.energy_total = safety_step(robots.distances(), self.exempt, robots.walls(walls)[1],
                                  self.robot_radius, self.safe_separation, self.wall_clearance,
                                  self.energy, energy, self.agent_collisions, table)
