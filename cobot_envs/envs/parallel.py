@@ -349,32 +349,37 @@ class CobotParallelEnv(ParallelEnv):
         return [noisy_state(true.state(i), noise, world.rng) for i in range(true.n)]
 
     def _setpoint_references(self, act: np.ndarray) -> list[Any]:
-        from agents.control.reference import ReferenceSample
-
-        assert self._frame is not None
-        m = self._frame.measured
+        """Setpoint mode: the pose increment from the robots' estimates."""
         c = self.config
-        pos = m.position + act[:, :3] * c.setpoint_position_scale
-        quat = quat_mul(m.quaternion, quat_from_rotvec(act[:, 3:] * c.setpoint_angle_scale))
-        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-        return [ReferenceSample(tuple(p.tolist()), quaternion=tuple(q.tolist()))
-                for p, q in zip(pos, quat, strict=True)]
+        return self._references(act[:, :3] * c.setpoint_position_scale,
+                                act[:, 3:] * c.setpoint_angle_scale)
 
     def _velocity_references(self, act: np.ndarray, tau: float) -> list[Any]:
         """Velocity mode: the moving reference ``tau`` seconds into the control step."""
+        c = self.config
+        v = act[:, :3] * c.velocity_scale
+        w = act[:, 3:] * c.rate_scale
+        return self._references(v * tau, None if tau == 0.0 else w * tau, v, w)
+
+    def _references(self, offset: np.ndarray, rotvec: np.ndarray | None,
+                    velocity: np.ndarray | None = None, rate: np.ndarray | None = None
+                    ) -> list[Any]:
+        """Tracker references: each robot's estimated pose moved by ``offset`` (world) and
+        turned by ``rotvec`` (body frame; None: not turned), with the feed-forward
+        ``velocity`` and body ``rate`` when given."""
         from agents.control.reference import ReferenceSample
 
         assert self._frame is not None
         m = self._frame.measured
-        c = self.config
-        v = act[:, :3] * c.velocity_scale
-        w = act[:, 3:] * c.rate_scale
-        pos = m.position + v * tau
-        quat = m.quaternion if tau == 0.0 else quat_mul(m.quaternion, quat_from_rotvec(w * tau))
+        pos = m.position + offset
+        quat = m.quaternion if rotvec is None else quat_mul(m.quaternion, quat_from_rotvec(rotvec))
         quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+        if velocity is None or rate is None:
+            return [ReferenceSample(tuple(p.tolist()), quaternion=tuple(q.tolist()))
+                    for p, q in zip(pos, quat, strict=True)]
         return [ReferenceSample(tuple(p.tolist()), tuple(vi.tolist()), quaternion=tuple(q.tolist()),
                                 angular_velocity=tuple(wi.tolist()))
-                for p, vi, q, wi in zip(pos, v, quat, w, strict=True)]
+                for p, vi, q, wi in zip(pos, velocity, quat, rate, strict=True)]
 
     def _read_frame(self, contacts: list[Contact], energy: np.ndarray) -> tuple[Frame, str]:
         """The world read once (robots and loads together) as a :class:`Frame`, and the
