@@ -9,11 +9,11 @@ import numpy as np
 
 from cobot_envs.kernels import box_surface_distance
 from cobot_envs.loads import CTB_PRESETS, random_ctb
-from cobot_envs.tasks import cargo, terms
+from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import carrier_observation, load_errors
+from cobot_envs.tasks.cargo_kernels import load_errors
 from cobot_envs.tasks.terms import ObsLayout
-from cobot_envs.tasks.transport import yaw_quaternion
+from cobot_envs.tasks.transport import carrier_layout, carrier_rows, spawn_carried, yaw_quaternion
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -130,14 +130,9 @@ class PlacementTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Transport blocks plus the clearance to the load."""
-        k = min(self.config.k_neighbors, self.n - 1)
-        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.CARRY_BLOCKS) + [
-            ("target_position", 3, "slot minus load position, world frame (m)"),
-            ("target_attitude", 3, "rotation vector from load to slot attitude, box frame"),
-            ("waypoint", 3, "the slot minus load position (no hatch on this route)"),
-            ("load_clearance", 1, "own bounding sphere to the load box surface (m)"),
-            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
-            ("time_left", 1, "fraction of the episode time left")])
+        return carrier_layout(min(self.config.k_neighbors, self.n - 1), "slot",
+                              "the slot minus load position (no hatch on this route)",
+                              clearance=True)
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """A carried CTB just off a random station slot."""
@@ -155,14 +150,8 @@ class PlacementTask(Task):
                                                          c.start_distance_max),
             rng.uniform(-0.1, 0.1)])
         q0 = yaw_quaternion(rng.uniform(-0.08, 0.08))
-        self.load_ids.append(world.add_load(self.spec, start, q0))
-        ids, self.attachments, self.points_box = cargo.attach_formation(
-            world, self.model, self.load_ids[0], self.spec, start, q0,
-            cargo.FORMATION_FACES[: self.n])
-        self.robot_ids.extend(ids)
-        self.safety.exempt_group(range(self.n))
+        spawn_carried(self, world, start, q0)
         self.rng = rng
-        self.attached = np.ones(self.n, dtype=bool)
         self.hold_since = -1.0
         self.released_at = -1.0
         self._prev: tuple[float, float, np.ndarray] | None = None
@@ -175,22 +164,10 @@ class PlacementTask(Task):
                         lambda: box_distance(r.position, load, self.spec) - self.model.radius)
 
     def observe(self, frame: Frame) -> np.ndarray:
-        """See the class docstring's Observation Space (one compiled pass:
-        :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`)."""
-        m, load = frame.measured, frame.loads[0]
-        c = self.config
-        noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
-        carry = cargo.carried_observation(m, load, self.spec, self.attached, noise, self.rng)
-        clear = self._clearance(m, load)
-        wall_vec, wall_dist = m.walls(self.walls)
-        dist = m.distances()
-        out = np.zeros((self.n, self.layout.size))
-        carrier_observation(m.position, m.velocity, m.rotation, m.angular_velocity, wall_vec,
-                            wall_dist, m.cache["rel"], dist, carry, self.target_position,
-                            self._target_rotation, _STRAIGHT, clear,
-                            min(c.k_neighbors, self.n - 1),
-                            max(0.0, 1.0 - frame.time / c.max_seconds), out)
-        return out
+        """See the class docstring's Observation Space
+        (:func:`~cobot_envs.tasks.transport.carrier_rows`)."""
+        return carrier_rows(self, frame, _STRAIGHT, self._clearance(frame.measured,
+                                                                    frame.loads[0]))
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Slot approach, release, retreat."""

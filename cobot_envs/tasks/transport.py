@@ -82,6 +82,57 @@ def yaw_quaternion(yaw: float) -> np.ndarray:
     return np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
 
 
+def carrier_layout(k: int, target: str, waypoint: str, clearance: bool) -> ObsLayout:
+    """The observation blocks of robots carrying one load (transport, placement): own
+    state, the carried load, the target's position and attitude (``target``: what it
+    is), the next ``waypoint``, then the clearance to the load when asked, ``k``
+    neighbours and the time left."""
+    return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.CARRY_BLOCKS) + [
+        ("target_position", 3, f"{target} minus load position, world frame (m)"),
+        ("target_attitude", 3, f"rotation vector from load to {target} attitude, box frame"),
+        ("waypoint", 3, waypoint),
+    ] + ([("load_clearance", 1, "own bounding sphere to the load box surface (m)")]
+         if clearance else []) + [
+        ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
+        ("time_left", 1, "fraction of the episode time left")])
+
+
+def spawn_carried(task: Task, world: ZeroGWorld, position: np.ndarray,
+                  quaternion: np.ndarray) -> None:
+    """``task.spec`` at the given pose with the task's robots attached in formation
+    (:func:`cobot_envs.tasks.cargo.attach_formation`); their pairs exempt from the
+    separation check."""
+    spec = task.spec  # type: ignore[attr-defined]
+    task.load_ids.append(world.add_load(spec, position, quaternion))
+    ids, task.attachments, task.points_box = cargo.attach_formation(  # type: ignore[attr-defined]
+        world, task.model, task.load_ids[0], spec, position, quaternion,
+        cargo.FORMATION_FACES[: task.n])
+    task.robot_ids.extend(ids)
+    task.safety.exempt_group(range(task.n))
+    task.attached = np.ones(task.n, dtype=bool)  # type: ignore[attr-defined]
+
+
+def carrier_rows(task: Task, frame: Frame, route: np.ndarray, clearance: np.ndarray
+                 ) -> np.ndarray:
+    """The observation of :func:`carrier_layout` (one compiled pass:
+    :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`); ``route`` its route
+    parameters, ``clearance`` each robot's (empty: no clearance block)."""
+    m = frame.measured
+    c = task.config
+    noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
+    carry = cargo.carried_observation(m, frame.loads[0], task.spec,  # type: ignore[attr-defined]
+                                      task.attached, noise, task.rng)  # type: ignore[attr-defined]
+    wall_vec, wall_dist = m.walls(task.walls)
+    dist = m.distances()
+    out = np.zeros((task.n, task.layout.size))
+    carrier_observation(m.position, m.velocity, m.rotation, m.angular_velocity, wall_vec,
+                        wall_dist, m.cache["rel"], dist, carry,
+                        task.target_position, task._target_rotation,  # type: ignore  # noqa: SLF001
+                        route, clearance, min(c.k_neighbors, task.n - 1),
+                        max(0.0, 1.0 - frame.time / c.max_seconds), out)
+    return out
+
+
 class TransportTask(Task):
     """Carry a load of unknown mass, inertia and CoM offset to a target pose.
 
@@ -132,13 +183,9 @@ class TransportTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Own state, carried load, target, route, neighbours, time."""
-        k = min(self.config.k_neighbors, self.n - 1)
-        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.CARRY_BLOCKS) + [
-            ("target_position", 3, "target minus load position, world frame (m)"),
-            ("target_attitude", 3, "rotation vector from load to target attitude, box frame"),
-            ("waypoint", 3, "next route waypoint minus load position, world frame (m)"),
-            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
-            ("time_left", 1, "fraction of the episode time left")])
+        return carrier_layout(min(self.config.k_neighbors, self.n - 1), "target",
+                              "next route waypoint minus load position, world frame (m)",
+                              clearance=False)
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """A random CTB with the formation attached; a target across the hatch or module."""
@@ -153,14 +200,8 @@ class TransportTask(Task):
         self.target_position = np.array([rng.uniform(4.5, 6.0), *rng.uniform(-0.15, 0.15, 2)])
         self.target_quaternion = yaw_quaternion(rng.uniform(-c.max_goal_yaw, c.max_goal_yaw))
         self._target_rotation = terms.quat_to_matrices(self.target_quaternion[None])[0]
-        self.load_ids.append(world.add_load(self.spec, start, q0))
-        ids, self.attachments, self.points_box = cargo.attach_formation(
-            world, self.model, self.load_ids[0], self.spec, start, q0,
-            cargo.FORMATION_FACES[: self.n])
-        self.robot_ids.extend(ids)
-        self.safety.exempt_group(range(self.n))
+        spawn_carried(self, world, start, q0)
         self.rng = rng
-        self.attached = np.ones(self.n, dtype=bool)
         self.hold_since = -1.0
         self._prev: tuple[float, float] | None = None
         h = self.station.config
@@ -168,22 +209,8 @@ class TransportTask(Task):
                                        LOAD_ROUTE_MARGIN, CLEAR_LENGTH, LOAD_ROUTE_LATERAL_TOL])
 
     def observe(self, frame: Frame) -> np.ndarray:
-        """See the class docstring's Observation Space (one compiled pass:
-        :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`)."""
-        m = frame.measured
-        c = self.config
-        noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
-        carry = cargo.carried_observation(m, frame.loads[0], self.spec, self.attached, noise,
-                                          self.rng)
-        wall_vec, wall_dist = m.walls(self.walls)
-        dist = m.distances()
-        out = np.zeros((self.n, self.layout.size))
-        carrier_observation(m.position, m.velocity, m.rotation, m.angular_velocity, wall_vec,
-                            wall_dist, m.cache["rel"], dist, carry, self.target_position,
-                            self._target_rotation, self._route_params, _NO_CLEARANCE,
-                            min(c.k_neighbors, self.n - 1),
-                            max(0.0, 1.0 - frame.time / c.max_seconds), out)
-        return out
+        """See the class docstring's Observation Space (:func:`carrier_rows`)."""
+        return carrier_rows(self, frame, self._route_params, _NO_CLEARANCE)
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Route progress, wall contacts, target reached."""
