@@ -115,6 +115,18 @@ def spawn_load_with_robots(task: Task, world: ZeroGWorld, rng: np.random.Generat
         task.robot_ids.append(world.add_robot(task.model, centre, q, drift))
 
 
+def detector_layout(k: int, standoff: str, attached: bool) -> ObsLayout:
+    """The observation blocks of robots seeing a load through the detector (approach,
+    grasp): own state, the detector's, the time unseen, the ``standoff`` target (what it
+    is), the attached flag when asked, ``k`` neighbours and the time left."""
+    return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.LOAD_BLOCKS) + [
+        ("unseen_time", 1, "seconds since the load was last seen (capped at 10)"),
+        ("standoff", 1, standoff),
+    ] + ([("attached", 1, "1 once this robot's gripper holds the load")] if attached else [])
+        + [("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
+           ("time_left", 1, "fraction of the episode time left")])
+
+
 def detector_rows(task: Task, frame: Frame, det: np.ndarray, unseen: np.ndarray,
                   standoff: float, attached: np.ndarray) -> np.ndarray:
     """The approach / grasp observation of ``task`` from its detector rows ``det``
@@ -190,12 +202,8 @@ class ApproachTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Own state, detector, neighbours, time."""
-        k = min(self.config.k_neighbors, self.n - 1)
-        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.LOAD_BLOCKS) + [
-            ("unseen_time", 1, "seconds since the load was last seen (capped at 10)"),
-            ("standoff", 1, "target gripper-to-grasp-point distance D2 (m)"),
-            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
-            ("time_left", 1, "fraction of the episode time left")])
+        return detector_layout(min(self.config.k_neighbors, self.n - 1),
+                               "target gripper-to-grasp-point distance D2 (m)", attached=False)
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """A drifting, tumbling load; robots in front of their faces."""

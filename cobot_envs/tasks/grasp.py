@@ -7,8 +7,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cobot_envs.tasks import cargo, terms
-from cobot_envs.tasks.approach import check_types, detector_rows, spawn_load_with_robots
+from cobot_envs.tasks import cargo
+from cobot_envs.tasks.approach import (
+    check_types,
+    detector_layout,
+    detector_rows,
+    spawn_load_with_robots,
+)
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import grasp_scores
 from cobot_envs.tasks.terms import ObsLayout
@@ -109,13 +114,9 @@ class GraspTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Approach blocks plus the attachment flag."""
-        k = min(self.config.k_neighbors, self.n - 1)
-        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.LOAD_BLOCKS) + [
-            ("unseen_time", 1, "seconds since the load was last seen (capped at 10)"),
-            ("standoff", 1, "target gripper-to-grasp-point distance (0: contact)"),
-            ("attached", 1, "1 once this robot's gripper holds the load"),
-            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
-            ("time_left", 1, "fraction of the episode time left")])
+        return detector_layout(min(self.config.k_neighbors, self.n - 1),
+                               "target gripper-to-grasp-point distance (0: contact)",
+                               attached=True)
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """Robots at D2 in front of their faces."""
