@@ -23,6 +23,22 @@ import numpy as np
 from numba import njit
 
 _EPS = 1e-12
+#: The robots' route parameters (the defaults of :func:`cobot_envs.tasks.terms.route_waypoints`).
+ROUTE_MARGIN, ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL = 0.7, 0.3, 0.08
+
+
+@njit(cache=True)
+def norm3(a: np.ndarray) -> float:
+    """Norm of a 3-vector (a compiled call: cheaper than numpy's or ``math.hypot`` on an
+    array)."""
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@njit(cache=True)
+def dist3(a: np.ndarray, b: np.ndarray) -> float:
+    """Distance between two 3-vectors (compiled, like :func:`norm3`)."""
+    dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @njit(cache=True)
@@ -213,7 +229,7 @@ def attitude_error(q: np.ndarray, q_goal: np.ndarray) -> float:
     the norm of their :func:`rotvecs_between` row."""
     conj, e, rv = np.empty(4), np.empty(4), np.empty(3)
     _rotvec_into(q, q_goal, conj, e, rv)
-    return math.sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2])
+    return norm3(rv)
 
 
 @njit(cache=True)
@@ -715,17 +731,22 @@ def camera_sees(pos: np.ndarray, rot: np.ndarray, gripper_point: np.ndarray,
 
 
 @njit(cache=True)
+def _frame_from_columns_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """The rotation matrix (3, 3) with columns ``a``, ``b`` and ``a x b`` into ``out``."""
+    for r in range(3):
+        out[r, 0] = a[r]
+        out[r, 1] = b[r]
+    out[0, 2] = a[1] * b[2] - a[2] * b[1]
+    out[1, 2] = a[2] * b[0] - a[0] * b[2]
+    out[2, 2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
 def frames_from_columns(c1: np.ndarray, c2: np.ndarray, out: np.ndarray) -> None:
     """Rotation matrices (n, 3, 3) into ``out`` with columns ``c1``, ``c2`` and
     ``c1 x c2`` (the arithmetic of :func:`cobot_envs.robots.rotations.cross`)."""
     for i in range(c1.shape[0]):
-        a, b = c1[i], c2[i]
-        for r in range(3):
-            out[i, r, 0] = a[r]
-            out[i, r, 1] = b[r]
-        out[i, 0, 2] = a[1] * b[2] - a[2] * b[1]
-        out[i, 1, 2] = a[2] * b[0] - a[0] * b[2]
-        out[i, 2, 2] = a[0] * b[1] - a[1] * b[0]
+        _frame_from_columns_into(c1[i], c2[i], out[i])
 
 
 @njit(cache=True)

@@ -17,6 +17,10 @@ import numpy as np
 from numba import njit
 
 from cobot_envs.kernels import (
+    ROUTE_CLEAR_LENGTH,
+    ROUTE_LATERAL_TOL,
+    ROUTE_MARGIN,
+    _frame_from_columns_into,
     _log_into,
     _mat_vec,
     _matrix_quat_into,
@@ -24,11 +28,10 @@ from cobot_envs.kernels import (
     _quat_matrix_into,
     _rotvec_into,
     _route_into,
+    dist3,
+    norm3,
     own_state_rows,
 )
-
-#: Route parameters of :func:`cobot_envs.tasks.terms.route_waypoints` (its defaults).
-ROUTE_MARGIN, ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL = 0.7, 0.3, 0.08
 
 
 @njit(cache=True)
@@ -119,17 +122,6 @@ def carried_rows(robot_pos: np.ndarray, load_pos: np.ndarray, load_quat: np.ndar
 
 
 @njit(cache=True)
-def _carried_frame(row: np.ndarray, rot: np.ndarray) -> None:
-    """The carried load's rotation from a carried row's two columns (third = c1 x c2)."""
-    for r in range(3):
-        rot[r, 0] = row[6 + r]
-        rot[r, 1] = row[9 + r]
-    rot[0, 2] = row[7] * row[11] - row[8] * row[10]
-    rot[1, 2] = row[8] * row[9] - row[6] * row[11]
-    rot[2, 2] = row[6] * row[10] - row[7] * row[9]
-
-
-@njit(cache=True)
 def _tail_into(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: int, i: int,
                time_left: float, row: np.ndarray, start: int) -> None:
     """The observation tail of robot ``i`` from ``row[start]``: its ``k`` nearest
@@ -165,7 +157,7 @@ def _load_target_into(c: np.ndarray, target_rot: np.ndarray, rot_l: np.ndarray,
                       rel_rot: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     """Rotation vector (box frame) from a carried row's load attitude to ``target_rot``
     into ``out`` (3); ``rot_l``, ``rel_rot`` (3, 3), ``q`` (4): scratch."""
-    _carried_frame(c, rot_l)
+    _frame_from_columns_into(c[6:9], c[9:12], rot_l)  # the carried load's attitude
     for r in range(3):  # rot_l^T target_rot
         for s in range(3):
             rel_rot[r, s] = (rot_l[0, r] * target_rot[0, s] + rot_l[1, r] * target_rot[1, s]
@@ -351,20 +343,6 @@ def grasp_scores(dist: np.ndarray, speed: np.ndarray, angle: np.ndarray,
         i_max = max(i_max, impulse_before[i])
         share += 1.0 - free
     return far, d_max, s_max, a_max, share / dist.shape[0], i_max
-
-
-@njit(cache=True)
-def dist3(a: np.ndarray, b: np.ndarray) -> float:
-    """Distance between two 3-vectors (a compiled call: cheaper than numpy's or
-    ``math.dist`` on arrays)."""
-    dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
-    return math.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-@njit(cache=True)
-def norm3(a: np.ndarray) -> float:
-    """Norm of a 3-vector (compiled, like :func:`dist3`)."""
-    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
 @njit(cache=True)

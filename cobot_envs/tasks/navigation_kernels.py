@@ -13,21 +13,21 @@ checks both passes against the numpy terms).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from numba import njit
 
-from cobot_envs.kernels import _neighbours_into, _rotvec_into, _route_into, own_state_rows
-
-#: Route parameters of :func:`cobot_envs.tasks.terms.route_waypoints` (its defaults).
-ROUTE_MARGIN, ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL = 0.7, 0.3, 0.08
-
-
-@njit(cache=True)
-def _norm3(x: np.ndarray) -> float:
-    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+from cobot_envs.kernels import (
+    ROUTE_CLEAR_LENGTH,
+    ROUTE_LATERAL_TOL,
+    ROUTE_MARGIN,
+    _neighbours_into,
+    _rotvec_into,
+    _route_into,
+    norm3,
+    own_state_rows,
+)
 
 
 @njit(cache=True)
@@ -53,8 +53,8 @@ def navigation_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray,
                     ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL, way)
         for a in range(3):
             row[25 + a] = way[a] - pos[i, a]
-        row[28] = _norm3(vel[i])
-        row[29] = _norm3(row[19:22])
+        row[28] = norm3(vel[i])
+        row[29] = norm3(row[19:22])
         if k > 0:
             _neighbours_into(rel, dist, vel, k, i, row[30:30 + 7 * k])
         row[30 + 7 * k] = time_left
@@ -104,10 +104,10 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
     for i in range(n):
         for a in range(3):
             rg[a] = goal_p[i, a] - pos[i, a]
-        d = _norm3(rg)
+        d = norm3(rg)
         _rotvec_into(quat[i], goal_q[i], conj, e, rv)
-        angle = _norm3(rv)
-        speed = _norm3(vel[i])
+        angle = norm3(rv)
+        speed = norm3(vel[i])
         sep = np.inf
         for j in range(n):
             if dist[i, j] < sep:

@@ -16,6 +16,9 @@ from typing import Any
 import numpy as np
 
 from cobot_envs.kernels import (
+    ROUTE_CLEAR_LENGTH,
+    ROUTE_LATERAL_TOL,
+    ROUTE_MARGIN,
     _route_into,
     matrix_rotvecs,
     nearest_neighbours,
@@ -250,8 +253,9 @@ class WallGeometry:
 
 
 def route_waypoint(position: np.ndarray, goal: np.ndarray, station: Station,
-                   margin: float = 0.7, clear_length: float = 0.3,
-                   lateral_tol: float = 0.08) -> np.ndarray:
+                   margin: float = ROUTE_MARGIN,
+                   clear_length: float = ROUTE_CLEAR_LENGTH,
+                   lateral_tol: float = ROUTE_LATERAL_TOL) -> np.ndarray:
     """Next waypoint towards ``goal`` through the hatch when the goal is across it.
 
     From the wrong side of the bulkhead, farther than ``margin`` from it: the
@@ -271,8 +275,9 @@ def route_waypoint(position: np.ndarray, goal: np.ndarray, station: Station,
 
 
 def route_waypoints(positions: np.ndarray, goals: np.ndarray, station: Station,
-                    margin: float = 0.7, clear_length: float = 0.3,
-                    lateral_tol: float = 0.08) -> np.ndarray:
+                    margin: float = ROUTE_MARGIN,
+                    clear_length: float = ROUTE_CLEAR_LENGTH,
+                    lateral_tol: float = ROUTE_LATERAL_TOL) -> np.ndarray:
     """:func:`route_waypoint` of each row (compiled: :func:`cobot_envs.kernels.route_points`)."""
     c = station.config
     return route_points(np.ascontiguousarray(positions, dtype=float),  # type: ignore[no-any-return]

@@ -7,17 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs.kernels import attitude_error
+from cobot_envs.kernels import attitude_error, dist3, norm3
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import (
-    carried_rows,
-    dist3,
-    face_goal,
-    norm3,
-    unload_observation,
-)
+from cobot_envs.tasks.cargo_kernels import carried_rows, face_goal, unload_observation
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.tasks.transport import (
     CLEAR_LENGTH,
