@@ -132,7 +132,7 @@ def _tail_into(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: int, i: in
 
 
 @njit(cache=True)
-def _wait_point(position: np.ndarray, way: np.ndarray, hatch_x: float, corridor: float,
+def wait_point(position: np.ndarray, way: np.ndarray, hatch_x: float, corridor: float,
                 zone: float) -> None:
     """Unload's hold outside the hatch corridor (in place on ``way``) when the route
     enters the corridor or crosses the bulkhead without the grant."""
@@ -143,7 +143,10 @@ def _wait_point(position: np.ndarray, way: np.ndarray, hatch_x: float, corridor:
 
 @njit(cache=True)
 def _aisle(position: np.ndarray, way: np.ndarray, axis_tol: float, near: float) -> None:
-    """:func:`cobot_envs.tasks.unload.aisle_waypoint` in place on ``way``."""
+    """Unload's free robots travel along the module axis, clear of the racks' loads (in
+    place on ``way``): off the axis and farther than ``near`` (along X) from the
+    waypoint, first back to the axis; on it, along it to abreast of the waypoint; then
+    to the waypoint itself."""
     if abs(position[0] - way[0]) <= near:
         return
     if math.hypot(position[1], position[2]) > axis_tol:
@@ -200,7 +203,7 @@ def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: 
                     ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL, way)
         _aisle(pos[i], way, 0.15, 0.3)
         if not granted[i]:
-            _wait_point(pos[i], way, hatch_x, corridor, zone)
+            wait_point(pos[i], way, hatch_x, corridor, zone)
         for a in range(3):
             row[31 + a] = way[a] - pos[i, a]
         if stage[i] > 0:
@@ -210,7 +213,7 @@ def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: 
             _route_into(c[0:3], plan_p[i], hatch_x, hatch_w, hatch_h, margin, clear, lateral,
                         way)
             if not granted[i]:
-                _wait_point(c[0:3], way, hatch_x, corridor, zone)
+                wait_point(c[0:3], way, hatch_x, corridor, zone)
             for a in range(3):
                 row[57 + a] = way[a] - c[a]
             _load_target_into(c, plan_rot[i], rot_l, rel_rot, q, row[60:63])

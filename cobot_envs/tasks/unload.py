@@ -11,7 +11,12 @@ from cobot_envs.kernels import attitude_error, dist3, norm3
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import carried_rows, face_goal, unload_observation
+from cobot_envs.tasks.cargo_kernels import (
+    carried_rows,
+    face_goal,
+    unload_observation,
+    wait_point,
+)
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.tasks.transport import (
     CLEAR_LENGTH,
@@ -216,7 +221,7 @@ class UnloadTask(Task):
                                                   yaw_quaternion(math.pi / 2)))
         self.hold = [(p.copy(), yaw_quaternion(math.pi / 2)) for p in self.parking]
         self._face_goals: dict[int, tuple[object, int, tuple[np.ndarray, np.ndarray]]] = {}
-        self.face_point, self.face_normal = cargo.grasp_point(self.specs[0], "-y")
+        self.face_normal = cargo.grasp_point(self.specs[0], "-y")[1]  # the same for every load
         self._face_points = [cargo.grasp_point(spec, "-y")[0] for spec in self.specs]
         self._sizes = [np.asarray(spec.size, dtype=float) for spec in self.specs]
         self._goal_memo: tuple[object, ...] | None = None
@@ -240,10 +245,10 @@ class UnloadTask(Task):
         self.holder[job.robot] = k
 
     # --------------------------------------------------------------- goals
-    def _face(self, job: LoadJob, load: object) -> tuple[np.ndarray, np.ndarray]:
+    def _face_normal(self, load: object) -> np.ndarray:
+        """The outward normal of a load's grasp face, world frame."""
         rot = terms.quat_to_matrices(load.quaternion[None])[0]  # type: ignore[attr-defined]
-        p_box = cargo.grasp_point(self.specs[job.index], "-y")[0]
-        return load.position + rot @ p_box, rot @ self.face_normal  # type: ignore[attr-defined]
+        return rot @ self.face_normal  # type: ignore[no-any-return]
 
     def robot_goal(self, i: int, loads: list[object]) -> tuple[np.ndarray, np.ndarray]:
         """Goal pose of robot ``i``'s body frame in its current phase."""
@@ -293,17 +298,10 @@ class UnloadTask(Task):
         pos, quat = job.plan[min(job.step, len(job.plan) - 1)]
         way = terms.route_waypoint(load_pos, pos, self.station, margin=LOAD_ROUTE_MARGIN,
                                    clear_length=CLEAR_LENGTH, lateral_tol=LOAD_ROUTE_LATERAL_TOL)
-        if not self.granted[job.robot]:
-            way = self._wait_point(load_pos, way)
+        if not self.granted[job.robot]:  # hold outside the corridor (in place: a new array)
+            wait_point(np.asarray(load_pos, dtype=float), way,
+                       float(self.station.config.hatch_x), CORRIDOR, REQUEST_ZONE)
         return way, quat, job.step >= len(job.plan) - 1
-
-    def _wait_point(self, position: np.ndarray, way: np.ndarray) -> np.ndarray:
-        """Hold outside the corridor when the route enters it without the grant."""
-        hx = self.station.config.hatch_x
-        if abs(way[0] - hx) < CORRIDOR or (way[0] - hx) * (position[0] - hx) < 0:
-            side = 1.0 if position[0] > hx else -1.0
-            return np.array([hx + side * REQUEST_ZONE, 0.0, 0.0])
-        return way
 
     def _update_hatch(self, frame: Frame) -> None:
         """Grant the corridor to one requesting robot at a time (lowest index first): a
@@ -416,7 +414,7 @@ class UnloadTask(Task):
                 job.stage = GRASP
                 self._phase_bonus[i] += 1.0
         elif job.stage == GRASP:
-            p_box = cargo.grasp_point(self.specs[job.index], "-y")[0]
+            p_box = self._face_points[job.index]
             _, dist, speed, angle = cargo.grasp_errors(_one(r, i), self.model, load,
                                                        p_box[None], self.face_normal[None], 0.0)
             if dist[0] < 0.02 and speed[0] < 0.05 and angle[0] < math.radians(10):
@@ -445,7 +443,7 @@ class UnloadTask(Task):
                     world.detach(job.attachment)
                     job.attachment = -1
                     job.stage = RETREAT
-                    _, n = self._face(job, load)
+                    n = self._face_normal(load)
                     job.retreat_goal = r.position[i] + n * 0.45
                     self.hold[i] = (job.retreat_goal.copy(), r.quaternion[i].copy())
                     self._phase_bonus[i] += 1.0
@@ -476,18 +474,6 @@ class UnloadTask(Task):
             if ready:
                 self._start_job(k, frame.time)
             break
-
-
-def aisle_waypoint(position: np.ndarray, way: np.ndarray, axis_tol: float = 0.15,
-                   near: float = 0.3) -> np.ndarray:
-    """Free robots travel along the module axis, clear of the racks' loads: off the
-    axis and far (along X) from the waypoint, first back to the axis; on it, along it
-    to abreast of the waypoint; then to the waypoint itself."""
-    if abs(position[0] - way[0]) <= near:
-        return way
-    if math.hypot(position[1], position[2]) > axis_tol:
-        return np.array([position[0], 0.0, 0.0])
-    return np.array([way[0], 0.0, 0.0])
 
 
 def _one(r: terms.RobotArrays, i: int) -> terms.RobotArrays:

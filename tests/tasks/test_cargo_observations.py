@@ -3,6 +3,8 @@ numpy formulas they replaced."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 import cobot_envs
@@ -110,6 +112,25 @@ def _carried(r: terms.RobotArrays, load: BodyState, spec: object,
     return out
 
 
+def _aisle_reference(position: np.ndarray, way: np.ndarray) -> np.ndarray:
+    """The pre-kernel ``unload.aisle_waypoint``."""
+    if abs(position[0] - way[0]) <= 0.3:
+        return way
+    if math.hypot(position[1], position[2]) > 0.15:
+        return np.array([position[0], 0.0, 0.0])
+    return np.array([way[0], 0.0, 0.0])
+
+
+def _wait_reference(task: unload.UnloadTask, position: np.ndarray, way: np.ndarray
+                    ) -> np.ndarray:
+    """The pre-kernel ``UnloadTask._wait_point``."""
+    hx = task.station.config.hatch_x
+    if abs(way[0] - hx) < unload.CORRIDOR or (way[0] - hx) * (position[0] - hx) < 0:
+        side = 1.0 if position[0] > hx else -1.0
+        return np.array([hx + side * unload.REQUEST_ZONE, 0.0, 0.0])
+    return way
+
+
 def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
     """The pre-kernel numpy ``UnloadTask.observe`` (noise-free)."""
     m = frame.measured  # type: ignore[attr-defined]
@@ -132,15 +153,20 @@ def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
                                              np.array([job.attachment >= 0]),
                                              (0.0, 0.0, 0.0, 0.0), task.rng)[0]
         pos, rot = cargo.carried_pose(carry[i:i + 1])
-        way, quat, fin = task.load_goal(job, pos[0])
+        plan_p, quat = job.plan[min(job.step, len(job.plan) - 1)]  # the pre-kernel load_goal
+        way = terms.route_waypoint(pos[0], plan_p, task.station, margin=1.3, clear_length=0.85,
+                                   lateral_tol=0.06)
+        if not task.granted[job.robot]:
+            way = _wait_reference(task, pos[0], way)
+        fin = job.step >= len(job.plan) - 1
         load_way[i] = way - pos[0]
         load_rv[i] = terms.matrix_rotvec(rot[0].T @ quat_to_matrix(quat))[0]
         final[i] = float(fin)
     robot_way = terms.route_waypoints(m.position, goal_p, task.station)
     for i in range(n):
-        robot_way[i] = unload.aisle_waypoint(m.position[i], robot_way[i])
+        robot_way[i] = _aisle_reference(m.position[i], robot_way[i])
         if not task.granted[i]:
-            robot_way[i] = task._wait_point(m.position[i], robot_way[i])  # noqa: SLF001
+            robot_way[i] = _wait_reference(task, m.position[i], robot_way[i])
     left = np.full((n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
     return np.concatenate([terms.own_state(m, task.walls), phase, goal_p - m.position,
                            terms.rotvec_between(m.quaternion, goal_q), robot_way - m.position,
