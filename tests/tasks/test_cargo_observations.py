@@ -180,6 +180,7 @@ def test_unload_observation_matches_the_numpy_formulas_through_the_phases() -> N
     obs, _ = env.reset(seed=11)
     task = env.task
     seen_stages: set[int] = set()
+    waited = 0  # sampled frames where denying the hatch moved a waypoint
     for t in range(9000):
         act, _ = policy.predict(obs, episode_start=t == 0)
         obs, _, _, _, _ = env.step(act)
@@ -189,11 +190,18 @@ def test_unload_observation_matches_the_numpy_formulas_through_the_phases() -> N
             continue
         frame = env._frame  # noqa: SLF001
         seen_stages.update(j.stage for j in task.jobs)
-        np.testing.assert_allclose(task.observe(frame), _observe_reference(task, frame),
-                                   rtol=0, atol=1e-12)
-    # the comparison covered every phase of a job
+        granted = task.observe(frame)
+        np.testing.assert_allclose(granted, _observe_reference(task, frame), rtol=0, atol=1e-12)
+        kept, task.granted = task.granted, np.zeros(task.n, dtype=bool)  # everyone waits
+        denied = task.observe(frame)
+        np.testing.assert_allclose(denied, _observe_reference(task, frame), rtol=0, atol=1e-12)
+        task.granted = kept
+        ways = [env.observation_slices[b] for b in ("robot_waypoint", "load_waypoint")]
+        waited += any(not np.array_equal(denied[:, w], granted[:, w]) for w in ways)
+    # the comparison covered every phase of a job, and waypoints held at the hatch
     assert {unload.APPROACH, unload.GRASP, unload.CARRY, unload.PLACE, unload.RETREAT} <= \
         seen_stages
+    assert waited > 0
     env.close()
 
 
