@@ -459,25 +459,16 @@ class CobotParallelEnv(ParallelEnv):
                             "agent_collisions": int(coll[i]), "agent_energy": energy[i],
                             "energy_step": step[i], "rotor_failure": i == failed}
                     for i, agent in enumerate(self.agents)}
-        # a task with its own cost components
-        table = np.empty((4 + len(costs), self.task.n))
-        total = table[0]
-        total[:] = 0.0
-        for j, part in enumerate(costs.values()):
-            table[4 + j] = part
-            total += part
-        table[1], table[2], table[3] = safety.agent_collisions, safety.energy, frame.energy
-        keys = ("cost", "agent_collisions", "agent_energy", "energy_step", *costs)
-        count = keys.index("agent_collisions")
-        keys = (*keys, "rotor_failure")
-        infos = {}
-        for i, (agent, row) in enumerate(zip(self.agents, table.T.tolist(), strict=True)):
-            row[count] = int(row[count])
-            row.append(i == failed)
-            info = shared.copy()
-            info.update(zip(keys, row, strict=True))
-            infos[agent] = info
-        return infos
+        # a task with its own cost components: their sum is the cost
+        total = sum(costs.values(), np.zeros(self.task.n)).tolist()
+        parts = {name: part.tolist() for name, part in costs.items()}
+        coll, energy, step = (safety.agent_collisions.tolist(), safety.energy.tolist(),
+                              frame.energy.tolist())
+        return {agent: {**shared, "cost": total[i], "agent_collisions": int(coll[i]),
+                        "agent_energy": energy[i], "energy_step": step[i],
+                        **{name: part[i] for name, part in parts.items()},
+                        "rotor_failure": i == failed}
+                for i, agent in enumerate(self.agents)}
 
     # ------------------------------------------------------------------ extras
     def state(self) -> np.ndarray:

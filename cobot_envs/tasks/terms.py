@@ -447,9 +447,10 @@ class SafetyMonitor:
             self._contact_summary = self._contact_metrics()
         elif self._touching:  # every contact ended: the next one is an onset
             self._touching = set()
-        smin, gmin, self.energy_total = safety_step(robots.distances(), self.exempt, robots.walls(walls)[1],
-                                 self.robot_radius, self.safe_separation, self.wall_clearance,
-                                 self.energy, energy, self.agent_collisions, table)
+        smin, gmin, self.energy_total = safety_step(
+            robots.distances(), self.exempt, robots.walls(walls)[1], self.robot_radius,
+            self.safe_separation, self.wall_clearance, self.energy, energy,
+            self.agent_collisions, table)
         if smin < self.min_separation:
             self.min_separation = smin
         if gmin < self.min_wall_gap:
