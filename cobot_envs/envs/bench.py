@@ -17,7 +17,11 @@ without the world, by definition.
 Per row: ``ratio`` (env-steps/s over floor steps/s, resets included, the
 issue's figure), ``step_ratio`` (the same with the time spent in ``reset()``
 taken out, measured in the same timing: the step path alone against the
-floor), ``resets_per_1k_steps`` and ``reset_ms`` (mean wall time of one reset).
+floor), ``interface_ratio`` (the *interface floor*, :func:`_interface`: the floor
+inside the least a ParallelEnv step must do around it, with no task, over the floor;
+no env with this interface gets above it, and the gap between it and ``step_ratio``
+is the task's own work), ``resets_per_1k_steps`` and ``reset_ms`` (mean wall time of
+one reset).
 The floor has no resets: a task whose random-action episodes are short (grasp
 ends every ~70 steps) pays pybullet's ``resetSimulation`` and body creation
 (about 2 ms a reset on this machine) out of its ratio whatever the Python side
@@ -102,6 +106,52 @@ def _floor(env: Any, steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def _interface(env: Any, steps: int) -> float:
+    """Env-steps per second of the floor wrapped in the least a ParallelEnv step must do
+    (the *interface floor*; a task-free loop, not an env): the action dict read into a
+    shape- and finiteness-checked (n, 6) array, clipped and scaled into the body wrench
+    (wrench mode, no allocation), the floor's substeps and state reads, the states
+    stacked into an array, float32 observation rows of the env's size, and the five
+    output dicts (infos with the metrics the issue names: time, success, cost, minimum
+    separation, contact impulse and energy). Its ratio to the floor bounds every env
+    with this interface on this machine: what is left below it is the task's own work."""
+    world = env.world
+    cid = world.client
+    robots = [world._bodies[i].uid for i in env.task.robot_ids]  # noqa: SLF001 - same bodies
+    bodies = robots + [world._bodies[i].uid for i in env.task.load_ids]  # noqa: SLF001
+    agents, n, size = env.possible_agents, len(robots), env.task.layout.size
+    scale = np.array([env.task.model.force_ball_radius] * 3 +
+                     [env.task.model.torque_ball_radius] * 3)
+    rng = np.random.default_rng(0)
+    actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in agents} for _ in range(steps)]
+    sub, dt = env.substeps, env.control_dt
+    pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
+    t0 = time.perf_counter()
+    for k, act in enumerate(actions):
+        arr = np.array([act[a] for a in agents], dtype=float)
+        if arr.shape != (n, 6) or not np.isfinite(arr).all():
+            raise ValueError(f"interface floor: actions must be finite, shape ({n}, 6)")
+        w = (np.clip(arr, -1.0, 1.0) * scale).tolist()
+        floor_substep(cid, robots, [(r[:3], r[3:]) for r in w], sub)
+        flat: list[float] = []
+        for uid in bodies:
+            (p, o), (v, om) = pose(uid, physicsClientId=cid), twist(uid, physicsClientId=cid)
+            flat += p
+            flat += o
+            flat += v
+            flat += om
+        raw = np.array(flat, dtype=float).reshape(len(bodies), 13)
+        obs = np.zeros((n, size), np.float32)
+        obs[:, :13] = raw[:n]
+        rew, cost = raw[:n, 0].tolist(), raw[:n, 1].tolist()
+        t = (k + 1) * dt
+        ({a: obs[i] for i, a in enumerate(agents)}, dict(zip(agents, rew, strict=True)),
+         dict.fromkeys(agents, False), dict.fromkeys(agents, False),
+         {a: {"time": t, "success": False, "cost": cost[i], "min_separation": 1.0,
+              "contact_impulse": 0.0, "energy": 0.0} for i, a in enumerate(agents)})
+    return steps / (time.perf_counter() - t0)
+
+
 def _env_rate(env: Any, steps: int, rng: np.random.Generator) -> tuple[float, float, int]:
     """Env-steps per second with uniform random actions (resets included, actions drawn
     before the clock starts), the seconds of it spent in ``reset()`` and the resets."""
@@ -136,6 +186,7 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
         e.close()
     rng = np.random.default_rng(0)
     best_env, best_floor, best_step, resets, reset_s = 0.0, 0.0, 0.0, 0, 0.0
+    best_interface = 0.0
     for _ in range(repeats):
         rate, in_reset, count = _env_rate(env, steps, rng)
         best_env = max(best_env, rate)
@@ -144,11 +195,15 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
         env.reset(seed=1)
         best_floor = max(best_floor, _floor(env, steps))
         env.reset(seed=2)
+        best_interface = max(best_interface, _interface(env, steps))
+        env.reset(seed=3)
     env.close()
     return {"task": task, "robots": n_robots, "substeps": env.substeps,
             "env_steps_per_s": best_env, "agent_steps_per_s": best_env * n_robots,
             "floor_steps_per_s": best_floor, "ratio": best_env / best_floor,
             "step_ratio": best_step / best_floor,
+            "interface_steps_per_s": best_interface,
+            "interface_ratio": best_interface / best_floor,
             "resets_per_1k_steps": 1000.0 * resets / (repeats * steps),
             "reset_ms": 1e3 * reset_s / resets if resets else 0.0,
             "env_memory_mb": per_env}
@@ -189,7 +244,7 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
     """A plain-text table of :func:`bench_envs` rows."""
     head = ("task", "robots", "action_mode", "substeps", "env_steps_per_s",
             "agent_steps_per_s", "floor_steps_per_s", "ratio", "step_ratio",
-            "resets_per_1k_steps", "reset_ms", "env_memory_mb")
+            "interface_ratio", "resets_per_1k_steps", "reset_ms", "env_memory_mb")
     width = max(len(h) for h in head)
     lines = [" | ".join(f"{h:>{width}}" for h in head)]
     for r in rows:

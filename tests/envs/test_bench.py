@@ -10,7 +10,10 @@ def test_bench_envs_reports_env_and_floor_rates() -> None:
     for r in rows:
         assert r["env_steps_per_s"] > 0 and r["floor_steps_per_s"] > 0
         assert r["agent_steps_per_s"] == r["env_steps_per_s"] * r["robots"]
-    assert "floor_steps_per_s" in format_rows(rows) and "step_ratio" in format_rows(rows)
+        assert r["interface_steps_per_s"] > 0
+        assert r["interface_ratio"] == r["interface_steps_per_s"] / r["floor_steps_per_s"]
+    table = format_rows(rows)
+    assert "floor_steps_per_s" in table and "step_ratio" in table and "interface_ratio" in table
 
 
 def test_bench_separates_the_time_spent_in_resets() -> None:
