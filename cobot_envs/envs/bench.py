@@ -30,6 +30,7 @@ costs.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from typing import Any
@@ -108,20 +109,23 @@ def _floor(env: Any, steps: int) -> float:
 
 def _interface(env: Any, steps: int) -> float:
     """Env-steps per second of the floor wrapped in the least a ParallelEnv step must do
-    (the *interface floor*; a task-free loop, not an env): the action dict read into a
-    shape- and finiteness-checked (n, 6) array, clipped and scaled into the body wrench
-    (wrench mode, no allocation), the floor's substeps and state reads, the states
-    stacked into an array, float32 observation rows of the env's size, and the five
-    output dicts (infos with the metrics the issue names: time, success, cost, minimum
-    separation, contact impulse and energy). Its ratio to the floor bounds every env
-    with this interface on this machine: what is left below it is the task's own work."""
+    (the *interface floor*; a task-free loop, not an env): the action dict read into an
+    (n, 6) array, checked finite and clipped in one compiled pass
+    (:func:`cobot_envs.kernels.clip_rows`) and scaled into the body wrench (wrench mode,
+    no allocation), the floor's substeps and state reads, the states stacked into an
+    array, float32 observation rows of the env's size, and the five output dicts (infos
+    with the metrics the issue names: time, success, cost, minimum separation, contact
+    impulse and energy). Its ratio to the floor bounds every env with this interface on
+    this machine: what is left below it is the task's own work."""
+    from cobot_envs.kernels import clip_rows
+
     world = env.world
     cid = world.client
     robots = [world._bodies[i].uid for i in env.task.robot_ids]  # noqa: SLF001 - same bodies
     bodies = robots + [world._bodies[i].uid for i in env.task.load_ids]  # noqa: SLF001
     agents, n, size = env.possible_agents, len(robots), env.task.layout.size
-    scale = np.array([env.task.model.force_ball_radius] * 3 +
-                     [env.task.model.torque_ball_radius] * 3)
+    model = env.task.model
+    scale = np.array([model.force_ball_radius] * 3 + [model.torque_ball_radius] * 3)
     rng = np.random.default_rng(0)
     actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in agents} for _ in range(steps)]
     sub, dt = env.substeps, env.control_dt
@@ -129,9 +133,10 @@ def _interface(env: Any, steps: int) -> float:
     t0 = time.perf_counter()
     for k, act in enumerate(actions):
         arr = np.array([act[a] for a in agents], dtype=float)
-        if arr.shape != (n, 6) or not np.isfinite(arr).all():
+        clipped = np.empty((n, 6))
+        if arr.shape != (n, 6) or clip_rows(arr, math.inf, clipped) >= 0:
             raise ValueError(f"interface floor: actions must be finite, shape ({n}, 6)")
-        w = (np.clip(arr, -1.0, 1.0) * scale).tolist()
+        w = (clipped * scale).tolist()
         floor_substep(cid, robots, [(r[:3], r[3:]) for r in w], sub)
         flat: list[float] = []
         for uid in bodies:
@@ -141,13 +146,13 @@ def _interface(env: Any, steps: int) -> float:
             flat += v
             flat += om
         raw = np.array(flat, dtype=float).reshape(len(bodies), 13)
-        obs = np.zeros((n, size), np.float32)
+        obs = np.empty((n, size), np.float32)
         obs[:, :13] = raw[:n]
-        rew, cost = raw[:n, 0].tolist(), raw[:n, 1].tolist()
+        value = flat[:n]
         t = (k + 1) * dt
-        ({a: obs[i] for i, a in enumerate(agents)}, dict(zip(agents, rew, strict=True)),
+        ({a: obs[i] for i, a in enumerate(agents)}, dict(zip(agents, value, strict=True)),
          dict.fromkeys(agents, False), dict.fromkeys(agents, False),
-         {a: {"time": t, "success": False, "cost": cost[i], "min_separation": 1.0,
+         {a: {"time": t, "success": False, "cost": value[i], "min_separation": 1.0,
               "contact_impulse": 0.0, "energy": 0.0} for i, a in enumerate(agents)})
     return steps / (time.perf_counter() - t0)
 
