@@ -128,15 +128,6 @@ def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
     return out[0]
 
 
-def gripper_points(r: RobotArrays, model: CobotModel) -> tuple[np.ndarray, np.ndarray]:
-    """World position and velocity of every robot's gripper point."""
-    g = np.asarray(model.gripper_point)
-    pos = r.position + r.rotation @ g
-    w_world = np.einsum("nij,nj->ni", r.rotation, r.angular_velocity)
-    vel = r.velocity + cross(w_world, pos - r.position)
-    return pos, vel
-
-
 def point_on_load(load: BodyState, point_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World position and velocity of a box-frame point of a load."""
     rot = quat_to_matrix(load.quaternion)
@@ -151,8 +142,8 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
     distance, relative speed of the two points, angle between gripper axis and -n.
 
     Robot ``i`` uses ``points_box[i]`` / ``normals_box[i]``; one compiled pass
-    (:func:`cobot_envs.kernels.grasp_geometry`) with the arithmetic of
-    :func:`gripper_points` and :func:`point_on_load`.
+    (:func:`cobot_envs.kernels.grasp_geometry`); the load side is the arithmetic of
+    :func:`point_on_load`, the robot side the same for the model's gripper point.
     """
     out = np.empty((r.n, 4))
     grasp_geometry(r.position, r.rotation, r.velocity, r.angular_velocity,

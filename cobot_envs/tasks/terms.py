@@ -286,13 +286,6 @@ def route_waypoints(positions: np.ndarray, goals: np.ndarray, station: Station,
                         float(clear_length), float(lateral_tol))
 
 
-def in_hatch_corridor(points: np.ndarray, station: Station, half_length: float = 0.9
-                      ) -> np.ndarray:
-    """True for points within ``half_length`` of the bulkhead along X."""
-    p = np.atleast_2d(points)
-    return np.abs(p[:, 0] - station.config.hatch_x) < half_length
-
-
 def neighbours(r: RobotArrays, k: int) -> np.ndarray:
     """``k`` nearest other robots of each robot: [rel position (3), rel velocity (3),
     valid (1)] each, world frame, nearest first; zero-padded. Shape (n, 7 k)."""
@@ -300,16 +293,6 @@ def neighbours(r: RobotArrays, k: int) -> np.ndarray:
         return np.zeros((r.n, 7 * k))
     dist = r.distances()
     return nearest_neighbours(r.cache["rel"], dist, r.velocity, k)  # type: ignore[no-any-return]
-
-
-def min_pairwise_distance(points: np.ndarray) -> np.ndarray:
-    """For each point the distance to the nearest other one (inf when alone)."""
-    p = np.atleast_2d(points)
-    if p.shape[0] < 2:
-        return np.full(p.shape[0], np.inf)
-    d = np.linalg.norm(p[None] - p[:, None], axis=2)
-    np.fill_diagonal(d, np.inf)
-    return d.min(axis=1)
 
 
 def sample_separated(rng: np.random.Generator, n: int, low: np.ndarray, high: np.ndarray,
