@@ -38,6 +38,8 @@ from typing import Any
 import numpy as np
 import pybullet as pb  # the floor measures the bare engine (module doc)
 
+from cobot_envs.kernels import clip_rows
+
 #: Robot counts of the benchmark.
 COUNTS = (1, 4, 16)
 
@@ -83,12 +85,18 @@ def floor_substep(client: int, uids: list[int], wrenches: list[tuple[list[float]
 _ORIGIN = (0.0, 0.0, 0.0)
 
 
+def _bodies(env: Any) -> tuple[int, list[int], list[int]]:
+    """``env``'s pybullet client, its robots' body ids, and those of its robots then
+    its loads (the bodies the env reads each step)."""
+    world = env.world
+    robots = [world._bodies[i].uid for i in env.task.robot_ids]  # noqa: SLF001 - same bodies
+    return world.client, robots, robots + [world._bodies[i].uid  # noqa: SLF001
+                                           for i in env.task.load_ids]
+
+
 def _floor(env: Any, steps: int) -> float:
     """Env-steps per second of the bare-engine floor on ``env``'s bodies."""
-    world = env.world
-    cid = world.client
-    robots = [world._bodies[i].uid for i in env.task.robot_ids]  # noqa: SLF001 - same bodies
-    bodies = robots + [world._bodies[i].uid for i in env.task.load_ids]  # noqa: SLF001
+    cid, robots, bodies = _bodies(env)
     model = env.task.model
     rng = np.random.default_rng(0)
     # the same action distribution as the env run: rotor commands uniform in [-1, 1]
@@ -117,15 +125,9 @@ def _interface(env: Any, steps: int) -> float:
     with the metrics the issue names: time, success, cost, minimum separation, contact
     impulse and energy). Its ratio to the floor bounds every env with this interface on
     this machine: what is left below it is the task's own work."""
-    from cobot_envs.kernels import clip_rows
-
-    world = env.world
-    cid = world.client
-    robots = [world._bodies[i].uid for i in env.task.robot_ids]  # noqa: SLF001 - same bodies
-    bodies = robots + [world._bodies[i].uid for i in env.task.load_ids]  # noqa: SLF001
+    cid, robots, bodies = _bodies(env)
     agents, n, size = env.possible_agents, len(robots), env.task.layout.size
-    model = env.task.model
-    scale = np.array([model.force_ball_radius] * 3 + [model.torque_ball_radius] * 3)
+    scale = env._wrench_scale  # noqa: SLF001 - the env's own wrench-mode scale
     rng = np.random.default_rng(0)
     actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in agents} for _ in range(steps)]
     sub, dt = env.substeps, env.control_dt
