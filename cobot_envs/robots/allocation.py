@@ -22,8 +22,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from cobot_envs.kernels import allocate_commands, allocate_rows
+from cobot_envs.geometry import EPS
 from cobot_envs.robots.cobot import CobotModel
 
 
@@ -69,7 +70,7 @@ def allocate(model: CobotModel, wrench: np.ndarray) -> Allocation:
 def allocate_many(model: CobotModel, wrenches: np.ndarray) -> np.ndarray:
     """Rotor commands of :func:`allocate` for many wrenches at once, rows (n, 6) -> (n, 6).
 
-    The same compiled rule (:func:`cobot_envs.kernels.allocate_rows`), so row ``i``
+    The same compiled rule (:func:`allocate_rows`), so row ``i``
     equals ``allocate(model, wrenches[i]).u`` bitwise. Inputs are trusted (finite,
     shape (n, 6)): this is the environments' hot path.
     """
@@ -77,3 +78,82 @@ def allocate_many(model: CobotModel, wrenches: np.ndarray) -> np.ndarray:
     u = np.empty(w.shape)
     allocate_commands(model.actuation_inverse, w, u)
     return u
+
+
+# ---------------------------------------------------------------- compiled rule (numba)
+@njit(cache=True)
+def allocate_row(inv: np.ndarray, w: np.ndarray, u: np.ndarray, um: np.ndarray,
+                  uf: np.ndarray) -> tuple[float, float, bool]:
+    """One row of :func:`allocate_rows` (the saturation rule of this module's docstring)
+    into ``u`` (``um``, ``uf``: scratch); returns the force scale, torque scale and
+    whether it saturated."""
+    peak = 0.0
+    for r in range(6):
+        f = inv[r, 0] * w[0] + inv[r, 1] * w[1] + inv[r, 2] * w[2]
+        t = inv[r, 3] * w[3] + inv[r, 4] * w[4] + inv[r, 5] * w[5]
+        uf[r], um[r] = f, t
+        u[r] = f + t
+        peak = max(peak, abs(f + t))
+    if peak <= 1.0:
+        return 1.0, 1.0, False
+    peak_m = 0.0
+    for r in range(6):
+        peak_m = max(peak_m, abs(um[r]))
+    if peak_m > 1.0:
+        for r in range(6):
+            u[r] = um[r] / peak_m
+        return 0.0, 1.0 / peak_m, True
+    a = 1.0
+    for r in range(6):
+        if uf[r] > EPS:
+            a = min(a, (1.0 - um[r]) / uf[r])
+        elif uf[r] < -EPS:
+            a = min(a, (-1.0 - um[r]) / uf[r])
+    a = max(a, 0.0)
+    for r in range(6):
+        u[r] = min(max(um[r] + a * uf[r], -1.0), 1.0)
+    return a, 1.0, True
+
+
+@njit(cache=True)
+def allocate_rows(inv: np.ndarray, wrenches: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Saturation-aware rotor commands ``u`` (n, 6) of body wrenches (n, 6).
+
+    ``u = A^-1 w`` when it is inside ``[-1, 1]^6``; otherwise the torque alone is kept
+    (scaled down if it saturates by itself, force dropped) and the force is scaled by
+    the largest ``alpha`` in [0, 1] that keeps every rotor within bounds. Also returns
+    each row's force scale, torque scale and whether it saturated.
+    """
+    n = wrenches.shape[0]
+    u = np.empty((n, 6))
+    alpha = np.ones(n)
+    beta = np.ones(n)
+    saturated = np.zeros(n, dtype=np.bool_)
+    um = np.empty(6)
+    uf = np.empty(6)
+    for i in range(n):
+        alpha[i], beta[i], saturated[i] = allocate_row(inv, wrenches[i], u[i], um, uf)
+    return u, alpha, beta, saturated
+
+
+@njit(cache=True)
+def allocate_commands(inv: np.ndarray, wrenches: np.ndarray, u: np.ndarray) -> None:
+    """The ``u`` (n, 6) of :func:`allocate_rows` alone, in place (the environments' hot
+    path)."""
+    um = np.empty(6)
+    uf = np.empty(6)
+    for i in range(wrenches.shape[0]):
+        allocate_row(inv, wrenches[i], u[i], um, uf)
+
+
+@njit(cache=True)
+def allocate_scaled(actions: np.ndarray, scale: np.ndarray, inv: np.ndarray,
+                    u: np.ndarray) -> None:
+    """:func:`allocate_commands` of the wrenches ``actions * scale`` (rows (n, 6) times
+    (6,), the wrench action mode's normalised force and torque), into ``u``."""
+    um, uf, w = np.empty(6), np.empty(6), np.empty(6)
+    for i in range(actions.shape[0]):
+        for r in range(6):
+            w[r] = actions[i, r] * scale[r]
+        allocate_row(inv, w, u[i], um, uf)

@@ -45,15 +45,10 @@ import numpy as np
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
-from cobot_envs.kernels import body_frames, clip_rows, held_wrenches, rotor_wrenches
+from cobot_envs.geometry import body_frames, compose, cross, invert, quat_to_matrix
 from cobot_envs.loads import LoadSpec
+from cobot_envs.robots.actuation import clip_rows, held_wrenches, rotor_wrenches
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotations import (
-    compose,
-    cross,
-    invert,
-    quat_to_matrix,
-)
 from cobot_envs.robots.state import BodyState
 from cobot_envs.validation import check_range, check_vector
 from cobot_envs.world.sensors import ImuReading, SensorNoise, imu_reading, noisy_state
