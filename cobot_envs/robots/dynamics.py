@@ -1,8 +1,11 @@
-"""Continuous-time rigid-body dynamics (eq. 6, and eq. 14-15 for a grasped load).
+"""Continuous-time rigid-body dynamics (eq. 6) and the exact free-flight step.
 
-Pure numpy: used as the independent reference for the simulator's
-integrator, by guidance for prediction, and by the estimator's synthetic
-data generator. The state vector is ``[p (3), q (4, xyzw), v (3), omega_body (3)]``.
+Pure numpy: :func:`rigid_body_rhs` and :func:`integrate_rigid_body` are the
+independent reference for the simulator's integrator, used by guidance for
+prediction and by the estimator's synthetic data generator; the state vector is
+``[p (3), q (4, xyzw), v (3), omega_body (3)]``. :func:`free_flight_step` is the
+RK4 step of eq. 6 that ``WorldConfig.exact_free_flight`` puts in place of
+pybullet's first-order update for free bodies.
 """
 
 from __future__ import annotations
@@ -11,17 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-
-def _quat_derivative(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
-    """dq/dt for a scalar-last quaternion and body-frame rate: 0.5 q (x) [omega, 0]."""
-    x, y, z, w = q
-    ox, oy, oz = omega_body
-    return 0.5 * np.array([
-        w * ox + y * oz - z * oy,
-        w * oy + z * ox - x * oz,
-        w * oz + x * oy - y * ox,
-        -x * ox - y * oy - z * oz,
-    ])
+from cobot_envs.geometry import quat_rate, quat_to_matrix
 
 
 def rigid_body_rhs(
@@ -34,7 +27,7 @@ def rigid_body_rhs(
     rot = Rotation.from_quat(q).as_matrix()
     dv = rot @ force_body / mass
     domega = np.linalg.solve(inertia, torque_body - np.cross(omega, inertia @ omega))
-    return np.concatenate([state[7:10], _quat_derivative(q, omega), dv, domega])
+    return np.concatenate([state[7:10], quat_rate(q, omega), dv, domega])
 
 
 def integrate_rigid_body(
@@ -57,3 +50,44 @@ def integrate_rigid_body(
     states = sol.y.T.copy()
     states[:, 3:7] /= np.linalg.norm(states[:, 3:7], axis=1, keepdims=True)
     return sol.t, states
+
+
+def free_flight_step(position: np.ndarray, quaternion: np.ndarray, velocity: np.ndarray,
+                     rate_world: np.ndarray, moments: np.ndarray, mass: float,
+                     force_world: np.ndarray, torque_world: np.ndarray, dt: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One step of eq. 6 over ``dt`` for a body in its principal frame, wrench held
+    constant in the world frame: RK4 of the attitude and Euler's equations (with the
+    gyroscopic term), the exact constant-acceleration update of the translation.
+
+    Args:
+        position, quaternion, velocity, rate_world: The principal frame's state before
+            the step (world frame; ``quaternion`` x y z w, unit).
+        moments: Principal moments of inertia (3,).
+        mass: Body mass (kg).
+        force_world, torque_world: The applied force and torque (world frame).
+        dt: Step length (s).
+
+    Returns:
+        ``(position, quaternion, velocity, rate_world)`` after the step (the quaternion
+        renormalised).
+    """
+    rot0 = quat_to_matrix(quaternion)
+
+    def deriv(q: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        tau_b = quat_to_matrix(q).T @ torque_world
+        dw = (tau_b - np.cross(w, moments * w)) / moments
+        return quat_rate(q, w), dw
+
+    q0, w0 = quaternion, rot0.T @ rate_world
+    k1q, k1w = deriv(q0, w0)
+    k2q, k2w = deriv(q0 + 0.5 * dt * k1q, w0 + 0.5 * dt * k1w)
+    k3q, k3w = deriv(q0 + 0.5 * dt * k2q, w0 + 0.5 * dt * k2w)
+    k4q, k4w = deriv(q0 + dt * k3q, w0 + dt * k3w)
+    q1 = q0 + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+    q1 /= np.linalg.norm(q1)
+    w1 = w0 + dt / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
+    acc = force_world / mass
+    p1 = position + velocity * dt + 0.5 * acc * dt * dt
+    v1 = velocity + acc * dt
+    return p1, q1, v1, quat_to_matrix(q1) @ w1

@@ -1,0 +1,291 @@
+"""The world's bodies: registration, pybullet bodies of robots and loads, and state reads.
+
+pybullet stores a base's pose at its inertial (principal-axes) frame. The world
+hides that: robots are read at their body frame (the CoM, axes of Fig. 4) and
+loads at their box frame (geometric centre), whatever their CoM offset and
+inertia tensor. :class:`WorldBodies` is the part of
+:class:`~cobot_envs.world.sim.ZeroGWorld` that adds, moves and reads bodies; the
+reads go through cached plans and one compiled frame conversion
+(:func:`cobot_envs.geometry.body_frames`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+from scipy.spatial.transform import Rotation
+
+from cobot_envs.geometry import body_frames, compose, cross, invert, quat_to_matrix
+from cobot_envs.loads import LoadSpec
+from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.state import BodyState
+from cobot_envs.validation import check_vector
+from cobot_envs.world.station import Station
+
+IDENTITY_Q = (0.0, 0.0, 0.0, 1.0)
+ORIGIN = (0.0, 0.0, 0.0)
+
+
+@dataclass
+class Body:
+    """One pybullet body and the world's bookkeeping for it."""
+
+    kind: str  # 'robot' | 'load' | 'wall'
+    uid: int
+    mass: float
+    inertial_pos: tuple[float, float, float]
+    inertial_orn: tuple[float, float, float, float]
+    model: CobotModel | None = None
+    u_cmd: np.ndarray | None = None
+    u_act: np.ndarray | None = None
+    accel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    wrench: np.ndarray | None = None  # cached (3, 2) [force, torque] when u is held
+    local: tuple[list[float], list[float]] | None = None  # cached wrench, inertial frame
+    inertial_rot_t: np.ndarray | None = None  # R_inertial^T when principal axes are rotated
+    moments: np.ndarray | None = None  # principal moments of inertia
+    # the wrench stays the same from substep to substep while u is held (no rotor lag,
+    # no actuator noise)
+    steady: bool = field(init=False, default=True)
+    # the inverse of the inertial frame in the body frame; None when they coincide
+    frame_inverse: tuple[np.ndarray, np.ndarray] | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        if self.model is not None:
+            self.steady = (self.model.rotor_time_constant == 0
+                           and self.model.actuator_noise_std == 0)
+        if self.inertial_pos != ORIGIN or self.inertial_orn != IDENTITY_Q:
+            self.frame_inverse = invert(np.asarray(self.inertial_pos),
+                                        np.asarray(self.inertial_orn))
+
+
+def principal_axes(inertia: np.ndarray) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """Principal moments and the quaternion of the principal frame in the body frame."""
+    vals, vecs = np.linalg.eigh(inertia)
+    if np.linalg.det(vecs) < 0:
+        vecs[:, 0] = -vecs[:, 0]
+    return vals, tuple(float(x) for x in Rotation.from_matrix(vecs).as_quat())
+
+
+
+
+class WorldBodies:
+    """Bodies of a :class:`~cobot_envs.world.sim.ZeroGWorld`: adding, moving and reading them.
+
+    Reads and writes the world's fields (set by ``ZeroGWorld._start``).
+    """
+
+    client: int
+    config: Any
+    station: Station
+    _client: int | None
+    _bodies: dict[int, Body]
+    _robots: list[Body]
+    _by_uid: dict[int, int]
+    _next_id: int
+    _robot_frames: dict[bytes, tuple[np.ndarray, tuple[float, ...], bool]]
+    _read_plans: dict[tuple[tuple[int, ...], str | None], Any]
+    _command_plans: dict[tuple[int, ...], Any]
+    _substep_plan: list[tuple[int, list[float], list[float]]] | None
+
+    def _register(self, body: Body) -> int:
+        wid = self._next_id
+        self._next_id += 1
+        self._bodies[wid] = body
+        self._read_plans.clear()
+        self._command_plans.clear()
+        self._substep_plan = None
+        self._by_uid[body.uid] = wid
+        if body.kind == "robot":
+            self._robots.append(body)
+        return wid
+
+    def _free_dynamics(self, uid: int, inertia_diag: np.ndarray | None) -> None:
+        kwargs: dict[str, Any] = dict(linearDamping=0.0, angularDamping=0.0,
+                                      activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+                                      lateralFriction=0.3, restitution=0.2,
+                                      physicsClientId=self.client)
+        if inertia_diag is not None:
+            kwargs["localInertiaDiagonal"] = [float(x) for x in inertia_diag]
+        pb.changeDynamics(uid, -1, **kwargs)
+
+    def _build_station(self) -> None:
+        """The station's wall boxes as one static compound body (one ``createMultiBody``
+        instead of one per box: a third of an environment reset)."""
+        cid = self._client
+        boxes = self.station.boxes
+        n = len(boxes)
+        half = [list(b.half_extents) for b in boxes]
+        centers = [list(b.center) for b in boxes]
+        col = pb.createCollisionShapeArray([pb.GEOM_BOX] * n, halfExtents=half,
+                                           collisionFramePositions=centers, physicsClientId=cid)
+        vis = pb.createVisualShapeArray([pb.GEOM_BOX] * n, halfExtents=half,
+                                        visualFramePositions=centers,
+                                        rgbaColors=[[0.75, 0.78, 0.82, 1.0]] * n,
+                                        physicsClientId=cid) if self.config.visuals else -1
+        uid = pb.createMultiBody(0.0, col, vis, basePosition=[0.0, 0.0, 0.0], physicsClientId=cid)
+        self._register(Body("wall", uid, 0.0, (0.0, 0.0, 0.0), IDENTITY_Q))
+
+    def add_robot(self, model: CobotModel, position: Any, quaternion: Any = IDENTITY_Q,
+                  linear_velocity: Any = (0.0, 0.0, 0.0),
+                  angular_velocity_body: Any = (0.0, 0.0, 0.0)) -> int:
+        """Add a CoBot with its body frame at ``position``/``quaternion``; returns its id."""
+        if not isinstance(model, CobotModel):
+            raise ValueError(f"model must be a CobotModel, got {type(model).__name__}")
+        cid = self.client
+        col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=model.radius,
+                                      height=model.body_height, physicsClientId=cid)
+        vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=model.radius, length=model.body_height,
+                                   rgbaColor=[0.1, 0.35, 0.8, 1.0],
+                                   physicsClientId=cid) if self.config.visuals else -1
+        inertia = np.asarray(model.inertia_matrix, dtype=float)
+        frame = self._robot_frames.get(inertia.tobytes())
+        if frame is None:  # the same for every robot of a model: computed once
+            moments, orn = principal_axes(inertia)
+            frame = self._robot_frames[inertia.tobytes()] = (
+                moments, orn, bool(np.allclose(orn, IDENTITY_Q)))
+        moments, orn, aligned = frame[0].copy(), frame[1], frame[2]
+        uid = pb.createMultiBody(model.mass, col, vis, basePosition=[0, 0, 0],
+                                 baseInertialFramePosition=[0, 0, 0],
+                                 baseInertialFrameOrientation=orn, physicsClientId=cid)
+        self._free_dynamics(uid, moments)
+        body = Body("robot", uid, model.mass, (0.0, 0.0, 0.0), orn, model=model,
+                     u_cmd=np.zeros(6), u_act=np.zeros(6), moments=moments)
+        if not aligned:
+            body.inertial_rot_t = quat_to_matrix(orn).T
+        wid = self._register(body)
+        self.set_body_state(wid, position, quaternion, linear_velocity, angular_velocity_body)
+        return wid
+
+    def add_load(self, spec: LoadSpec, position: Any, quaternion: Any = IDENTITY_Q,
+                 linear_velocity: Any = (0.0, 0.0, 0.0),
+                 angular_velocity_body: Any = (0.0, 0.0, 0.0)) -> int:
+        """Add a cargo box with its box frame at ``position``/``quaternion``; returns its id."""
+        if not isinstance(spec, LoadSpec):
+            raise ValueError(f"spec must be a LoadSpec, got {type(spec).__name__}")
+        cid = self.client
+        half = [s / 2 for s in spec.size]
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.93, 0.9, 0.8, 1.0],
+                                   physicsClientId=cid) if self.config.visuals else -1
+        moments, orn = principal_axes(spec.inertia_matrix)
+        uid = pb.createMultiBody(spec.mass, col, vis, basePosition=[0, 0, 0],
+                                 baseInertialFramePosition=spec.com_offset,
+                                 baseInertialFrameOrientation=orn, physicsClientId=cid)
+        self._free_dynamics(uid, moments)
+        wid = self._register(Body("load", uid, spec.mass, spec.com_offset, orn, moments=moments))
+        self.set_body_state(wid, position, quaternion, linear_velocity, angular_velocity_body)
+        return wid
+
+    def _get(self, wid: int, kind: str | None = None) -> Body:
+        body = self._bodies.get(wid)
+        if body is None or (kind is not None and body.kind != kind):
+            what = kind or "body"
+            known = sorted(k for k, b in self._bodies.items() if kind is None or b.kind == kind)
+            raise ValueError(f"unknown {what} id {wid!r}; known {what} ids: {known}")
+        return body
+
+    @property
+    def robot_ids(self) -> list[int]:
+        """Ids of all robots, in creation order."""
+        return [k for k, b in self._bodies.items() if b.kind == "robot"]
+
+    @property
+    def load_ids(self) -> list[int]:
+        """Ids of all loads, in creation order."""
+        return [k for k, b in self._bodies.items() if b.kind == "load"]
+
+    def set_body_state(self, wid: int, position: Any, quaternion: Any = IDENTITY_Q,
+                       linear_velocity: Any = (0.0, 0.0, 0.0),
+                       angular_velocity_body: Any = (0.0, 0.0, 0.0)) -> None:
+        """Teleport a robot or load: pose and twist of its body/box frame."""
+        body = self._get(wid)
+        if body.kind == "wall":
+            raise ValueError(f"body {wid} is a wall and cannot be moved")
+        pos = check_vector(f"body {wid} position", position, 3)
+        quat = check_vector(f"body {wid} quaternion", quaternion, 4)
+        norm = float(np.linalg.norm(quat))
+        if not 0.5 < norm < 1.5:
+            raise ValueError(f"body {wid} quaternion must be unit (x, y, z, w), norm is {norm}")
+        quat = quat / norm
+        vel = check_vector(f"body {wid} linear_velocity", linear_velocity, 3)
+        rate = check_vector(f"body {wid} angular_velocity_body", angular_velocity_body, 3)
+        cid = self.client
+        com_pos, com_orn = compose(pos, quat, np.asarray(body.inertial_pos),
+                                   np.asarray(body.inertial_orn))
+        omega_w = quat_to_matrix(quat) @ rate
+        v_com = vel + cross(omega_w, com_pos - pos)
+        pb.resetBasePositionAndOrientation(body.uid, com_pos.tolist(), com_orn.tolist(),
+                                          physicsClientId=cid)
+        pb.resetBaseVelocity(body.uid, v_com.tolist(), omega_w.tolist(), physicsClientId=cid)
+
+    def body_state(self, wid: int, kind: str | None = None) -> BodyState:
+        """True state of a robot's body frame or a load's box frame (of ``kind`` if given):
+        row 0 of :meth:`body_states` of ``[wid]``."""
+        pos, quat, _, vel, rate = self.body_states([wid], kind)
+        return BodyState(pos[0], quat[0], vel[0], rate[0])
+
+    def body_states(self, wids: Sequence[int], kind: str | None = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """True states of several bodies (all of ``kind`` if given), stacked in the order
+        of ``wids``: one pybullet read per body, one compiled conversion
+        (:func:`cobot_envs.geometry.body_frames`) for the whole frame.
+
+        Returns:
+            position (n, 3), quaternion (n, 4, x y z w, w >= 0), rotation matrix
+            (n, 3, 3, world <- body), linear velocity (n, 3, world) and angular
+            velocity (n, 3, body frame) of each robot's body frame / load's box frame.
+
+        Raises:
+            FloatingPointError: naming the first body whose state is not finite.
+        """
+        key = (tuple(wids), kind)
+        plan = self._read_plans.get(key)
+        if plan is None:
+            bodies = [self._get(w, kind) for w in wids]
+            plan = self._read_plans[key] = ([b.uid for b in bodies], bodies,
+                                            *self._frame_offsets(bodies))
+        uids, bodies, arm, turn, moved = plan
+        cid = self._client if self._client is not None else self.client
+        pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
+        flat: list[float] = []  # one flat list converts faster than a list of rows
+        for uid in uids:
+            (p, o), (v, w) = (pose(uid, physicsClientId=cid), twist(uid, physicsClientId=cid))
+            flat += p
+            flat += o
+            flat += v
+            flat += w
+        raw = np.array(flat, dtype=float).reshape(len(uids), 13)  # CoM pose and twist
+        pos, quat, rot, vel, rate, bad = body_frames(raw, arm, turn, moved)
+        if bad >= 0:
+            raise FloatingPointError(f"body {wids[bad]} ({bodies[bad].kind}) state is not "
+                                     "finite: the simulation blew up")
+        return pos, quat, rot, vel, rate
+
+    @staticmethod
+    def _frame_offsets(bodies: list[Body]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Body frames in the inertial frames (``frame_inverse``) stacked for the kernel."""
+        n = len(bodies)
+        arm, turn, moved = np.zeros((n, 3)), np.zeros((n, 4)), np.zeros(n, dtype=np.bool_)
+        turn[:, 3] = 1.0
+        for i, body in enumerate(bodies):
+            if body.frame_inverse is not None:
+                arm[i], turn[i] = body.frame_inverse
+                moved[i] = True
+        return arm, turn, moved
+
+    def robot_state(self, wid: int) -> BodyState:
+        """True state of robot ``wid`` (body frame at its CoM)."""
+        return self.body_state(wid, "robot")
+
+    def load_state(self, wid: int) -> BodyState:
+        """True state of load ``wid`` (box frame at its geometric centre)."""
+        return self.body_state(wid, "load")
+
+    def pybullet_uid(self, wid: int) -> int:
+        """The pybullet body id of world body ``wid`` (for code in ``cobot_envs.world``
+        that drives the same bodies directly, e.g. the bench floor)."""
+        return self._get(wid).uid
