@@ -53,71 +53,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
-
-
-# ----------------------------------------------------------------- quaternion math
-def quat_multiply(a: Sequence[float], b: Sequence[float]) -> Quat:
-    """Hamilton product ``a (x) b`` of scalar-last quaternions (rotation b first)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz)
-
-
-def error_quaternion(q: Sequence[float], q_d: Sequence[float]) -> Quat:
-    """``q_e = q_d^* (x) q``, the quaternion of ``R_e = R_d^T R``."""
-    x, y, z, w = q
-    dx, dy, dz, dw = q_d
-    # conj(q_d) = (-dx, -dy, -dz, dw)
-    return (dw * x - dx * w - dy * z + dz * y,
-            dw * y + dx * z - dy * w - dz * x,
-            dw * z - dx * y + dy * x - dz * w,
-            dw * w + dx * x + dy * y + dz * z)
-
-
-def rotate(q: Sequence[float], v: Sequence[float]) -> Vec3:
-    """``R(q) v`` for a unit quaternion (x, y, z, w)."""
-    x, y, z, w = q
-    vx, vy, vz = v
-    # t = 2 (q_v x v); v' = v + w t + q_v x t
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return (vx + w * tx + (y * tz - z * ty),
-            vy + w * ty + (z * tx - x * tz),
-            vz + w * tz + (x * ty - y * tx))
-
-
-def rotate_inverse(q: Sequence[float], v: Sequence[float]) -> Vec3:
-    """``R(q)^T v``."""
-    x, y, z, w = q
-    return rotate((-x, -y, -z, w), v)
-
-
-def matrix_to_quat(rot: np.ndarray | Sequence[Sequence[float]]) -> Quat:
-    """Unit quaternion (x, y, z, w, with w >= 0) of a rotation matrix (Shepperd's method)."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = (
-        (float(r[0]), float(r[1]), float(r[2])) for r in rot)
-    tr = m00 + m11 + m22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = ((m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s)
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(max(1e-300, 1.0 + m00 - m11 - m22))
-        q = (0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s)
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(max(1e-300, 1.0 + m11 - m00 - m22))
-        q = ((m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s)
-    else:
-        s = 2.0 * math.sqrt(max(1e-300, 1.0 + m22 - m00 - m11))
-        q = ((m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s)
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    sign = -1.0 if q[3] < 0.0 else 1.0
-    return (sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n)
+# the quaternion maths is cobot_envs.geometry's; these names stay importable from here
+from cobot_envs.geometry import Quat as Quat
+from cobot_envs.geometry import Vec3, error_quaternion, rotate
+from cobot_envs.geometry import matrix_to_quat as matrix_to_quat
+from cobot_envs.geometry import quat_product as quat_multiply  # noqa: F401
+from cobot_envs.geometry import rotate_inverse as rotate_inverse
 
 
 # ---------------------------------------------------------------------- errors

@@ -168,6 +168,32 @@ def matrix_to_quaternion(rot: np.ndarray | Sequence[Sequence[float]]) -> np.ndar
     return q
 
 
+def matrix_to_quat(rot: np.ndarray | Sequence[Sequence[float]]) -> Quat:
+    """Unit quaternion (x, y, z, w, with w >= 0) of a rotation matrix on Python floats
+    (Shepperd's method, the ``sqrt`` / divide variant the scripted policies' rollouts use;
+    :func:`matrix_quat_into`, the compiled form, normalises instead and differs in the
+    last bits, so the two are not interchangeable without new golden digests)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = (
+        (float(r[0]), float(r[1]), float(r[2])) for r in rot)
+    tr = m00 + m11 + m22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = ((m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s)
+    elif m00 >= m11 and m00 >= m22:
+        s = 2.0 * math.sqrt(max(1e-300, 1.0 + m00 - m11 - m22))
+        q = (0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s)
+    elif m11 >= m22:
+        s = 2.0 * math.sqrt(max(1e-300, 1.0 + m11 - m00 - m22))
+        q = ((m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s)
+    else:
+        s = 2.0 * math.sqrt(max(1e-300, 1.0 + m22 - m00 - m11))
+        q = ((m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s)
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = -1.0 if q[3] < 0.0 else 1.0
+    return (sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n)
+
+
+
 def rotation_from_matrix(matrix: np.ndarray) -> Rotation:
     """``Rotation.from_matrix(matrix)`` (scipy), the same result, faster for rotations.
 
