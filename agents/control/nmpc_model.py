@@ -33,29 +33,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
+from cobot_envs.geometry import cross, quat_rate, quat_to_matrices
 from cobot_envs.robots.cobot import CobotModel, check_inertia, skew
 from cobot_envs.validation import check_finite, check_positive, check_vector
 
 #: Length of :meth:`NmpcModel.parameter_vector`: [m, c (3), J_s (9), J_s^-1 (9)].
 N_MODEL_PARAMETERS = 22
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product (faster than ``np.cross`` for small arrays)."""
-    a, b = np.broadcast_arrays(a, b)
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
-def _rotation_matrices(q: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotation matrices of (n, 4) unit scalar-last quaternions."""
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=-2)
 
 
 def _parallel_axis(mass: float, offset: np.ndarray) -> np.ndarray:
@@ -189,18 +172,12 @@ class NmpcModel:
             (n, 6) wrenches.
         """
         c, j_s = self.offset, self.inertia_matrix
-        rot = _rotation_matrices(np.asarray(quaternions, dtype=float))
+        rot = quat_to_matrices(np.asarray(quaternions, dtype=float))
         a_body = np.einsum("nji,nj->ni", rot, accelerations)
         w, wd = np.asarray(rates, dtype=float), np.asarray(angular_accelerations, dtype=float)
-        force = self.mass * (a_body + _cross(wd, c) + _cross(w, _cross(w, c)))
-        torque = wd @ j_s.T + _cross(w, w @ j_s.T) + _cross(c, force)
+        force = self.mass * (a_body + cross(wd, c) + cross(w, cross(w, c)))
+        torque = wd @ j_s.T + cross(w, w @ j_s.T) + cross(c, force)
         return np.concatenate([force, torque], axis=1)
-
-
-def _quat_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """dq/dt = 0.5 q (x) [w, 0] for scalar-last q and body rate w."""
-    vec, s = q[:3], q[3]
-    return 0.5 * np.concatenate([s * w + np.cross(vec, w), [-float(vec @ w)]])
 
 
 def loaded_rigid_body_rhs(
@@ -230,7 +207,7 @@ def loaded_rigid_body_rhs(
                           torque_body - np.cross(w, j_c @ w)])
     sol = np.linalg.solve(lhs, rhs)
     rot = Rotation.from_quat(q).as_matrix()
-    return np.concatenate([state[7:10], _quat_rate(q, w), rot @ sol[:3], sol[3:]])
+    return np.concatenate([state[7:10], quat_rate(q, w), rot @ sol[:3], sol[3:]])
 
 
 def integrate_loaded(

@@ -19,15 +19,10 @@ import casadi as ca
 import numpy as np
 
 from agents.control.nmpc_model import N_MODEL_PARAMETERS
+from cobot_envs.geometry import quat_rate_terms
 
 NX = 13
 NU = 6
-
-
-def quat_mul(a: ca.SX, b: ca.SX) -> ca.SX:
-    """Hamilton product of scalar-last quaternions."""
-    av, aw, bv, bw = a[0:3], a[3], b[0:3], b[3]
-    return ca.vertcat(aw * bv + bw * av + ca.cross(av, bv), aw * bw - ca.dot(av, bv))
 
 
 def rotation_matrix(q: ca.SX) -> ca.SX:
@@ -47,7 +42,7 @@ def loaded_rhs(x: ca.SX, u: ca.SX, params: ca.SX, actuation: np.ndarray) -> ca.S
     force, torque = wrench[0:3], wrench[3:6]
     w_dot = ca.mtimes(j_s_inv, torque - ca.cross(c, force) - ca.cross(w, ca.mtimes(j_s, w)))
     acc_body = force / m - ca.cross(w_dot, c) - ca.cross(w, ca.cross(w, c))
-    q_dot = 0.5 * quat_mul(q, ca.vertcat(w, 0.0))
+    q_dot = 0.5 * ca.vertcat(*quat_rate_terms(q[0], q[1], q[2], q[3], w[0], w[1], w[2]))
     return ca.vertcat(v, q_dot, ca.mtimes(rotation_matrix(q), acc_body), w_dot)
 
 

@@ -4,13 +4,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from cobot_envs.geometry import quat_to_matrices, quat_to_matrix, rotation_from_matrix
 from cobot_envs.robots.allocation import allocate, allocate_many
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotations import (
-    quat_to_matrices,
-    quat_to_matrix,
-    rotation_from_matrix,
-)
 
 MODEL = CobotModel()
 RNG_SEEDS = range(5)
