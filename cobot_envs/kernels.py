@@ -28,20 +28,28 @@ from cobot_envs.geometry import attitude_error as attitude_error
 from cobot_envs.geometry import body_frames as body_frames
 from cobot_envs.geometry import body_frames_into as body_frames_into
 from cobot_envs.geometry import cross_into as _cross_into  # noqa: F401
+from cobot_envs.geometry import cross_into as cross_into
 from cobot_envs.geometry import dist3 as dist3
 from cobot_envs.geometry import frame_from_columns_into as _frame_from_columns_into  # noqa: F401
+from cobot_envs.geometry import frame_from_columns_into as frame_from_columns_into
 from cobot_envs.geometry import frames_from_columns as frames_from_columns
 from cobot_envs.geometry import hamilton_into as _hamilton  # noqa: F401
+from cobot_envs.geometry import hamilton_into as hamilton_into
 from cobot_envs.geometry import log_into as _log_into  # noqa: F401
+from cobot_envs.geometry import log_into as log_into
 from cobot_envs.geometry import mat_vec as _mat_vec  # noqa: F401
+from cobot_envs.geometry import mat_vec as mat_vec
 from cobot_envs.geometry import matrix_quat_into as _matrix_quat_into  # noqa: F401
+from cobot_envs.geometry import matrix_quat_into as matrix_quat_into
 from cobot_envs.geometry import matrix_quaternions as matrix_quaternions
 from cobot_envs.geometry import matrix_rotvecs as matrix_rotvecs
 from cobot_envs.geometry import norm3 as norm3
 from cobot_envs.geometry import pair_geometry as pair_geometry
 from cobot_envs.geometry import pair_geometry_into as pair_geometry_into
 from cobot_envs.geometry import quat_matrix_into as _quat_matrix_into  # noqa: F401
+from cobot_envs.geometry import quat_matrix_into as quat_matrix_into
 from cobot_envs.geometry import rotvec_into as _rotvec_into  # noqa: F401
+from cobot_envs.geometry import rotvec_into as rotvec_into
 from cobot_envs.geometry import rotvecs_between as rotvecs_between
 from cobot_envs.geometry import wall_nearest as wall_nearest
 from cobot_envs.geometry import wall_nearest_into as wall_nearest_into

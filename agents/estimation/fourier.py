@@ -17,6 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+from agents.estimation.euler import body_rates_zyx
 
 
 def harmonic_basis(
@@ -175,3 +178,40 @@ def rest_to_rest_coefficients(
     wk = 2.0 * np.pi / period * np.arange(1, n + 1)
     offset = (b / wk).sum(axis=1)
     return offset, a, b
+
+
+@dataclass(frozen=True)
+class ReferenceArrays:
+    """A Fourier trajectory sampled on a uniform grid as controller references.
+
+    Attributes:
+        dt: Grid step (s); row ``j`` is at ``j dt``.
+        position, velocity, acceleration: World frame (n, 3).
+        quaternion: Body-to-world attitude, scalar last (n, 4).
+        rate, rate_dot: Body angular velocity and acceleration (n, 3).
+    """
+
+    dt: float
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    quaternion: np.ndarray
+    rate: np.ndarray
+    rate_dot: np.ndarray
+
+    @classmethod
+    def sample(cls, trajectory: FourierTrajectory, dt: float, n: int) -> ReferenceArrays:
+        """Rows ``0..n-1`` of ``trajectory`` (periodic beyond its period)."""
+        t = np.arange(n) * dt
+        x, xd, xdd = trajectory.evaluate(t)
+        quat = Rotation.from_euler("ZYX", x[:, [5, 4, 3]]).as_quat()
+        quat[quat[:, 3] < 0] *= -1.0
+        w, wd = body_rates_zyx(x[:, 3:6], xd[:, 3:6], xdd[:, 3:6])
+        return cls(dt, x[:, :3], xd[:, :3], xdd[:, :3], quat, w, wd)
+
+    def index(self, t: float) -> int:
+        """Row of time ``t`` (must lie on the grid)."""
+        j = round(t / self.dt)
+        if abs(j * self.dt - t) > 1e-6 * self.dt + 1e-9:
+            raise ValueError(f"time {t} is not on the reference grid of step {self.dt}")
+        return int(j)

@@ -28,6 +28,7 @@ from agents.estimation.params import (
     parallel_axis,
     vector_to_inertia,
 )
+from cobot_envs.geometry import skew as skew_batch
 
 __all__ = [
     "PI_NAMES",
@@ -43,16 +44,6 @@ __all__ = [
     "thin_svd",
     "vector_to_inertia",
 ]
-
-
-def skew_batch(v: np.ndarray) -> np.ndarray:
-    """Skew-symmetric matrices S(v) (``S(a) b = a x b``) for ``v`` of shape ``(..., 3)``."""
-    v = np.asarray(v, dtype=float)
-    s = np.zeros(v.shape[:-1] + (3, 3))
-    s[..., 0, 1], s[..., 0, 2] = -v[..., 2], v[..., 1]
-    s[..., 1, 0], s[..., 1, 2] = v[..., 2], -v[..., 0]
-    s[..., 2, 0], s[..., 2, 1] = -v[..., 1], v[..., 0]
-    return s
 
 
 def _inertia_map(w: np.ndarray) -> np.ndarray:

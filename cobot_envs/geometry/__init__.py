@@ -54,6 +54,7 @@ from cobot_envs.geometry.vectors import (
     norm3,
     pair_geometry,
     pair_geometry_into,
+    skew,
     wall_nearest,
     wall_nearest_into,
 )
@@ -66,5 +67,5 @@ __all__ = [
     "pair_geometry", "pair_geometry_into", "quat_conjugate", "quat_from_rotvec", "quat_matrix_into",
     "quat_matrix_terms", "quat_multiply", "quat_multiply_rows", "quat_product", "quat_rate",
     "quat_rate_terms", "quat_to_matrices", "quat_to_matrix", "rotate", "rotate_inverse",
-    "rotation_from_matrix", "rotvec_into", "rotvecs_between", "wall_nearest", "wall_nearest_into",
+    "rotation_from_matrix", "rotvec_into", "rotvecs_between", "skew", "wall_nearest", "wall_nearest_into",
 ]

@@ -5,16 +5,16 @@ Every formula is written once, as an element-wise function of scalars
 symbols (``agents.control.nmpc_ocp``) and, compiled, inside numba kernels. The
 numpy and compiled forms below call it, so they agree bitwise:
 
-==================  =========================  ==============================
-formula             element-wise               numpy / float     compiled
-==================  =========================  ==============================
-Hamilton product    :func:`hamilton_terms`     :func:`quat_multiply`  :func:`hamilton_into`
-quaternion rate     :func:`quat_rate_terms`    :func:`quat_rate`
-rotation matrix     :func:`quat_matrix_terms`  :func:`quat_to_matrix`, :func:`quat_to_matrices`
-                                                                  :func:`quat_matrix_into`
-matrix -> quat      (branching: compiled only)  :func:`matrix_to_quaternion`  :func:`matrix_quat_into`
-rotation vector     (log / exp)                :func:`quat_from_rotvec`  :func:`log_into`
-==================  =========================  ==============================
+- Hamilton product: :func:`hamilton_terms`; :func:`quat_multiply`, :func:`quat_multiply_rows`,
+  :func:`quat_product` (floats), :func:`error_quaternion`; compiled :func:`hamilton_into`.
+- quaternion rate: :func:`quat_rate_terms`; :func:`quat_rate`.
+- rotation matrix: :func:`quat_matrix_terms`; :func:`quat_to_matrix`, :func:`quat_to_matrices`;
+  compiled :func:`quat_matrix_into`.
+- matrix -> quaternion (Shepperd, branching): compiled :func:`matrix_quat_into` (and
+  :func:`matrix_to_quaternion`, :func:`matrix_quaternions`); the float variant
+  :func:`matrix_to_quat` of the scripted policies (see its note).
+- rotation vectors: :func:`quat_from_rotvec` (exp); compiled :func:`log_into`,
+  :func:`rotvec_into`, :func:`rotvecs_between`, :func:`attitude_error`, :func:`matrix_rotvecs`.
 
 Plain IEEE arithmetic (no ``fastmath``): deterministic in every process.
 ``tests/test_geometry.py`` checks each form against scipy's ``Rotation``.

@@ -23,6 +23,17 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             - np.take(a, _ROLL2, axis=-1) * np.take(b, _ROLL1, axis=-1))
 
 
+def skew(v: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrices S(v) of eq. 7 (``S(a) b = a x b``) of 3-vectors ``v``
+    (shape ``(..., 3)`` -> ``(..., 3, 3)``)."""
+    v = np.asarray(v, dtype=float)
+    s = np.zeros(v.shape[:-1] + (3, 3))
+    s[..., 0, 1], s[..., 0, 2] = -v[..., 2], v[..., 1]
+    s[..., 1, 0], s[..., 1, 2] = v[..., 2], -v[..., 0]
+    s[..., 2, 0], s[..., 2, 1] = -v[..., 1], v[..., 0]
+    return s
+
+
 @njit(cache=True)
 def norm3(a: np.ndarray) -> float:
     """Norm of a 3-vector (a compiled call: cheaper than numpy's or ``math.hypot`` on an

@@ -44,6 +44,7 @@ from functools import cached_property
 
 import numpy as np
 
+from cobot_envs.geometry import skew as skew  # S(v) of eq. 7, importable from here
 from cobot_envs.validation import check_finite, check_positive, check_range
 
 #: Table 2 of the paper (degrees and spin flags).
@@ -81,12 +82,6 @@ class PropellerParams:
     def k2(self) -> float:
         """K2 = rho D^5 C_P / (2 pi), drag torque per (rev/s)^2 in N m s^2 (eq. 2)."""
         return self.air_density * self.diameter**5 * self.power_coefficient / (2.0 * math.pi)
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """Skew-symmetric matrix S(v) of eq. 7, so that ``skew(a) @ b == cross(a, b)``."""
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def _default_inertia(

@@ -285,7 +285,7 @@ class WorldBodies:
         """True state of load ``wid`` (box frame at its geometric centre)."""
         return self.body_state(wid, "load")
 
-    def pybullet_uid(self, wid: int) -> int:
-        """The pybullet body id of world body ``wid`` (for code in ``cobot_envs.world``
-        that drives the same bodies directly, e.g. the bench floor)."""
+    def body_uid(self, wid: int) -> int:
+        """pybullet unique id of body ``wid`` (what camera segmentation masks hold, and
+        what the bench floor drives directly)."""
         return self._get(wid).uid
