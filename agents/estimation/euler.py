@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cobot_envs.geometry import quat_to_matrices
+
 
 def rotation_zyx(angles: np.ndarray) -> np.ndarray:
     """Rotation matrices R = Rz(psi) Ry(theta) Rx(phi).
@@ -111,17 +113,7 @@ def quaternion_to_euler_zyx(quaternion_xyzw: np.ndarray) -> np.ndarray:
     """
     q = np.asarray(quaternion_xyzw, dtype=float)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 1, 0] = 2 * (x * y + w * z)
-    r[..., 2, 0] = 2 * (x * z - w * y)
-    r[..., 2, 1] = 2 * (y * z + w * x)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    r[..., 0, 1] = 2 * (x * y - w * z)
-    r[..., 0, 2] = 2 * (x * z + w * y)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - w * x)
+    r = quat_to_matrices(q.reshape(-1, 4)).reshape(q.shape[:-1] + (3, 3))
     return rotation_to_euler_zyx(r)
 
 
