@@ -5,7 +5,7 @@ zero-order-hold rotor command: the robot alone with
 :func:`cobot_envs.robots.dynamics.integrate_rigid_body` (eq. 6), or the robot
 holding a load with :func:`agents.control.nmpc_model.integrate_loaded`
 (eq. 14-15, an independent numpy derivation). Used by the NMPC tests and by
-:mod:`agents.control.nmpc_bench`; a controller is any
+:mod:`baselines.bench.nmpc`; a controller is any
 ``policy(state13, t) -> u`` callable, so the PD + SO(3) tracker can be scored on
 the very same references.
 """

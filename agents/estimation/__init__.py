@@ -15,7 +15,6 @@ Modules:
     pybullet_tracking: Tracking callback flying the loaded robot in the pybullet world
         (NMPC or PD + SO(3)), load bodies realising combined parameters.
     pybullet_study: Model-based control with the estimate; weak-points table.
-    bench: Wall times for ``cobot bench estimate``.
 """
 
 from agents.estimation.estimator import (

@@ -20,7 +20,7 @@ of ``trajectory.shifted(origin)`` with
 
 ``controller_params`` replaces the robot-only model by a model of robot +
 load (an estimate, or the truth), for the model-based control comparison
-(:func:`agents.estimation.bench.tracking_with_estimate`).
+(:func:`agents.estimation.pybullet_study.model_based_control`).
 
 Measurements
 ------------

@@ -18,7 +18,7 @@ import numpy as np
 
 def bench_control(nmpc_steps: int = 200) -> list[dict[str, Any]]:
     """Rows ``{component, median_us, p95_us}`` for ``cobot bench control``."""
-    from agents.control.tracker_bench import bench_tracker
+    from baselines.bench.tracker import bench_tracker
 
     t = bench_tracker()
     rows = [
@@ -29,7 +29,7 @@ def bench_control(nmpc_steps: int = 200) -> list[dict[str, Any]]:
          "p95_us": t["step_us"]["p95"]},
     ]
     try:
-        from agents.control.nmpc_bench import bench_nmpc
+        from baselines.bench.nmpc import bench_nmpc
     except ImportError as exc:  # the mpc extra is optional
         rows.append({"component": f"nmpc (unavailable: {exc})", "median_us": float("nan"),
                      "p95_us": float("nan")})
@@ -60,16 +60,16 @@ def _tracker_policy(tracker: Any, traj: Any) -> Any:
 def compare_nmpc_pd(duration: float = 12.0, settle: float = 2.0) -> dict[str, dict[str, float]]:
     """RMS tracking errors of PD + SO(3) and NMPC on the same loaded plant and reference."""
     from agents.control.nmpc import NmpcConfig, NmpcController
-    from agents.control.nmpc_bench import _start_state, bench_model, nmpc_policy
     from agents.control.nmpc_model import NmpcModel
-    from agents.control.nmpc_sim import lissajous_trajectory, loaded_plant, simulate_closed_loop
+    from agents.control.nmpc_sim import lissajous_trajectory, loaded_plant, nmpc_policy, simulate_closed_loop
     from agents.control.tracker import PoseTracker
+    from baselines.bench.nmpc import bench_model, start_state
     from cobot_envs.robots.cobot import CobotModel
 
     robot = CobotModel()
     truth = bench_model(robot)
     traj = lissajous_trajectory()
-    x0 = _start_state(traj, 0.3, 30.0)
+    x0 = start_state(traj, 0.3, 30.0)
     plant = loaded_plant(robot, truth)
     out: dict[str, dict[str, float]] = {}
 

@@ -1,44 +1,48 @@
 """``cobot bench envs``: environment throughput next to a bare-engine floor, same run.
 
 For every task and N in (1, 4, 16) robots (where the task allows N), the
-environment is stepped with uniform random actions (resetting when an
-episode ends) and timed; then the *floor* is timed on the very same
-pybullet bodies: per env step, ``physics_hz / control_hz`` substeps of bare
-``applyExternalForce`` / ``applyExternalTorque`` in ``LINK_FRAME`` on every
-robot (a random body wrench ``A u``, u uniform in [-1, 1] like the env's
-actions; pybullet rotates it, as the world lets it do) plus
-``stepSimulation`` and ``getContactPoints``, then one bare state read per
-body. Timings interleave env and floor and keep the best of ``repeats``
-(robust on a shared machine). The floor (:func:`floor_substep`, also used by
-``cobot bench world``) is the one place outside :mod:`cobot_envs.world` that
-calls pybullet: it measures the engine
-without the world, by definition.
+environment is stepped with uniform random actions and timed two ways:
 
-Per row: ``ratio`` (env-steps/s over floor steps/s, resets included, the
-issue's figure), ``step_ratio`` (the same with the time spent in ``reset()``
-taken out, measured in the same timing: the step path alone against the
-floor), ``interface_ratio`` (the *interface floor*, :func:`_interface`: the floor
-inside the least a ParallelEnv step must do around it, with no task, over the floor;
-no env with this interface gets above it, and the gap between it and ``step_ratio``
-is the task's own work), ``resets_per_1k_steps`` and ``reset_ms`` (mean wall time of
-one reset).
+* **sustained** (the headline): ``runs`` runs, each playing whole episodes from a
+  ``reset()`` until at least ``sustained_steps`` env steps are done (the episode
+  in progress is finished), resets included in the clock; the median over the
+  runs. This is what a training or evaluation loop gets.
+* **best of bursts**: the best of ``repeats`` bursts of ``steps`` env steps
+  (resetting when an episode ends), interleaved with the floors below (robust on
+  a shared machine); beside the headline, never instead of it.
+
+Each burst is timed next to the *floor* on the very same pybullet bodies
+(:mod:`cobot_envs.world.bench_floor`, the bare-engine loop: per env step,
+``physics_hz / control_hz`` substeps of bare ``applyExternalForce`` /
+``applyExternalTorque`` in ``LINK_FRAME`` on every robot, a random body wrench
+``A u`` with u uniform in [-1, 1] like the env's actions, plus ``stepSimulation``
+and ``getContactPoints``, then one bare state read per body) and the *interface
+floor* (:func:`_interface`: the floor inside the least a ParallelEnv step must do
+around it, with no task).
+
+Per row: ``sustained_steps_per_s`` (headline; ``sustained_runs`` holds every run),
+``env_steps_per_s`` (best burst), ``ratio`` (best burst over the floor, resets
+included), ``sustained_ratio`` (sustained over the floor), ``step_ratio`` (the best
+burst with the time spent in ``reset()`` taken out), ``interface_ratio`` (no env with
+this interface gets above it; the gap between it and ``step_ratio`` is the task's
+own work), ``resets_per_1k_steps`` and ``reset_ms`` (mean wall time of one reset).
 The floor has no resets: a task whose random-action episodes are short (grasp
 ends every ~70 steps) pays pybullet's ``resetSimulation`` and body creation
-(about 2 ms a reset on this machine) out of its ratio whatever the Python side
-costs.
+out of its ratio whatever the Python side costs.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import statistics
 import time
 from typing import Any
 
 import numpy as np
-import pybullet as pb  # the floor measures the bare engine (module doc)
 
 from cobot_envs.kernels import clip_rows
+from cobot_envs.world.bench_floor import body_uids, floor_rate, floor_substep, read_states
 
 #: Robot counts of the benchmark.
 COUNTS = (1, 4, 16)
@@ -55,43 +59,12 @@ def _rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def floor_substep(client: int, uids: list[int], wrenches: list[tuple[list[float], list[float]]],
-                  substeps: int = 1) -> None:
-    """Bare-engine physics substeps: body-frame force and torque on each body, step,
-    contacts, ``substeps`` times.
-
-    The fastest bare way to do what the world does per substep: pybullet rotates
-    the ``LINK_FRAME`` wrench itself (the force acts at the base origin, which the
-    world puts at the centre of mass), the engine's functions bound once, no Python
-    beyond the loop. Shared by ``cobot bench envs`` and ``cobot bench world``.
-
-    Args:
-        client: pybullet client id.
-        uids: pybullet body ids.
-        wrenches: ``(force, torque)`` per body, body frame, as lists.
-        substeps: Physics substeps with these wrenches.
-    """
-    force, torque, link = pb.applyExternalForce, pb.applyExternalTorque, pb.LINK_FRAME
-    simulate, contact_points = pb.stepSimulation, pb.getContactPoints
-    plan = [(uid, f, t) for uid, (f, t) in zip(uids, wrenches, strict=True)]
-    for _ in range(substeps):
-        for uid, f, t in plan:
-            force(uid, -1, f, _ORIGIN, link, physicsClientId=client)
-            torque(uid, -1, t, link, physicsClientId=client)
-        simulate(physicsClientId=client)
-        contact_points(physicsClientId=client)
-
-
-_ORIGIN = (0.0, 0.0, 0.0)
-
-
 def _bodies(env: Any) -> tuple[int, list[int], list[int]]:
     """``env``'s pybullet client, its robots' body ids, and those of its robots then
     its loads (the bodies the env reads each step)."""
     world = env.world
-    robots = [world._bodies[i].uid for i in env.task.robot_ids]  # noqa: SLF001 - same bodies
-    return world.client, robots, robots + [world._bodies[i].uid  # noqa: SLF001
-                                           for i in env.task.load_ids]
+    robots = body_uids(world, env.task.robot_ids)
+    return world.client, robots, robots + body_uids(world, env.task.load_ids)
 
 
 def _floor(env: Any, steps: int) -> float:
@@ -104,15 +77,7 @@ def _floor(env: Any, steps: int) -> float:
     for _ in range(steps):
         w = [model.actuation_matrix @ rng.uniform(-1.0, 1.0, 6) for _ in robots]
         wrenches.append([(wr[:3].tolist(), wr[3:].tolist()) for wr in w])
-    sub = env.substeps
-    pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
-    t0 = time.perf_counter()
-    for wrench in wrenches:
-        floor_substep(cid, robots, wrench, sub)
-        for uid in bodies:
-            pose(uid, physicsClientId=cid)
-            twist(uid, physicsClientId=cid)
-    return steps / (time.perf_counter() - t0)
+    return floor_rate(cid, robots, bodies, wrenches, env.substeps)
 
 
 def _interface(env: Any, steps: int) -> float:
@@ -131,7 +96,6 @@ def _interface(env: Any, steps: int) -> float:
     rng = np.random.default_rng(0)
     actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in agents} for _ in range(steps)]
     sub, dt = env.substeps, env.control_dt
-    pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
     t0 = time.perf_counter()
     for k, act in enumerate(actions):
         arr = np.array([act[a] for a in agents], dtype=float)
@@ -140,13 +104,7 @@ def _interface(env: Any, steps: int) -> float:
             raise ValueError(f"interface floor: actions must be finite, shape ({n}, 6)")
         w = (clipped * scale).tolist()
         floor_substep(cid, robots, [(r[:3], r[3:]) for r in w], sub)
-        flat: list[float] = []
-        for uid in bodies:
-            (p, o), (v, om) = pose(uid, physicsClientId=cid), twist(uid, physicsClientId=cid)
-            flat += p
-            flat += o
-            flat += v
-            flat += om
+        flat = read_states(cid, bodies)
         raw = np.array(flat, dtype=float).reshape(len(bodies), 13)
         obs = np.empty((n, size), np.float32)
         obs[:, :13] = raw[:n]
@@ -177,11 +135,48 @@ def _env_rate(env: Any, steps: int, rng: np.random.Generator) -> tuple[float, fl
     return steps / (clock() - t0), in_reset, resets
 
 
-def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
-               **config: Any) -> dict[str, Any]:
-    """Env-steps/s, agent-steps/s and the floor for one task and robot count."""
+def sustained_run(env: Any, min_steps: int, rng: np.random.Generator, seed: int) -> tuple[float, int, int]:
+    """One sustained run: whole episodes with uniform random actions from
+    ``reset(seed=seed)`` until at least ``min_steps`` env steps are done (the episode in
+    progress is finished), every ``reset()`` inside the clock; actions drawn before it.
+
+    Returns:
+        Env-steps per second over the run, the env steps and the episodes it played.
+    """
+    if min_steps < 1:
+        raise ValueError(f"min_steps must be >= 1, got {min_steps}")
+    actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in env.possible_agents}
+               for _ in range(min_steps + env.max_steps)]  # enough for the last episode
+    clock = time.perf_counter
+    done, episodes = 0, 0
+    t0 = clock()
+    while done < min_steps:
+        env.reset(seed=seed + episodes)
+        episodes += 1
+        while env.agents:
+            env.step(actions[done])
+            done += 1
+    return done / (clock() - t0), done, episodes
+
+
+def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5, runs: int = 5,
+               sustained_steps: int | None = None, **config: Any) -> dict[str, Any]:
+    """One row: sustained and best-burst env-steps/s, agent-steps/s and the floors.
+
+    Args:
+        task: Registered task name.
+        n_robots: Robots.
+        steps: Env steps per burst.
+        repeats: Bursts (interleaved with the floors; best kept).
+        runs: Sustained runs (median reported).
+        sustained_steps: Least env steps of a sustained run (default: one whole
+            time-limited episode, ``env.max_steps``).
+        **config: Task config overrides.
+    """
     from cobot_envs import registry
 
+    if runs < 1 or repeats < 1:
+        raise ValueError(f"runs and repeats must be >= 1, got runs={runs}, repeats={repeats}")
     env = registry.parallel_env(task, n_robots=n_robots, **config)
     env.reset(seed=0)
     rss0 = _rss_mb()  # memory per env: the average of a few more live, reset envs
@@ -204,8 +199,17 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
         env.reset(seed=2)
         best_interface = max(best_interface, _interface(env, steps))
         env.reset(seed=3)
+    min_steps = env.max_steps if sustained_steps is None else sustained_steps
+    sustained = [sustained_run(env, min_steps, rng, seed=1000 * (k + 1)) for k in range(runs)]
     env.close()
+    rates = [r for r, _, _ in sustained]
+    headline = statistics.median(rates)
     return {"task": task, "robots": n_robots, "substeps": env.substeps,
+            "sustained_steps_per_s": headline, "sustained_runs": rates,
+            "sustained_env_steps": [s for _, s, _ in sustained],
+            "sustained_episodes": [e for _, _, e in sustained],
+            "sustained_agent_steps_per_s": headline * n_robots,
+            "sustained_ratio": headline / best_floor,
             "env_steps_per_s": best_env, "agent_steps_per_s": best_env * n_robots,
             "floor_steps_per_s": best_floor, "ratio": best_env / best_floor,
             "step_ratio": best_step / best_floor,
@@ -217,18 +221,21 @@ def bench_task(task: str, n_robots: int, steps: int = 500, repeats: int = 5,
 
 
 def bench_envs(tasks: list[str] | None = None, counts: tuple[int, ...] = COUNTS,
-               steps: int = 500, repeats: int = 5, action_mode: str | None = None
-               ) -> list[dict[str, Any]]:
+               steps: int = 500, repeats: int = 5, action_mode: str | None = None,
+               runs: int = 5, sustained_steps: int | None = None) -> list[dict[str, Any]]:
     """Rows of :func:`bench_task` for every task (default: all) and robot count it allows.
 
     Args:
         tasks: Task names (default: every registered task).
         counts: Robot counts (a task's larger ones are skipped).
-        steps: Env steps per timing.
-        repeats: Interleaved timings, best kept.
+        steps: Env steps per burst.
+        repeats: Interleaved bursts, best kept.
         action_mode: Override the tasks' default action mode (``wrench``). Random
             wrench actions mostly leave the force/torque polytope, so the saturating
             allocation runs for most robots; ``rotor`` measures the env without it.
+        runs: Sustained runs per row (median is the headline).
+        sustained_steps: Least env steps of a sustained run (default: one whole
+            time-limited episode of the row's env).
     """
     from cobot_envs import registry
 
@@ -240,21 +247,25 @@ def bench_envs(tasks: list[str] | None = None, counts: tuple[int, ...] = COUNTS,
             extra["action_mode"] = action_mode
         for n in counts:
             if n <= limit:
-                row = bench_task(task, n, steps, repeats, **extra)
+                row = bench_task(task, n, steps, repeats, runs, sustained_steps, **extra)
                 row["action_mode"] = action_mode or registry.task_class(
                     task).config_class().action_mode
                 rows.append(row)
     return rows
 
 
+#: Columns of :func:`format_rows`: the sustained headline first, the best burst beside it.
+COLUMNS = ("task", "robots", "action_mode", "substeps", "sustained_steps_per_s",
+           "env_steps_per_s", "sustained_agent_steps_per_s", "floor_steps_per_s",
+           "sustained_ratio", "ratio", "step_ratio", "interface_ratio", "resets_per_1k_steps",
+           "reset_ms", "env_memory_mb")
+
+
 def format_rows(rows: list[dict[str, Any]]) -> str:
-    """A plain-text table of :func:`bench_envs` rows."""
-    head = ("task", "robots", "action_mode", "substeps", "env_steps_per_s",
-            "agent_steps_per_s", "floor_steps_per_s", "ratio", "step_ratio",
-            "interface_ratio", "resets_per_1k_steps", "reset_ms", "env_memory_mb")
-    width = max(len(h) for h in head)
-    lines = [" | ".join(f"{h:>{width}}" for h in head)]
+    """A plain-text table of :func:`bench_envs` rows (``env_steps_per_s``: best burst)."""
+    width = max(len(h) for h in COLUMNS)
+    lines = [" | ".join(f"{h:>{width}}" for h in COLUMNS)]
     for r in rows:
         lines.append(" | ".join(f"{r[h]:>{width}.4g}" if isinstance(r[h], float)
-                                else f"{r[h]!s:>{width}}" for h in head))
+                                else f"{r[h]!s:>{width}}" for h in COLUMNS))
     return "\n".join(lines)

@@ -15,7 +15,7 @@
   **extrapolated** from the rows above, for 1 process and for 2 workers
   (``--workers 2``; assumes two free cores, so a loaded machine is slower).
 
-``python -m agents.estimation.bench [--json]`` prints them.
+``python -m baselines.bench.estimate [--json]`` prints them.
 """
 
 from __future__ import annotations

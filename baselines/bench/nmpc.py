@@ -1,6 +1,6 @@
 """NMPC cost per control step and tracking quality, for ``cobot bench control``.
 
-``python -m agents.control.nmpc_bench [--steps N] [--jit]`` prints the JSON of
+``python -m baselines.bench.nmpc [--steps N] [--jit]`` prints the JSON of
 :func:`bench_nmpc` and :func:`nmpc_tracking_comparison`.
 
 Benchmark scenario: the robot holding a known 5 kg load off-centre tracks a 3-D
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -41,7 +42,8 @@ def bench_model(robot: CobotModel) -> NmpcModel:
     return NmpcModel.from_load(robot, BENCH_LOAD_MASS, BENCH_LOAD_COM, BENCH_LOAD_INERTIA)
 
 
-def _start_state(traj, position_offset: float, angle_deg: float) -> np.ndarray:
+def start_state(traj: Any, position_offset: float, angle_deg: float) -> np.ndarray:
+    """The benchmark's start: ``position_offset`` m and ``angle_deg`` off the reference at t = 0."""
     p, q, v, w = traj(np.array([0.0]))
     offset = position_offset * np.array([1.0, -1.0, 1.0]) / np.sqrt(3.0)
     rot = Rotation.from_rotvec(np.radians(angle_deg) * np.array([0.0, 0.6, 0.8]))
@@ -76,7 +78,7 @@ def bench_nmpc(n_steps: int = 200, horizon: int = 20, jit: bool = False,
     traj = lissajous_trajectory()
     policy = nmpc_policy(controller, traj)
     rollout = simulate_closed_loop(policy, loaded_plant(robot, bench_model(robot)),
-                                   _start_state(traj, 0.3, 30.0), traj, n_steps * cfg.dt, cfg.dt)
+                                   start_state(traj, 0.3, 30.0), traj, n_steps * cfg.dt, cfg.dt)
     infos = policy.infos
     times_us = np.array([i["solve_time"] for i in infos[1:]]) * 1e6
     return {
@@ -107,7 +109,7 @@ def nmpc_tracking_comparison(duration: float = 12.0, settle: float = 2.0) -> dic
     robot = CobotModel()
     truth = bench_model(robot)
     traj = lissajous_trajectory()
-    x0 = _start_state(traj, 0.3, 30.0)
+    x0 = start_state(traj, 0.3, 30.0)
     out = {}
     for name, model in (("known_load", truth), ("robot_only", NmpcModel.from_robot(robot))):
         controller = NmpcController(robot, NmpcConfig(), model)

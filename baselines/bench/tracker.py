@@ -1,4 +1,4 @@
-"""Per-step cost of the pose tracker, for ``cobot bench control``.
+"""Per-step cost of the pose tracker, for ``cobot bench control`` (:mod:`baselines.bench.control`).
 
 Times, per robot and control step, (a) the PD + feedback linearisation +
 SO(3) law (:meth:`PoseTracker.wrench`, pure Python floats), (b) the

@@ -18,7 +18,6 @@ from agents.control.nmpc import (
     NmpcReference,
     NmpcSolverError,
 )
-from agents.control.nmpc_bench import bench_model, bench_nmpc
 from agents.control.nmpc_model import (
     NmpcModel,
     integrate_loaded,
@@ -33,6 +32,7 @@ from agents.control.nmpc_sim import (
     setpoint_trajectory,
     simulate_closed_loop,
 )
+from baselines.bench.nmpc import bench_model, bench_nmpc
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.dynamics import rigid_body_rhs
 from cobot_envs.robots.state import BodyState

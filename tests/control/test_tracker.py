@@ -19,7 +19,7 @@ from agents.control.studies import (
     noise_study,
 )
 from agents.control.tracker import PoseTracker, TrackerGains
-from agents.control.tracker_bench import bench_tracker
+from baselines.bench.tracker import bench_tracker
 from cobot_envs.robots.allocation import allocate
 from cobot_envs.robots.state import BodyState
 

@@ -186,7 +186,7 @@ def test_refine_pass_flies_with_the_estimate(excitation, ctb_load) -> None:  # n
 
 
 def test_bench_estimate_rows() -> None:
-    from agents.estimation.bench import bench_estimate
+    from baselines.bench.estimate import bench_estimate
 
     rows = bench_estimate(repeats=1, controllers=("pd",))
     names = [r["component"] for r in rows]

@@ -4,7 +4,7 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from agents.control.bench import compare_nmpc_pd  # noqa: E402
+from baselines.bench.control import compare_nmpc_pd  # noqa: E402
 
 
 def test_nmpc_with_known_load_beats_pd_so3() -> None:

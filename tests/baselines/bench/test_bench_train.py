@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.bench_train import bench_training  # noqa: E402
+from baselines.bench.train import bench_training  # noqa: E402
 
 
 def test_bench_training_reports_every_backend() -> None:
