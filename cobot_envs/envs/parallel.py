@@ -38,6 +38,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from cobot_envs.envs.render_view import render_frame
 from cobot_envs.kernels import (
     add_rotor_energy,
     allocate_scaled,
@@ -478,7 +479,8 @@ class CobotParallelEnv(ParallelEnv):
         return np.clip(self.task.global_state(self._frame), -OBS_BOUND, OBS_BOUND).astype(np.float32)
 
     def render(self) -> np.ndarray | None:
-        """``rgb_array``: a (H, W, 3) uint8 frame from a chase camera; ``human``: GUI."""
+        """``rgb_array``: a (H, W, 3) uint8 frame that follows the robots, with their goals,
+        targets and labels (:mod:`cobot_envs.envs.render_view`); ``human``: GUI."""
         if self.render_mode is None:
             return None
         from cobot_envs.world import render as rd
@@ -489,20 +491,7 @@ class CobotParallelEnv(ParallelEnv):
                 self._viewer = rd.GuiViewer()
             self._viewer.show(world.client)
             return None
-        eye, target = self._camera()
-        return rd.render_rgb(world.client, self.config.render_width, self.config.render_height,
-                             eye=eye, target=target)
-
-    def _camera(self) -> tuple[list[float], list[float]]:
-        pts = [] if self._frame is None else list(self._frame.robots.position)
-        if self._frame is not None:
-            pts += [s.position for s in self._frame.loads]
-        target = np.mean(pts, axis=0) if pts else np.array([6.0, 0.0, 0.0])
-        st = self.task.station.config
-        eye = target + np.array([-2.2, 0.35, 0.55])
-        eye = np.clip(eye, [0.15, -st.half_width + 0.15, -st.half_width + 0.15],
-                      [st.length - 0.15, st.half_width - 0.15, st.half_width - 0.15])
-        return eye.tolist(), target.tolist()
+        return render_frame(self.task, self._frame, world.client, self.config)
 
     def close(self) -> None:
         """Release the pybullet clients (safe to call twice)."""
