@@ -23,13 +23,18 @@ from typing import Any
 
 import numpy as np
 
-#: Bar charts: (file stem, summary key, axis label, log scale).
-METRICS: tuple[tuple[str, str, str, bool], ...] = (
-    ("success_rate", "success_rate", "success rate (Wilson 95 % CI)", False),
-    ("time_to_goal", "time_to_goal_mean", "time to goal (s, successful episodes)", False),
-    ("collisions", "collisions_mean", "collision onsets per episode", False),
-    ("collision_episodes", "collision_episode_rate", "episodes with a robot collision", False),
-    ("energy", "energy_mean", "energy per episode (J, rotor power proxy)", True),
+#: Bar charts: (file stem, summary key, axis label, log scale, title).
+METRICS: tuple[tuple[str, str, str, bool, str], ...] = (
+    ("success_rate", "success_rate", "success rate (Wilson 95 % CI)", False,
+     "Success rate per row and policy"),
+    ("time_to_goal", "time_to_goal_mean", "time to goal (s, successful episodes)", False,
+     "Time to goal (successful episodes)"),
+    ("collisions", "collisions_mean", "collision onsets per episode", False,
+     "Collisions per episode"),
+    ("collision_episodes", "collision_episode_rate", "episodes with a robot collision", False,
+     "Share of episodes with a robot collision"),
+    ("energy", "energy_mean", "energy per episode (J, rotor power proxy)", True,
+     "Energy per episode"),
 )
 COLOURS = {"scripted": "tab:blue", "learned": "tab:orange", "random": "tab:grey"}
 
@@ -48,48 +53,70 @@ def _value(s: dict[str, Any], key: str) -> float:
     return math.nan if v is None or s.get("status", "ok") != "ok" else float(v)
 
 
-def bar_charts(summaries: list[dict[str, Any]], out: Path) -> list[Path]:
-    """One grouped bar chart per metric in :data:`METRICS`; returns the files written."""
+def bar_figure(summaries: list[dict[str, Any]], stem: str) -> Any:
+    """The grouped bar chart of metric ``stem`` (a :data:`METRICS` stem) as a matplotlib
+    figure: a title, both axis labels, one bar per policy and row; a zero bar is drawn
+    as a thick base line in its policy's colour and marked ``0``, a cell without a
+    result is marked with its status (``no weights`` ...)."""
     plt = _plt()
+    spec = {m[0]: m for m in METRICS}
+    if stem not in spec:
+        raise ValueError(f"stem must be one of {sorted(spec)}, got {stem!r}")
+    _, key, label, log, title = spec[stem]
     rows = list(dict.fromkeys(s["row"] for s in summaries))
     policies = [p for p in COLOURS if any(s.get("policy") == p for s in summaries)]
     cell = {(s["row"], s.get("policy")): s for s in summaries}
     width = 0.8 / max(1, len(policies))
     x = np.arange(len(rows))
-    paths = []
-    for stem, key, label, log in METRICS:
-        fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(rows) + 2), 4.0))
-        for k, pol in enumerate(policies):
-            pos = x + (k - (len(policies) - 1) / 2) * width
-            vals = np.array([_value(cell.get((r, pol), {}), key) for r in rows])
-            err = None
-            if key == "success_rate":
-                lo = np.array([_value(cell.get((r, pol), {}), "ci95_low") for r in rows])
-                hi = np.array([_value(cell.get((r, pol), {}), "ci95_high") for r in rows])
-                err = np.clip(np.nan_to_num(np.vstack([vals - lo, hi - vals])), 0.0, None)
-            shown = np.nan_to_num(vals, nan=0.0)
-            if log:
-                shown = np.where(shown > 0, shown, np.nan)
-            ax.bar(pos, shown, width, yerr=err, capsize=3, color=COLOURS[pol], label=pol)
-            for p, r, v in zip(pos, rows, vals):
-                s = cell.get((r, pol))
-                label = None
-                if s is not None and s.get("status", "ok") != "ok":
-                    label = s["status"].split(" (")[0].split(":")[0]
-                elif s is not None and math.isnan(v):
-                    label = "n/a"
-                if label:  # axes-fraction height: works on log axes too
-                    ax.text(p, 0.02, label, rotation=90, ha="center", va="bottom", fontsize=7,
-                            transform=ax.get_xaxis_transform())
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(rows) + 2), 4.0))
+    for k, pol in enumerate(policies):
+        pos = x + (k - (len(policies) - 1) / 2) * width
+        vals = np.array([_value(cell.get((r, pol), {}), key) for r in rows])
+        err = None
+        if key == "success_rate":
+            lo = np.array([_value(cell.get((r, pol), {}), "ci95_low") for r in rows])
+            hi = np.array([_value(cell.get((r, pol), {}), "ci95_high") for r in rows])
+            err = np.clip(np.nan_to_num(np.vstack([vals - lo, hi - vals])), 0.0, None)
+        shown = np.nan_to_num(vals, nan=0.0)
         if log:
-            ax.set_yscale("log")
-        if key in ("success_rate", "collision_episode_rate"):
-            ax.set_ylim(0.0, 1.05)
-        ax.set_xticks(x, rows, rotation=20, ha="right", fontsize=8)
-        ax.set_ylabel(label)
-        ax.legend(fontsize=8)
-        ax.grid(axis="y", alpha=0.3)
-        fig.tight_layout()
+            shown = np.where(shown > 0, shown, np.nan)
+        ax.bar(pos, shown, width, yerr=err, capsize=3, color=COLOURS[pol], label=pol)
+        for p, r, v in zip(pos, rows, vals):
+            s = cell.get((r, pol))
+            note = None
+            if s is not None and s.get("status", "ok") != "ok":
+                note = s["status"].split(" (")[0].split(":")[0]
+            elif s is not None and math.isnan(v):
+                note = "n/a"
+            elif s is not None and v == 0.0 and not log:
+                # a zero bar has no height: a thick base line in the policy's colour
+                ax.plot([p - width / 2, p + width / 2], [0.0, 0.0], color=COLOURS[pol], lw=4,
+                        solid_capstyle="butt", clip_on=False, zorder=3)
+                note = "0"
+            if note:  # axes-fraction height: works on log axes too
+                ax.text(p, 0.02, note, rotation=90, ha="center", va="bottom", fontsize=7,
+                        transform=ax.get_xaxis_transform())
+    if log:
+        ax.set_yscale("log")
+    if key in ("success_rate", "collision_episode_rate"):
+        ax.set_ylim(0.0, 1.05)
+    ax.set_xticks(x, rows, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel(label)
+    ax.set_xlabel("evaluation row")
+    ax.set_title(f"cobot evaluate: {title}", fontsize=10)
+    ax.legend(fontsize=8, title="policy", title_fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def bar_charts(summaries: list[dict[str, Any]], out: Path) -> list[Path]:
+    """One grouped bar chart (:func:`bar_figure`) per metric in :data:`METRICS`; returns
+    the files written."""
+    plt = _plt()
+    paths = []
+    for stem, *_ in METRICS:
+        fig = bar_figure(summaries, stem)
         path = out / f"bars_{stem}.png"
         fig.savefig(path, dpi=100)
         plt.close(fig)
@@ -140,8 +167,9 @@ def learning_curves(weights: list[Path], out: Path) -> Path | None:
         except (OSError, KeyError, ValueError, TypeError):
             pass
     ax_s.set(xlabel="training steps", ylabel="success (rolling mean; * final evaluation)",
-             ylim=(0, 1.05))
-    ax_r.set(xlabel="training steps", ylabel="episode return (rolling mean)")
+             ylim=(0, 1.05), title="Success while training")
+    ax_r.set(xlabel="training steps", ylabel="episode return (rolling mean)",
+             title="Episode return while training")
     for ax in (ax_s, ax_r):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)

@@ -26,8 +26,8 @@ from baselines.eval_plan import COST_HINT, Entry, PolicySpec
 class VideoSpec:
     """Video of a traced episode: frame size, capture/playback rate, frame cap (time lapse)."""
 
-    width: int = 160
-    height: int = 120
+    width: int = 320
+    height: int = 240
     fps: float = 5.0
     max_frames: int = 60
 

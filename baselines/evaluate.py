@@ -254,8 +254,8 @@ def run(args: argparse.Namespace) -> int:
     episodes = episodes_per_row(rows, args.quick, args.episodes)
     entries = build_plan(rows, policies, episodes, args.seed)
     workers = args.workers if args.workers and args.workers > 0 else (os.cpu_count() or 1)
-    video = None if args.no_videos else (VideoSpec(96, 72, 5.0, 15) if args.quick
-                                         else VideoSpec(160, 120, 5.0, 60))
+    video = None if args.no_videos else (VideoSpec(320, 240, 5.0, 15) if args.quick
+                                         else VideoSpec(320, 240, 5.0, 60))
     jobs = episode_jobs(entries, workers)
     if not (args.no_figures and video is None):
         jobs += trace_jobs(entries, args.seed, video)

@@ -68,7 +68,7 @@ def test_quick_run_writes_table_files_figures_and_videos(tmp_path, capsys, monke
     from PIL import Image
 
     gif = Image.open(out_dir / "videos" / "navigation.gif")
-    assert gif.size == (96, 72) and 2 <= gif.n_frames <= 15
+    assert gif.size == (320, 240) and 2 <= gif.n_frames <= 15  # readable: at least 320 x 240
     assert data["videos"]["navigation"]["policy"] == "scripted"
     out = capsys.readouterr().out
     assert "no weights" in out and "wrote" in out
@@ -169,3 +169,28 @@ def test_bar_charts_take_all_success_and_missing_cells(tmp_path) -> None:
                                        "bars_collisions.png", "bars_collision_episodes.png",
                                        "bars_energy.png"]
     assert all(p.stat().st_size > 5000 for p in paths)
+
+
+def test_bar_charts_are_titled_labelled_and_show_zero_bars() -> None:
+    import matplotlib.pyplot as plt
+
+    from baselines import eval_figures
+
+    base = {"time_to_goal_mean": 3.0, "collisions_mean": 0.0, "collision_episode_rate": 0.0,
+            "energy_mean": 10.0, "status": "ok"}
+    cells = [{**base, "row": "a", "policy": "scripted", "success_rate": 1.0, "ci95_low": 0.9,
+              "ci95_high": 1.0},
+             {**base, "row": "a", "policy": "random", "success_rate": 0.0, "ci95_low": 0.0,
+              "ci95_high": 0.16}]
+    fig = eval_figures.bar_figure(cells, "success_rate")
+    ax = fig.axes[0]
+    assert ax.get_title() == "cobot evaluate: Success rate per row and policy"
+    assert ax.get_ylabel() == "success rate (Wilson 95 % CI)"
+    assert ax.get_xlabel() == "evaluation row"
+    # random's zero bar: a base line in random's colour and a "0" mark
+    zero = [ln for ln in ax.lines if list(ln.get_ydata()) == [0.0, 0.0]]
+    assert len(zero) == 1 and zero[0].get_color() == "tab:grey"
+    assert "0" in [t.get_text() for t in ax.texts]
+    plt.close(fig)
+    with pytest.raises(ValueError, match="stem"):
+        eval_figures.bar_figure(cells, "speed")
