@@ -42,16 +42,22 @@ def scene_markers(task: Task, frame: Frame) -> list[rd.Marker]:
 
 def render_frame(task: Task, frame: Frame | None, client: int, config: TaskConfig) -> np.ndarray:
     """The env's ``rgb_array`` frame ((H, W, 3) uint8, ``config.render_width`` x
-    ``render_height``): the camera frames the robots' bounding box, looking from them
+    ``render_height``): the camera frames the robots' bounding box from inside the module
+    that holds them (both when they straddle the hatch), looking from them
     towards their goals and targets along the station's axis."""
     st = task.station.config
     m = 0.15  # the camera keeps this far from the walls
-    box = ((m, -st.half_width + m, -st.half_width + m),
-           (st.length - m, st.half_width - m, st.half_width - m))
+    x_lo, x_hi = m, st.length - m
+    robots = (np.empty((0, 3)) if frame is None
+              else np.asarray(frame.robots.position, dtype=float))
+    if len(robots) and (robots[:, 0] > st.hatch_x).all():
+        x_lo = st.hatch_x + m  # every robot in the logistics module: the camera too
+    elif len(robots) and (robots[:, 0] < st.hatch_x).all():
+        x_hi = st.hatch_x - m  # every robot in the station module: the camera too
+    box = ((x_lo, -st.half_width + m, -st.half_width + m),
+           (x_hi, st.half_width - m, st.half_width - m))
     if frame is None:
-        return rd.render_scene(client, config.render_width, config.render_height,
-                               np.empty((0, 3)), box=box)
-    robots = np.asarray(frame.robots.position, dtype=float)
+        return rd.render_scene(client, config.render_width, config.render_height, robots, box=box)
     markers = scene_markers(task, frame)
     ahead = 1
     if markers:  # look from the robots towards their goals and targets

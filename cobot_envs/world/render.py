@@ -1,4 +1,4 @@
-"""Rendering of a :class:`ZeroGWorld` (the only module besides ``sim`` importing pybullet).
+"""Rendering of a :class:`ZeroGWorld` (pybullet is imported only in ``cobot_envs/world/``).
 
 * :func:`render_rgb`: headless ``rgb_array`` frame with pybullet's tiny
   (software) renderer from the world's own DIRECT client.
@@ -89,14 +89,16 @@ class Marker:
 
 
 def follow_camera(points: np.ndarray, lo: Sequence[float], hi: Sequence[float], fov: float = 75.0,
-                  direction: int = 1) -> tuple[list[float], list[float]]:
+                  direction: int = 1) -> tuple[list[float], list[float], float]:
     """A chase camera framing the bounding box of ``points`` (n, 3): behind it along the
     station's axis (looking along +X for ``direction`` 1, -X for -1), a little above and
     aside, far enough back that the box's cross-section fits the field of view, kept
     inside the box ``lo``..``hi`` (the station is closed: the camera must be inside it).
+    Where the box stops the camera short of that distance, the field of view widens
+    (up to 110 deg) so that the cross-section still fits.
 
     Returns:
-        ``(eye, target)``.
+        ``(eye, target, fov)``: the field of view (deg, vertical) to render with.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     lo_b, hi_b = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
@@ -113,7 +115,10 @@ def follow_camera(points: np.ndarray, lo: Sequence[float], hi: Sequence[float], 
     target = centre.copy()
     ahead = eye[0] + direction * 1.0  # always look down the module, never sideways
     target[0] = max(target[0], ahead) if direction == 1 else min(target[0], ahead)
-    return eye.tolist(), target.tolist()
+    room = (p_lo[0] - eye[0]) if direction == 1 else (eye[0] - p_hi[0])  # how far back it got
+    if room < back:
+        fov = max(fov, min(110.0, 2.0 * float(np.degrees(np.arctan(half / max(room, 0.3))))))
+    return eye.tolist(), target.tolist(), fov
 
 
 def project(view: Sequence[float], proj: Sequence[float], width: int, height: int,
@@ -190,12 +195,13 @@ def render_scene(client: int, width: int, height: int, robots: np.ndarray,
         markers: Goals and targets to draw (behind-the-camera ones are skipped).
         frame_points: Points the camera frames (default: the robots).
         box: The camera stays inside this box (the station's interior).
-        fov: Vertical field of view (deg).
+        fov: Vertical field of view (deg; widened where the station is too short to
+            frame the robots, :func:`follow_camera`).
         direction: Look along +X (1) or -X (-1) (:func:`follow_camera`).
     """
     robots = np.asarray(robots, dtype=float).reshape(-1, 3)
     pts = robots if frame_points is None else np.asarray(frame_points, dtype=float).reshape(-1, 3)
-    eye, target = follow_camera(pts, box[0], box[1], fov, direction)
+    eye, target, fov = follow_camera(pts, box[0], box[1], fov, direction)
     img = render_rgb(client, width, height, eye=eye, target=target, fov=fov)
     view, proj = _matrices(eye, target, (0.0, 0.0, 1.0), fov, width / height)
     focal = 0.5 * height / np.tan(np.radians(fov) / 2)  # pixels per metre at depth 1 m

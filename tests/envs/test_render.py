@@ -78,11 +78,14 @@ def test_projection_puts_the_target_at_the_centre_and_behind_points_behind() -> 
 
 def test_follow_camera_frames_the_robots_from_inside_the_station() -> None:
     lo, hi = (0.15, -0.85, -0.85), (11.85, 0.85, 0.85)
-    eye, target = rd.follow_camera(np.array([[3.0, 0.5, 0.0], [5.0, -0.5, 0.2]]), lo, hi)
+    eye, target, fov = rd.follow_camera(np.array([[3.0, 0.5, 0.0], [5.0, -0.5, 0.2]]), lo, hi)
     assert all(a <= e <= b for a, e, b in zip(lo, eye, hi, strict=True))
-    assert eye[0] < 3.0 and target[0] == pytest.approx(4.0)
-    eye, target = rd.follow_camera(np.array([[0.3, 0.0, 0.0]]), lo, hi, direction=-1)
+    assert eye[0] < 3.0 and target[0] == pytest.approx(4.0) and fov == 75.0  # room behind
+    eye, target, fov = rd.follow_camera(np.array([[0.3, 0.0, 0.0]]), lo, hi, direction=-1)
     assert eye[0] > 0.3 and target[0] <= eye[0] - 1.0
+    # against the wall: the camera cannot back off, so the view widens to frame the robots
+    eye, target, fov = rd.follow_camera(np.array([[0.4, 0.8, 0.0], [0.6, -0.8, 0.0]]), lo, hi)
+    assert eye[0] == lo[0] and 75.0 < fov <= 110.0
     with pytest.raises(ValueError, match="direction"):
         rd.follow_camera(np.zeros((1, 3)), lo, hi, direction=0)
 
