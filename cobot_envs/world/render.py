@@ -32,8 +32,10 @@ import pybullet as pb
 _NEAR, _FAR = 0.05, 30.0
 
 
-def _matrices(eye: Sequence[float], target: Sequence[float], up: Sequence[float], fov: float,
-              aspect: float) -> tuple[Any, Any]:
+def camera_matrices(eye: Sequence[float], target: Sequence[float], up: Sequence[float], fov: float,
+                    aspect: float) -> tuple[Any, Any]:
+    """pybullet's view and projection matrices (column-major, 16 floats each) of a camera at
+    ``eye`` looking at ``target`` (vertical field of view ``fov`` deg; width / height ``aspect``)."""
     view = pb.computeViewMatrix(list(eye), list(target), list(up))
     proj = pb.computeProjectionMatrixFOV(fov=fov, aspect=aspect, nearVal=_NEAR, farVal=_FAR)
     return view, proj
@@ -47,7 +49,7 @@ def render_rgb(client: int, width: int = 320, height: int = 240,
     The station is closed, so the camera should be placed inside it (a chase
     camera): :func:`follow_camera` puts it behind the robots' bounding box.
     """
-    view, proj = _matrices(eye, target, up, fov, width / height)
+    view, proj = camera_matrices(eye, target, up, fov, width / height)
     _, _, rgba, _, _ = pb.getCameraImage(width, height, viewMatrix=view, projectionMatrix=proj,
                                          renderer=pb.ER_TINY_RENDERER, shadow=0,
                                          physicsClientId=client)
@@ -203,7 +205,7 @@ def render_scene(client: int, width: int, height: int, robots: np.ndarray,
     pts = robots if frame_points is None else np.asarray(frame_points, dtype=float).reshape(-1, 3)
     eye, target, fov = follow_camera(pts, box[0], box[1], fov, direction)
     img = render_rgb(client, width, height, eye=eye, target=target, fov=fov)
-    view, proj = _matrices(eye, target, (0.0, 0.0, 1.0), fov, width / height)
+    view, proj = camera_matrices(eye, target, (0.0, 0.0, 1.0), fov, width / height)
     focal = 0.5 * height / np.tan(np.radians(fov) / 2)  # pixels per metre at depth 1 m
     thick = max(1.0, height / 120)
     if markers:

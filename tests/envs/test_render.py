@@ -67,7 +67,7 @@ def test_a_frame_carries_each_robots_label_and_goal_colour() -> None:
 
 
 def test_projection_puts_the_target_at_the_centre_and_behind_points_behind() -> None:
-    view, proj = rd._matrices((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), 60.0, 4 / 3)  # noqa: SLF001
+    view, proj = rd.camera_matrices((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), 60.0, 4 / 3)
     pix, depth = rd.project(view, proj, 320, 240, np.array([[2.0, 0.0, 0.0], [-1.0, 0.0, 0.0],
                                                             [2.0, 0.0, 2.0 * np.tan(np.pi / 6)]]))
     assert pix[0] == pytest.approx([160.0, 120.0])
