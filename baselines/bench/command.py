@@ -1,0 +1,77 @@
+"""``cobot bench WHAT``: the sub-command that runs one benchmark of this package and prints it.
+
+* ``cobot bench world``: physics steps per second of :class:`ZeroGWorld` with
+  1, 4 and 16 robots next to a bare pybullet floor loop measured in the same
+  run (same bodies; one ``stepSimulation`` plus the same number of force
+  applications and state reads per step, nothing else).
+* ``cobot bench drift``: momentum and energy drift of a torque-free tumble
+  versus physics rate and body rate.
+* ``cobot bench control``: microseconds per control step of PD + SO(3),
+  allocation and NMPC (when the controllers are installed).
+* ``cobot bench envs``: env-steps/s and agent-steps/s of every task next to
+  its floor loop, and memory per env.
+* ``cobot bench estimate``: wall times of excitation design, processing and
+  a full Fig. 8 reproduction.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+
+def _print_table(rows: list[dict[str, Any]]) -> None:
+    keys = list(rows[0])
+    print(" | ".join(f"{k:>18}" for k in keys))
+    for r in rows:
+        print(" | ".join(f"{v:>18.4g}" if isinstance(v, float) else f"{v!s:>18}" for v in r.values()))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the selected benchmark and print (or dump as JSON) its figures."""
+    if args.target == "world":
+        from baselines.bench.world import bench_world
+
+        rows = [bench_world(n, steps=args.steps) for n in (1, 4, 16)]
+    elif args.target == "drift":
+        from baselines.bench.drift import drift_study
+
+        rows = drift_study()
+    elif args.target == "control":
+        from baselines.bench.control import bench_control, compare_nmpc_pd
+
+        rows = bench_control()
+        comparison = compare_nmpc_pd()
+        rows += [{"component": f"tracking RMS: {k}", "median_us": v["rms_position_m"],
+                  "p95_us": v["rms_attitude_deg"]} for k, v in comparison.items()]
+    elif args.target == "envs":
+        from baselines.bench.envs import bench_envs, format_rows
+
+        rows = bench_envs()
+        print(json.dumps(rows, indent=2) if args.json else format_rows(rows))
+        return 0
+    elif args.target == "train":
+        from baselines.bench.train import bench_training
+
+        rows = bench_training(tasks=args.tasks, iterations=args.iterations)
+    else:  # estimate
+        from baselines.bench.estimate import bench_estimate
+
+        rows = bench_estimate()
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        _print_table(rows)
+    return 0
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``cobot bench``."""
+    p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate, train")
+    p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate", "train"])
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--steps", type=int, default=2000, help="physics steps per timing (world)")
+    p.add_argument("--tasks", nargs="+", default=None, help="tasks (train; default all)")
+    p.add_argument("--iterations", type=int, default=2, help="timed PPO iterations (train)")
+    p.set_defaults(func=run)
