@@ -43,10 +43,10 @@ from cobot_envs.kernels import (
     allocate_scaled,
     bounded_float32,
     clip_rows,
-    frame_geometry,
 )
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
+from cobot_envs.tasks.frame_kernels import frame_geometry
 from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
 from cobot_envs.world.sensors import noisy_state
 from cobot_envs.world.sim import Contact, ZeroGWorld
@@ -65,7 +65,7 @@ MAX_RATE = 60.0
 MAX_ESCAPE = 1.0
 #: Observation bound: every entry is clipped to [-OBS_BOUND, OBS_BOUND].
 OBS_BOUND = 1e3
-#: The guard's verdicts, indexed by :func:`cobot_envs.kernels.blowup_code`.
+#: The guard's verdicts, indexed by :func:`cobot_envs.tasks.frame_kernels.blowup_code`.
 _BLOWUPS = ("", "numerical_blowup: non-finite state",
             f"numerical_blowup: speed above {MAX_SPEED} m/s",
             f"numerical_blowup: body rate above {MAX_RATE} rad/s",
@@ -399,16 +399,15 @@ class CobotParallelEnv(ParallelEnv):
                  for k in range(n, n + len(load_ids))]
         frame = Frame(world.time, robots, measured, loads, contacts, energy, list(ids),
                       list(load_ids))
-        # the guard's verdict and the robots' pair and wall geometry (the safety monitor
-        # and the observations read them from the frame's cache) in one compiled pass
+        # the guard's verdict and the robots' pair and wall geometry (handed to the frame's
+        # robot arrays for the safety monitor and the observations) in one compiled pass
         walls = self.task.walls
         rel, dist = np.zeros((n, n, 3)), np.empty((n, n))
         wall_vec, wall_dist = np.empty((n, 3)), np.empty(n)
         code = frame_geometry(pos, vel, rate, n, MAX_SPEED, MAX_RATE, *self._escape_box,
                               walls.centers, walls.half, walls.lo, walls.hi, rel, dist,
                               wall_vec, wall_dist)
-        robots.cache["rel"], robots.cache["dist"] = rel, dist
-        robots.cache["walls"] = (wall_vec, wall_dist)
+        robots.set_geometry(rel, dist, walls, wall_vec, wall_dist)
         return frame, _BLOWUPS[code]
 
     # ------------------------------------------------------------ observation

@@ -18,7 +18,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.tasks.terms import ObsLayout, RobotArrays, SafetyMonitor, WallGeometry
+from cobot_envs.tasks.safety import SafetyMonitor
+from cobot_envs.tasks.terms import ObsLayout, RobotArrays, WallGeometry
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sensors import SensorNoise
 from cobot_envs.world.sim import WorldConfig, ZeroGWorld
@@ -255,6 +256,8 @@ class Task:
         self.config = config
         #: Number of robots (``config.n_robots``; the config is frozen).
         self.n: int = config.n_robots
+        #: Neighbours in each observation: ``min(k_neighbors, n - 1)``.
+        self.k: int = min(config.k_neighbors, self.n - 1)
         self.model = config.robot_model()
         self.station = Station()
         self.walls = WallGeometry(self.station)
@@ -281,6 +284,10 @@ class Task:
         """Fold a frame into the safety monitor; the per-robot cost components."""
         index = {wid: i for i, wid in enumerate(frame.robot_ids)} if frame.contacts else {}
         return self.safety.update(frame.robots, self.walls, frame.contacts, index, frame.energy)
+
+    def time_left(self, frame: Frame) -> float:
+        """Fraction of the episode time left at ``frame`` (the ``time_left`` block)."""
+        return max(0.0, 1.0 - frame.time / self.config.max_seconds)
 
     def state_size(self) -> int:
         """Size of :meth:`global_state` (default: 13 per robot and per load)."""

@@ -22,19 +22,22 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.kernels import (
-    camera_sees,
-    frames_from_columns,
-    grasp_geometry,
-    load_detections,
-    matrix_quaternions,
-)
+from cobot_envs.kernels import matrix_quaternions
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import quat_to_matrix
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.cargo_kernels import carried_rows, facing_frame
-from cobot_envs.tasks.terms import RobotArrays, cross
+from cobot_envs.tasks.load_kernels import (
+    CarriedAt,
+    DetectionAt,
+    DetectorNoise,
+    camera_sees,
+    carried_rows,
+    facing_frame,
+    grasp_geometry,
+    load_detections,
+)
+from cobot_envs.tasks.terms import ObsLayout, RobotArrays, quat_from_rotvec
 from cobot_envs.validation import check_range
 
 #: Outward face normals of a box, box frame, in the order robots are assigned to them.
@@ -52,6 +55,9 @@ LOAD_BLOCKS: tuple[tuple[str, int, str], ...] = (
     ("grasp_point", 3, "own grasp point minus own gripper point, body frame (m)"),
     ("grasp_normal", 3, "outward normal of own grasp face, body frame"),
 )
+#: :data:`LOAD_BLOCKS` as a layout, and its starts for the compiled detector.
+LOAD_LAYOUT = ObsLayout(LOAD_BLOCKS)
+DETECTION_AT = LOAD_LAYOUT.offsets(DetectionAt)
 
 
 @dataclass(frozen=True)
@@ -128,13 +134,6 @@ def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
     return out[0]
 
 
-def point_on_load(load: BodyState, point_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World position and velocity of a box-frame point of a load."""
-    rot = quat_to_matrix(load.quaternion)
-    arm = rot @ point_box
-    return load.position + arm, load.linear_velocity + cross(rot @ load.angular_velocity, arm)
-
-
 def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
                  normals_box: np.ndarray, standoff: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -142,8 +141,7 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
     distance, relative speed of the two points, angle between gripper axis and -n.
 
     Robot ``i`` uses ``points_box[i]`` / ``normals_box[i]``; one compiled pass
-    (:func:`cobot_envs.kernels.grasp_geometry`); the load side is the arithmetic of
-    :func:`point_on_load`, the robot side the same for the model's gripper point.
+    (:func:`cobot_envs.tasks.load_kernels.grasp_geometry`).
     """
     out = np.empty((r.n, 4))
     grasp_geometry(r.position, r.rotation, r.velocity, r.angular_velocity,
@@ -160,7 +158,7 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
 def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
             det: DetectorConfig) -> np.ndarray:
     """Which robots' cameras see the load centre (range and field of view; compiled:
-    :func:`cobot_envs.kernels.camera_sees`)."""
+    :func:`cobot_envs.tasks.load_kernels.camera_sees`)."""
     out = np.empty(r.n, dtype=np.bool_)
     camera_sees(r.position, r.rotation, np.asarray(model.gripper_point, dtype=float),
                 np.asarray(model.gripper_axis, dtype=float),
@@ -172,13 +170,13 @@ def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
 def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
                      normals_box: np.ndarray, seen: np.ndarray, det: DetectorConfig | None,
                      rng: np.random.Generator) -> np.ndarray:
-    """The :data:`LOAD_BLOCKS` of every robot, shape (n, 22); noise from ``det`` (None: exact).
+    """The :data:`LOAD_BLOCKS` of every robot, shape (n, LOAD_LAYOUT.size); noise from ``det`` (None: exact).
 
     The detector's noise is drawn robot after robot (position, attitude when its std
     is positive, velocity, rate); the rows are computed in one compiled pass
-    (:func:`cobot_envs.kernels.load_detections`).
+    (:func:`cobot_envs.tasks.load_kernels.load_detections`).
     """
-    out = np.zeros((r.n, 22))
+    out = np.zeros((r.n, LOAD_LAYOUT.size))
     seen = np.asarray(seen, dtype=np.bool_)
     count = int(np.count_nonzero(seen))
     if det is None or count == 0:
@@ -190,19 +188,19 @@ def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_
             z = np.zeros((count, 12))
             drawn = rng.standard_normal((count, 9))
             z[:, 0:3], z[:, 6:12] = drawn[:, 0:3], drawn[:, 3:9]
-        scales = np.array([det.position_noise, det.attitude_noise, det.velocity_noise,
-                           det.velocity_noise])
+        scales = DetectorNoise(det.position_noise, det.attitude_noise, det.velocity_noise,
+                               det.velocity_noise)
     load_detections(r.position, r.rotation, r.velocity,
                     np.asarray(model.gripper_point, dtype=float),
                     np.asarray(load.position, dtype=float), np.asarray(load.quaternion, dtype=float),
                     np.asarray(load.linear_velocity, dtype=float),
                     np.asarray(load.angular_velocity, dtype=float),
                     np.asarray(points_box, dtype=float), np.asarray(normals_box, dtype=float),
-                    seen, z, scales, out)
+                    seen, z, scales, DETECTION_AT, out)
     return out
 
 
-_NO_NOISE, _NO_SCALES = np.zeros((0, 12)), np.zeros(4)
+_NO_NOISE, _NO_SCALES = np.zeros((0, 12)), DetectorNoise(0.0, 0.0, 0.0, 0.0)
 
 
 # ================================================================ carried loads
@@ -217,6 +215,9 @@ CARRY_BLOCKS: tuple[tuple[str, int, str], ...] = (
     ("attached", 1, "1 while this robot holds the load"),
     ("attached_count", 1, "number of robots holding the load"),
 )
+#: :data:`CARRY_BLOCKS` as a layout, and its starts for the compiled carried rows.
+CARRY_LAYOUT = ObsLayout(CARRY_BLOCKS)
+CARRIED_AT = CARRY_LAYOUT.offsets(CarriedAt)
 
 #: Faces of the carrying formation, in robot order: fore and aft first, so a
 #: pair stays narrower than the hatch; then top and bottom.
@@ -253,30 +254,29 @@ def attach_formation(world: Any, model: CobotModel, load_id: int, spec: LoadSpec
 def carried_observation(r: RobotArrays, load: BodyState, spec: LoadSpec, attached: np.ndarray,
                         noise: tuple[float, float, float, float], rng: np.random.Generator
                         ) -> np.ndarray:
-    """The :data:`CARRY_BLOCKS` of every robot, shape (n, 23).
+    """The :data:`CARRY_BLOCKS` of every robot, shape (n, CARRY_LAYOUT.size).
 
     The load's state is tracked by every robot (markers on the box) with the
     same noise as its own state estimate (``noise`` = position, attitude,
     velocity and rate std).
     """
     if not any(noise):  # every robot sees the same load state: one compiled pass
-        out = np.empty((r.n, 23))
+        out = np.empty((r.n, CARRY_LAYOUT.size))
         carried_rows(r.position, np.asarray(load.position, dtype=float),
                      np.asarray(load.quaternion, dtype=float),
                      np.asarray(load.linear_velocity, dtype=float),
                      np.asarray(load.angular_velocity, dtype=float),
-                     np.asarray(spec.size, dtype=float), np.asarray(attached, dtype=float), out)
+                     np.asarray(spec.size, dtype=float), np.asarray(attached, dtype=float),
+                     CARRIED_AT, out)
         return out
     rot_l = quat_to_matrix(load.quaternion)
-    out = np.zeros((r.n, 23))
+    out = np.zeros((r.n, CARRY_LAYOUT.size))
     for i in range(r.n):  # noise drawn robot after robot
         pos, rot, vel = load.position, rot_l, load.linear_velocity
         rate = rot_l @ load.angular_velocity
         if any(noise):
             pos = pos + rng.normal(0.0, noise[0], 3)
             if noise[1] > 0:
-                from cobot_envs.tasks.terms import quat_from_rotvec
-
                 rot = rot @ quat_to_matrix(quat_from_rotvec(rng.normal(0.0, noise[1], 3))[0])
             vel = vel + rng.normal(0.0, noise[2], 3)
             rate = rate + rng.normal(0.0, noise[3], 3)
@@ -284,10 +284,3 @@ def carried_observation(r: RobotArrays, load: BodyState, spec: LoadSpec, attache
         out[i] = np.concatenate([pos, vel, rot[:, 0], rot[:, 1], rate, spec.size, offset,
                                  [float(attached[i]), float(attached.sum())]])
     return out
-
-
-def carried_pose(carry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Load position (n, 3) and rotation (n, 3, 3) from :func:`carried_observation` rows."""
-    rot = np.empty((carry.shape[0], 3, 3))
-    frames_from_columns(carry[:, 6:9], carry[:, 9:12], rot)  # [c1, c2, c1 x c2]
-    return carry[:, 0:3], rot

@@ -1,144 +1,142 @@
-"""Compiled terms of the cargo tasks (approach, grasp, transport, placement, unload).
+"""Compiled observations and scores of the cargo tasks (approach, grasp, transport,
+placement, unload).
 
-Like :mod:`cobot_envs.tasks.navigation_kernels`, these are compositions of the
-shared row kernels of :mod:`cobot_envs.kernels`, so that a cargo task's
-per-frame observation is one compiled pass instead of dozens of small numpy
-operations: the grasp-facing frame and goal of a face, the carried-load
-blocks (:data:`cobot_envs.tasks.cargo.CARRY_BLOCKS`) and the unload
-mission's observation. ``tests/tasks/test_cargo_kernels.py`` checks each
-against the numpy formulas it replaces.
+Like :mod:`cobot_envs.tasks.navigation_kernels`, compositions of the shared row
+kernels (:mod:`cobot_envs.tasks.frame_kernels`, :mod:`cobot_envs.tasks.load_kernels`),
+so that a cargo task's per-frame observation is one compiled pass instead of dozens of
+small numpy operations. Every observation writer takes the starts of its blocks from
+the task's :class:`~cobot_envs.tasks.terms.ObsLayout` (the NamedTuples below, built
+with :meth:`ObsLayout.offsets`; an optional block absent from a layout reads -1), and
+every score kernel its weights as a NamedTuple built from the config.
+``tests/tasks/test_cargo_kernels.py`` and ``tests/tasks/test_cargo_observations.py``
+check each against numpy references written in the tests.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from cobot_envs.kernels import (
-    ROUTE_CLEAR_LENGTH,
-    ROUTE_LATERAL_TOL,
-    ROUTE_MARGIN,
-    _frame_from_columns_into,
-    _log_into,
-    _mat_vec,
-    _matrix_quat_into,
-    _neighbours_into,
-    _quat_matrix_into,
-    _rotvec_into,
-    _route_into,
-    dist3,
-    norm3,
+from cobot_envs.kernels import frame_from_columns_into, log_into, matrix_quat_into, rotvec_into
+from cobot_envs.tasks.frame_kernels import (
+    NEIGHBOUR_SIZE,
+    RouteParams,
+    neighbours_into,
     own_state_rows,
+    route_into,
 )
+from cobot_envs.tasks.load_kernels import CarriedAt
+from cobot_envs.tasks.phases import Tolerance, within
 
 
-@njit(cache=True)
-def _dot3(a: np.ndarray, b: np.ndarray) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+class DetectorObsAt(NamedTuple):
+    """Block starts of the approach / grasp observation (``scene.detector_layout``)."""
+
+    position: int
+    velocity: int
+    attitude: int
+    angular_velocity: int
+    wall: int
+    detected: int  # the detection row (``cargo.LOAD_BLOCKS``) is copied from here
+    unseen_time: int
+    standoff: int
+    neighbors: int
+    time_left: int
+    attached: int = -1
 
 
-@njit(cache=True)
-def facing_frame(normal: np.ndarray, hint: np.ndarray, out: np.ndarray) -> None:
-    """Rotation (world <- body) with body +Y along ``normal`` into ``out`` (3, 3): body Z
-    is ``hint`` made orthogonal to Y (another axis when ``hint`` is within 0.9 of
-    ``normal``), X = Y x Z (:func:`cobot_envs.tasks.cargo.facing_rotation`)."""
-    ny = math.sqrt(_dot3(normal, normal))
-    y = np.empty(3)
-    for a in range(3):
-        y[a] = normal[a] / ny
-    h = np.empty(3)
-    for a in range(3):
-        h[a] = hint[a]
-    d = _dot3(h, y)
-    if abs(d) > 0.9:
-        h[0], h[1], h[2] = (1.0, 0.0, 0.0) if abs(y[0]) < 0.9 else (0.0, 1.0, 0.0)
-        d = _dot3(h, y)
-    z = np.empty(3)
-    for a in range(3):
-        z[a] = h[a] - d * y[a]
-    nz = math.sqrt(_dot3(z, z))
-    for a in range(3):
-        z[a] = z[a] / nz
-    out[0, 0] = y[1] * z[2] - y[2] * z[1]
-    out[1, 0] = y[2] * z[0] - y[0] * z[2]
-    out[2, 0] = y[0] * z[1] - y[1] * z[0]
-    for a in range(3):
-        out[a, 1] = y[a]
-        out[a, 2] = z[a]
+class CarrierObsAt(NamedTuple):
+    """Block starts of the transport / placement observation (``scene.carrier_layout``)."""
+
+    position: int
+    velocity: int
+    attitude: int
+    angular_velocity: int
+    wall: int
+    load_position: int  # the carried row (``cargo.CARRY_BLOCKS``) is copied from here
+    target_position: int
+    target_attitude: int
+    waypoint: int
+    neighbors: int
+    time_left: int
+    load_clearance: int = -1
 
 
-@njit(cache=True)
-def face_goal(load_pos: np.ndarray, load_quat: np.ndarray, point_box: np.ndarray,
-              normal_box: np.ndarray, offset: float, up: np.ndarray,
-              goal: np.ndarray) -> None:
-    """The body pose facing a load's face from ``offset`` along its outward normal into
-    ``goal`` (7: position, quaternion x y z w with ``w >= 0``): the face's centre
-    ``point_box`` and normal ``normal_box`` (box frame) moved to the world, the
-    position pushed out by ``offset``, the attitude :func:`facing_frame` of the
-    normal with hint ``up``."""
-    rot = np.empty((3, 3))
-    _quat_matrix_into(load_quat, rot)
-    arm, n = np.empty(3), np.empty(3)
-    _mat_vec(rot, point_box, arm)
-    _mat_vec(rot, normal_box, n)
-    for a in range(3):
-        goal[a] = load_pos[a] + arm[a] + n[a] * offset
-    face = np.empty((3, 3))
-    facing_frame(n, up, face)
-    _matrix_quat_into(face, goal[3:7])
+class UnloadObsAt(NamedTuple):
+    """Block starts of the unload observation (``UnloadTask.observation_layout``)."""
+
+    position: int
+    velocity: int
+    attitude: int
+    angular_velocity: int
+    wall: int
+    phase: int
+    goal_position: int
+    goal_attitude: int
+    robot_waypoint: int
+    load_position: int  # the carried row (``cargo.CARRY_BLOCKS``) is copied from here
+    load_waypoint: int
+    load_waypoint_attitude: int
+    load_waypoint_final: int
+    hatch_granted: int
+    neighbors: int
+    time_left: int
 
 
-@njit(cache=True)
-def carried_rows(robot_pos: np.ndarray, load_pos: np.ndarray, load_quat: np.ndarray,
-                 load_vel: np.ndarray, load_rate: np.ndarray, size: np.ndarray,
-                 attached: np.ndarray, out: np.ndarray) -> None:
-    """The exact (noise-free) :data:`cobot_envs.tasks.cargo.CARRY_BLOCKS` of each robot
-    into ``out`` (n, 23): load position, velocity, first two rotation columns, world
-    angular velocity, size, own position in the box frame, attached, attached count."""
-    rot = np.empty((3, 3))
-    _quat_matrix_into(load_quat, rot)
-    w = np.empty(3)
-    _mat_vec(rot, load_rate, w)
-    count = 0.0
-    for i in range(attached.shape[0]):
-        count += attached[i]
-    for i in range(robot_pos.shape[0]):
-        row = out[i]
-        for a in range(3):
-            row[a] = load_pos[a]
-            row[3 + a] = load_vel[a]
-            row[6 + a] = rot[a, 0]
-            row[9 + a] = rot[a, 1]
-            row[12 + a] = w[a]
-            row[15 + a] = size[a]
-        d0, d1, d2 = (robot_pos[i, 0] - load_pos[0], robot_pos[i, 1] - load_pos[1],
-                      robot_pos[i, 2] - load_pos[2])
-        for a in range(3):
-            row[18 + a] = rot[0, a] * d0 + rot[1, a] * d1 + rot[2, a] * d2
-        row[21] = attached[i]
-        row[22] = count
+class HatchRules(NamedTuple):
+    """Unload's hatch traffic rules (m): the bulkhead's ``x``, the corridor's half length,
+    the request zone, and the aisle rule of the free robots (axis tolerance, how near
+    along X a waypoint counts as abreast)."""
+
+    hatch_x: float
+    corridor: float
+    zone: float
+    aisle_axis_tol: float
+    aisle_near: float
+
+
+class ApproachWeights(NamedTuple):
+    """The approach score's success tolerance and reward weights (``ApproachConfig``)."""
+
+    success: Tolerance
+    angle_weight: float
+    view_reward: float
+    energy_weight: float
+    collision_penalty: float
+    precision_weight: float
+    precision_scale: float
+
+
+class GraspWeights(NamedTuple):
+    """The grasp score's reach and reward weights (``GraspConfig``)."""
+
+    reach: float
+    attach_bonus: float
+    impulse_weight: float
+    energy_weight: float
 
 
 @njit(cache=True)
 def _tail_into(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: int, i: int,
-               time_left: float, row: np.ndarray, start: int) -> None:
-    """The observation tail of robot ``i`` from ``row[start]``: its ``k`` nearest
-    neighbours (7 k, zeroed) then the time left."""
+               time_left: float, row: np.ndarray, neighbors: int, time_at: int) -> None:
+    """Robot ``i``'s ``k`` nearest neighbours (zeroed block from ``neighbors``) and the
+    time left (at ``time_at``) into ``row``."""
     if k > 0:
-        _neighbours_into(rel, dist, vel, k, i, row[start:start + 7 * k])
-    row[start + 7 * k] = time_left
+        neighbours_into(rel, dist, vel, k, i, row[neighbors:neighbors + NEIGHBOUR_SIZE * k])
+    row[time_at] = time_left
 
 
 @njit(cache=True)
-def wait_point(position: np.ndarray, way: np.ndarray, hatch_x: float, corridor: float,
-                zone: float) -> None:
+def wait_point(position: np.ndarray, way: np.ndarray, hatch: HatchRules) -> None:
     """Unload's hold outside the hatch corridor (in place on ``way``) when the route
     enters the corridor or crosses the bulkhead without the grant."""
-    if abs(way[0] - hatch_x) < corridor or (way[0] - hatch_x) * (position[0] - hatch_x) < 0:
+    hatch_x = hatch.hatch_x
+    if abs(way[0] - hatch_x) < hatch.corridor or (way[0] - hatch_x) * (position[0] - hatch_x) < 0:
         side = 1.0 if position[0] > hatch_x else -1.0
-        way[0], way[1], way[2] = hatch_x + side * zone, 0.0, 0.0
+        way[0], way[1], way[2] = hatch_x + side * hatch.zone, 0.0, 0.0
 
 
 @njit(cache=True)
@@ -156,17 +154,18 @@ def _aisle(position: np.ndarray, way: np.ndarray, axis_tol: float, near: float) 
 
 
 @njit(cache=True)
-def _load_target_into(c: np.ndarray, target_rot: np.ndarray, rot_l: np.ndarray,
+def _load_target_into(c: np.ndarray, ca: CarriedAt, target_rot: np.ndarray, rot_l: np.ndarray,
                       rel_rot: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     """Rotation vector (box frame) from a carried row's load attitude to ``target_rot``
     into ``out`` (3); ``rot_l``, ``rel_rot`` (3, 3), ``q`` (4): scratch."""
-    _frame_from_columns_into(c[6:9], c[9:12], rot_l)  # the carried load's attitude
+    a = ca.load_attitude  # the carried load's attitude: its first two columns
+    frame_from_columns_into(c[a:a + 3], c[a + 3:a + 6], rot_l)
     for r in range(3):  # rot_l^T target_rot
         for s in range(3):
             rel_rot[r, s] = (rot_l[0, r] * target_rot[0, s] + rot_l[1, r] * target_rot[1, s]
                              + rot_l[2, r] * target_rot[2, s])
-    _matrix_quat_into(rel_rot, q)
-    _log_into(q, out)
+    matrix_quat_into(rel_rot, q)
+    log_into(q, out)
 
 
 @njit(cache=True)
@@ -174,146 +173,137 @@ def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: 
                        rate: np.ndarray, wall_vec: np.ndarray, wall_dist: np.ndarray,
                        rel: np.ndarray, dist: np.ndarray, stage: np.ndarray,
                        goal_p: np.ndarray, goal_q: np.ndarray, carry: np.ndarray,
-                       plan_p: np.ndarray, plan_rot: np.ndarray, final: np.ndarray,
-                       granted: np.ndarray, station: np.ndarray, k: int, time_left: float,
-                       out: np.ndarray) -> None:
-    """Observations into ``out`` (n, 66 + 7 k, zeroed) in the layout of
-    ``UnloadTask.observation_layout``.
+                       ca: CarriedAt, plan_p: np.ndarray, plan_rot: np.ndarray,
+                       final: np.ndarray, granted: np.ndarray, robot_route: RouteParams,
+                       load_route: RouteParams, hatch: HatchRules, k: int, time_left: float,
+                       at: UnloadObsAt, out: np.ndarray) -> None:
+    """Observations into ``out`` (n, layout size, zeroed) at the block starts ``at``.
 
     Per robot: ``stage`` its phase index, ``goal_p`` / ``goal_q`` its goal pose; the
-    robots with a job (``stage > 0``) also have their carried row ``carry`` (23), the
-    load's plan point ``plan_p`` with attitude ``plan_rot`` and ``final`` (1 when the
-    plan point is the slot). ``station`` packs hatch x, width, height, the load route's
-    margin, clear length and lateral tolerance, the corridor and request zone
-    (:mod:`cobot_envs.tasks.unload`)."""
-    hatch_x, hatch_w, hatch_h = station[0], station[1], station[2]
-    margin, clear, lateral, corridor, zone = (station[3], station[4], station[5],
-                                              station[6], station[7])
+    robots with a job (``stage > 0``) also have their carried row ``carry`` (layout
+    ``ca``), the load's plan point ``plan_p`` with attitude ``plan_rot`` and ``final``
+    (1 when the plan point is the slot). Robots route by ``robot_route`` (then the aisle
+    rule), loads by ``load_route``; without the grant both hold outside the corridor
+    (``hatch``)."""
     n = pos.shape[0]
-    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, out)
+    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, at, out)
     conj, e, way = np.empty(4), np.empty(4), np.empty(3)
     rot_l, rel_rot, q = np.empty((3, 3)), np.empty((3, 3)), np.empty(4)
+    lp = ca.load_position
     for i in range(n):
         row = out[i]
-        row[19 + stage[i]] = 1.0
+        row[at.phase + stage[i]] = 1.0
         for a in range(3):
-            row[25 + a] = goal_p[i, a] - pos[i, a]
-        _rotvec_into(quat[i], goal_q[i], conj, e, row[28:31])
-        _route_into(pos[i], goal_p[i], hatch_x, hatch_w, hatch_h, ROUTE_MARGIN,
-                    ROUTE_CLEAR_LENGTH, ROUTE_LATERAL_TOL, way)
-        _aisle(pos[i], way, 0.15, 0.3)
+            row[at.goal_position + a] = goal_p[i, a] - pos[i, a]
+        rotvec_into(quat[i], goal_q[i], conj, e, row[at.goal_attitude:at.goal_attitude + 3])
+        route_into(pos[i], goal_p[i], robot_route, way)
+        _aisle(pos[i], way, hatch.aisle_axis_tol, hatch.aisle_near)
         if not granted[i]:
-            wait_point(pos[i], way, hatch_x, corridor, zone)
+            wait_point(pos[i], way, hatch)
         for a in range(3):
-            row[31 + a] = way[a] - pos[i, a]
+            row[at.robot_waypoint + a] = way[a] - pos[i, a]
         if stage[i] > 0:
             c = carry[i]
-            for j in range(23):
-                row[34 + j] = c[j]
-            _route_into(c[0:3], plan_p[i], hatch_x, hatch_w, hatch_h, margin, clear, lateral,
-                        way)
+            for j in range(c.shape[0]):
+                row[at.load_position + j] = c[j]
+            route_into(c[lp:lp + 3], plan_p[i], load_route, way)
             if not granted[i]:
-                wait_point(c[0:3], way, hatch_x, corridor, zone)
+                wait_point(c[lp:lp + 3], way, hatch)
             for a in range(3):
-                row[57 + a] = way[a] - c[a]
-            _load_target_into(c, plan_rot[i], rot_l, rel_rot, q, row[60:63])
-            row[63] = final[i]
-        row[64] = 1.0 if granted[i] else 0.0
-        _tail_into(rel, dist, vel, k, i, time_left, row, 65)
+                row[at.load_waypoint + a] = way[a] - c[lp + a]
+            w = at.load_waypoint_attitude
+            _load_target_into(c, ca, plan_rot[i], rot_l, rel_rot, q, row[w:w + 3])
+            row[at.load_waypoint_final] = final[i]
+        row[at.hatch_granted] = 1.0 if granted[i] else 0.0
+        _tail_into(rel, dist, vel, k, i, time_left, row, at.neighbors, at.time_left)
 
 
 @njit(cache=True)
 def carrier_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.ndarray,
                         wall_vec: np.ndarray, wall_dist: np.ndarray, rel: np.ndarray,
-                        dist: np.ndarray, carry: np.ndarray, target_p: np.ndarray,
-                        target_rot: np.ndarray, route: np.ndarray, clearance: np.ndarray,
-                        k: int, time_left: float, out: np.ndarray) -> None:
-    """Observations of robots carrying one load into ``out`` (n, 51 [+ 1] + 7 k + 1,
-    zeroed), the layout of the transport and placement tasks: own state (19), the
-    carried rows ``carry`` (23), target minus load position, rotation vector from the
-    load's to the target attitude ``target_rot`` (box frame), the next waypoint minus
-    the load position, then (when ``clearance`` has n entries) each robot's clearance,
-    ``k`` neighbours and the time left.
-
-    ``route`` packs [use the hatch route (1) or go straight (0), hatch x, width, height,
-    margin, clear length, lateral tolerance] (:func:`cobot_envs.kernels.route_points`).
-    Every quantity of the load is the robot's own estimate (its carried row)."""
-    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, out)
+                        dist: np.ndarray, carry: np.ndarray, ca: CarriedAt, target_p: np.ndarray,
+                        target_rot: np.ndarray, via_hatch: bool, route: RouteParams,
+                        clearance: np.ndarray, k: int, time_left: float, at: CarrierObsAt,
+                        out: np.ndarray) -> None:
+    """Observations of robots carrying one load into ``out`` (n, layout size, zeroed) at
+    the block starts ``at``, the layout of the transport and placement tasks: own state,
+    the carried rows ``carry`` (layout ``ca``), target minus load position, rotation
+    vector from the load's to the target attitude ``target_rot`` (box frame), the next
+    waypoint minus the load position (:func:`route_into` of ``route`` when
+    ``via_hatch``, else the target), then each robot's ``clearance`` (when the layout has
+    the block), ``k`` neighbours and the time left. Every quantity of the load is the
+    robot's own estimate (its carried row)."""
+    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, at, out)
     rot_l, rel_rot, q, way = np.empty((3, 3)), np.empty((3, 3)), np.empty(4), np.empty(3)
-    use_route = route[0] > 0.5
-    extra = 1 if clearance.shape[0] == pos.shape[0] else 0
+    lp, ta = ca.load_position, at.target_attitude
     for i in range(pos.shape[0]):
         row, c = out[i], carry[i]
-        for j in range(23):
-            row[19 + j] = c[j]
+        for j in range(c.shape[0]):
+            row[at.load_position + j] = c[j]
         for a in range(3):
-            row[42 + a] = target_p[a] - c[a]
-        _load_target_into(c, target_rot, rot_l, rel_rot, q, row[45:48])
-        if use_route:
-            _route_into(c[0:3], target_p, route[1], route[2], route[3], route[4], route[5],
-                        route[6], way)
+            row[at.target_position + a] = target_p[a] - c[lp + a]
+        _load_target_into(c, ca, target_rot, rot_l, rel_rot, q, row[ta:ta + 3])
+        if via_hatch:
+            route_into(c[lp:lp + 3], target_p, route, way)
         else:
             way[0], way[1], way[2] = target_p[0], target_p[1], target_p[2]
         for a in range(3):
-            row[48 + a] = way[a] - c[a]
-        if extra:
-            row[51] = clearance[i]
-        _tail_into(rel, dist, vel, k, i, time_left, row, 51 + extra)
+            row[at.waypoint + a] = way[a] - c[lp + a]
+        if at.load_clearance >= 0:
+            row[at.load_clearance] = clearance[i]
+        _tail_into(rel, dist, vel, k, i, time_left, row, at.neighbors, at.time_left)
 
 
 @njit(cache=True)
 def detector_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.ndarray,
                          wall_vec: np.ndarray, wall_dist: np.ndarray, rel: np.ndarray,
                          dist: np.ndarray, det: np.ndarray, unseen: np.ndarray, standoff: float,
-                         attached: np.ndarray, k: int, time_left: float, out: np.ndarray
-                         ) -> None:
-    """Observations of robots seeing a load through the detector into ``out`` (n, 43 [+ 1]
-    + 7 k + 1, zeroed), the layout of the approach and grasp tasks: own state (19), the
-    detector rows ``det`` (22, :data:`cobot_envs.tasks.cargo.LOAD_BLOCKS`), the time
-    ``unseen`` since the load was seen, the ``standoff`` target, then (when
-    ``attached`` has n entries) the attached flag, ``k`` neighbours and the time left."""
-    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, out)
-    extra = 1 if attached.shape[0] == pos.shape[0] else 0
+                         attached: np.ndarray, k: int, time_left: float, at: DetectorObsAt,
+                         out: np.ndarray) -> None:
+    """Observations of robots seeing a load through the detector into ``out`` (n, layout
+    size, zeroed) at the block starts ``at``, the layout of the approach and grasp
+    tasks: own state, the detector rows ``det`` (:data:`cobot_envs.tasks.cargo.LOAD_BLOCKS`),
+    the time ``unseen`` since the load was seen, the ``standoff`` target, then the
+    ``attached`` flag (when the layout has the block), ``k`` neighbours and the time
+    left."""
+    own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, at, out)
     for i in range(pos.shape[0]):
         row = out[i]
-        for j in range(22):
-            row[19 + j] = det[i, j]
-        row[41] = unseen[i]
-        row[42] = standoff
-        if extra:
-            row[43] = 1.0 if attached[i] else 0.0
-        _tail_into(rel, dist, vel, k, i, time_left, row, 43 + extra)
+        for j in range(det.shape[1]):
+            row[at.detected + j] = det[i, j]
+        row[at.unseen_time] = unseen[i]
+        row[at.standoff] = standoff
+        if at.attached >= 0:
+            row[at.attached] = 1.0 if attached[i] else 0.0
+        _tail_into(rel, dist, vel, k, i, time_left, row, at.neighbors, at.time_left)
 
 
 @njit(cache=True)
 def approach_scores(err: np.ndarray, speed: np.ndarray, angle: np.ndarray, seen: np.ndarray,
                     prev_err: np.ndarray, prev_angle: np.ndarray, energy: np.ndarray,
-                    collision: np.ndarray, params: np.ndarray, rewards: np.ndarray
+                    collision: np.ndarray, w: ApproachWeights, rewards: np.ndarray
                     ) -> tuple[bool, float, float, float, float]:
     """The approach task's per-robot rewards without the terminal bonus into ``rewards``
-    (its Rewards section, the arithmetic of its numpy form), from the D2 errors, speeds,
-    gripper angles, views, last step's errors and angles, energies and collision costs.
-
-    ``params`` packs [success tolerance, success speed, success angle, view reward,
-    energy weight, precision weight, precision scale].
+    (its Rewards section), from the D2 errors, speeds, gripper angles, views, last
+    step's errors and angles, energies and collision costs.
 
     Returns:
-        Whether every robot is within the success tolerances with the load in view, and
-        the largest error, speed and angle and the share of robots seeing the load.
+        Whether every robot is within the success tolerance (:func:`within`) with the
+        load in view, and the largest error, speed and angle and the share of robots
+        seeing the load.
     """
-    tol, tol_speed, tol_angle, view, w_energy, w_precision, scale = (
-        params[0], params[1], params[2], params[3], params[4], params[5], params[6])
     ok = True
     e_max, s_max, a_max, seen_sum = -np.inf, -np.inf, -np.inf, 0.0
     for i in range(err.shape[0]):
         v = 1.0 if seen[i] else 0.0
-        r = ((prev_err[i] - err[i]) + 0.2 * (prev_angle[i] - angle[i]) + view * v
-             - w_energy * energy[i] - collision[i])
-        if w_precision:
-            kk = 1.0 / scale
-            r = r + w_precision * (math.exp(-kk * err[i]) - math.exp(-kk * prev_err[i]))
+        r = ((prev_err[i] - err[i]) + w.angle_weight * (prev_angle[i] - angle[i])
+             + w.view_reward * v - w.energy_weight * energy[i]
+             - w.collision_penalty * collision[i])
+        if w.precision_weight:
+            kk = 1.0 / w.precision_scale
+            r = r + w.precision_weight * (math.exp(-kk * err[i]) - math.exp(-kk * prev_err[i]))
         rewards[i] = r
-        ok = ok and err[i] < tol and speed[i] < tol_speed and angle[i] < tol_angle and seen[i]
+        ok = ok and within(err[i], angle[i], speed[i], 0.0, w.success) and seen[i]
         e_max, s_max, a_max = max(e_max, err[i]), max(s_max, speed[i]), max(a_max, angle[i])
         seen_sum += v
     return ok, e_max, s_max, a_max, seen_sum / err.shape[0]
@@ -323,12 +313,12 @@ def approach_scores(err: np.ndarray, speed: np.ndarray, angle: np.ndarray, seen:
 def grasp_scores(dist: np.ndarray, speed: np.ndarray, angle: np.ndarray,
                  attached: np.ndarray, newly: np.ndarray, step_impulse: np.ndarray,
                  impulse_before: np.ndarray, prev: np.ndarray, energy: np.ndarray,
-                 reach: float, energy_weight: float, rewards: np.ndarray
+                 w: GraspWeights, rewards: np.ndarray
                  ) -> tuple[bool, float, float, float, float, float]:
     """The grasp task's per-robot rewards without the terminal bonus into ``rewards``
-    (its Rewards section, the arithmetic of its numpy form): progress of the gripper
-    distances ``dist`` from ``prev`` while not ``attached``, +1 where ``newly``
-    attached, minus 10 per N s of this step's contact impulse and the energy.
+    (its Rewards section): progress of the gripper distances ``dist`` from ``prev``
+    while not ``attached``, ``attach_bonus`` where ``newly`` attached, minus
+    ``impulse_weight`` per N s of this step's contact impulse and the energy.
 
     Returns:
         Whether an unattached gripper is farther than ``reach``, and the largest
@@ -339,32 +329,10 @@ def grasp_scores(dist: np.ndarray, speed: np.ndarray, angle: np.ndarray,
     d_max, s_max, a_max, i_max, share = -np.inf, -np.inf, -np.inf, -np.inf, 0.0
     for i in range(dist.shape[0]):
         free = 0.0 if attached[i] else 1.0
-        rewards[i] = (((prev[i] - dist[i]) * free + newly[i]) - 10.0 * step_impulse[i]
-                      - energy_weight * energy[i])
-        far = far or (not attached[i] and dist[i] > reach)
+        rewards[i] = (((prev[i] - dist[i]) * free + w.attach_bonus * newly[i])
+                      - w.impulse_weight * step_impulse[i] - w.energy_weight * energy[i])
+        far = far or (not attached[i] and dist[i] > w.reach)
         d_max, s_max, a_max = max(d_max, dist[i]), max(s_max, speed[i]), max(a_max, angle[i])
         i_max = max(i_max, impulse_before[i])
         share += 1.0 - free
     return far, d_max, s_max, a_max, share / dist.shape[0], i_max
-
-
-@njit(cache=True)
-def load_errors(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray, rate: np.ndarray,
-                target_p: np.ndarray, target_q: np.ndarray, route: np.ndarray,
-                out: np.ndarray) -> None:
-    """A carried load's errors to its target pose into ``out`` (5): distance, attitude
-    error (rad), speed, body-rate norm and the length of the route through its next
-    waypoint (``route`` as in :func:`carrier_observation`; straight: the distance)."""
-    out[0] = dist3(target_p, pos)
-    conj, e, rv = np.empty(4), np.empty(4), np.empty(3)
-    _rotvec_into(quat, target_q, conj, e, rv)
-    out[1] = norm3(rv)
-    out[2] = norm3(vel)
-    out[3] = norm3(rate)
-    if route[0] > 0.5:
-        way = np.empty(3)
-        _route_into(pos, target_p, route[1], route[2], route[3], route[4], route[5], route[6],
-                    way)
-        out[4] = dist3(way, pos) + dist3(target_p, way)
-    else:
-        out[4] = out[0]

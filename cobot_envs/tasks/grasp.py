@@ -8,14 +8,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cobot_envs.tasks import cargo
-from cobot_envs.tasks.approach import (
-    check_types,
+from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.cargo_kernels import GraspWeights, grasp_scores
+from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
+from cobot_envs.tasks.scene import (
+    check_floating_types,
     detector_layout,
     detector_rows,
-    spawn_load_with_robots,
+    spawn_floating,
 )
-from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import grasp_scores
 from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -38,6 +39,8 @@ class GraspConfig(TaskConfig):
             grasp pushes the load away: failure (N s).
         reach: Failure when the gripper point gets farther than this from the grasp point (m).
         success_bonus, failure_penalty: Terminal rewards.
+        attach_bonus: Reward when a robot attaches.
+        impulse_weight: Penalty per N s of robot-load contact impulse.
     """
 
     max_robots = 2
@@ -47,17 +50,21 @@ class GraspConfig(TaskConfig):
     d2: float = 0.1
     start_error: float = 0.01
     start_angle: float = math.radians(3.0)
-    attach_distance: float = 0.02
-    attach_speed: float = 0.05
-    attach_angle: float = math.radians(10.0)
+    attach_distance: float = GRASP_READY.distance
+    attach_speed: float = GRASP_READY.speed
+    attach_angle: float = GRASP_READY.angle
     max_contact_impulse: float = 0.3
     reach: float = 0.3
     success_bonus: float = 10.0
     failure_penalty: float = 5.0
+    attach_bonus: float = 1.0
+    impulse_weight: float = 10.0
 
     def check(self) -> None:
         """Positive tolerances, nested types."""
-        check_types(self)
+        check_floating_types(self)
+        for f in ("attach_bonus", "impulse_weight"):
+            check_range(f"GraspConfig.{f}", getattr(self, f), 0.0, 1e3)
         for f in ("d2", "start_error", "attach_distance", "attach_speed", "attach_angle",
                   "max_contact_impulse", "reach"):
             check_positive(f"GraspConfig.{f}", getattr(self, f))
@@ -65,6 +72,15 @@ class GraspConfig(TaskConfig):
         if self.start_error >= self.d2:
             raise ValueError(f"GraspConfig.start_error={self.start_error} must be below "
                              f"d2={self.d2}")
+
+    def grasp_ready(self) -> Tolerance:
+        """When the gripper closes: gripper-to-grasp distance, axis angle, relative speed."""
+        return Tolerance(self.attach_distance, self.attach_angle, self.attach_speed)
+
+    def weights(self) -> GraspWeights:
+        """The reach and reward weights of the compiled score."""
+        return GraspWeights(self.reach, self.attach_bonus, self.impulse_weight,
+                            self.energy_weight)
 
 
 class GraspTask(Task):
@@ -86,8 +102,9 @@ class GraspTask(Task):
     ``standoff`` = 0 here, ``neighbors``, ``time_left``) and ``attached``.
 
     ## Rewards
-    Progress of the gripper-to-grasp-point distance (1 per metre), +1 when a
-    robot attaches, minus energy and contact-impulse penalties (10 per N s);
+    Progress of the gripper-to-grasp-point distance (1 per metre), ``attach_bonus``
+    (1) when a robot attaches, minus energy and contact-impulse penalties
+    (``impulse_weight``, 10 per N s);
     ``success_bonus`` / ``-failure_penalty`` at the end.
 
     ## Starting State
@@ -114,28 +131,30 @@ class GraspTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Approach blocks plus the attachment flag."""
-        return detector_layout(min(self.config.k_neighbors, self.n - 1),
-                               "target gripper-to-grasp-point distance (0: contact)",
+        return detector_layout(self.k, "target gripper-to-grasp-point distance (0: contact)",
                                attached=True)
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """Robots at D2 in front of their faces."""
         c = self.config
-        spawn_load_with_robots(self, world, rng, c.load,
-                               (c.d2 - c.start_error, c.d2 + c.start_error), c.start_error,
-                               c.start_angle)
+        self.scene = spawn_floating(self, world, rng, c.load,
+                                    (c.d2 - c.start_error, c.d2 + c.start_error), c.start_error,
+                                    c.start_angle)
         self.rng = rng
         self.detector = c.detector
         self.attached = np.zeros(self.n, dtype=bool)
         self.impulse_before = np.zeros(self.n)
         self._prev: np.ndarray | None = None
+        self._ready = c.grasp_ready()
+        self._weights = c.weights()
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
         :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
         seen = cargo.visible(m, self.model, load.position, self.detector) | self.attached
-        det = cargo.load_observation(m, self.model, load, self.points_box, self.normals_box, seen,
+        sc = self.scene
+        det = cargo.load_observation(m, self.model, load, sc.points_box, sc.normals_box, seen,
                                      self.detector, self.rng)
         return detector_rows(self, frame, det, np.where(seen, 0.0, 10.0), 0.0, self.attached)
 
@@ -144,8 +163,9 @@ class GraspTask(Task):
         c = self.config
         costs = self.safety_costs(frame)
         load = frame.loads[0]
+        sc = self.scene
         _, dist, speed, angle = cargo.grasp_errors(frame.robots, self.model, load,
-                                                   self.points_box, self.normals_box, 0.0)
+                                                   sc.points_box, sc.normals_box, 0.0)
         step_impulse = np.zeros(self.n)
         if frame.contacts:
             index = {wid: i for i, wid in enumerate(frame.robot_ids)}
@@ -155,11 +175,11 @@ class GraspTask(Task):
             self.impulse_before += np.where(self.attached, 0.0, step_impulse)
         newly = np.zeros(self.n)
         for i in range(self.n):
-            if not self.attached[i] and dist[i] < c.attach_distance and \
-                    speed[i] < c.attach_speed and angle[i] < c.attach_angle:
+            if not self.attached[i] and within(dist[i], angle[i], speed[i], 0.0, self._ready):
                 world.attach(frame.robot_ids[i], self.load_ids[0],
                              robot_point=self.model.gripper_point,
-                             load_point=self.points_box[i], max_gap=c.attach_distance + 0.01)
+                             load_point=sc.points_box[i],
+                             max_gap=c.attach_distance + ATTACH_SLACK)
                 self.attached[i] = True
                 newly[i] = 1.0
         if self._prev is None:
@@ -167,7 +187,7 @@ class GraspTask(Task):
         rewards = np.empty(self.n)  # shaped, before the terminal bonus (the Rewards section)
         far, dist_max, speed_max, angle_max, share, pushed = grasp_scores(
             dist, speed, angle, self.attached, newly, step_impulse, self.impulse_before,
-            self._prev, frame.energy, c.reach, c.energy_weight, rewards)
+            self._prev, frame.energy, self._weights, rewards)
         success = bool(self.attached.all())
         failure = None
         if pushed > c.max_contact_impulse:
@@ -176,8 +196,7 @@ class GraspTask(Task):
             failure = "robot-wall collision"
         elif far:
             failure = "load out of reach"
-        rewards = rewards + (c.success_bonus if success else 0.0) \
-            - (c.failure_penalty if failure else 0.0)
+        rewards = terminal_reward(rewards, success, failure, c.success_bonus, c.failure_penalty)
         self._prev = dist
         metrics = {"grasp_distance": dist_max, "relative_speed": speed_max,
                    "gripper_angle": angle_max, "attached": share,

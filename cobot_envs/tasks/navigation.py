@@ -10,13 +10,16 @@ import numpy as np
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.navigation_kernels import (
+    NavigationObsAt,
+    NavigationWeights,
     navigation_observation,
     navigation_scores,
-    score_params,
 )
-from cobot_envs.tasks.terms import ObsLayout
+from cobot_envs.tasks.phases import Tolerance
+from cobot_envs.tasks.terms import ObsLayout, tail_blocks
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
+from cobot_envs.world.station import Station
 
 REGIONS = ("logistics", "station", "both")
 
@@ -44,6 +47,8 @@ class NavigationConfig(TaskConfig):
             progress earns 1 per metre).
         separation_weight: Weight of the separation hinge
             ``(1 - d / safe_separation)^2`` per robot and step.
+        wall_weight: Weight of the wall hinge ``(1 - gap / (2 wall_clearance))^2`` per
+            robot and step (``gap``: bounding sphere to the nearest wall).
     """
 
     n_robots: int = 4
@@ -60,6 +65,7 @@ class NavigationConfig(TaskConfig):
     collision_penalty: float = 5.0
     attitude_weight: float = 0.2
     separation_weight: float = 0.1
+    wall_weight: float = 0.1
 
     def check(self) -> None:
         """Region, tolerances and whether the region holds ``n_robots``."""
@@ -71,9 +77,8 @@ class NavigationConfig(TaskConfig):
         check_range("NavigationConfig.spacing", self.spacing, self.safe_separation, 5.0)
         check_range("NavigationConfig.margin", self.margin, 0.0, 0.5)
         check_range("NavigationConfig.separation_weight", self.separation_weight, 0.0, 1e3)
+        check_range("NavigationConfig.wall_weight", self.wall_weight, 0.0, 1e3)
         check_range("NavigationConfig.max_attitude_angle", self.max_attitude_angle, 0.0, math.pi)
-        from cobot_envs.world.station import Station
-
         station = Station()
         for kind in ("start", "goal"):
             lo, hi = spawn_box(station, self.region, kind, 0.225 + self.margin)
@@ -83,11 +88,20 @@ class NavigationConfig(TaskConfig):
                                  f"{self.region!r} region holds at spacing {self.spacing} m "
                                  f"({cap})")
 
+    def weights(self, radius: float) -> NavigationWeights:
+        """The constants of the compiled score (robots of bounding ``radius``)."""
+        return NavigationWeights(float(radius), Tolerance(self.goal_tolerance,
+                                                          self.attitude_tolerance,
+                                                          self.speed_tolerance),
+                                 self.attitude_weight, self.energy_weight,
+                                 self.collision_penalty, self.separation_weight,
+                                 self.safe_separation, self.wall_weight, self.wall_clearance)
 
-def spawn_box(station: object, region: str, kind: str, inset: float
+
+def spawn_box(station: Station, region: str, kind: str, inset: float
               ) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned box of the free space where starts / goals are drawn."""
-    c = station.config  # type: ignore[attr-defined]
+    c = station.config
     half_bulkhead = c.wall_thickness / 2
     module = region if region != "both" else ("station" if kind == "start" else "logistics")
     if module == "logistics":
@@ -130,7 +144,7 @@ class NavigationTask(Task):
     attitude error (``attitude_weight``, 0.2 per radian), minus ``energy_weight`` per joule,
     minus ``collision_penalty`` per collision onset, minus a separation
     hinge ``separation_weight (1 - d / safe_separation)^2`` (``d``: distance to the
-    nearest robot) and a wall hinge; plus
+    nearest robot) and a wall hinge ``wall_weight (1 - gap / (2 wall_clearance))^2``; plus
     ``success_bonus`` to everyone when all robots are at their goals.
     ``info['cost']`` counts collisions, separation and clearance violations.
 
@@ -155,15 +169,12 @@ class NavigationTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Own state, goal, route, neighbours, time."""
-        k = min(self.config.k_neighbors, self.n - 1)
         return ObsLayout(list(terms.OWN_STATE_BLOCKS) + [
             ("goal_position", 3, "goal minus own position, world frame (m)"),
             ("goal_attitude", 3, "rotation vector from own to goal attitude, body frame (rad)"),
             ("waypoint", 3, "next route waypoint minus own position, world frame (m)"),
             ("goal_speed", 2, "own speed (m/s) and distance to goal (m)"),
-            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
-            ("time_left", 1, "fraction of the episode time left"),
-        ])
+        ] + tail_blocks(self.k))
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """Random separated starts and goals, random attitudes, robots at rest."""
@@ -178,7 +189,8 @@ class NavigationTask(Task):
         for p in starts:
             q = terms.random_quaternion(rng, c.max_attitude_angle)
             self.robot_ids.append(world.add_robot(self.model, p, q))
-        self._score_params = score_params(c, self.model.radius)
+        self._weights = c.weights(self.model.radius)
+        self._route = terms.route_params(self.station)
         # last step's goal distance and attitude error (NaN: no step yet)
         self._prev = np.full((self.n, 2), np.nan)
         self.success_time = -1.0
@@ -187,16 +199,13 @@ class NavigationTask(Task):
         """See the class docstring's Observation Space (one compiled pass:
         :func:`~cobot_envs.tasks.navigation_kernels.navigation_observation`)."""
         m = frame.measured
-        k = min(self.config.k_neighbors, self.n - 1)
         wall_vec, wall_dist = m.walls(self.walls)
-        dist = m.distances()
-        h = self.station.config
+        rel, dist = m.pairs()
         out = np.zeros((self.n, self.layout.size))
         navigation_observation(
             m.position, m.quaternion, m.rotation, m.velocity, m.angular_velocity, wall_vec,
-            wall_dist, m.cache["rel"], dist, self.goal_position, self.goal_quaternion,
-            h.hatch_x, h.hatch_width, h.hatch_height, k,
-            max(0.0, 1.0 - frame.time / self.config.max_seconds), out)
+            wall_dist, rel, dist, self.goal_position, self.goal_quaternion, self._route, self.k,
+            self.time_left(frame), self.layout.offsets(NavigationObsAt), out)
         return out
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
@@ -209,7 +218,7 @@ class NavigationTask(Task):
         success, sum_d, max_d, sum_a, count = navigation_scores(
             r.position, r.quaternion, r.velocity, r.walls(self.walls)[1], r.distances(),
             self.goal_position, self.goal_quaternion, self._prev, frame.energy,
-            costs["cost_collision"], self._score_params, scores)
+            costs["cost_collision"], self._weights, scores)
         rewards = scores[:, 0]
         if success:
             rewards = rewards + c.success_bonus

@@ -2,18 +2,33 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs.kernels import box_surface_distance
 from cobot_envs.loads import CTB_PRESETS, random_ctb
+from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import load_errors
+from cobot_envs.tasks.frame_kernels import RouteParams
+from cobot_envs.tasks.load_kernels import load_errors
+from cobot_envs.tasks.phases import (
+    HOLD_SECONDS,
+    PLACED,
+    HoldTimer,
+    Tolerance,
+    all_clear,
+    terminal_reward,
+    within,
+)
+from cobot_envs.tasks.scene import (
+    box_distance,
+    carrier_layout,
+    carrier_rows,
+    spawn_carried,
+    yaw_quaternion,
+)
 from cobot_envs.tasks.terms import ObsLayout
-from cobot_envs.tasks.transport import carrier_layout, carrier_rows, spawn_carried, yaw_quaternion
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -33,6 +48,10 @@ class PlacementConfig(TaskConfig):
         clear_distance: Robots end with their bounding sphere this far from the box (m).
         max_impulse: Largest impulse of one load-wall or robot-load contact (N s).
         success_bonus, failure_penalty: Terminal rewards.
+        attitude_weight: Reward per radian of slot attitude-error progress (distance
+            progress earns 1 per metre).
+        release_bonus: Reward to every robot at the release.
+        impulse_weight: Penalty per N s of load-wall and robot-load contact impulse.
     """
 
     n_robots: int = 2
@@ -41,16 +60,19 @@ class PlacementConfig(TaskConfig):
     load_kind: str = "ctb_1.0"
     start_distance_min: float = 0.3
     start_distance_max: float = 0.6
-    slot_tolerance: float = 0.03
-    slot_angle: float = math.radians(5.0)
-    release_speed: float = 0.01
-    release_rate: float = 0.02
-    hold_seconds: float = 0.5
+    slot_tolerance: float = PLACED.distance
+    slot_angle: float = PLACED.angle
+    release_speed: float = PLACED.speed
+    release_rate: float = PLACED.rate
+    hold_seconds: float = HOLD_SECONDS
     stow_tolerance: float = 0.06
     clear_distance: float = 0.2
     max_impulse: float = 1.0
     success_bonus: float = 10.0
     failure_penalty: float = 5.0
+    attitude_weight: float = 0.5
+    release_bonus: float = 2.0
+    impulse_weight: float = 10.0
 
     def check(self) -> None:
         """Ranges of the placement fields."""
@@ -64,20 +86,16 @@ class PlacementConfig(TaskConfig):
                   "stow_tolerance", "clear_distance", "max_impulse"):
             check_positive(f"PlacementConfig.{f}", getattr(self, f))
         check_range("PlacementConfig.hold_seconds", self.hold_seconds, 0.0, 60.0)
+        for f in ("attitude_weight", "release_bonus", "impulse_weight"):
+            check_range(f"PlacementConfig.{f}", getattr(self, f), 0.0, 1e3)
+
+    def placed(self) -> Tolerance:
+        """The release check: slot distance, attitude error, load speed and rate."""
+        return Tolerance(self.slot_tolerance, self.slot_angle, self.release_speed,
+                         self.release_rate)
 
 
-#: carrier_observation's route parameters for the straight way to the slot (no hatch).
-_STRAIGHT = np.zeros(7)
-
-
-def box_distance(points: np.ndarray, box: object, spec: object) -> np.ndarray:
-    """Distance from world points to the surface of a load's box (0 inside)."""
-    p = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
-    out = np.empty(p.shape[0])
-    box_surface_distance(p, np.asarray(box.position, dtype=float),  # type: ignore[attr-defined]
-                         np.asarray(box.quaternion, dtype=float),  # type: ignore[attr-defined]
-                         np.asarray(spec.size, dtype=float) / 2, out)  # type: ignore[attr-defined]
-    return out
+_NO_ROUTE = RouteParams(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the straight way to the slot
 
 
 class PlacementTask(Task):
@@ -102,9 +120,10 @@ class PlacementTask(Task):
 
     ## Rewards
     Before the release: progress of the slot distance (1 per metre) and
-    attitude (0.5 per radian), +2 at the release; after it: progress of the
-    robots' clearance (1 per metre, until ``clear_distance``); minus energy,
-    minus 10 per N s of contact impulse; terminal bonus / penalty.
+    attitude (``attitude_weight``, 0.5 per radian), ``release_bonus`` (2) at the
+    release; after it: progress of the robots' clearance (1 per metre, until
+    ``clear_distance``); minus energy, minus ``impulse_weight`` (10) per N s of
+    contact impulse; terminal bonus / penalty.
 
     ## Starting State
     Load at rest 0.3-0.6 m off a random station slot towards the axis, small
@@ -130,14 +149,14 @@ class PlacementTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Transport blocks plus the clearance to the load."""
-        return carrier_layout(min(self.config.k_neighbors, self.n - 1), "slot",
+        return carrier_layout(self.k, "slot",
                               "the slot minus load position (no hatch on this route)",
                               clearance=True)
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """A carried CTB just off a random station slot."""
         c = self.config
-        self.spec = random_ctb(rng, c.load_kind)
+        spec = random_ctb(rng, c.load_kind)
         slots = self.station.slots_in("station")
         slot = slots[int(rng.integers(len(slots)))]
         self.slot = slot
@@ -150,53 +169,47 @@ class PlacementTask(Task):
                                                          c.start_distance_max),
             rng.uniform(-0.1, 0.1)])
         q0 = yaw_quaternion(rng.uniform(-0.08, 0.08))
-        spawn_carried(self, world, start, q0)
+        self.scene = spawn_carried(self, world, spec, start, q0)
         self.rng = rng
-        self.hold_since = -1.0
+        self.hold = HoldTimer(c.hold_seconds)
         self.released_at = -1.0
         self._prev: tuple[float, float, np.ndarray] | None = None
+        self._placed = c.placed()
+        self._clear_memo = terms.FrameMemo()
 
-    def _clearance(self, r: terms.RobotArrays, load: object) -> np.ndarray:
+    def _clearance(self, r: terms.RobotArrays, load: BodyState) -> np.ndarray:
         """Each robot's bounding sphere to the load box surface (m), computed once per
         frame (evaluate and observe ask; the same arrays when the robots' estimates are
         exact)."""
-        return r.cached("load_clearance",  # type: ignore[no-any-return]
-                        lambda: box_distance(r.position, load, self.spec) - self.model.radius)
+        return self._clear_memo.get(  # type: ignore[no-any-return]
+            r, lambda: box_distance(r.position, load, self.scene.spec) - self.model.radius)
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space
-        (:func:`~cobot_envs.tasks.transport.carrier_rows`)."""
-        return carrier_rows(self, frame, _STRAIGHT, self._clearance(frame.measured,
-                                                                    frame.loads[0]))
+        (:func:`~cobot_envs.tasks.scene.carrier_rows`)."""
+        return carrier_rows(self, frame, self.scene, self.rng, self.target_position,
+                            self._target_rotation, False, _NO_ROUTE,
+                            self._clearance(frame.measured, frame.loads[0]))
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Slot approach, release, retreat."""
         c = self.config
         costs = self.safety_costs(frame)
         load = frame.loads[0]
-        errors = np.empty(5)  # distance, attitude error, speed, rate (straight route)
-        load_errors(load.position, load.quaternion, load.linear_velocity, load.angular_velocity,
-                    self.target_position, self.target_quaternion, _STRAIGHT, errors)
-        dist, angle, speed, rate, _ = errors.tolist()
+        dist, angle, speed, rate, _ = load_errors(
+            load.position, load.quaternion, load.linear_velocity, load.angular_velocity,
+            self.target_position, self.target_quaternion, False, _NO_ROUTE)
         clear = self._clearance(frame.robots, load)
         if self._prev is None:
             self._prev = (dist, angle, clear)
         released = self.released_at >= 0
         bonus = np.zeros(self.n)
         if not released:
-            ok = dist < c.slot_tolerance and angle < c.slot_angle and \
-                speed < c.release_speed and rate < c.release_rate
-            if not ok:
-                self.hold_since = -1.0
-            elif self.hold_since < 0:
-                self.hold_since = frame.time
-            if ok and frame.time - self.hold_since >= c.hold_seconds - 1e-9:
-                for att in self.attachments:
-                    world.detach(att)
-                self.attached[:] = False
+            if self.hold.update(within(dist, angle, speed, rate, self._placed), frame.time):
+                self.scene.release(world)
                 self.safety.exempt_group(range(self.n), exempt=False)
                 self.released_at = frame.time
-                bonus += 2.0
+                bonus += c.release_bonus
         step_impulse = sum(ct.impulse for ct in frame.contacts if ct.kind in
                            ("load-wall", "robot-load"))
         peak = max(self.safety.peak_impulse.get("load-wall", 0.0),
@@ -210,14 +223,16 @@ class PlacementTask(Task):
             failure = "bumped the released load"
         elif released and dist > c.stow_tolerance:
             failure = "load left the slot"
-        success = released and failure is None and bool(np.all(clear >= c.clear_distance))
+        success = released and failure is None and all_clear(clear, c.clear_distance)
         if not released:
-            shaped = np.full(self.n, (self._prev[0] - dist) + 0.5 * (self._prev[1] - angle))
+            shaped = np.full(self.n, (self._prev[0] - dist)
+                             + c.attitude_weight * (self._prev[1] - angle))
         else:
             shaped = np.minimum(clear, c.clear_distance) - np.minimum(self._prev[2],
                                                                       c.clear_distance)
-        rewards = shaped + bonus - 10.0 * step_impulse - c.energy_weight * frame.energy \
-            + (c.success_bonus if success else 0.0) - (c.failure_penalty if failure else 0.0)
+        rewards = terminal_reward(
+            shaped + bonus - c.impulse_weight * step_impulse - c.energy_weight * frame.energy,
+            success, failure, c.success_bonus, c.failure_penalty)
         self._prev = (dist, angle, clear)
         metrics = {"slot_distance": dist, "slot_angle": angle,
                    "released": float(self.released_at >= 0),

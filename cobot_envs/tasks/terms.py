@@ -1,4 +1,4 @@
-"""Shared building blocks of the tasks: observation pieces, geometry, rewards, safety.
+"""Shared building blocks of the tasks: observation layouts, robot arrays, geometry, routes.
 
 Everything here is a small function or a small class that a task composes;
 no task-specific logic. Frames: *world* is the station frame of
@@ -8,30 +8,28 @@ Arrays are stacked over robots in agent order (first axis ``n``).
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 
-from cobot_envs.kernels import (
+from cobot_envs.kernels import rotvecs_between
+from cobot_envs.robots.rotations import cross, quat_to_matrices  # noqa: F401 - cross re-exported
+from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks.frame_kernels import (
+    NEIGHBOUR_SIZE,
     ROUTE_CLEAR_LENGTH,
     ROUTE_LATERAL_TOL,
     ROUTE_MARGIN,
-    _route_into,
-    matrix_rotvecs,
-    nearest_neighbours,
-    own_state_rows,
+    RouteParams,
     pair_geometry,
-    rotvecs_between,
-    route_points,
-    safety_step,
+    route_into,
     wall_nearest,
 )
-from cobot_envs.robots.rotations import cross, quat_to_matrices  # noqa: F401 - cross re-exported
-from cobot_envs.robots.state import BodyState
 from cobot_envs.world.station import Station
+
+_At = TypeVar("_At", bound=NamedTuple)
 
 # =============================================================== observation layout
 
@@ -54,6 +52,27 @@ class ObsLayout:
             self.slices[name] = slice(start, start + size)
             start += size
         self.size = start
+        self._offsets: dict[type, Any] = {}
+
+    def offsets(self, at: type[_At]) -> _At:
+        """The starts of the blocks named by the fields of the NamedTuple class ``at`` (how
+        a compiled kernel learns where to write: no literal offsets in kernels); a field
+        with a default (e.g. ``-1``) may be absent from the layout (computed once per
+        class)."""
+        if at in self._offsets:
+            return self._offsets[at]  # type: ignore[no-any-return]
+        defaults: dict[str, Any] = at._field_defaults  # type: ignore[attr-defined]
+        values: dict[str, Any] = {}
+        for name in at._fields:  # type: ignore[attr-defined]
+            if name in self.slices:
+                values[name] = self.slices[name].start
+            elif name in defaults:
+                values[name] = defaults[name]
+            else:
+                raise ValueError(f"{at.__name__} needs the observation block {name!r}; "
+                                 f"the layout has {list(self.slices)}")
+        self._offsets[at] = at(**values)
+        return self._offsets[at]  # type: ignore[no-any-return]
 
     def split(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """The named views of one observation vector (or a batch, last axis)."""
@@ -78,19 +97,33 @@ OWN_STATE_BLOCKS: tuple[tuple[str, int, str], ...] = (
 )
 
 
+def tail_blocks(k: int) -> list[tuple[str, int, str]]:
+    """The blocks every task ends with: ``k`` nearest neighbours and the time left."""
+    return [("neighbors", NEIGHBOUR_SIZE * k, "k nearest robots: rel. position, rel. velocity, valid"),
+            ("time_left", 1, "fraction of the episode time left")]
+
+
 # ====================================================================== state arrays
 
 
 @dataclass
 class RobotArrays:
-    """States of ``n`` robots stacked in agent order, with per-frame cached derived values."""
+    """States of ``n`` robots stacked in agent order, with their pair and wall geometry.
+
+    The geometry (:meth:`pairs`, :meth:`distances`, :meth:`walls`) is computed from the
+    positions on first use and kept; the environment, which computes it for the whole
+    frame in one compiled pass, hands it over with :meth:`set_geometry`. The arrays are
+    read-only by convention once the geometry is known.
+    """
 
     position: np.ndarray  # (n, 3)
     quaternion: np.ndarray  # (n, 4) xyzw
     rotation: np.ndarray  # (n, 3, 3) world <- body
     velocity: np.ndarray  # (n, 3) world
     angular_velocity: np.ndarray  # (n, 3) body
-    cache: dict[str, object] = field(default_factory=dict, repr=False)
+    _pairs: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False)
+    _walls: tuple[WallGeometry, np.ndarray, np.ndarray] | None = field(default=None, init=False,
+                                                                       repr=False)
 
     @staticmethod
     def stack(states: Sequence[BodyState]) -> RobotArrays:
@@ -110,54 +143,63 @@ class RobotArrays:
         return BodyState(self.position[i], self.quaternion[i], self.velocity[i],
                          self.angular_velocity[i])
 
+    def one(self, i: int) -> RobotArrays:
+        """Robot ``i`` alone (views of its rows)."""
+        sl = slice(i, i + 1)
+        return RobotArrays(self.position[sl], self.quaternion[sl], self.rotation[sl],
+                           self.velocity[sl], self.angular_velocity[sl])
+
     @property
     def n(self) -> int:
         """Number of robots."""
         return int(self.position.shape[0])
 
-    def cached(self, key: str, fn: Callable[[], Any]) -> Any:
-        """``fn()`` computed once per frame under ``key``."""
-        if key not in self.cache:
-            self.cache[key] = fn()
-        return self.cache[key]
+    def set_geometry(self, rel: np.ndarray, dist: np.ndarray, walls: WallGeometry,
+                     wall_vec: np.ndarray, wall_dist: np.ndarray) -> None:
+        """Hand over this frame's geometry computed elsewhere from these positions:
+        ``rel`` (n, n, 3) and ``dist`` (n, n) of :func:`pair_geometry`, and ``wall_vec``
+        (n, 3), ``wall_dist`` (n) of ``walls.nearest``."""
+        n = self.n
+        if rel.shape != (n, n, 3) or dist.shape != (n, n) or wall_vec.shape != (n, 3) or \
+                wall_dist.shape != (n,):
+            raise ValueError(f"RobotArrays.set_geometry: shapes {rel.shape}, {dist.shape}, "
+                             f"{wall_vec.shape}, {wall_dist.shape} do not match n={n}")
+        self._pairs = (rel, dist)
+        self._walls = (walls, wall_vec, wall_dist)
 
-    def walls(self, geometry: WallGeometry) -> tuple[np.ndarray, np.ndarray]:
-        """Cached :meth:`WallGeometry.nearest` of the positions."""
-        if "walls" not in self.cache:
-            self.cache["walls"] = geometry.nearest(self.position)
-        return self.cache["walls"]  # type: ignore[return-value]
-
-    def speeds(self) -> np.ndarray:
-        """Cached speed of each robot (m/s)."""
-        if "speed" not in self.cache:
-            self.cache["speed"] = norms(self.velocity)
-        return self.cache["speed"]  # type: ignore[return-value]
+    def pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Relative positions ``rel[i, j] = p_j - p_i`` (n, n, 3) and centre distances
+        (n, n, inf on the diagonal)."""
+        if self._pairs is None:
+            self._pairs = pair_geometry(self.position)
+        return self._pairs
 
     def distances(self) -> np.ndarray:
-        """Cached (n, n) centre distances, inf on the diagonal."""
-        if "dist" not in self.cache:
-            self.cache["rel"], self.cache["dist"] = pair_geometry(self.position)
-        return self.cache["dist"]  # type: ignore[return-value]
+        """(n, n) centre distances, inf on the diagonal (of :meth:`pairs`)."""
+        return self.pairs()[1]
 
-    def nearest_distance(self, exempt: np.ndarray | None = None) -> np.ndarray:
-        """Distance of each robot to its nearest neighbour (inf when alone), ignoring the
-        pairs marked in the (n, n) boolean ``exempt`` (e.g. robots holding one load);
-        cached when nothing is exempt."""
-        if self.n < 2:
-            return np.full(self.n, np.inf)
-        if exempt is not None and exempt.any():
-            return np.where(exempt, np.inf, self.distances()).min(axis=1)
-        if "nearest" not in self.cache:
-            self.cache["nearest"] = self.distances().min(axis=1)
-        return self.cache["nearest"]  # type: ignore[return-value]
+    def walls(self, geometry: WallGeometry) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`WallGeometry.nearest` of the positions: vectors to and signed distances
+        from the nearest wall."""
+        if self._walls is None or self._walls[0] is not geometry:
+            self._walls = (geometry, *geometry.nearest(self.position))
+        return self._walls[1], self._walls[2]
 
 
-def own_state(r: RobotArrays, walls: WallGeometry) -> np.ndarray:
-    """The :data:`OWN_STATE_BLOCKS` of every robot, shape (n, 19)."""
-    vec, dist = r.walls(walls)
-    out = np.empty((r.n, 19))
-    own_state_rows(r.position, r.velocity, r.rotation, r.angular_velocity, vec, dist, out)
-    return out
+class FrameMemo:
+    """One value per :class:`RobotArrays` object (a pure function of it that a task asks
+    for in both ``observe`` and ``evaluate``): computed once, kept while the same
+    object is asked about."""
+
+    def __init__(self) -> None:
+        self._key: RobotArrays | None = None
+        self._value: Any = None
+
+    def get(self, r: RobotArrays, compute: Any) -> Any:
+        """``compute()`` for ``r``, computed once."""
+        if self._key is not r:
+            self._key, self._value = r, compute()
+        return self._value
 
 
 # ============================================================================ geometry
@@ -195,15 +237,6 @@ def rotvec_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     if q.shape[0] == 1 and q_goal.shape[0] > 1:
         q = np.repeat(q, q_goal.shape[0], axis=0)
     return rotvecs_between(q, q_goal)  # type: ignore[no-any-return]
-
-
-def matrix_rotvec(matrices: np.ndarray) -> np.ndarray:
-    """Rotation vectors (n, 3) of rotation matrices (n, 3, 3 or one 3x3), compiled
-    (:func:`cobot_envs.kernels.matrix_rotvecs`; scipy's ``as_rotvec`` to round-off)."""
-    m = np.ascontiguousarray(matrices, dtype=float).reshape(-1, 3, 3)
-    out = np.empty((m.shape[0], 3))
-    matrix_rotvecs(m, out)
-    return out
 
 
 def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
@@ -252,47 +285,34 @@ class WallGeometry:
         return self.nearest(points)[1]
 
 
-def route_waypoint(position: np.ndarray, goal: np.ndarray, station: Station,
-                   margin: float = ROUTE_MARGIN,
-                   clear_length: float = ROUTE_CLEAR_LENGTH,
-                   lateral_tol: float = ROUTE_LATERAL_TOL) -> np.ndarray:
-    """Next waypoint towards ``goal`` through the hatch when the goal is across it.
-
-    From the wrong side of the bulkhead, farther than ``margin`` from it: the
-    entry point (on the module axis, just inside ``margin`` of the bulkhead). Within
-    ``margin``: straight through along the axis to ``clear_length`` past the
-    bulkhead once within ``lateral_tol`` of the axis (else back to the entry
-    point to line up). On the goal side, closer than ``clear_length`` and in
-    line with the opening: straight on, so the whole body (half length
-    ``clear_length``) clears the bulkhead before turning. Otherwise the goal.
-    """
+def route_params(station: Station, margin: float = ROUTE_MARGIN,
+                 clear_length: float = ROUTE_CLEAR_LENGTH,
+                 lateral_tol: float = ROUTE_LATERAL_TOL) -> RouteParams:
+    """The hatch route of ``station`` (:func:`~cobot_envs.tasks.frame_kernels.route_into`)
+    with the given margin, clear length and lateral tolerance (default: a robot's)."""
     c = station.config
-    out = np.empty(3)  # one row of route_waypoints, the same compiled rule
-    _route_into(np.asarray(position, dtype=float).reshape(3), np.asarray(goal, dtype=float).reshape(3),
-                float(c.hatch_x), float(c.hatch_width), float(c.hatch_height), float(margin),
-                float(clear_length), float(lateral_tol), out)
+    return RouteParams(float(c.hatch_x), float(c.hatch_width), float(c.hatch_height),
+                       float(margin), float(clear_length), float(lateral_tol))
+
+
+#: A carried load's route: margin from the bulkhead, the formation's half length along
+#: the module axis (what must clear the bulkhead; also the hatch corridor's base) and
+#: the lateral tolerance of the hatch axis (m).
+LOAD_ROUTE_MARGIN, LOAD_CLEAR_LENGTH, LOAD_ROUTE_LATERAL_TOL = 1.3, 0.85, 0.06
+
+
+def load_route(station: Station) -> RouteParams:
+    """:func:`route_params` of a carried load (transport, unload)."""
+    return route_params(station, LOAD_ROUTE_MARGIN, LOAD_CLEAR_LENGTH, LOAD_ROUTE_LATERAL_TOL)
+
+
+def route_waypoint(position: np.ndarray, goal: np.ndarray, route: RouteParams) -> np.ndarray:
+    """Next waypoint from ``position`` towards ``goal`` through the hatch when the goal is
+    across the bulkhead (the rule of :func:`~cobot_envs.tasks.frame_kernels.route_into`)."""
+    out = np.empty(3)
+    route_into(np.asarray(position, dtype=float).reshape(3),
+               np.asarray(goal, dtype=float).reshape(3), route, out)
     return out
-
-
-def route_waypoints(positions: np.ndarray, goals: np.ndarray, station: Station,
-                    margin: float = ROUTE_MARGIN,
-                    clear_length: float = ROUTE_CLEAR_LENGTH,
-                    lateral_tol: float = ROUTE_LATERAL_TOL) -> np.ndarray:
-    """:func:`route_waypoint` of each row (compiled: :func:`cobot_envs.kernels.route_points`)."""
-    c = station.config
-    return route_points(np.ascontiguousarray(positions, dtype=float),  # type: ignore[no-any-return]
-                        np.ascontiguousarray(goals, dtype=float), float(c.hatch_x),
-                        float(c.hatch_width), float(c.hatch_height), float(margin),
-                        float(clear_length), float(lateral_tol))
-
-
-def neighbours(r: RobotArrays, k: int) -> np.ndarray:
-    """``k`` nearest other robots of each robot: [rel position (3), rel velocity (3),
-    valid (1)] each, world frame, nearest first; zero-padded. Shape (n, 7 k)."""
-    if k == 0 or r.n < 2:
-        return np.zeros((r.n, 7 * k))
-    dist = r.distances()
-    return nearest_neighbours(r.cache["rel"], dist, r.velocity, k)  # type: ignore[no-any-return]
 
 
 def sample_separated(rng: np.random.Generator, n: int, low: np.ndarray, high: np.ndarray,
@@ -333,150 +353,7 @@ def grid_capacity(low: np.ndarray, high: np.ndarray, spacing: float) -> int:
     return int(np.prod(np.floor(span / spacing + 1e-9) + 1))
 
 
-# ============================================================================= rewards
-
-
-def progress(prev: np.ndarray, now: np.ndarray) -> np.ndarray:
-    """Potential-based shaping term ``prev - now`` (positive when a distance shrinks)."""
-    return np.asarray(prev, dtype=float) - np.asarray(now, dtype=float)
-
-
-def smooth_hinge(x: np.ndarray, threshold: float) -> np.ndarray:
-    """``max(0, 1 - x / threshold)^2``: 0 beyond ``threshold``, 1 at 0 (penalty shape)."""
-    x = np.asarray(x, dtype=float)
-    if x.size == 0 or x.min() >= threshold:
-        return np.zeros(x.shape)
-    return np.square(np.maximum(0.0, 1.0 - x / threshold))
-
-
-# ======================================================================== safety stats
-
-
-@dataclass
-class SafetyMonitor:
-    """Episode safety and effort metrics of a fleet (the evaluator's columns).
-
-    Collisions are contact *onsets* per body pair (a pair touching over several
-    control steps counts once). Separation is centre to centre between robots;
-    wall gap is the robot's bounding sphere to the nearest wall surface.
-
-    Attributes:
-        n: Number of robots.
-        safe_separation: Minimum centre-to-centre distance (m).
-        wall_clearance: Minimum bounding-sphere gap to walls (m).
-        robot_radius: Bounding radius of a robot (m).
-    """
-
-    n: int
-    safe_separation: float
-    wall_clearance: float
-    robot_radius: float
-    min_separation: float = math.inf
-    min_wall_gap: float = math.inf
-    collisions: dict[str, int] = field(default_factory=dict)
-    impulse: dict[str, float] = field(default_factory=dict)
-    peak_impulse: dict[str, float] = field(default_factory=dict)
-    agent_collisions: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    energy: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    separation_violation_steps: int = 0
-    exempt: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
-    _touching: set[tuple[int, int]] = field(default_factory=set)
-
-    def __post_init__(self) -> None:
-        self._contact_summary = self._contact_metrics()
-        self.table = np.zeros((7, self.n))
-        self.costs: dict[str, np.ndarray] = {}
-        self.energy_total = 0.0  # sum of ``energy`` (robot order)
-        self.agent_collisions = np.zeros(self.n, dtype=int)
-        self.energy = np.zeros(self.n)
-        self.exempt = np.zeros((self.n, self.n), dtype=bool)
-
-    def exempt_group(self, members: Sequence[int], exempt: bool = True) -> None:
-        """Exclude (or include again) the pairs within ``members`` from the separation
-        check: robots rigidly holding the same load are meant to be close."""
-        for i in members:
-            for j in members:
-                if i != j:
-                    self.exempt[i, j] = exempt
-
-    def update(self, robots: RobotArrays, walls: WallGeometry, contacts: Sequence[Any],
-               robot_index: dict[int, int], energy: np.ndarray) -> dict[str, np.ndarray]:
-        """Fold in one control step; returns per-robot step costs (0/1 indicators).
-
-        Args:
-            robots: True robot states.
-            walls: Wall geometry for the clearance.
-            contacts: ``Contact`` records accumulated over the step.
-            robot_index: World robot id -> agent index.
-            energy: Energy used by each robot over the step (J).
-        """
-        table = np.zeros((7, self.n))  # the rows of cobot_envs.kernels.safety_step
-        collision = table[0]
-        if contacts:
-            touching: set[tuple[int, int]] = set()
-            for c in contacts:
-                kind, pair, imp = c.kind, (c.a, c.b), c.impulse
-                touching.add(pair)
-                self.impulse[kind] = self.impulse.get(kind, 0.0) + imp
-                self.peak_impulse[kind] = max(self.peak_impulse.get(kind, 0.0), imp)
-                if pair not in self._touching:
-                    self.collisions[kind] = self.collisions.get(kind, 0) + 1
-                    for wid in pair:
-                        i = robot_index.get(wid)
-                        if i is not None:
-                            collision[i] = 1.0
-                            self.agent_collisions[i] += 1
-            self._touching = touching
-            self._contact_summary = self._contact_metrics()
-        elif self._touching:  # every contact ended: the next one is an onset
-            self._touching = set()
-        smin, gmin, self.energy_total = safety_step(
-            robots.distances(), self.exempt, robots.walls(walls)[1], self.robot_radius,
-            self.safe_separation, self.wall_clearance, self.energy, energy,
-            self.agent_collisions, table)
-        if smin < self.min_separation:
-            self.min_separation = smin
-        if gmin < self.min_wall_gap:
-            self.min_wall_gap = gmin
-        #: This step's per-robot columns (:data:`INFO_COLUMNS` order) and cost dict.
-        self.table = table
-        self.costs = {"cost_collision": collision, "cost_separation": table[1],
-                      "cost_clearance": table[2]}
-        return self.costs
-
-    @property
-    def robot_collisions(self) -> int:
-        """Robot-robot plus robot-wall collision onsets so far."""
-        return self.collisions.get("robot-robot", 0) + self.collisions.get("robot-wall", 0)
-
-    def summary(self) -> dict[str, float]:
-        """Episode metrics (JSON-ready floats)."""
-        sep, gap = self.min_separation, self.min_wall_gap
-        return {"min_separation": float(sep) if sep < math.inf else _CAP,
-                "min_wall_gap": float(gap) if gap < math.inf else _CAP,
-                "energy": self.energy_total, **self._contact_summary}
-
-    def _contact_metrics(self) -> dict[str, float]:
-        """The contact part of :meth:`summary` (recomputed only when contacts change it)."""
-        c = self.collisions
-        out = {"collisions": float(sum(c.get(k, 0) for k in _COLLISION_SUM)),
-               "robot_collisions": float(c.get("robot-robot", 0) + c.get("robot-wall", 0))}
-        impulse, peak = self.impulse, self.peak_impulse
-        for kind, impulse_key, peak_key in _IMPULSE_KEYS:
-            out[impulse_key] = float(impulse.get(kind, 0.0))
-            out[peak_key] = float(peak.get(kind, 0.0))
-        return out
-
-
-#: The info keys of the rows of :attr:`SafetyMonitor.table` (per robot, each step).
+#: The info keys of the rows of :attr:`cobot_envs.tasks.safety.SafetyMonitor.table`
+#: (per robot, each step; the rows of :func:`~cobot_envs.tasks.frame_kernels.safety_step`).
 INFO_COLUMNS = ("cost_collision", "cost_separation", "cost_clearance", "cost",
                 "agent_collisions", "agent_energy", "energy_step")
-#: Contact kinds summed into ``collisions`` (in this order).
-_COLLISION_SUM = ("robot-robot", "robot-wall", "load-wall", "load-load", "robot-load")
-#: (kind, impulse key, peak-impulse key) of :meth:`SafetyMonitor.summary`, in its order.
-_IMPULSE_KEYS = tuple((k, f"impulse_{k.replace('-', '_')}", f"peak_impulse_{k.replace('-', '_')}")
-                      for k in ("robot-robot", "robot-wall", "robot-load", "load-wall",
-                                "load-load"))
-
-
-_CAP = 1e3  # what an infinite distance (no neighbour) reads as in info

@@ -9,36 +9,16 @@ import numpy as np
 
 from cobot_envs.kernels import attitude_error, dist3, norm3
 from cobot_envs.loads import CTB_PRESETS, random_ctb
-from cobot_envs.tasks import cargo, terms
+from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks import cargo, mission, phases, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import (
-    carried_rows,
-    face_goal,
-    unload_observation,
-    wait_point,
-)
-from cobot_envs.tasks.terms import ObsLayout
-from cobot_envs.tasks.transport import (
-    CLEAR_LENGTH,
-    LOAD_ROUTE_LATERAL_TOL,
-    LOAD_ROUTE_MARGIN,
-    yaw_quaternion,
-)
+from cobot_envs.tasks.cargo_kernels import HatchRules, UnloadObsAt, unload_observation, wait_point
+from cobot_envs.tasks.load_kernels import carried_rows, face_goal
+from cobot_envs.tasks.scene import box_distance, yaw_quaternion
+from cobot_envs.tasks.terms import ObsLayout, tail_blocks
 from cobot_envs.validation import check_range
 from cobot_envs.world.sim import ZeroGWorld
 
-#: Robot phases (one-hot ``phase`` block), in mission order.
-PHASES = ("parked", "approach", "grasp", "carry", "place", "retreat")
-PARKED, APPROACH, GRASP, CARRY, PLACE, RETREAT = range(6)
-
-#: Parking positions in the logistics module, by the end cap and out of the carriers' sweep.
-PARKING = ((11.7, 0.45, 0.45), (11.7, -0.45, 0.45), (11.7, 0.45, -0.45), (11.7, -0.45, -0.45),
-           (11.7, 0.0, 0.0), (10.5, 0.0, 0.65), (10.5, 0.0, -0.65), (9.5, 0.0, 0.65))
-
-#: Half length of the hatch corridor (one robot or carried load inside at a time) and the
-#: zone in which robots whose route crosses the hatch ask for it (m from the bulkhead).
-CORRIDOR = CLEAR_LENGTH + 0.9
-REQUEST_ZONE = CORRIDOR + 1.0
 _UP = np.array([0.0, 0.0, 1.0])  # the facing frames' up hint
 
 
@@ -52,11 +32,23 @@ class UnloadConfig(TaskConfig):
         pipeline: Start the next load's approach once the previous carrier has left its
             pick-up point for the hatch (else when the previous load is stowed).
         d1: Approach standoff (m) before the final grasp move.
+        approach_tolerance, approach_angle, approach_speed: The robot has reached its D1
+            pose (m, rad, m/s; the defaults of :data:`cobot_envs.tasks.phases.REACHED`).
+        attach_distance, attach_speed, attach_angle: The gripper closes (as in ``grasp``,
+            :data:`cobot_envs.tasks.phases.GRASP_READY`).
         waypoint_tolerance, waypoint_angle: Reaching an intermediate waypoint (m, rad).
-        slot_tolerance, slot_angle, release_speed: Release conditions in the slot.
+        slot_tolerance, slot_angle, release_speed, release_rate: Release conditions in the
+            slot (m, rad, m/s, rad/s; as in ``placement``, a little less still).
+        hold_seconds: The release conditions must hold this long (s).
         clear_distance: A released load counts as stowed once its robot is this far (m).
         max_impulse: A contact above this impulse ends the mission (N s).
         seconds_per_load: ``max_seconds`` is this times ``n_loads`` (s).
+        progress_clip: Each step's goal progress reward is clipped to +-this (m).
+        phase_bonus: Reward for each phase completed.
+        waypoint_bonus: Reward for each intermediate plan waypoint reached.
+        stow_bonus: Team reward per load stowed.
+        collision_penalty: Penalty per collision onset of a robot.
+        success_bonus, failure_penalty: Terminal rewards.
     """
 
     n_robots: int = 4
@@ -67,14 +59,29 @@ class UnloadConfig(TaskConfig):
     load_kind: str = "ctb_1.0"
     pipeline: bool = True
     d1: float = 0.4
+    approach_tolerance: float = phases.REACHED.distance
+    approach_angle: float = phases.REACHED.angle
+    approach_speed: float = phases.REACHED.speed
+    attach_distance: float = phases.GRASP_READY.distance
+    attach_speed: float = phases.GRASP_READY.speed
+    attach_angle: float = phases.GRASP_READY.angle
     waypoint_tolerance: float = 0.08
     waypoint_angle: float = math.radians(8.0)
-    slot_tolerance: float = 0.03
-    slot_angle: float = math.radians(5.0)
+    slot_tolerance: float = phases.PLACED.distance
+    slot_angle: float = phases.PLACED.angle
     release_speed: float = 0.015
+    release_rate: float = 0.03
+    hold_seconds: float = phases.HOLD_SECONDS
     clear_distance: float = 0.2
     max_impulse: float = 2.0
     seconds_per_load: float = 150.0
+    progress_clip: float = 0.1
+    phase_bonus: float = 1.0
+    waypoint_bonus: float = 0.2
+    stow_bonus: float = 10.0
+    collision_penalty: float = 1.0
+    success_bonus: float = 10.0
+    failure_penalty: float = 0.0
 
     def __post_init__(self) -> None:
         if self.max_seconds == 0.0 and isinstance(self.n_loads, int) and \
@@ -91,29 +98,28 @@ class UnloadConfig(TaskConfig):
         if self.load_kind not in CTB_PRESETS:
             raise ValueError(f"UnloadConfig.load_kind must be one of {sorted(CTB_PRESETS)}, "
                              f"got {self.load_kind!r}")
-        for f in ("d1", "waypoint_tolerance", "waypoint_angle", "slot_tolerance", "slot_angle",
-                  "release_speed", "clear_distance", "max_impulse", "seconds_per_load"):
+        for f in ("d1", "approach_tolerance", "approach_angle", "approach_speed",
+                  "attach_distance", "attach_speed", "attach_angle", "waypoint_tolerance",
+                  "waypoint_angle", "slot_tolerance", "slot_angle", "release_speed",
+                  "release_rate", "clear_distance", "max_impulse", "seconds_per_load"):
             check_range(f"UnloadConfig.{f}", getattr(self, f), 1e-6, 1e4)
+        for f in ("hold_seconds", "progress_clip", "phase_bonus", "waypoint_bonus", "stow_bonus",
+                  "collision_penalty", "success_bonus", "failure_penalty"):
+            check_range(f"UnloadConfig.{f}", getattr(self, f), 0.0, 1e4)
 
+    def reached(self) -> phases.Tolerance:
+        """The approach phase's check: distance, attitude error, speed to the D1 pose."""
+        return phases.Tolerance(self.approach_tolerance, self.approach_angle,
+                                self.approach_speed)
 
-@dataclass
-class LoadJob:
-    """One load's mission state."""
+    def grasp_ready(self) -> phases.Tolerance:
+        """The grasp phase's check (gripper-to-grasp distance, axis angle, speed)."""
+        return phases.Tolerance(self.attach_distance, self.attach_angle, self.attach_speed)
 
-    index: int
-    robot: int
-    pick: np.ndarray
-    pick_quaternion: np.ndarray
-    slot: np.ndarray
-    slot_quaternion: np.ndarray
-    plan: list[tuple[np.ndarray, np.ndarray]]
-    plan_rotations: np.ndarray  # (len(plan), 3, 3): the plan attitudes as matrices
-    stage: int = PARKED  # the phase of its robot while the job is active
-    step: int = 0  # index into plan
-    hold_since: float = -1.0
-    attachment: int = -1
-    retreat_goal: np.ndarray | None = None
-    done: bool = False
+    def placed(self) -> phases.Tolerance:
+        """The place phase's release check (slot distance, attitude, speed, rate)."""
+        return phases.Tolerance(self.slot_tolerance, self.slot_angle, self.release_speed,
+                         self.release_rate)
 
 
 class UnloadTask(Task):
@@ -136,7 +142,7 @@ class UnloadTask(Task):
     ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint``).
 
     ## Observation Space
-    Own state blocks; ``phase`` (one-hot, :data:`PHASES`); ``goal_position``,
+    Own state blocks; ``phase`` (one-hot, :data:`cobot_envs.tasks.mission.PHASES`); ``goal_position``,
     ``goal_attitude`` (own goal pose in approach, grasp, retreat, parked);
     ``robot_waypoint`` (own route point: along the module axis, clear of the
     racks, and through the hatch when granted); the carried-load
@@ -146,9 +152,11 @@ class UnloadTask(Task):
     ``neighbors``; ``time_left``.
 
     ## Rewards
-    Progress towards the current goal (robot or load, 1 per metre), +1 per
-    phase completed, +10 per load stowed (to every robot), minus energy,
-    collision and contact-impulse penalties; +10 when all are stowed.
+    Progress towards the current goal (robot or load, 1 per metre, clipped to
+    ``progress_clip``), ``phase_bonus`` (1) per phase completed, ``waypoint_bonus``
+    (0.2) per plan waypoint, ``stow_bonus`` (10) per load stowed (to every robot),
+    minus energy and ``collision_penalty`` per collision onset; ``success_bonus``
+    (10) when all are stowed.
 
     ## Starting State
     Loads at rest in distinct logistics slots, never two facing each other,
@@ -173,9 +181,8 @@ class UnloadTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Own state, phase, goals, load, plan, hatch, neighbours, time."""
-        k = min(self.config.k_neighbors, self.n - 1)
         return ObsLayout(list(terms.OWN_STATE_BLOCKS) + [
-            ("phase", len(PHASES), "one-hot robot phase: " + ", ".join(PHASES)),
+            ("phase", len(mission.PHASES), "one-hot robot phase: " + ", ".join(mission.PHASES)),
             ("goal_position", 3, "own goal position minus own position, world (m)"),
             ("goal_attitude", 3, "rotation vector to own goal attitude, body frame"),
             ("robot_waypoint", 3, "own next route point (hatch-aware) minus position (m)"),
@@ -184,8 +191,7 @@ class UnloadTask(Task):
             ("load_waypoint_attitude", 3, "rotation vector load -> plan attitude, box frame"),
             ("load_waypoint_final", 1, "1 when the plan point is the storage slot"),
             ("hatch_granted", 1, "1 when this robot may use the hatch corridor"),
-            ("neighbors", 7 * k, "k nearest robots: rel. position, rel. velocity, valid"),
-            ("time_left", 1, "fraction of the episode time left")])
+        ] + tail_blocks(self.k))
 
     # ---------------------------------------------------------------- reset
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
@@ -197,38 +203,26 @@ class UnloadTask(Task):
         store_x = sorted({s.position[0] for s in station})
         self.specs, self.jobs = [], []
         for k, x in enumerate(xs):
-            s_pick = side * (1 if k % 2 == 0 else -1)
-            pick = np.array([x, 0.7 * s_pick, 0.0])
-            q_pick = yaw_quaternion(0.0 if s_pick > 0 else math.pi)
-            s_store = -s_pick
-            slot = np.array([store_x[min(2 * k, len(store_x) - 1)], 0.7 * s_store, 0.0])
-            q_slot = yaw_quaternion(0.0 if s_store > 0 else math.pi)
+            job = mission.plan_job(k, k % self.n, x, side * (1 if k % 2 == 0 else -1),
+                                   store_x[min(2 * k, len(store_x) - 1)], c.hold_seconds)
             spec = random_ctb(rng, c.load_kind)
             self.specs.append(spec)
-            self.load_ids.append(world.add_load(spec, pick, q_pick))
-            q_transit = yaw_quaternion(math.pi / 2)
-            plan = [(np.array([x, 0.0, 0.0]), q_pick), (np.array([x, 0.0, 0.0]), q_transit),
-                    (np.array([slot[0], 0.0, 0.0]), q_transit),
-                    (np.array([slot[0], 0.0, 0.0]), q_slot),
-                    (np.array([slot[0], slot[1] - np.sign(slot[1]) * 0.45, 0.0]), q_slot),
-                    (slot, q_slot)]
-            self.jobs.append(LoadJob(k, k % self.n, pick, q_pick, slot, q_slot, plan,
-                                     terms.quat_to_matrices(np.array([q for _, q in plan]))))
-        self.parking = []
-        for i in range(self.n):
-            self.parking.append(np.array(PARKING[i], dtype=float))
-            self.robot_ids.append(world.add_robot(self.model, self.parking[-1],
-                                                  yaw_quaternion(math.pi / 2)))
+            self.load_ids.append(world.add_load(spec, job.pick, job.pick_quaternion))
+            self.jobs.append(job)
+        self.parking = [np.array(mission.PARKING[i], dtype=float) for i in range(self.n)]
+        for p in self.parking:
+            self.robot_ids.append(world.add_robot(self.model, p, yaw_quaternion(math.pi / 2)))
         self.hold = [(p.copy(), yaw_quaternion(math.pi / 2)) for p in self.parking]
         self._face_goals: dict[int, tuple[object, int, tuple[np.ndarray, np.ndarray]]] = {}
         self.face_normal = cargo.grasp_point(self.specs[0], "-y")[1]  # the same for every load
         self._face_points = [cargo.grasp_point(spec, "-y")[0] for spec in self.specs]
         self._sizes = [np.asarray(spec.size, dtype=float) for spec in self.specs]
         self._goal_memo: tuple[object, ...] | None = None
-        h = self.station.config
-        self._station_params = np.array([h.hatch_x, h.hatch_width, h.hatch_height,
-                                         LOAD_ROUTE_MARGIN, CLEAR_LENGTH, LOAD_ROUTE_LATERAL_TOL,
-                                         CORRIDOR, REQUEST_ZONE])
+        self._robot_route = terms.route_params(self.station)
+        self._load_route = terms.load_route(self.station)
+        self._hatch = HatchRules(float(self.station.config.hatch_x), mission.CORRIDOR,
+                                 mission.REQUEST_ZONE, mission.AISLE_AXIS_TOL, mission.AISLE_NEAR)
+        self._checks = (c.reached(), c.grasp_ready(), c.placed())
         self.rng = rng
         self.holder = np.full(self.n, -1)  # job index each robot works on (-1: none)
         self.hatch_owner = -1
@@ -238,39 +232,40 @@ class UnloadTask(Task):
         self._phase_bonus = np.zeros(self.n)
 
     def _start_job(self, k: int, t: float) -> None:
+        """Job ``k``'s robot starts its approach (when it has no other job)."""
         job = self.jobs[k]
         if self.holder[job.robot] >= 0:
             return
-        job.stage = APPROACH
+        job.stage = mission.APPROACH
         self.holder[job.robot] = k
 
     # --------------------------------------------------------------- goals
-    def _face_normal(self, load: object) -> np.ndarray:
+    def _face_normal(self, load: BodyState) -> np.ndarray:
         """The outward normal of a load's grasp face, world frame."""
-        rot = terms.quat_to_matrices(load.quaternion[None])[0]  # type: ignore[attr-defined]
+        rot = terms.quat_to_matrices(load.quaternion[None])[0]
         return rot @ self.face_normal  # type: ignore[no-any-return]
 
-    def robot_goal(self, i: int, loads: list[object]) -> tuple[np.ndarray, np.ndarray]:
+    def robot_goal(self, i: int, loads: list[BodyState]) -> tuple[np.ndarray, np.ndarray]:
         """Goal pose of robot ``i``'s body frame in its current phase."""
         k = self.holder[i]
         if k < 0:
             return self.hold[i]
         job = self.jobs[k]
-        if job.stage in (APPROACH, GRASP):
+        if job.stage in (mission.APPROACH, mission.GRASP):
             # a pure function of the stage and the load's state: asked several times per
             # step, computed once per frame (the memo keeps the load object, so its
             # identity means this frame)
             memo = self._face_goals.get(k)
             if memo is None or memo[0] is not loads[k] or memo[1] != job.stage:
-                d = self.config.d1 if job.stage == APPROACH else 0.0
+                d = self.config.d1 if job.stage == mission.APPROACH else 0.0
                 pose = np.empty(7)  # face centre + normal (d + radius), facing it
                 load = loads[k]
-                face_goal(load.position, load.quaternion,  # type: ignore[attr-defined]
+                face_goal(load.position, load.quaternion,
                           self._face_points[k], self.face_normal, d + self.model.radius,
                           _UP, pose)
                 memo = self._face_goals[k] = (loads[k], job.stage, (pose[:3], pose[3:]))
             return memo[2]  # type: ignore[no-any-return]
-        if job.stage == RETREAT and job.retreat_goal is not None:
+        if job.stage == mission.RETREAT and job.retreat_goal is not None:
             return job.retreat_goal, self.hold[i][1]
         return self.hold[i]
 
@@ -292,15 +287,14 @@ class UnloadTask(Task):
         self._goal_memo = (*key, goal_p, goal_q, stage)
         return goal_p, goal_q, stage
 
-    def load_goal(self, job: LoadJob, load_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    def load_goal(self, job: mission.LoadJob, load_pos: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, bool]:
         """The load's next plan pose (hatch-aware, waiting for the grant) and whether it is
         the slot."""
         pos, quat = job.plan[min(job.step, len(job.plan) - 1)]
-        way = terms.route_waypoint(load_pos, pos, self.station, margin=LOAD_ROUTE_MARGIN,
-                                   clear_length=CLEAR_LENGTH, lateral_tol=LOAD_ROUTE_LATERAL_TOL)
+        way = terms.route_waypoint(load_pos, pos, self._load_route)
         if not self.granted[job.robot]:  # hold outside the corridor (in place: a new array)
-            wait_point(np.asarray(load_pos, dtype=float), way,
-                       float(self.station.config.hatch_x), CORRIDOR, REQUEST_ZONE)
+            wait_point(np.asarray(load_pos, dtype=float), way, self._hatch)
         return way, quat, job.step >= len(job.plan) - 1
 
     def _update_hatch(self, frame: Frame) -> None:
@@ -319,14 +313,9 @@ class UnloadTask(Task):
                 target = job.plan[min(job.step, len(job.plan) - 1)][0][0]
             else:
                 x, target = robot_x[i], goal_x[i]
-            crosses = (target - hx) * (x - hx) < 0 or abs(x - hx) < CORRIDOR
-            if crosses and abs(x - hx) < REQUEST_ZONE:
+            if mission.requests_hatch(x, target, hx):
                 requesting.append(i)
-        if self.hatch_owner not in requesting:
-            self.hatch_owner = requesting[0] if requesting else -1
-        self.granted = np.ones(self.n, dtype=bool)
-        for i in requesting:
-            self.granted[i] = i == self.hatch_owner
+        self.hatch_owner, self.granted = mission.grant_hatch(self.hatch_owner, requesting, self.n)
 
     # ------------------------------------------------------------- observe
     def observe(self, frame: Frame) -> np.ndarray:
@@ -336,7 +325,7 @@ class UnloadTask(Task):
         c = self.config
         n = self.n
         goal_p, goal_q, stage = self.robot_goals(frame)
-        carry = np.zeros((n, 23))
+        carry = np.zeros((n, cargo.CARRY_LAYOUT.size))
         plan_p, plan_rot, final = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
         noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
         noisy = any(noise)
@@ -347,23 +336,24 @@ class UnloadTask(Task):
             job, load = self.jobs[k], frame.loads[k]
             if noisy:  # the robot's estimate of the load, noise drawn robot after robot
                 carry[i] = cargo.carried_observation(
-                    _one(m, i), load, self.specs[k], np.array([job.attachment >= 0]), noise,
+                    m.one(i), load, self.specs[k], np.array([job.attachment >= 0]), noise,
                     self.rng)[0]
             else:
                 carried_rows(m.position[i:i + 1], load.position, load.quaternion,
                              load.linear_velocity, load.angular_velocity, self._sizes[k],
-                             np.array([1.0 if job.attachment >= 0 else 0.0]), carry[i:i + 1])
+                             np.array([1.0 if job.attachment >= 0 else 0.0]), cargo.CARRIED_AT,
+                             carry[i:i + 1])
             s = min(job.step, len(job.plan) - 1)
             plan_p[i], plan_rot[i] = job.plan[s][0], job.plan_rotations[s]
             final[i] = 1.0 if job.step >= len(job.plan) - 1 else 0.0
         wall_vec, wall_dist = m.walls(self.walls)
-        dist = m.distances()
+        rel, dist = m.pairs()
         out = np.zeros((n, self.layout.size))
         unload_observation(m.position, m.quaternion, m.rotation, m.velocity, m.angular_velocity,
-                           wall_vec, wall_dist, m.cache["rel"], dist, stage, goal_p, goal_q,
-                           carry, plan_p, plan_rot, final, self.granted, self._station_params,
-                           min(c.k_neighbors, n - 1), max(0.0, 1.0 - frame.time / c.max_seconds),
-                           out)
+                           wall_vec, wall_dist, rel, dist, stage, goal_p, goal_q, carry,
+                           cargo.CARRIED_AT, plan_p, plan_rot, final, self.granted,
+                           self._robot_route, self._load_route, self._hatch, self.k,
+                           self.time_left(frame), self.layout.offsets(UnloadObsAt), out)
         return out
 
     # ------------------------------------------------------------ evaluate
@@ -375,55 +365,61 @@ class UnloadTask(Task):
         rewards = np.zeros(self.n)
         goal_dist = np.linalg.norm(self.robot_goals(frame)[0] - r.position, axis=1)
         for job in self.jobs:
-            if job.done or job.stage == PARKED:
+            if job.done or job.stage == mission.PARKED:
                 continue
             rewards += self._advance(world, frame, job)
         for i in range(self.n):  # carriers: progress of the load towards its plan point
             k = self.holder[i]
-            if k >= 0 and self.jobs[k].stage in (CARRY, PLACE):
+            if k >= 0 and self.jobs[k].stage in (mission.CARRY, mission.PLACE):
                 way, _, _ = self.load_goal(self.jobs[k], frame.loads[k].position)
                 goal_dist[i] = float(np.linalg.norm(way - frame.loads[k].position))
         progress = self._prev_goal - goal_dist
         self._prev_goal = goal_dist
-        rewards += np.minimum(np.maximum(progress, -0.1), 0.1) + self._phase_bonus
+        clip = c.progress_clip
+        rewards += np.minimum(np.maximum(progress, -clip), clip) + self._phase_bonus
         self._phase_bonus[:] = 0.0
-        self._schedule(frame)
+        k = mission.next_job(self.jobs, frame.loads, c.pipeline)
+        if k >= 0:
+            self._start_job(k, frame.time)
         self._update_hatch(frame)
         stowed = sum(j.done for j in self.jobs)
         success = stowed == len(self.jobs)
         peak = max(self.safety.peak_impulse.values(), default=0.0)
         failure = "contact impulse above the limit" if peak > c.max_impulse else None
-        rewards = rewards - c.energy_weight * frame.energy - costs["cost_collision"] \
-            + (10.0 if success else 0.0)
+        rewards = phases.terminal_reward(
+            rewards - c.energy_weight * frame.energy - c.collision_penalty * costs["cost_collision"],
+            success, failure, c.success_bonus, c.failure_penalty)
         metrics = {"loads_stowed": float(stowed), "loads_total": float(len(self.jobs)),
                    "load_success_rate": stowed / len(self.jobs),
                    "phase_mean": sum(j.stage for j in self.jobs) / len(self.jobs)}
         return Outcome(rewards, costs, success, failure, metrics)
 
-    def _advance(self, world: ZeroGWorld, frame: Frame, job: LoadJob) -> float:
+    def _advance(self, world: ZeroGWorld, frame: Frame, job: mission.LoadJob) -> float:
         """Phase transitions of one job; returns the team reward it earns now."""
         c = self.config
         i = job.robot
         load = frame.loads[job.index]
         r = frame.robots
-        if job.stage == APPROACH:
+        reached, ready, placed = self._checks
+        if job.stage == mission.APPROACH:
             goal, quat = self.robot_goal(i, frame.loads)
             err = dist3(goal, r.position[i])
             ang = attitude_error(r.quaternion[i], quat)
-            if err < 0.03 and ang < math.radians(5) and norm3(r.velocity[i]) < 0.03:
-                job.stage = GRASP
-                self._phase_bonus[i] += 1.0
-        elif job.stage == GRASP:
+            if phases.within(err, ang, norm3(r.velocity[i]), 0.0, reached):
+                job.stage = mission.GRASP
+                self._phase_bonus[i] += c.phase_bonus
+        elif job.stage == mission.GRASP:
             p_box = self._face_points[job.index]
-            _, dist, speed, angle = cargo.grasp_errors(_one(r, i), self.model, load,
+            _, dist, speed, angle = cargo.grasp_errors(r.one(i), self.model, load,
                                                        p_box[None], self.face_normal[None], 0.0)
-            if dist[0] < 0.02 and speed[0] < 0.05 and angle[0] < math.radians(10):
+            if phases.within(dist[0], angle[0], speed[0], 0.0, ready):
                 job.attachment = world.attach(frame.robot_ids[i], self.load_ids[job.index],
                                               robot_point=self.model.gripper_point,
-                                              load_point=p_box, max_gap=0.03)
-                job.stage = CARRY
-                self._phase_bonus[i] += 1.0
-        elif job.stage in (CARRY, PLACE):
+                                              load_point=p_box,
+                                              max_gap=c.attach_distance + phases.ATTACH_SLACK)
+                job.stage = mission.CARRY
+                self._phase_bonus[i] += c.phase_bonus
+        elif job.stage in (mission.CARRY, mission.PLACE):
             pos, quat = job.plan[job.step]
             err = dist3(pos, load.position)
             ang = attitude_error(load.quaternion, quat)
@@ -431,53 +427,24 @@ class UnloadTask(Task):
             if not final and err < c.waypoint_tolerance and ang < c.waypoint_angle:
                 job.step += 1
                 if job.step == len(job.plan) - 1:
-                    job.stage = PLACE
-                self._phase_bonus[i] += 0.2
+                    job.stage = mission.PLACE
+                self._phase_bonus[i] += c.waypoint_bonus
             elif final:
-                still = norm3(load.linear_velocity) < c.release_speed and \
-                    norm3(load.angular_velocity) < 2 * c.release_speed
-                ok = err < c.slot_tolerance and ang < c.slot_angle and still
-                job.hold_since = (-1.0 if not ok else
-                                  (frame.time if job.hold_since < 0 else job.hold_since))
-                if ok and frame.time - job.hold_since >= 0.5 - 1e-9:
+                ok = phases.within(err, ang, norm3(load.linear_velocity),
+                                   norm3(load.angular_velocity), placed)
+                if job.hold.update(ok, frame.time):
                     world.detach(job.attachment)
                     job.attachment = -1
-                    job.stage = RETREAT
+                    job.stage = mission.RETREAT
                     n = self._face_normal(load)
                     job.retreat_goal = r.position[i] + n * 0.45
                     self.hold[i] = (job.retreat_goal.copy(), r.quaternion[i].copy())
-                    self._phase_bonus[i] += 1.0
-        elif job.stage == RETREAT:
-            spec = self.specs[job.index]
-            rot = terms.quat_to_matrices(load.quaternion[None])[0]
-            local = (r.position[i] - load.position) @ rot
-            gap = float(np.linalg.norm(np.maximum(np.abs(local) - np.asarray(spec.size) / 2,
-                                                  0.0))) - self.model.radius
-            if gap >= c.clear_distance:
+                    self._phase_bonus[i] += c.phase_bonus
+        elif job.stage == mission.RETREAT:
+            gap = box_distance(r.position[i], load, self.specs[job.index]) - self.model.radius
+            if phases.all_clear(gap, c.clear_distance):
                 job.done = True
-                job.stage = PARKED
+                job.stage = mission.PARKED
                 self.holder[i] = -1
-                return 10.0
+                return c.stow_bonus
         return 0.0
-
-    def _schedule(self, frame: Frame) -> None:
-        """Start the next job when the pipeline allows."""
-        for k, job in enumerate(self.jobs):
-            if job.done or job.stage != PARKED:
-                continue
-            prev = self.jobs[k - 1] if k > 0 else None
-            # pipelined: once the previous carrier has turned and left its pick-up point
-            # towards the hatch, the aisle beyond it is free (loads are taken nearest first)
-            ready = prev is None or prev.done or (
-                self.config.pipeline and prev.stage in (CARRY, PLACE, RETREAT)
-                and prev.step >= 2 and frame.loads[prev.index].position[0] < prev.pick[0] - 0.5)
-            if ready:
-                self._start_job(k, frame.time)
-            break
-
-
-def _one(r: terms.RobotArrays, i: int) -> terms.RobotArrays:
-    """Robot ``i`` alone as a RobotArrays."""
-    sl = slice(i, i + 1)
-    return terms.RobotArrays(r.position[sl], r.quaternion[sl], r.rotation[sl], r.velocity[sl],
-                             r.angular_velocity[sl])

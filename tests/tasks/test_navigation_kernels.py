@@ -1,4 +1,6 @@
-"""The compiled navigation passes equal the numpy terms they replace, bitwise."""
+"""The compiled navigation passes equal numpy references written here, bitwise."""
+
+import math
 
 import numpy as np
 import pytest
@@ -7,10 +9,47 @@ from cobot_envs.robots.rotations import quat_to_matrices
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.navigation import NavigationConfig, NavigationTask
 from cobot_envs.tasks.navigation_kernels import (
+    NavigationObsAt,
+    hinge,
     navigation_observation,
     navigation_scores,
-    score_params,
 )
+
+
+def own_state(m: terms.RobotArrays, walls: terms.WallGeometry) -> np.ndarray:
+    """The own-state blocks: position, velocity, R[:, 0], R[:, 1], rates, wall vector and
+    distance."""
+    vec, wd = walls.nearest(m.position)
+    att = m.rotation[:, :, :2].transpose(0, 2, 1).reshape(m.n, 6)
+    return np.concatenate([m.position, m.velocity, att, m.angular_velocity, vec, wd[:, None]],
+                          axis=1)
+
+
+def route(p: np.ndarray, g: np.ndarray, r: terms.RouteParams) -> np.ndarray:
+    """The hatch route rule (the docstring of ``frame_kernels.route_into``)."""
+    through, side = r.clear_length + 0.25, 1.0 if g[0] > r.hatch_x else -1.0
+    gap = (p[0] - r.hatch_x) * side
+    if gap >= 0.0:
+        if gap < r.clear_length and abs(p[1]) < r.hatch_width / 2 and \
+                abs(p[2]) < r.hatch_height / 2:
+            return np.array([r.hatch_x + side * through, p[1], p[2]])
+        return np.array(g, dtype=float)
+    if -gap < r.margin and math.hypot(p[1], p[2]) < r.lateral_tol:
+        return np.array([r.hatch_x + side * through, 0.0, 0.0])
+    return np.array([r.hatch_x - side * (r.margin - 0.15), 0.0, 0.0])
+
+
+def neighbours(m: terms.RobotArrays, k: int) -> np.ndarray:
+    """``k`` nearest others of each robot (stable by index): rel. position, rel. velocity,
+    1; zero-padded."""
+    out = np.zeros((m.n, 7 * k))
+    for i in range(m.n):
+        d = np.linalg.norm(m.position - m.position[i], axis=1)
+        d[i] = np.inf
+        for s, j in enumerate(np.argsort(d, kind="stable")[:min(k, m.n - 1)]):
+            out[i, 7 * s:7 * s + 7] = np.r_[m.position[j] - m.position[i],
+                                            m.velocity[j] - m.velocity[i], 1.0]
+    return out
 
 
 def _frame(rng: np.random.Generator, n: int) -> terms.RobotArrays:
@@ -27,16 +66,15 @@ def _frame(rng: np.random.Generator, n: int) -> terms.RobotArrays:
 
 def _numpy_observation(task: NavigationTask, m: terms.RobotArrays, time_left: float
                        ) -> np.ndarray:
-    """The observation assembled from the numpy terms (the pre-kernel implementation)."""
-    k = min(task.config.k_neighbors, task.n - 1)
+    """The observation assembled in numpy (the task's Observation Space)."""
     rel = task.goal_position - m.position
-    att = m.rotation[:, :, :2].transpose(0, 2, 1).reshape(m.n, 6)
-    vec, wd = task.walls.nearest(m.position)
-    way = terms.route_waypoints(m.position, task.goal_position, task.station) - m.position
-    return np.concatenate([m.position, m.velocity, att, m.angular_velocity, vec, wd[:, None],
-                           rel, terms.rotvec_between(m.quaternion, task.goal_quaternion), way,
-                           terms.norms(m.velocity)[:, None], terms.norms(rel)[:, None],
-                           terms.neighbours(m, k), np.full((m.n, 1), time_left)], axis=1)
+    r = terms.route_params(task.station)
+    way = np.array([route(p, g, r) for p, g in zip(m.position, task.goal_position)])
+    return np.concatenate([own_state(m, task.walls), rel,
+                           terms.rotvec_between(m.quaternion, task.goal_quaternion),
+                           way - m.position, terms.norms(m.velocity)[:, None],
+                           terms.norms(rel)[:, None], neighbours(m, task.k),
+                           np.full((m.n, 1), time_left)], axis=1)
 
 
 @pytest.mark.parametrize("n", [1, 2, 5])
@@ -47,22 +85,16 @@ def test_observation_matches_numpy_terms(n: int) -> None:
     task.goal_quaternion = np.array([terms.random_quaternion(rng, 1.5) for _ in range(n)])
     for _ in range(20):
         m = _frame(rng, n)
-        h = task.station.config
         wall_vec, wall_dist = m.walls(task.walls)
         got = np.zeros((n, task.layout.size))
         navigation_observation(m.position, m.quaternion, m.rotation, m.velocity,
-                               m.angular_velocity, wall_vec, wall_dist, *_pairs(m),
-                               task.goal_position, task.goal_quaternion, h.hatch_x,
-                               h.hatch_width, h.hatch_height,
-                               min(task.config.k_neighbors, n - 1), 0.25, got)
+                               m.angular_velocity, wall_vec, wall_dist, *m.pairs(),
+                               task.goal_position, task.goal_quaternion,
+                               terms.route_params(task.station), task.k, 0.25,
+                               task.layout.offsets(NavigationObsAt), got)
         want = _numpy_observation(task, m, 0.25)
         assert got.shape == (n, task.layout.size)
         np.testing.assert_array_equal(got, want)
-
-
-def _pairs(m: terms.RobotArrays) -> tuple[np.ndarray, np.ndarray]:
-    dist = m.distances()
-    return m.cache["rel"], dist
 
 
 @pytest.mark.parametrize("n", [1, 3])
@@ -77,23 +109,26 @@ def test_scores_match_numpy_terms(n: int) -> None:
         r = _frame(rng, n)
         if step == 5:  # robot 0 at its goal, still
             r.position[0], r.quaternion[0], r.velocity[0] = goal_p[0], goal_q[0], 0.0
-            r.cache.clear()
+            r = terms.RobotArrays(r.position, r.quaternion, quat_to_matrices(r.quaternion),
+                                  r.velocity, r.angular_velocity)
         energy, collision = rng.uniform(0, 0.01, n), (rng.uniform(size=n) < 0.3) * 1.0
         wall = r.walls(task.walls)[1]
         p0, p1 = prev[:, 0].copy(), prev[:, 1].copy()
         got = np.empty((n, 4))
         team = navigation_scores(r.position, r.quaternion, r.velocity, wall, r.distances(),
                                  goal_p, goal_q, prev, energy, collision,
-                                 score_params(c, task.model.radius), got)
+                                 c.weights(task.model.radius), got)
         dist = terms.norms(goal_p - r.position)
         angle = terms.norms(terms.rotvec_between(r.quaternion, goal_q))
         if np.isnan(p0[0]):
             p0, p1 = dist, angle
-        want = (terms.progress(p0, dist) + c.attitude_weight * terms.progress(p1, angle)
+        nearest = r.distances().min(axis=1)
+        want = ((p0 - dist) + c.attitude_weight * (p1 - angle)
                 - c.energy_weight * energy - c.collision_penalty * collision
-                - c.separation_weight * terms.smooth_hinge(r.nearest_distance(),
-                                                           c.safe_separation)
-                - 0.1 * terms.smooth_hinge(wall - task.model.radius, 2 * c.wall_clearance))
+                - c.separation_weight * np.square(np.maximum(0.0, 1.0 - nearest
+                                                             / c.safe_separation))
+                - c.wall_weight * np.square(np.maximum(
+                    0.0, 1.0 - (wall - task.model.radius) / (2 * c.wall_clearance))))
         at_goal = (dist < c.goal_tolerance) & (angle < c.attitude_tolerance) & \
             (terms.norms(r.velocity) < c.speed_tolerance)
         np.testing.assert_array_equal(got[:, 0], want)
@@ -105,3 +140,18 @@ def test_scores_match_numpy_terms(n: int) -> None:
         np.testing.assert_array_equal(prev, got[:, 1:3])  # updated for the next step
         if step == 5:
             assert got[0, 3] == 1.0
+
+
+def test_hinge_is_a_square_ramp_and_off_at_a_zero_threshold() -> None:
+    assert hinge(0.0, 0.6) == 1.0 and hinge(0.6, 0.6) == 0.0 and hinge(0.9, 0.6) == 0.0
+    assert hinge(0.3, 0.6) == 0.25
+    assert hinge(0.0, 0.0) == 0.0 and hinge(-1.0, 0.0) == 0.0  # no division by zero
+    task = NavigationTask(NavigationConfig(n_robots=2, safe_separation=0.0, wall_clearance=0.0,
+                                           spacing=0.75))
+    r = _frame(np.random.default_rng(0), 2)
+    out = np.empty((2, 4))
+    navigation_scores(r.position, r.quaternion, r.velocity, r.walls(task.walls)[1],
+                      r.distances(), r.position.copy(), r.quaternion.copy(),
+                      np.full((2, 2), np.nan), np.zeros(2), np.zeros(2),
+                      task.config.weights(task.model.radius), out)
+    np.testing.assert_array_equal(out[:, 0], 0.0)  # at the goals, no penalty of any kind

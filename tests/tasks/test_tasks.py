@@ -101,8 +101,10 @@ def _contact_pose(env, gap: float) -> None:
     t, w = env.task, env.world
     load = w.load_state(t.load_ids[0])
     for i, rid in enumerate(t.robot_ids):
-        point, v = cargo.point_on_load(load, t.points_box[i])
-        n = load.rotation @ t.normals_box[i]
+        arm = load.rotation @ t.scene.points_box[i]  # the grasp point and its velocity
+        point = load.position + arm
+        v = load.linear_velocity + np.cross(load.rotation @ load.angular_velocity, arm)
+        n = load.rotation @ t.scene.normals_box[i]
         rot = cargo.facing_rotation(n)
         w.set_body_state(rid, point + n * (gap + t.model.radius), cargo.matrix_quaternion(rot), v)
 
@@ -195,7 +197,6 @@ def test_unload_layout_and_phases() -> None:
 def test_reward_weights_shape_the_reward_exactly() -> None:
     """precision_weight (approach) and separation_weight (navigation) add their documented
     terms and nothing else: the same seeded rollout, reward difference = the term."""
-    from cobot_envs.tasks import terms
 
     def rollout(task: str, chase: bool = False, **config: object) -> tuple[np.ndarray, list]:
         env = cobot_envs.parallel_env(task, **config)
@@ -219,21 +220,23 @@ def test_reward_weights_shape_the_reward_exactly() -> None:
     env = cobot_envs.parallel_env("approach")
     env.reset(seed=4)
     task = env.task
-    errs = [cargo.grasp_errors(f.robots, task.model, f.loads[0], task.points_box,
-                               task.normals_box, 0.1)[0][0] for f in frames]
+    errs = [cargo.grasp_errors(f.robots, task.model, f.loads[0], task.scene.points_box,
+                               task.scene.normals_box, 0.1)[0][0] for f in frames]
+    seen = np.array([cargo.visible(f.robots, task.model, f.loads[0].position,
+                                   task.detector)[0] for f in frames], dtype=float)
     env.close()
     pot = 2.0 * np.exp(-np.array(errs) / 0.5)
     want = np.diff(np.concatenate([[pot[0]], pot]))  # first step: no previous error
     np.testing.assert_allclose(shaped - base, want, atol=1e-9)
     assert np.abs(want).max() > 1e-4  # the term is really there
     blind, _ = rollout("approach", view_reward=0.0)
-    seen = np.array([f.robots.cache["load_seen"][0] for f in frames], dtype=float)
     np.testing.assert_allclose(base - blind, 0.01 * seen, atol=1e-12)
     assert seen.any()
 
     nav = {"n_robots": 4, "action_mode": "setpoint", "control_hz": 10, "tracker_hz": 10}
     n1, frames = rollout("navigation", chase=True, **nav)
     n2, _ = rollout("navigation", chase=True, separation_weight=3.1, **nav)
-    hinge = terms.smooth_hinge(np.array([f.robots.nearest_distance()[0] for f in frames]), 0.6)
+    nearest = np.array([f.robots.distances()[0].min() for f in frames])
+    hinge = np.square(np.maximum(0.0, 1.0 - nearest / 0.6))
     np.testing.assert_allclose(n1 - n2, 3.0 * hinge, atol=1e-9)
     assert hinge.max() > 0.05  # robot_0 really came inside the safe separation

@@ -2,13 +2,16 @@
 
 import math
 from types import SimpleNamespace
+from typing import NamedTuple
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import terms
+from cobot_envs.tasks import phases, terms
+from cobot_envs.tasks.frame_kernels import nearest_neighbours, route_points
+from cobot_envs.tasks.safety import SafetyMonitor
 from cobot_envs.world.station import Station
 
 STATION = Station()
@@ -51,43 +54,99 @@ def test_wall_geometry_matches_the_station() -> None:
     assert d[0] == pytest.approx(0.3)
 
 
+def _route(margin: float = 0.7, clear_length: float = 0.3) -> terms.RouteParams:
+    return terms.route_params(STATION, margin=margin, clear_length=clear_length)
+
+
 def test_route_goes_through_the_hatch_and_clears_it() -> None:
     goal = np.array([3.0, 0.5, 0.0])
     # far on the wrong side: the entry point, just inside the margin, on the axis
-    np.testing.assert_allclose(terms.route_waypoint([11, 0.5, 0.3], goal, STATION, margin=1.0),
+    np.testing.assert_allclose(terms.route_waypoint([11, 0.5, 0.3], goal, _route(1.0)),
                                [8.85, 0, 0])
     # inside the margin but off the axis: line up at the entry point first
-    np.testing.assert_allclose(terms.route_waypoint([8.9, 0.3, 0], goal, STATION, margin=1.0),
+    np.testing.assert_allclose(terms.route_waypoint([8.9, 0.3, 0], goal, _route(1.0)),
                                [8.85, 0, 0])
     # inside the margin and on the axis: straight through, past the clearance line
     np.testing.assert_allclose(
-        terms.route_waypoint([8.9, 0.01, 0], goal, STATION, margin=1.0, clear_length=0.5),
-        [7.25, 0, 0])
+        terms.route_waypoint([8.9, 0.01, 0], goal, _route(1.0, clear_length=0.5)), [7.25, 0, 0])
     # through but not yet clear: keep straight on; clear: the goal
     np.testing.assert_allclose(
-        terms.route_waypoint([7.8, 0.02, 0], goal, STATION, clear_length=0.5), [7.25, 0.02, 0])
-    np.testing.assert_allclose(terms.route_waypoint([7.0, 0, 0], goal, STATION), goal)
+        terms.route_waypoint([7.8, 0.02, 0], goal, _route(clear_length=0.5)), [7.25, 0.02, 0])
+    np.testing.assert_allclose(terms.route_waypoint([7.0, 0, 0], goal, _route()), goal)
     # same side: the goal, also next to the bulkhead outside the opening
-    np.testing.assert_allclose(terms.route_waypoint([7.9, 0.6, 0], goal, STATION), goal)
-    out = terms.route_waypoints(np.array([[11, 0, 0], [2, 0, 0]]), np.array([goal, goal]),
-                                STATION)
+    np.testing.assert_allclose(terms.route_waypoint([7.9, 0.6, 0], goal, _route()), goal)
+    out = route_points(np.array([[11, 0, 0], [2, 0, 0]], dtype=float), np.array([goal, goal]),
+                       _route())
     np.testing.assert_allclose(out[1], goal)
+    np.testing.assert_array_equal(out[0], terms.route_waypoint([11, 0, 0], goal, _route()))
+    # the robot and load routes: the station's hatch with their own margins
+    assert terms.route_params(STATION).margin == 0.7 and terms.load_route(STATION).margin == 1.3
 
 
 def test_neighbours_are_sorted_padded_and_relative() -> None:
     r = arrays([[0, 0, 0], [3, 0, 0], [1, 0, 0]], [[0, 0, 0], [0, 1, 0], [0.5, 0, 0]])
-    nb = terms.neighbours(r, 3).reshape(3, 3, 7)
+    rel, dist = r.pairs()
+    nb = nearest_neighbours(rel, dist, r.velocity, 3).reshape(3, 3, 7)
     np.testing.assert_allclose(nb[0, 0], [1, 0, 0, 0.5, 0, 0, 1])
     np.testing.assert_allclose(nb[0, 1], [3, 0, 0, 0, 1, 0, 1])
     np.testing.assert_allclose(nb[0, 2], np.zeros(7))  # padding, valid = 0
-    np.testing.assert_allclose(r.nearest_distance(), [1, 2, 1])
-    exempt = np.zeros((3, 3), bool)
-    exempt[0, 2] = exempt[2, 0] = True
-    np.testing.assert_allclose(r.nearest_distance(exempt), [3, 2, 2])
+    np.testing.assert_allclose(dist.min(axis=1), [1, 2, 1])
+
+
+def test_robot_arrays_geometry_is_computed_on_demand_or_handed_over() -> None:
+    walls = terms.WallGeometry(STATION)
+    r = arrays([[4, 0, 0], [4.5, 0.2, 0], [6, 0, 0.3]])
+    rel, dist = r.pairs()  # computed from the positions on first use, then kept
+    assert r.pairs()[1] is dist and r.distances() is dist
+    np.testing.assert_allclose(rel[0, 1], [0.5, 0.2, 0])
+    assert dist[0, 0] == np.inf and dist[0, 2] == pytest.approx(math.hypot(2, 0.3))
+    vec, wd = r.walls(walls)
+    np.testing.assert_array_equal(wd, walls.nearest(r.position)[1])
+    other = terms.WallGeometry(STATION)  # another geometry: not the kept one
+    assert r.walls(other)[1] is not wd
+    s = arrays([[4, 0, 0], [4.5, 0.2, 0], [6, 0, 0.3]])
+    s.set_geometry(rel, dist, walls, vec, wd)
+    assert s.pairs()[0] is rel and s.walls(walls)[0] is vec
+    with pytest.raises(ValueError, match="n=3"):
+        s.set_geometry(rel[:2, :2], dist[:2, :2], walls, vec, wd)
+    one = r.one(1)
+    assert one.n == 1 and np.array_equal(one.position, r.position[1:2])
+
+
+def test_frame_memo_computes_once_per_robot_arrays() -> None:
+    memo, calls = terms.FrameMemo(), []
+    a, b = arrays([[1, 0, 0]]), arrays([[1, 0, 0]])
+    for r in (a, a, b, b, a):
+        memo.get(r, lambda: calls.append(1) or len(calls))
+    assert len(calls) == 3  # a, then b, then a again
+
+
+def test_phase_checks_hold_timer_and_terminal_reward() -> None:
+    tol = phases.Tolerance(0.1, 0.2, 0.3)
+    assert phases.within(0.05, 0.1, 0.2, 1e9, tol)  # rate not checked (inf)
+    assert not phases.within(0.1, 0.1, 0.2, 0.0, tol)  # strict bounds
+    assert not phases.within(0.0, 0.0, 0.0, 0.5, tol._replace(rate=0.5))
+    hold = phases.HoldTimer(0.5)
+    assert [hold.update(ok, t) for ok, t in ((True, 0.0), (True, 0.3), (False, 0.4),
+                                             (True, 0.5), (True, 1.0))] == \
+        [False, False, False, False, True]
+    assert hold.since == 0.5
+    np.testing.assert_array_equal(
+        phases.terminal_reward(np.array([1.0, 2.0]), True, "x", 10.0, 5.0), [6.0, 7.0])
+    assert phases.terminal_reward(1.0, False, None, 10.0, 5.0) == 1.0
+    assert phases.all_clear(np.array([0.2, 0.3]), 0.2) and not phases.all_clear([0.19], 0.2)
+    # the phase tasks' configs and unload's read the same default tolerances
+    from cobot_envs.tasks.grasp import GraspConfig
+    from cobot_envs.tasks.placement import PlacementConfig
+    from cobot_envs.tasks.unload import UnloadConfig
+
+    assert GraspConfig().grasp_ready() == UnloadConfig().grasp_ready() == phases.GRASP_READY
+    assert PlacementConfig().placed()[:2] == UnloadConfig().placed()[:2]
+    assert UnloadConfig().reached() == phases.REACHED
 
 
 def test_safety_monitor_counts_contact_onsets_once() -> None:
-    mon = terms.SafetyMonitor(2, 0.6, 0.05, 0.225)
+    mon = SafetyMonitor(2, 0.6, 0.05, 0.225)
     walls = terms.WallGeometry(STATION)
     r = arrays([[4, 0, 0], [4.5, 0, 0]])
     touch = [SimpleNamespace(kind="robot-robot", a=0, b=1, impulse=0.2)]
@@ -124,3 +183,17 @@ def test_obs_layout_slices_and_table() -> None:
     assert "| 3:5 | c | 2 | last |" in lay.table()
     with pytest.raises(ValueError, match="duplicate"):
         terms.ObsLayout([("a", 1, ""), ("a", 2, "")])
+
+
+class _At(NamedTuple):
+    c: int
+    a: int
+    z: int = -1
+
+
+def test_obs_layout_offsets_feed_the_kernels() -> None:
+    lay = terms.ObsLayout([("a", 3, "first"), ("b", 0, "empty"), ("c", 2, "last")])
+    at = lay.offsets(_At)
+    assert at == _At(c=3, a=0, z=-1) and lay.offsets(_At) is at  # computed once
+    with pytest.raises(ValueError, match="needs the observation block 'c'"):
+        terms.ObsLayout([("a", 1, "")]).offsets(_At)

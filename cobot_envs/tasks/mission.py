@@ -1,0 +1,115 @@
+"""The unload mission's plan and hatch traffic: phases, parking, load jobs, corridor grants.
+
+Pure bookkeeping of :class:`~cobot_envs.tasks.unload.UnloadTask` (no physics): the
+phases a robot goes through, where robots park, each load's job and its planned
+poses (out of the rack, turn, through the hatch, turn, into the slot), and the
+rule that lets one robot or carried load into the hatch corridor at a time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cobot_envs.robots.rotations import quat_to_matrices
+from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks.phases import HOLD_SECONDS, HoldTimer
+from cobot_envs.tasks.scene import yaw_quaternion
+from cobot_envs.tasks.terms import LOAD_CLEAR_LENGTH
+
+#: Robot phases (one-hot ``phase`` block), in mission order.
+PHASES = ("parked", "approach", "grasp", "carry", "place", "retreat")
+PARKED, APPROACH, GRASP, CARRY, PLACE, RETREAT = range(6)
+
+#: Parking positions in the logistics module, by the end cap and out of the carriers' sweep.
+PARKING = ((11.7, 0.45, 0.45), (11.7, -0.45, 0.45), (11.7, 0.45, -0.45), (11.7, -0.45, -0.45),
+           (11.7, 0.0, 0.0), (10.5, 0.0, 0.65), (10.5, 0.0, -0.65), (9.5, 0.0, 0.65))
+
+#: Half length of the hatch corridor (one robot or carried load inside at a time) and the
+#: zone in which robots whose route crosses the hatch ask for it (m from the bulkhead).
+CORRIDOR = LOAD_CLEAR_LENGTH + 0.9
+REQUEST_ZONE = CORRIDOR + 1.0
+#: Free robots keep to the module axis within this (m) until this near (along X) to
+#: their waypoint (m).
+AISLE_AXIS_TOL, AISLE_NEAR = 0.15, 0.3
+#: Rack offset of the pick-up and storage slots from the module axis (m), and how far
+#: in front of its slot a load lines up before going in (m).
+RACK_OFFSET, SLOT_APPROACH = 0.7, 0.45
+
+
+@dataclass
+class LoadJob:
+    """One load's mission state."""
+
+    index: int
+    robot: int
+    pick: np.ndarray
+    pick_quaternion: np.ndarray
+    slot: np.ndarray
+    slot_quaternion: np.ndarray
+    plan: list[tuple[np.ndarray, np.ndarray]]
+    plan_rotations: np.ndarray  # (len(plan), 3, 3): the plan attitudes as matrices
+    stage: int = PARKED  # the phase of its robot while the job is active
+    step: int = 0  # index into plan
+    hold: HoldTimer = field(default_factory=lambda: HoldTimer(HOLD_SECONDS))
+    attachment: int = -1
+    retreat_goal: np.ndarray | None = None
+    done: bool = False
+
+
+def plan_job(index: int, robot: int, x: float, pick_side: float, store_x: float,
+             hold_seconds: float) -> LoadJob:
+    """Load ``index`` at rack ``x`` on side ``pick_side`` (+-1, y) of the logistics module,
+    for ``robot``, to the storage slot at ``store_x`` on the other side; the plan: out of
+    the rack onto the axis, turn so the robot leads, along the axis (through the hatch),
+    turn, in front of the slot, into the slot."""
+    pick = np.array([x, RACK_OFFSET * pick_side, 0.0])
+    q_pick = yaw_quaternion(0.0 if pick_side > 0 else math.pi)
+    s_store = -pick_side
+    slot = np.array([store_x, RACK_OFFSET * s_store, 0.0])
+    q_slot = yaw_quaternion(0.0 if s_store > 0 else math.pi)
+    q_transit = yaw_quaternion(math.pi / 2)
+    plan = [(np.array([x, 0.0, 0.0]), q_pick), (np.array([x, 0.0, 0.0]), q_transit),
+            (np.array([slot[0], 0.0, 0.0]), q_transit),
+            (np.array([slot[0], 0.0, 0.0]), q_slot),
+            (np.array([slot[0], slot[1] - np.sign(slot[1]) * SLOT_APPROACH, 0.0]), q_slot),
+            (slot, q_slot)]
+    return LoadJob(index, robot, pick, q_pick, slot, q_slot, plan,
+                   quat_to_matrices(np.array([q for _, q in plan])),
+                   hold=HoldTimer(hold_seconds))
+
+
+def requests_hatch(x: float, target_x: float, hatch_x: float) -> bool:
+    """Whether what a robot moves (at ``x``, heading for ``target_x``) asks for the hatch
+    corridor: its route crosses the bulkhead or runs in the corridor, and it is within
+    the request zone."""
+    crosses = (target_x - hatch_x) * (x - hatch_x) < 0 or abs(x - hatch_x) < CORRIDOR
+    return crosses and abs(x - hatch_x) < REQUEST_ZONE
+
+
+def grant_hatch(owner: int, requesting: list[int], n: int) -> tuple[int, np.ndarray]:
+    """The corridor's owner (kept while it still asks, else the lowest requesting index,
+    -1 when none) and which of ``n`` robots may go on (all but the requesting others)."""
+    if owner not in requesting:
+        owner = requesting[0] if requesting else -1
+    granted = np.ones(n, dtype=bool)
+    for i in requesting:
+        granted[i] = i == owner
+    return owner, granted
+
+
+def next_job(jobs: list[LoadJob], loads: list[BodyState], pipeline: bool) -> int:
+    """The job to start now (-1: none): the first not started yet, once the one before it
+    is done or, with ``pipeline``, its carrier has turned and left its pick-up point
+    towards the hatch (the aisle beyond it is then free: loads are taken nearest first)."""
+    for k, job in enumerate(jobs):
+        if job.done or job.stage != PARKED:
+            continue
+        prev = jobs[k - 1] if k > 0 else None
+        ready = prev is None or prev.done or (
+            pipeline and prev.stage in (CARRY, PLACE, RETREAT)
+            and prev.step >= 2 and loads[prev.index].position[0] < prev.pick[0] - 0.5)
+        return k if ready else -1
+    return -1
