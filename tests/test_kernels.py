@@ -1,4 +1,5 @@
-"""The compiled hot-path kernels against independent references (scipy, plain numpy)."""
+"""The compiled hot-path kernels (the geometry ones and the tasks' per-frame ones) against
+independent references (scipy, plain numpy)."""
 
 import numpy as np
 import pytest
@@ -7,6 +8,8 @@ from scipy.spatial.transform import Rotation
 from cobot_envs import kernels as K
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import compose
+from cobot_envs.tasks import frame_kernels as FK
+from cobot_envs.tasks import load_kernels as LK
 
 SEEDS = range(4)
 MODEL = CobotModel()
@@ -64,18 +67,18 @@ def test_pairs_neighbours_and_separation(seed: int) -> None:
     pos, vel = rng.uniform(-2, 2, (n, 3)), rng.normal(size=(n, 3))
     pos[5] = pos[2] + [0.0, 0.0, 1.0]  # a tie: 2 and 5 both 1 m from ...
     pos[6] = pos[2] - [0.0, 0.0, 1.0]  # ... 6 is also 1 m from 2 (ties by index)
-    rel, dist = K.pair_geometry(pos)
+    rel, dist = FK.pair_geometry(pos)
     want = np.linalg.norm(pos[None] - pos[:, None], axis=2)
     np.fill_diagonal(want, np.inf)
     np.testing.assert_allclose(dist, want, atol=1e-15)
     np.testing.assert_allclose(rel, pos[None] - pos[:, None], atol=1e-15)
-    out = K.nearest_neighbours(rel, dist, vel, k)
+    out = FK.nearest_neighbours(rel, dist, vel, k)
     for i in range(n):
         order = np.argsort(want[i], kind="stable")[:k]
         block = np.concatenate([pos[order] - pos[i], vel[order] - vel[i], np.ones((k, 1))],
                                axis=1).reshape(-1)
         np.testing.assert_allclose(out[i], block, atol=1e-15)
-    assert np.array_equal(K.nearest_neighbours(rel[:2, :2], dist[:2, :2], vel[:2], 3)[:, 7:],
+    assert np.array_equal(FK.nearest_neighbours(rel[:2, :2], dist[:2, :2], vel[:2], 3)[:, 7:],
                           np.zeros((2, 14)))  # padded when fewer than k others
     exempt = np.zeros((n, n), dtype=bool)
     exempt[0, 1] = exempt[1, 0] = True
@@ -87,7 +90,7 @@ def test_pairs_neighbours_and_separation(seed: int) -> None:
     table[0, 2] = 1.0  # a collision onset of robot 2
     total, step, hits = rng.uniform(0, 5, n), rng.uniform(0, 1, n), np.arange(n)
     before = total.copy()
-    smin, gmin, energy = K.safety_step(dist, exempt, walls, 0.2, safe, clear, total, step, hits,
+    smin, gmin, energy = FK.safety_step(dist, exempt, walls, 0.2, safe, clear, total, step, hits,
                                        table)
     assert (smin, gmin) == (sep.min(), gap.min())
     assert energy == sum((before + step).tolist())
@@ -107,7 +110,7 @@ def test_wall_nearest_matches_the_box_distance(seed: int) -> None:
     rng = np.random.default_rng(seed)
     center, half = rng.uniform(-3, 3, (5, 3)), rng.uniform(0.1, 1.0, (5, 3))
     pts = np.concatenate([rng.uniform(-4, 4, (20, 3)), center[:2] + 0.05])  # two inside
-    vec, dist = K.wall_nearest(pts, center, half, center - half, center + half)
+    vec, dist = FK.wall_nearest(pts, center, half, center - half, center + half)
     q = np.abs(pts[:, None] - center[None]) - half[None]
     d = np.linalg.norm(np.maximum(q, 0), axis=2) + np.minimum(q.max(axis=2), 0)
     np.testing.assert_allclose(dist, d.min(axis=1), atol=1e-14)
@@ -144,7 +147,7 @@ def test_blowup_code_and_route_points() -> None:
     lo, hi = np.full(3, -10.0), np.full(3, 10.0)
 
     def code(p: np.ndarray, v: np.ndarray, w: np.ndarray) -> int:
-        return int(K.blowup_code(p, v, w, 5.0, 6.0, lo, hi))
+        return int(FK.blowup_code(p, v, w, 5.0, 6.0, lo, hi))
 
     assert code(pos, vel, rate) == 0
     fast, spun, out = vel.copy(), rate.copy(), pos.copy()
@@ -159,7 +162,7 @@ def test_blowup_code_and_route_points() -> None:
                   [3.5, 0.0, 0.05],   # in line within the margin: straight through
                   [4.1, 0.2, 0.1],    # just across, in the opening: straight on
                   [5.0, 0.0, 0.0]])   # clear: the goal
-    out = K.route_points(p, goals, 4.0, 1.0, 1.0, 0.7, 0.3, 0.08)
+    out = FK.route_points(p, goals, FK.RouteParams(4.0, 1.0, 1.0, 0.7, 0.3, 0.08))
     np.testing.assert_allclose(out, [[3.45, 0, 0], [4.55, 0, 0], [4.55, 0.2, 0.1],
                                      [6.0, 0.5, 0.2]])
 
@@ -203,7 +206,7 @@ def test_box_surface_distance_matches_the_box_formula() -> None:
     center, half = rng.normal(size=3), np.array([0.3, 0.2, 0.1])
     pts = np.concatenate([rng.normal(size=(40, 3)), center[None] + 0.01])  # one inside
     out = np.empty(len(pts))
-    K.box_surface_distance(pts, center, rot.as_quat(), half, out)
+    LK.box_surface_distance(pts, center, rot.as_quat(), half, out)
     local = (pts - center) @ rot.as_matrix()
     want = np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=1)
     np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-14)
@@ -241,10 +244,10 @@ def test_frame_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
                 vel[-1, 0] = 0.0
             rel, dist = np.zeros((n_robots, n_robots, 3)), np.empty((n_robots, n_robots))
             vec, gap = np.empty((n_robots, 3)), np.empty(n_robots)
-            code = K.frame_geometry(pos, vel, rate, n_robots, 20.0, 60.0, lo, hi, walls.centers,
+            code = FK.frame_geometry(pos, vel, rate, n_robots, 20.0, 60.0, lo, hi, walls.centers,
                                     walls.half, walls.lo, walls.hi, rel, dist, vec, gap)
-            assert code == K.blowup_code(pos, vel, rate, 20.0, 60.0, lo, hi) == (0, 2, 4)[case]
-            want_rel, want_dist = K.pair_geometry(pos[:n_robots])
+            assert code == FK.blowup_code(pos, vel, rate, 20.0, 60.0, lo, hi) == (0, 2, 4)[case]
+            want_rel, want_dist = FK.pair_geometry(pos[:n_robots])
             want_vec, want_gap = walls.nearest(pos[:n_robots])
             for got, want in ((rel, want_rel), (dist, want_dist), (vec, want_vec), (gap, want_gap)):
                 assert np.array_equal(got, want)

@@ -1,26 +1,75 @@
-"""The compiled cargo terms and observation passes (transport, placement, unload) equal the
-numpy formulas they replaced."""
+"""The compiled cargo terms and observation passes (transport, placement, unload) equal
+numpy references written here."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 import cobot_envs
 from agents.policies.registry import make_scripted
 from cobot_envs.loads import random_ctb
 from cobot_envs.robots.rotations import cross, quat_to_matrices, quat_to_matrix
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, terms, unload
+from cobot_envs.tasks import cargo, mission, terms, unload
 from cobot_envs.tasks.cargo_kernels import (
+    ApproachWeights,
+    GraspWeights,
     approach_scores,
-    carried_rows,
-    face_goal,
-    facing_frame,
     grasp_scores,
-    load_errors,
 )
+from cobot_envs.tasks.load_kernels import carried_rows, face_goal, facing_frame, load_errors
+from cobot_envs.tasks.phases import Tolerance
+from cobot_envs.tasks.scene import box_distance
+
+
+def own_state(m: terms.RobotArrays, walls: terms.WallGeometry) -> np.ndarray:
+    """The own-state blocks: position, velocity, R[:, 0], R[:, 1], rates, wall vector and
+    distance."""
+    vec, wd = walls.nearest(m.position)
+    att = m.rotation[:, :, :2].transpose(0, 2, 1).reshape(m.n, 6)
+    return np.concatenate([m.position, m.velocity, att, m.angular_velocity, vec, wd[:, None]],
+                          axis=1)
+
+
+def route(p: np.ndarray, g: np.ndarray, r: terms.RouteParams) -> np.ndarray:
+    """The hatch route rule (the docstring of ``frame_kernels.route_into``)."""
+    through, side = r.clear_length + 0.25, 1.0 if g[0] > r.hatch_x else -1.0
+    gap = (p[0] - r.hatch_x) * side
+    if gap >= 0.0:
+        if gap < r.clear_length and abs(p[1]) < r.hatch_width / 2 and \
+                abs(p[2]) < r.hatch_height / 2:
+            return np.array([r.hatch_x + side * through, p[1], p[2]])
+        return np.array(g, dtype=float)
+    if -gap < r.margin and math.hypot(p[1], p[2]) < r.lateral_tol:
+        return np.array([r.hatch_x + side * through, 0.0, 0.0])
+    return np.array([r.hatch_x - side * (r.margin - 0.15), 0.0, 0.0])
+
+
+def neighbours(m: terms.RobotArrays, k: int) -> np.ndarray:
+    """``k`` nearest others of each robot (stable by index): rel. position, rel. velocity,
+    1; zero-padded."""
+    out = np.zeros((m.n, 7 * k))
+    for i in range(m.n):
+        d = np.linalg.norm(m.position - m.position[i], axis=1)
+        d[i] = np.inf
+        for s, j in enumerate(np.argsort(d, kind="stable")[:min(k, m.n - 1)]):
+            out[i, 7 * s:7 * s + 7] = np.r_[m.position[j] - m.position[i],
+                                            m.velocity[j] - m.velocity[i], 1.0]
+    return out
+
+
+def carried_pose(carry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Load position (n, 3) and rotation (n, 3, 3) of carried rows (``CARRY_BLOCKS``)."""
+    c1, c2 = carry[:, 6:9], carry[:, 9:12]
+    return carry[:, 0:3], np.stack([c1, c2, np.cross(c1, c2)], axis=2)
+
+
+def matrix_rotvec(m: np.ndarray) -> np.ndarray:
+    """Rotation vectors of rotation matrices (scipy)."""
+    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_rotvec()
 
 
 def _facing_reference(normal: np.ndarray, hint: np.ndarray) -> np.ndarray:
@@ -99,7 +148,7 @@ def test_carried_rows_match_the_numpy_observation() -> None:
         got = np.empty((n, 23))
         carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
                      load.angular_velocity, np.asarray(spec.size, dtype=float),
-                     attached.astype(float), got)
+                     attached.astype(float), cargo.CARRIED_AT, got)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
 
 
@@ -108,7 +157,7 @@ def _carried(r: terms.RobotArrays, load: BodyState, spec: object,
     out = np.empty((r.n, 23))
     carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
                  load.angular_velocity, np.asarray(spec.size, dtype=float),  # type: ignore
-                 attached.astype(float), out)
+                 attached.astype(float), cargo.CARRIED_AT, out)
     return out
 
 
@@ -125,9 +174,9 @@ def _wait_reference(task: unload.UnloadTask, position: np.ndarray, way: np.ndarr
                     ) -> np.ndarray:
     """The pre-kernel ``UnloadTask._wait_point``."""
     hx = task.station.config.hatch_x
-    if abs(way[0] - hx) < unload.CORRIDOR or (way[0] - hx) * (position[0] - hx) < 0:
+    if abs(way[0] - hx) < mission.CORRIDOR or (way[0] - hx) * (position[0] - hx) < 0:
         side = 1.0 if position[0] > hx else -1.0
-        return np.array([hx + side * unload.REQUEST_ZONE, 0.0, 0.0])
+        return np.array([hx + side * mission.REQUEST_ZONE, 0.0, 0.0])
     return way
 
 
@@ -135,43 +184,40 @@ def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
     """The pre-kernel numpy ``UnloadTask.observe`` (noise-free)."""
     m = frame.measured  # type: ignore[attr-defined]
     c, n = task.config, task.n
-    phase = np.zeros((n, len(unload.PHASES)))
+    phase = np.zeros((n, len(mission.PHASES)))
     goal_p, goal_q = np.zeros((n, 3)), np.zeros((n, 4))
     carry = np.zeros((n, 23))
     load_way, load_rv, final = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 1))
     for i in range(n):
         k = task.holder[i]
         job = task.jobs[k] if k >= 0 else None
-        phase[i, job.stage if job else unload.PARKED] = 1.0
+        phase[i, job.stage if job else mission.PARKED] = 1.0
         goal_p[i], goal_q[i] = task.robot_goal(i, frame.loads)  # type: ignore[attr-defined]
         if job is None:
             continue
-        one = terms.RobotArrays(m.position[i:i + 1], m.quaternion[i:i + 1],
-                                m.rotation[i:i + 1], m.velocity[i:i + 1],
-                                m.angular_velocity[i:i + 1])
-        carry[i] = cargo.carried_observation(one, frame.loads[k], task.specs[k],  # type: ignore
+        carry[i] = cargo.carried_observation(m.one(i), frame.loads[k], task.specs[k],  # type: ignore
                                              np.array([job.attachment >= 0]),
                                              (0.0, 0.0, 0.0, 0.0), task.rng)[0]
-        pos, rot = cargo.carried_pose(carry[i:i + 1])
+        pos, rot = carried_pose(carry[i:i + 1])
         plan_p, quat = job.plan[min(job.step, len(job.plan) - 1)]  # the pre-kernel load_goal
-        way = terms.route_waypoint(pos[0], plan_p, task.station, margin=1.3, clear_length=0.85,
-                                   lateral_tol=0.06)
+        way = route(pos[0], plan_p, terms.route_params(task.station, 1.3, 0.85, 0.06))
         if not task.granted[job.robot]:
             way = _wait_reference(task, pos[0], way)
         fin = job.step >= len(job.plan) - 1
         load_way[i] = way - pos[0]
-        load_rv[i] = terms.matrix_rotvec(rot[0].T @ quat_to_matrix(quat))[0]
+        load_rv[i] = matrix_rotvec(rot[0].T @ quat_to_matrix(quat))[0]
         final[i] = float(fin)
-    robot_way = terms.route_waypoints(m.position, goal_p, task.station)
+    robot_way = np.array([route(p, g, terms.route_params(task.station))
+                          for p, g in zip(m.position, goal_p)])
     for i in range(n):
         robot_way[i] = _aisle_reference(m.position[i], robot_way[i])
         if not task.granted[i]:
             robot_way[i] = _wait_reference(task, m.position[i], robot_way[i])
     left = np.full((n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
-    return np.concatenate([terms.own_state(m, task.walls), phase, goal_p - m.position,
+    return np.concatenate([own_state(m, task.walls), phase, goal_p - m.position,
                            terms.rotvec_between(m.quaternion, goal_q), robot_way - m.position,
                            carry, load_way, load_rv, final, task.granted.astype(float)[:, None],
-                           terms.neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
+                           neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
 
 
 def test_unload_observation_matches_the_numpy_formulas_through_the_phases() -> None:
@@ -184,7 +230,7 @@ def test_unload_observation_matches_the_numpy_formulas_through_the_phases() -> N
     for t in range(9000):
         act, _ = policy.predict(obs, episode_start=t == 0)
         obs, _, _, _, _ = env.step(act)
-        if not env.agents or unload.RETREAT in seen_stages:
+        if not env.agents or mission.RETREAT in seen_stages:
             break
         if t % 11:
             continue
@@ -199,7 +245,7 @@ def test_unload_observation_matches_the_numpy_formulas_through_the_phases() -> N
         ways = [env.observation_slices[b] for b in ("robot_waypoint", "load_waypoint")]
         waited += any(not np.array_equal(denied[:, w], granted[:, w]) for w in ways)
     # the comparison covered every phase of a job, and waypoints held at the hatch
-    assert {unload.APPROACH, unload.GRASP, unload.CARRY, unload.PLACE, unload.RETREAT} <= \
+    assert {mission.APPROACH, mission.GRASP, mission.CARRY, mission.PLACE, mission.RETREAT} <= \
         seen_stages
     assert waited > 0
     env.close()
@@ -209,24 +255,23 @@ def _carrier_reference(task: object, frame: object) -> np.ndarray:
     """The pre-kernel numpy ``TransportTask.observe`` / ``PlacementTask.observe``."""
     m, load = frame.measured, frame.loads[0]  # type: ignore[attr-defined]
     c = task.config  # type: ignore[attr-defined]
-    carry = cargo.carried_observation(m, load, task.spec, task.attached,  # type: ignore
-                                      (0.0, 0.0, 0.0, 0.0), np.random.default_rng(0))
-    pos, rot = cargo.carried_pose(carry)
+    sc = task.scene  # type: ignore[attr-defined]
+    carry = cargo.carried_observation(m, load, sc.spec, sc.attached, (0.0, 0.0, 0.0, 0.0),
+                                      np.random.default_rng(0))
+    pos, rot = carried_pose(carry)
     target = task.target_position - pos  # type: ignore[attr-defined]
     rel = np.einsum("nji,jk->nik", rot, quat_to_matrix(task.target_quaternion))  # type: ignore
-    blocks = [terms.own_state(m, task.walls), carry, target,  # type: ignore[attr-defined]
-              terms.matrix_rotvec(rel)]
+    blocks = [own_state(m, task.walls), carry, target,  # type: ignore[attr-defined]
+              matrix_rotvec(rel)]
     if task.name == "transport":  # type: ignore[attr-defined]
-        goals = np.broadcast_to(task.target_position, pos.shape)  # type: ignore[attr-defined]
-        blocks.append(terms.route_waypoints(pos, goals, task.station, margin=1.3,  # type: ignore
-                                            clear_length=0.85, lateral_tol=0.06) - pos)
+        r = terms.route_params(task.station, 1.3, 0.85, 0.06)  # type: ignore[attr-defined]
+        blocks.append(np.array([route(p, task.target_position, r)  # type: ignore
+                                for p in pos]) - pos)
     else:
-        from cobot_envs.tasks.placement import box_distance
-
-        blocks += [target, (box_distance(m.position, load, task.spec)  # type: ignore
+        blocks += [target, (box_distance(m.position, load, sc.spec)
                             - task.model.radius)[:, None]]  # type: ignore[attr-defined]
     left = np.full((task.n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
-    blocks += [terms.neighbours(m, min(c.k_neighbors, task.n - 1)), left]  # type: ignore
+    blocks += [neighbours(m, min(c.k_neighbors, task.n - 1)), left]  # type: ignore
     return np.concatenate(blocks, axis=1)
 
 
@@ -257,8 +302,8 @@ def _detector_reference(task: object, frame: object, grasp: bool) -> np.ndarray:
     seen = cargo.visible(m, task.model, load.position, task.detector)  # type: ignore
     if grasp:
         seen = seen | task.attached  # type: ignore[attr-defined]
-    det = cargo.load_observation(m, task.model, load, task.points_box,  # type: ignore
-                                 task.normals_box, seen, task.detector,  # type: ignore
+    det = cargo.load_observation(m, task.model, load, task.scene.points_box,  # type: ignore
+                                 task.scene.normals_box, seen, task.detector,  # type: ignore
                                  np.random.default_rng(0))
     if grasp:
         extra = [np.where(seen, 0.0, 10.0)[:, None], np.zeros((n, 1)),
@@ -267,8 +312,8 @@ def _detector_reference(task: object, frame: object, grasp: bool) -> np.ndarray:
         extra = [np.minimum(frame.time - task.last_seen, 10.0)[:, None],  # type: ignore
                  np.full((n, 1), c.d2)]
     left = np.full((n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
-    return np.concatenate([terms.own_state(m, task.walls), det, *extra,  # type: ignore
-                           terms.neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
+    return np.concatenate([own_state(m, task.walls), det, *extra,  # type: ignore
+                           neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
 
 
 def test_detector_observation_matches_the_numpy_formulas() -> None:
@@ -301,11 +346,12 @@ def test_approach_and_grasp_scores_match_the_numpy_formulas() -> None:
         prev_e, prev_a = rng.uniform(0, 0.2, n), rng.uniform(0, 1, n)
         seen, energy, coll = rng.random(n) < 0.7, rng.uniform(0, 0.1, n), rng.random(n) < 0.2
         for weight in (0.0, 0.3):
-            params = np.array([0.05, 0.05, 0.3, 0.01, 1e-3, weight, 0.02])
+            params = ApproachWeights(Tolerance(0.05, 0.3, 0.05), 0.2, 0.01, 1e-3, 1.0, weight,
+                                     0.02)
             got = np.empty(n)
             ok, e_max, s_max, a_max, view = approach_scores(err, speed, angle, seen, prev_e, prev_a,
                                                             energy, coll.astype(float), params, got)
-            want = (terms.progress(prev_e, err) + 0.2 * terms.progress(prev_a, angle)
+            want = ((prev_e - err) + 0.2 * (prev_a - angle)
                     + 0.01 * seen - 1e-3 * energy - coll.astype(float))
             if weight:
                 want = want + weight * (np.exp(-50.0 * err) - np.exp(-50.0 * prev_e))
@@ -317,8 +363,9 @@ def test_approach_and_grasp_scores_match_the_numpy_formulas() -> None:
         imp, before = rng.uniform(0, 0.1, n), rng.uniform(0, 1, n)
         got = np.empty(n)
         far, d_max, s_max, a_max, share, pushed = grasp_scores(
-            err, speed, angle, attached, newly, imp, before, prev_e, energy, 0.1, 1e-3, got)
-        want = (terms.progress(prev_e, err) * ~attached + newly - 10.0 * imp - 1e-3 * energy)
+            err, speed, angle, attached, newly, imp, before, prev_e, energy,
+            GraspWeights(0.1, 1.0, 10.0, 1e-3), got)
+        want = ((prev_e - err) * ~attached + newly - 10.0 * imp - 1e-3 * energy)
         assert np.array_equal(got, want)
         assert far == bool(np.any(~attached & (err > 0.1)))
         assert (d_max, s_max, a_max, share, pushed) == (err.max(), speed.max(), angle.max(),
@@ -330,19 +377,16 @@ def test_load_errors_match_the_numpy_formulas() -> None:
 
     rng = np.random.default_rng(9)
     station = Station()
-    h = station.config
-    route = np.array([1.0, h.hatch_x, h.hatch_width, h.hatch_height, 1.3, 0.85, 0.06])
+    params = terms.load_route(station)
     for k in range(40):
         q, g = rng.normal(size=4), rng.normal(size=4)
         q, g = q / np.linalg.norm(q), g / np.linalg.norm(g)
         pos = np.array([rng.uniform(1.0, 11.0), *rng.uniform(-0.3, 0.3, 2)])
         target = np.array([rng.uniform(1.0, 11.0), *rng.uniform(-0.3, 0.3, 2)])
         vel, rate = rng.normal(size=3), rng.normal(size=3)
-        got = np.empty(5)
         straight = k % 2 == 1
-        load_errors(pos, q, vel, rate, target, g, np.zeros(7) if straight else route, got)
-        way = target if straight else terms.route_waypoint(pos, target, station, margin=1.3,
-                                                           clear_length=0.85, lateral_tol=0.06)
+        got = load_errors(pos, q, vel, rate, target, g, not straight, params)
+        way = target if straight else route(pos, target, params)
         want = [np.linalg.norm(target - pos), np.linalg.norm(terms.rotvec_between(q, g)),
                 np.linalg.norm(vel), np.linalg.norm(rate),
                 np.linalg.norm(way - pos) + np.linalg.norm(target - way)]
