@@ -240,3 +240,40 @@ def test_reward_weights_shape_the_reward_exactly() -> None:
     hinge = np.square(np.maximum(0.0, 1.0 - nearest / 0.6))
     np.testing.assert_allclose(n1 - n2, 3.0 * hinge, atol=1e-9)
     assert hinge.max() > 0.05  # robot_0 really came inside the safe separation
+
+
+def test_former_literal_weights_are_config_fields() -> None:
+    """The weights that were literals (approach 0.2, transport 0.5, navigation's wall 0.1,
+    grasp's impulse 10) are fields: changing one moves the reward by exactly its term."""
+    def rollout(task: str, seed: int = 3, **config: object) -> tuple[np.ndarray, list]:
+        env = cobot_envs.parallel_env(task, **config)
+        env.reset(seed=seed)
+        rng = np.random.default_rng(1)
+        rewards, frames = [], []
+        for _ in range(25):
+            if not env.agents:
+                break
+            _, rew, *_ = env.step({a: rng.uniform(-1, 1, 6) for a in env.agents})
+            rewards.append(rew["robot_0"])
+            frames.append(env._frame)  # noqa: SLF001 - the scored frame
+        env.close()
+        return np.array(rewards), frames
+
+    nav = {"n_robots": 2, "margin": 0.0}  # robot_0 comes within 2 wall_clearance of a wall
+    base, frames = rollout("navigation", 5, **nav)
+    more, _ = rollout("navigation", 5, wall_weight=2.1, **nav)
+    env = cobot_envs.parallel_env("navigation", **nav)
+    task = env.task
+    gap = np.array([task.walls.nearest(f.robots.position)[1][0] for f in frames]) - \
+        task.model.radius
+    env.close()
+    hinge = np.square(np.maximum(0.0, 1.0 - gap / (2 * task.config.wall_clearance)))
+    np.testing.assert_allclose(base - more, 2.0 * hinge, atol=1e-9)
+    assert hinge.max() > 0.01
+    base, _ = rollout("transport", n_robots=1)
+    flat, _ = rollout("transport", n_robots=1, attitude_weight=0.0)
+    assert np.abs(base - flat).max() > 0  # the attitude progress term is there
+    for task_name, field in (("approach", "angle_weight"), ("grasp", "impulse_weight"),
+                             ("placement", "release_bonus"), ("unload", "stow_bonus")):
+        with pytest.raises(ValueError, match=field):
+            cobot_envs.parallel_env(task_name, **{field: -1.0})
