@@ -107,19 +107,15 @@ class UnloadConfig(TaskConfig):
                   "collision_penalty", "success_bonus", "failure_penalty"):
             check_range(f"UnloadConfig.{f}", getattr(self, f), 0.0, 1e4)
 
-    def reached(self) -> phases.Tolerance:
-        """The approach phase's check: distance, attitude error, speed to the D1 pose."""
-        return phases.Tolerance(self.approach_tolerance, self.approach_angle,
-                                self.approach_speed)
-
-    def grasp_ready(self) -> phases.Tolerance:
-        """The grasp phase's check (gripper-to-grasp distance, axis angle, speed)."""
-        return phases.Tolerance(self.attach_distance, self.attach_angle, self.attach_speed)
-
-    def placed(self) -> phases.Tolerance:
-        """The place phase's release check (slot distance, attitude, speed, rate)."""
-        return phases.Tolerance(self.slot_tolerance, self.slot_angle, self.release_speed,
-                         self.release_rate)
+    def phase_checks(self) -> tuple[phases.Tolerance, ...]:
+        """The phases' checks: the D1 pose reached (distance, attitude, speed), grasp ready
+        (gripper-to-grasp distance, axis angle, speed), a plan pose reached (distance,
+        attitude) and placed, ready to release (slot distance, attitude, speed, rate)."""
+        tol = phases.Tolerance
+        return (tol(self.approach_tolerance, self.approach_angle, self.approach_speed),
+                tol(self.attach_distance, self.attach_angle, self.attach_speed),
+                tol(self.waypoint_tolerance, self.waypoint_angle, math.inf),
+                tol(self.slot_tolerance, self.slot_angle, self.release_speed, self.release_rate))
 
 
 class UnloadTask(Task):
@@ -222,7 +218,7 @@ class UnloadTask(Task):
         self._load_route = terms.load_route(self.station)
         self._hatch = HatchRules(float(self.station.config.hatch_x), mission.CORRIDOR,
                                  mission.REQUEST_ZONE, mission.AISLE_AXIS_TOL, mission.AISLE_NEAR)
-        self._checks = (c.reached(), c.grasp_ready(), c.placed())
+        self._checks = c.phase_checks()
         self.rng = rng
         self.holder = np.full(self.n, -1)  # job index each robot works on (-1: none)
         self.hatch_owner = -1
@@ -400,7 +396,7 @@ class UnloadTask(Task):
         i = job.robot
         load = frame.loads[job.index]
         r = frame.robots
-        reached, ready, placed = self._checks
+        reached, ready, waypoint, placed = self._checks
         if job.stage == mission.APPROACH:
             goal, quat = self.robot_goal(i, frame.loads)
             err = dist3(goal, r.position[i])
@@ -424,7 +420,7 @@ class UnloadTask(Task):
             err = dist3(pos, load.position)
             ang = attitude_error(load.quaternion, quat)
             final = job.step == len(job.plan) - 1
-            if not final and err < c.waypoint_tolerance and ang < c.waypoint_angle:
+            if not final and phases.within(err, ang, 0.0, 0.0, waypoint):
                 job.step += 1
                 if job.step == len(job.plan) - 1:
                     job.stage = mission.PLACE

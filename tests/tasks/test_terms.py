@@ -140,9 +140,9 @@ def test_phase_checks_hold_timer_and_terminal_reward() -> None:
     from cobot_envs.tasks.placement import PlacementConfig
     from cobot_envs.tasks.unload import UnloadConfig
 
-    assert GraspConfig().grasp_ready() == UnloadConfig().grasp_ready() == phases.GRASP_READY
-    assert PlacementConfig().placed()[:2] == UnloadConfig().placed()[:2]
-    assert UnloadConfig().reached() == phases.REACHED
+    reached, ready, _, placed = UnloadConfig().phase_checks()
+    assert GraspConfig().grasp_ready() == ready == phases.GRASP_READY
+    assert PlacementConfig().placed()[:2] == placed[:2] and reached == phases.REACHED
 
 
 def test_safety_monitor_counts_contact_onsets_once() -> None:
