@@ -162,7 +162,7 @@ def test_blowup_code_and_route_points() -> None:
                   [3.5, 0.0, 0.05],   # in line within the margin: straight through
                   [4.1, 0.2, 0.1],    # just across, in the opening: straight on
                   [5.0, 0.0, 0.0]])   # clear: the goal
-    out = FK.route_points(p, goals, FK.RouteParams(4.0, 1.0, 1.0, 0.7, 0.3, 0.08))
+    out = FK.route_points(p, goals, FK.pack(FK.RouteParams(4.0, 1.0, 1.0, 0.7, 0.3, 0.08)))
     np.testing.assert_allclose(out, [[3.45, 0, 0], [4.55, 0, 0], [4.55, 0.2, 0.1],
                                      [6.0, 0.5, 0.2]])
 

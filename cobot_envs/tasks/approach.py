@@ -11,7 +11,8 @@ from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import ApproachWeights, approach_scores
-from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, Tolerance, terminal_reward
+from cobot_envs.tasks.frame_kernels import pack
+from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, terminal_reward
 from cobot_envs.tasks.scene import (
     check_floating_types,
     detector_layout,
@@ -92,13 +93,13 @@ class ApproachConfig(TaskConfig):
             check_positive(f"ApproachConfig.{f}", getattr(self, f))
         check_range("ApproachConfig.hold_seconds", self.hold_seconds, 0.0, 60.0)
 
-    def weights(self) -> ApproachWeights:
+    def weights(self) -> np.ndarray:
         """The success tolerance (D2 distance, gripper angle, relative speed) and the
-        reward weights of the compiled score."""
-        return ApproachWeights(Tolerance(self.success_tolerance, self.success_angle,
-                                         self.success_speed), self.angle_weight,
-                               self.view_reward, self.energy_weight, self.collision_penalty,
-                               self.precision_weight, self.precision_scale)
+        reward weights of the compiled score (the pack of an :class:`ApproachWeights`)."""
+        return pack(ApproachWeights(self.success_tolerance, self.success_angle,
+                                    self.success_speed, self.angle_weight, self.view_reward,
+                                    self.energy_weight, self.collision_penalty,
+                                    self.precision_weight, self.precision_scale))
 
 
 

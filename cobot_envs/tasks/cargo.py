@@ -27,6 +27,7 @@ from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.rotations import quat_to_matrix
 from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.load_kernels import (
     CarriedAt,
     DetectionAt,
@@ -188,8 +189,8 @@ def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_
             z = np.zeros((count, 12))
             drawn = rng.standard_normal((count, 9))
             z[:, 0:3], z[:, 6:12] = drawn[:, 0:3], drawn[:, 3:9]
-        scales = DetectorNoise(det.position_noise, det.attitude_noise, det.velocity_noise,
-                               det.velocity_noise)
+        scales = pack(DetectorNoise(det.position_noise, det.attitude_noise,
+                                    det.velocity_noise, det.velocity_noise))
     load_detections(r.position, r.rotation, r.velocity,
                     np.asarray(model.gripper_point, dtype=float),
                     np.asarray(load.position, dtype=float), np.asarray(load.quaternion, dtype=float),
@@ -200,7 +201,7 @@ def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_
     return out
 
 
-_NO_NOISE, _NO_SCALES = np.zeros((0, 12)), DetectorNoise(0.0, 0.0, 0.0, 0.0)
+_NO_NOISE, _NO_SCALES = np.zeros((0, 12)), np.zeros(len(DetectorNoise._fields))
 
 
 # ================================================================ carried loads

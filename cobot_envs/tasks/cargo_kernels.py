@@ -5,9 +5,10 @@ Like :mod:`cobot_envs.tasks.navigation_kernels`, compositions of the shared row
 kernels (:mod:`cobot_envs.tasks.frame_kernels`, :mod:`cobot_envs.tasks.load_kernels`),
 so that a cargo task's per-frame observation is one compiled pass instead of dozens of
 small numpy operations. Every observation writer takes the starts of its blocks from
-the task's :class:`~cobot_envs.tasks.terms.ObsLayout` (the NamedTuples below, built
-with :meth:`ObsLayout.offsets`; an optional block absent from a layout reads -1), and
-every score kernel its weights as a NamedTuple built from the config.
+the task's :class:`~cobot_envs.tasks.terms.ObsLayout` (a pack of one of the
+NamedTuples below, :meth:`ObsLayout.offsets`; an optional block absent from a layout
+reads -1), and every score kernel its weights as the pack of a NamedTuple built from
+the config (packs: :mod:`cobot_envs.tasks.frame_kernels`).
 ``tests/tasks/test_cargo_kernels.py`` and ``tests/tasks/test_cargo_observations.py``
 check each against numpy references written in the tests.
 """
@@ -23,13 +24,14 @@ from numba import njit
 from cobot_envs.kernels import frame_from_columns_into, log_into, matrix_quat_into, rotvec_into
 from cobot_envs.tasks.frame_kernels import (
     NEIGHBOUR_SIZE,
-    RouteParams,
+    OwnStateAt,
+    indices,
     neighbours_into,
     own_state_rows,
     route_into,
 )
-from cobot_envs.tasks.load_kernels import CarriedAt
-from cobot_envs.tasks.phases import Tolerance, within
+from cobot_envs.tasks.load_kernels import CA
+from cobot_envs.tasks.phases import Tolerance, within_jit
 
 
 class DetectorObsAt(NamedTuple):
@@ -101,7 +103,9 @@ class HatchRules(NamedTuple):
 class ApproachWeights(NamedTuple):
     """The approach score's success tolerance and reward weights (``ApproachConfig``)."""
 
-    success: Tolerance
+    success_tolerance: float
+    success_angle: float
+    success_speed: float
     angle_weight: float
     view_reward: float
     energy_weight: float
@@ -119,6 +123,13 @@ class GraspWeights(NamedTuple):
     energy_weight: float
 
 
+#: Entry names of the packs the kernels here read.
+DOBS, COBS, UOBS = indices(DetectorObsAt), indices(CarrierObsAt), indices(UnloadObsAt)
+HATCH, AW, GW = indices(HatchRules), indices(ApproachWeights), indices(GraspWeights)
+for _at in (DetectorObsAt, CarrierObsAt, UnloadObsAt):  # own_state_rows reads these packs
+    assert _at._fields[:5] == OwnStateAt._fields
+
+
 @njit(cache=True)
 def _tail_into(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: int, i: int,
                time_left: float, row: np.ndarray, neighbors: int, time_at: int) -> None:
@@ -130,13 +141,14 @@ def _tail_into(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: int, i: in
 
 
 @njit(cache=True)
-def wait_point(position: np.ndarray, way: np.ndarray, hatch: HatchRules) -> None:
+def wait_point(position: np.ndarray, way: np.ndarray, hatch: np.ndarray) -> None:
     """Unload's hold outside the hatch corridor (in place on ``way``) when the route
-    enters the corridor or crosses the bulkhead without the grant."""
-    hatch_x = hatch.hatch_x
-    if abs(way[0] - hatch_x) < hatch.corridor or (way[0] - hatch_x) * (position[0] - hatch_x) < 0:
+    enters the corridor or crosses the bulkhead without the grant (``hatch``: a pack of
+    :class:`HatchRules`)."""
+    hatch_x, corridor = hatch[HATCH.hatch_x], hatch[HATCH.corridor]
+    if abs(way[0] - hatch_x) < corridor or (way[0] - hatch_x) * (position[0] - hatch_x) < 0:
         side = 1.0 if position[0] > hatch_x else -1.0
-        way[0], way[1], way[2] = hatch_x + side * hatch.zone, 0.0, 0.0
+        way[0], way[1], way[2] = hatch_x + side * hatch[HATCH.zone], 0.0, 0.0
 
 
 @njit(cache=True)
@@ -154,11 +166,11 @@ def _aisle(position: np.ndarray, way: np.ndarray, axis_tol: float, near: float) 
 
 
 @njit(cache=True)
-def _load_target_into(c: np.ndarray, ca: CarriedAt, target_rot: np.ndarray, rot_l: np.ndarray,
+def _load_target_into(c: np.ndarray, ca: np.ndarray, target_rot: np.ndarray, rot_l: np.ndarray,
                       rel_rot: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     """Rotation vector (box frame) from a carried row's load attitude to ``target_rot``
     into ``out`` (3); ``rot_l``, ``rel_rot`` (3, 3), ``q`` (4): scratch."""
-    a = ca.load_attitude  # the carried load's attitude: its first two columns
+    a = ca[CA.load_attitude]  # the carried load's attitude: its first two columns
     frame_from_columns_into(c[a:a + 3], c[a + 3:a + 6], rot_l)
     for r in range(3):  # rot_l^T target_rot
         for s in range(3):
@@ -173,10 +185,10 @@ def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: 
                        rate: np.ndarray, wall_vec: np.ndarray, wall_dist: np.ndarray,
                        rel: np.ndarray, dist: np.ndarray, stage: np.ndarray,
                        goal_p: np.ndarray, goal_q: np.ndarray, carry: np.ndarray,
-                       ca: CarriedAt, plan_p: np.ndarray, plan_rot: np.ndarray,
-                       final: np.ndarray, granted: np.ndarray, robot_route: RouteParams,
-                       load_route: RouteParams, hatch: HatchRules, k: int, time_left: float,
-                       at: UnloadObsAt, out: np.ndarray) -> None:
+                       ca: np.ndarray, plan_p: np.ndarray, plan_rot: np.ndarray,
+                       final: np.ndarray, granted: np.ndarray, robot_route: np.ndarray,
+                       load_route: np.ndarray, hatch: np.ndarray, k: int, time_left: float,
+                       at: np.ndarray, out: np.ndarray) -> None:
     """Observations into ``out`` (n, layout size, zeroed) at the block starts ``at``.
 
     Per robot: ``stage`` its phase index, ``goal_p`` / ``goal_q`` its goal pose; the
@@ -189,41 +201,41 @@ def unload_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray, vel: 
     own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, at, out)
     conj, e, way = np.empty(4), np.empty(4), np.empty(3)
     rot_l, rel_rot, q = np.empty((3, 3)), np.empty((3, 3)), np.empty(4)
-    lp = ca.load_position
+    lp = ca[CA.load_position]
     for i in range(n):
         row = out[i]
-        row[at.phase + stage[i]] = 1.0
+        row[at[UOBS.phase] + stage[i]] = 1.0
         for a in range(3):
-            row[at.goal_position + a] = goal_p[i, a] - pos[i, a]
-        rotvec_into(quat[i], goal_q[i], conj, e, row[at.goal_attitude:at.goal_attitude + 3])
+            row[at[UOBS.goal_position] + a] = goal_p[i, a] - pos[i, a]
+        rotvec_into(quat[i], goal_q[i], conj, e, row[at[UOBS.goal_attitude]:at[UOBS.goal_attitude] + 3])
         route_into(pos[i], goal_p[i], robot_route, way)
-        _aisle(pos[i], way, hatch.aisle_axis_tol, hatch.aisle_near)
+        _aisle(pos[i], way, hatch[HATCH.aisle_axis_tol], hatch[HATCH.aisle_near])
         if not granted[i]:
             wait_point(pos[i], way, hatch)
         for a in range(3):
-            row[at.robot_waypoint + a] = way[a] - pos[i, a]
+            row[at[UOBS.robot_waypoint] + a] = way[a] - pos[i, a]
         if stage[i] > 0:
             c = carry[i]
             for j in range(c.shape[0]):
-                row[at.load_position + j] = c[j]
+                row[at[UOBS.load_position] + j] = c[j]
             route_into(c[lp:lp + 3], plan_p[i], load_route, way)
             if not granted[i]:
                 wait_point(c[lp:lp + 3], way, hatch)
             for a in range(3):
-                row[at.load_waypoint + a] = way[a] - c[lp + a]
-            w = at.load_waypoint_attitude
+                row[at[UOBS.load_waypoint] + a] = way[a] - c[lp + a]
+            w = at[UOBS.load_waypoint_attitude]
             _load_target_into(c, ca, plan_rot[i], rot_l, rel_rot, q, row[w:w + 3])
-            row[at.load_waypoint_final] = final[i]
-        row[at.hatch_granted] = 1.0 if granted[i] else 0.0
-        _tail_into(rel, dist, vel, k, i, time_left, row, at.neighbors, at.time_left)
+            row[at[UOBS.load_waypoint_final]] = final[i]
+        row[at[UOBS.hatch_granted]] = 1.0 if granted[i] else 0.0
+        _tail_into(rel, dist, vel, k, i, time_left, row, at[UOBS.neighbors], at[UOBS.time_left])
 
 
 @njit(cache=True)
 def carrier_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.ndarray,
                         wall_vec: np.ndarray, wall_dist: np.ndarray, rel: np.ndarray,
-                        dist: np.ndarray, carry: np.ndarray, ca: CarriedAt, target_p: np.ndarray,
-                        target_rot: np.ndarray, via_hatch: bool, route: RouteParams,
-                        clearance: np.ndarray, k: int, time_left: float, at: CarrierObsAt,
+                        dist: np.ndarray, carry: np.ndarray, ca: np.ndarray, target_p: np.ndarray,
+                        target_rot: np.ndarray, via_hatch: bool, route: np.ndarray,
+                        clearance: np.ndarray, k: int, time_left: float, at: np.ndarray,
                         out: np.ndarray) -> None:
     """Observations of robots carrying one load into ``out`` (n, layout size, zeroed) at
     the block starts ``at``, the layout of the transport and placement tasks: own state,
@@ -235,30 +247,30 @@ def carrier_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate:
     robot's own estimate (its carried row)."""
     own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, at, out)
     rot_l, rel_rot, q, way = np.empty((3, 3)), np.empty((3, 3)), np.empty(4), np.empty(3)
-    lp, ta = ca.load_position, at.target_attitude
+    lp, ta = ca[CA.load_position], at[COBS.target_attitude]
     for i in range(pos.shape[0]):
         row, c = out[i], carry[i]
         for j in range(c.shape[0]):
-            row[at.load_position + j] = c[j]
+            row[at[COBS.load_position] + j] = c[j]
         for a in range(3):
-            row[at.target_position + a] = target_p[a] - c[lp + a]
+            row[at[COBS.target_position] + a] = target_p[a] - c[lp + a]
         _load_target_into(c, ca, target_rot, rot_l, rel_rot, q, row[ta:ta + 3])
         if via_hatch:
             route_into(c[lp:lp + 3], target_p, route, way)
         else:
             way[0], way[1], way[2] = target_p[0], target_p[1], target_p[2]
         for a in range(3):
-            row[at.waypoint + a] = way[a] - c[lp + a]
-        if at.load_clearance >= 0:
-            row[at.load_clearance] = clearance[i]
-        _tail_into(rel, dist, vel, k, i, time_left, row, at.neighbors, at.time_left)
+            row[at[COBS.waypoint] + a] = way[a] - c[lp + a]
+        if at[COBS.load_clearance] >= 0:
+            row[at[COBS.load_clearance]] = clearance[i]
+        _tail_into(rel, dist, vel, k, i, time_left, row, at[COBS.neighbors], at[COBS.time_left])
 
 
 @njit(cache=True)
 def detector_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.ndarray,
                          wall_vec: np.ndarray, wall_dist: np.ndarray, rel: np.ndarray,
                          dist: np.ndarray, det: np.ndarray, unseen: np.ndarray, standoff: float,
-                         attached: np.ndarray, k: int, time_left: float, at: DetectorObsAt,
+                         attached: np.ndarray, k: int, time_left: float, at: np.ndarray,
                          out: np.ndarray) -> None:
     """Observations of robots seeing a load through the detector into ``out`` (n, layout
     size, zeroed) at the block starts ``at``, the layout of the approach and grasp
@@ -270,18 +282,18 @@ def detector_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate
     for i in range(pos.shape[0]):
         row = out[i]
         for j in range(det.shape[1]):
-            row[at.detected + j] = det[i, j]
-        row[at.unseen_time] = unseen[i]
-        row[at.standoff] = standoff
-        if at.attached >= 0:
-            row[at.attached] = 1.0 if attached[i] else 0.0
-        _tail_into(rel, dist, vel, k, i, time_left, row, at.neighbors, at.time_left)
+            row[at[DOBS.detected] + j] = det[i, j]
+        row[at[DOBS.unseen_time]] = unseen[i]
+        row[at[DOBS.standoff]] = standoff
+        if at[DOBS.attached] >= 0:
+            row[at[DOBS.attached]] = 1.0 if attached[i] else 0.0
+        _tail_into(rel, dist, vel, k, i, time_left, row, at[DOBS.neighbors], at[DOBS.time_left])
 
 
 @njit(cache=True)
 def approach_scores(err: np.ndarray, speed: np.ndarray, angle: np.ndarray, seen: np.ndarray,
                     prev_err: np.ndarray, prev_angle: np.ndarray, energy: np.ndarray,
-                    collision: np.ndarray, w: ApproachWeights, rewards: np.ndarray
+                    collision: np.ndarray, w: np.ndarray, rewards: np.ndarray
                     ) -> tuple[bool, float, float, float, float]:
     """The approach task's per-robot rewards without the terminal bonus into ``rewards``
     (its Rewards section), from the D2 errors, speeds, gripper angles, views, last
@@ -292,18 +304,20 @@ def approach_scores(err: np.ndarray, speed: np.ndarray, angle: np.ndarray, seen:
         load in view, and the largest error, speed and angle and the share of robots
         seeing the load.
     """
+    success = Tolerance(w[AW.success_tolerance], w[AW.success_angle], w[AW.success_speed],
+                        np.inf)
     ok = True
     e_max, s_max, a_max, seen_sum = -np.inf, -np.inf, -np.inf, 0.0
     for i in range(err.shape[0]):
         v = 1.0 if seen[i] else 0.0
-        r = ((prev_err[i] - err[i]) + w.angle_weight * (prev_angle[i] - angle[i])
-             + w.view_reward * v - w.energy_weight * energy[i]
-             - w.collision_penalty * collision[i])
-        if w.precision_weight:
-            kk = 1.0 / w.precision_scale
-            r = r + w.precision_weight * (math.exp(-kk * err[i]) - math.exp(-kk * prev_err[i]))
+        r = ((prev_err[i] - err[i]) + w[AW.angle_weight] * (prev_angle[i] - angle[i])
+             + w[AW.view_reward] * v - w[AW.energy_weight] * energy[i]
+             - w[AW.collision_penalty] * collision[i])
+        if w[AW.precision_weight]:
+            kk = 1.0 / w[AW.precision_scale]
+            r = r + w[AW.precision_weight] * (math.exp(-kk * err[i]) - math.exp(-kk * prev_err[i]))
         rewards[i] = r
-        ok = ok and within(err[i], angle[i], speed[i], 0.0, w.success) and seen[i]
+        ok = ok and within_jit(err[i], angle[i], speed[i], 0.0, success) and seen[i]
         e_max, s_max, a_max = max(e_max, err[i]), max(s_max, speed[i]), max(a_max, angle[i])
         seen_sum += v
     return ok, e_max, s_max, a_max, seen_sum / err.shape[0]
@@ -313,7 +327,7 @@ def approach_scores(err: np.ndarray, speed: np.ndarray, angle: np.ndarray, seen:
 def grasp_scores(dist: np.ndarray, speed: np.ndarray, angle: np.ndarray,
                  attached: np.ndarray, newly: np.ndarray, step_impulse: np.ndarray,
                  impulse_before: np.ndarray, prev: np.ndarray, energy: np.ndarray,
-                 w: GraspWeights, rewards: np.ndarray
+                 w: np.ndarray, rewards: np.ndarray
                  ) -> tuple[bool, float, float, float, float, float]:
     """The grasp task's per-robot rewards without the terminal bonus into ``rewards``
     (its Rewards section): progress of the gripper distances ``dist`` from ``prev``
@@ -329,9 +343,9 @@ def grasp_scores(dist: np.ndarray, speed: np.ndarray, angle: np.ndarray,
     d_max, s_max, a_max, i_max, share = -np.inf, -np.inf, -np.inf, -np.inf, 0.0
     for i in range(dist.shape[0]):
         free = 0.0 if attached[i] else 1.0
-        rewards[i] = (((prev[i] - dist[i]) * free + w.attach_bonus * newly[i])
-                      - w.impulse_weight * step_impulse[i] - w.energy_weight * energy[i])
-        far = far or (not attached[i] and dist[i] > w.reach)
+        rewards[i] = (((prev[i] - dist[i]) * free + w[GW.attach_bonus] * newly[i])
+                      - w[GW.impulse_weight] * step_impulse[i] - w[GW.energy_weight] * energy[i])
+        far = far or (not attached[i] and dist[i] > w[GW.reach])
         d_max, s_max, a_max = max(d_max, dist[i]), max(s_max, speed[i]), max(a_max, angle[i])
         i_max = max(i_max, impulse_before[i])
         share += 1.0 - free

@@ -4,18 +4,23 @@ neighbours, the hatch route, the safety step and the numerical guard.
 The single implementation of each rule (``tests/test_kernels.py`` and
 ``tests/tasks/`` compare them with independent numpy references written in the
 tests). Observation writers take the offsets of their blocks from the task's
-:class:`~cobot_envs.tasks.terms.ObsLayout` (:meth:`ObsLayout.offsets` into a
-NamedTuple, e.g. :class:`OwnStateAt`), route rules their parameters as a
-:class:`RouteParams`. Plain IEEE arithmetic, compiled once per machine.
+:class:`~cobot_envs.tasks.terms.ObsLayout`, route rules their parameters from a
+:class:`RouteParams`. Both are declared as NamedTuples and handed to the kernels
+packed in small arrays (a NamedTuple argument costs several microseconds of
+dispatch per call, an array a fraction of that): a kernel reads field ``f`` of a
+pack of ``T`` as ``pack[indices(T).f]``, the index a compile-time constant. Plain
+IEEE arithmetic, compiled once per machine.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 from numba import njit
+
+_T = TypeVar("_T")
 
 #: The robots' route parameters (margin from the bulkhead, half length that must clear
 #: it, lateral tolerance of the hatch axis; m).
@@ -26,6 +31,17 @@ NEIGHBOUR_SIZE = 7
 #: :data:`cobot_envs.tasks.terms.INFO_COLUMNS`, in order).
 COLLISION, SEPARATION, CLEARANCE, COST, AGENT_COLLISIONS, AGENT_ENERGY, ENERGY_STEP = range(7)
 SAFETY_ROWS = 7
+
+
+def indices(cls: type[_T]) -> _T:
+    """The NamedTuple class ``cls`` filled with its fields' positions: how a kernel names
+    the entries of a pack of ``cls`` (``pack[indices(cls).field]``)."""
+    return cls(*range(len(cls._fields)))  # type: ignore[attr-defined]
+
+
+def pack(values: tuple[float, ...]) -> np.ndarray:
+    """A NamedTuple of floats (parameters) as the float64 array a kernel reads."""
+    return np.array(values, dtype=float)
 
 
 class RouteParams(NamedTuple):
@@ -48,6 +64,10 @@ class OwnStateAt(NamedTuple):
     attitude: int
     angular_velocity: int
     wall: int
+
+
+#: Entry names of the packs the kernels here read.
+ROUTE, OWN = indices(RouteParams), indices(OwnStateAt)
 
 
 def pair_geometry(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,12 +155,14 @@ def nearest_neighbours(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: in
 
 @njit(cache=True)
 def own_state_rows(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.ndarray,
-                   wall_vec: np.ndarray, wall_dist: np.ndarray, at: OwnStateAt,
+                   wall_vec: np.ndarray, wall_dist: np.ndarray, at: np.ndarray,
                    out: np.ndarray) -> None:
-    """The own-state blocks of each robot into ``out`` at the starts ``at`` (any
-    NamedTuple with the :class:`OwnStateAt` fields): position, velocity, the first two
-    columns of R, body rates, vector and distance to the nearest wall."""
-    p, v, r, w, d = at.position, at.velocity, at.attitude, at.angular_velocity, at.wall
+    """The own-state blocks of each robot into ``out`` at the starts ``at`` (a pack of
+    :class:`OwnStateAt`, or of a layout NamedTuple that begins with its fields):
+    position, velocity, the first two columns of R, body rates, vector and distance to
+    the nearest wall."""
+    p, v, r, w, d = (at[OWN.position], at[OWN.velocity], at[OWN.attitude],
+                     at[OWN.angular_velocity], at[OWN.wall])
     for i in range(pos.shape[0]):
         for a in range(3):
             out[i, p + a] = pos[i, a]
@@ -153,9 +175,9 @@ def own_state_rows(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate: np.n
 
 
 @njit(cache=True)
-def route_into(p: np.ndarray, g: np.ndarray, route: RouteParams, out: np.ndarray) -> None:
+def route_into(p: np.ndarray, g: np.ndarray, route: np.ndarray, out: np.ndarray) -> None:
     """Next waypoint from ``p`` towards goal ``g`` into ``out`` (3), through the hatch when
-    the goal is across the bulkhead.
+    the goal is across the bulkhead (``route``: a pack of :class:`RouteParams`).
 
     From the wrong side of the bulkhead, farther than ``margin`` from it: the entry
     point (on the module axis, just inside ``margin`` of the bulkhead). Within
@@ -165,8 +187,9 @@ def route_into(p: np.ndarray, g: np.ndarray, route: RouteParams, out: np.ndarray
     straight on, so the whole body (half length ``clear_length``) clears the bulkhead
     before turning. Otherwise the goal.
     """
-    hatch_x, hatch_width, hatch_height = route.hatch_x, route.hatch_width, route.hatch_height
-    margin, clear_length, lateral_tol = route.margin, route.clear_length, route.lateral_tol
+    hatch_x, hatch_width = route[ROUTE.hatch_x], route[ROUTE.hatch_width]
+    hatch_height, margin = route[ROUTE.hatch_height], route[ROUTE.margin]
+    clear_length, lateral_tol = route[ROUTE.clear_length], route[ROUTE.lateral_tol]
     px, py, pz = p[0], p[1], p[2]
     through = clear_length + 0.25
     side = 1.0 if g[0] > hatch_x else -1.0
@@ -183,7 +206,7 @@ def route_into(p: np.ndarray, g: np.ndarray, route: RouteParams, out: np.ndarray
 
 
 @njit(cache=True)
-def route_points(positions: np.ndarray, goals: np.ndarray, route: RouteParams) -> np.ndarray:
+def route_points(positions: np.ndarray, goals: np.ndarray, route: np.ndarray) -> np.ndarray:
     """:func:`route_into` of each row (n, 3) of ``positions`` towards ``goals``."""
     n = positions.shape[0]
     out = np.empty((n, 3))

@@ -10,6 +10,7 @@ import numpy as np
 from cobot_envs.tasks import cargo
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import GraspWeights, grasp_scores
+from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
 from cobot_envs.tasks.scene import (
     check_floating_types,
@@ -77,10 +78,11 @@ class GraspConfig(TaskConfig):
         """When the gripper closes: gripper-to-grasp distance, axis angle, relative speed."""
         return Tolerance(self.attach_distance, self.attach_angle, self.attach_speed)
 
-    def weights(self) -> GraspWeights:
-        """The reach and reward weights of the compiled score."""
-        return GraspWeights(self.reach, self.attach_bonus, self.impulse_weight,
-                            self.energy_weight)
+    def weights(self) -> np.ndarray:
+        """The reach and reward weights of the compiled score (a :class:`GraspWeights`
+        pack)."""
+        return pack(GraspWeights(self.reach, self.attach_bonus, self.impulse_weight,
+                                 self.energy_weight))
 
 
 class GraspTask(Task):

@@ -5,7 +5,7 @@ Like :mod:`cobot_envs.tasks.frame_kernels`, the single implementation of each ru
 ``tests/tasks/test_cargo_kernels.py`` and ``tests/tasks/test_cargo_observations.py``
 compare them with numpy references written in the tests. Rows follow the block
 layouts of :mod:`cobot_envs.tasks.cargo` (:data:`~cobot_envs.tasks.cargo.LOAD_BLOCKS`,
-:data:`~cobot_envs.tasks.cargo.CARRY_BLOCKS`), their starts passed as
+:data:`~cobot_envs.tasks.cargo.CARRY_BLOCKS`), their starts passed as packs of
 :class:`DetectionAt` / :class:`CarriedAt` built from those layouts.
 """
 
@@ -26,7 +26,7 @@ from cobot_envs.kernels import (
     quat_matrix_into,
     rotvec_into,
 )
-from cobot_envs.tasks.frame_kernels import RouteParams, route_into
+from cobot_envs.tasks.frame_kernels import indices, route_into
 
 
 class DetectionAt(NamedTuple):
@@ -62,6 +62,10 @@ class CarriedAt(NamedTuple):
     grasp_offset: int
     attached: int
     attached_count: int
+
+
+#: Entry names of the packs the kernels here read.
+DET, NOISE, CA = indices(DetectionAt), indices(DetectorNoise), indices(CarriedAt)
 
 
 @njit(cache=True)
@@ -115,15 +119,16 @@ def load_detections(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray,
                     gripper_point: np.ndarray, load_pos: np.ndarray, load_quat: np.ndarray,
                     load_vel: np.ndarray, load_rate: np.ndarray, points_box: np.ndarray,
                     normals_box: np.ndarray, seen: np.ndarray, z: np.ndarray,
-                    scales: DetectorNoise, at: DetectionAt, out: np.ndarray) -> None:
-    """The load-detection blocks (at ``at``) of each robot that ``seen[i]`` into ``out[i]``
+                    scales: np.ndarray, at: np.ndarray, out: np.ndarray) -> None:
+    """The load-detection blocks (at ``at``, a pack of :class:`DetectionAt`) of each robot
+    that ``seen[i]`` into ``out[i]``
     (zeroed rows stay for the others): ``[1, p, R[:, 0], R[:, 1], v, w, grasp point
     from gripper, face normal]``, the load relative to the robot in its body frame.
 
     Detector noise: the ``k``-th seen robot uses the standard normals ``z[k]``
-    (position 3, attitude 3, velocity 3, rate 3), times the stds ``scales``; no noise
-    when ``z`` has no rows. The attitude noise is the rotation ``exp(attitude std *
-    z[3:6])`` applied on the left.
+    (position 3, attitude 3, velocity 3, rate 3), times the stds ``scales`` (a pack of
+    :class:`DetectorNoise`); no noise when ``z`` has no rows. The attitude noise is the
+    rotation ``exp(attitude std * z[3:6])`` applied on the left.
     """
     rot_l = np.empty((3, 3))
     quat_matrix_into(load_quat, rot_l)
@@ -147,10 +152,10 @@ def load_detections(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray,
                 rel_r[a, b] = rt[0, a] * rot_l[0, b] + rt[1, a] * rot_l[1, b] + rt[2, a] * rot_l[2, b]
         if noise:
             for a in range(3):
-                rel_p[a] = rel_p[a] + (0.0 + scales.position * z[k, a])
-            if scales.attitude > 0:
-                vx, vy, vz = (0.0 + scales.attitude * z[k, 3], 0.0 + scales.attitude * z[k, 4],
-                              0.0 + scales.attitude * z[k, 5])
+                rel_p[a] = rel_p[a] + (0.0 + scales[NOISE.position] * z[k, a])
+            if scales[NOISE.attitude] > 0:
+                vx, vy, vz = (0.0 + scales[NOISE.attitude] * z[k, 3], 0.0 + scales[NOISE.attitude] * z[k, 4],
+                              0.0 + scales[NOISE.attitude] * z[k, 5])
                 angle = math.sqrt(vx * vx + vy * vy + vz * vz)
                 half = 0.5 * angle
                 f = math.sin(half) / max(angle, 1e-12) if angle > 1e-12 else 0.5
@@ -162,22 +167,22 @@ def load_detections(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray,
                                        + turn[a, 2] * rel_r[2, b])
                 rel_r[:, :] = noisy
             for a in range(3):
-                rel_v[a] = rel_v[a] + (0.0 + scales.velocity * z[k, 6 + a])
-                rate[a] = rate[a] + (0.0 + scales.rate * z[k, 9 + a])
+                rel_v[a] = rel_v[a] + (0.0 + scales[NOISE.velocity] * z[k, 6 + a])
+                rate[a] = rate[a] + (0.0 + scales[NOISE.rate] * z[k, 9 + a])
             k += 1
         row = out[i]
-        row[at.detected] = 1.0
+        row[at[DET.detected]] = 1.0
         mat_vec(rel_r, points_box[i], tmp)
         for a in range(3):
-            row[at.load_position + a] = rel_p[a]
-            row[at.load_attitude + a] = rel_r[a, 0]
-            row[at.load_attitude + 3 + a] = rel_r[a, 1]
-            row[at.load_velocity + a] = rel_v[a]
-            row[at.load_angular_velocity + a] = rate[a]
-            row[at.grasp_point + a] = rel_p[a] + tmp[a] - gripper_point[a]
+            row[at[DET.load_position] + a] = rel_p[a]
+            row[at[DET.load_attitude] + a] = rel_r[a, 0]
+            row[at[DET.load_attitude] + 3 + a] = rel_r[a, 1]
+            row[at[DET.load_velocity] + a] = rel_v[a]
+            row[at[DET.load_angular_velocity] + a] = rate[a]
+            row[at[DET.grasp_point] + a] = rel_p[a] + tmp[a] - gripper_point[a]
         mat_vec(rel_r, normals_box[i], tmp)
         for a in range(3):
-            row[at.grasp_normal + a] = tmp[a]
+            row[at[DET.grasp_normal] + a] = tmp[a]
 
 
 @njit(cache=True)
@@ -273,7 +278,7 @@ def face_goal(load_pos: np.ndarray, load_quat: np.ndarray, point_box: np.ndarray
 @njit(cache=True)
 def carried_rows(robot_pos: np.ndarray, load_pos: np.ndarray, load_quat: np.ndarray,
                  load_vel: np.ndarray, load_rate: np.ndarray, size: np.ndarray,
-                 attached: np.ndarray, at: CarriedAt, out: np.ndarray) -> None:
+                 attached: np.ndarray, at: np.ndarray, out: np.ndarray) -> None:
     """The exact (noise-free) :data:`cobot_envs.tasks.cargo.CARRY_BLOCKS` of each robot
     into ``out`` (n, 23): load position, velocity, first two rotation columns, world
     angular velocity, size, own position in the box frame, attached, attached count."""
@@ -287,27 +292,28 @@ def carried_rows(robot_pos: np.ndarray, load_pos: np.ndarray, load_quat: np.ndar
     for i in range(robot_pos.shape[0]):
         row = out[i]
         for a in range(3):
-            row[at.load_position + a] = load_pos[a]
-            row[at.load_velocity + a] = load_vel[a]
-            row[at.load_attitude + a] = rot[a, 0]
-            row[at.load_attitude + 3 + a] = rot[a, 1]
-            row[at.load_angular_velocity + a] = w[a]
-            row[at.load_size + a] = size[a]
+            row[at[CA.load_position] + a] = load_pos[a]
+            row[at[CA.load_velocity] + a] = load_vel[a]
+            row[at[CA.load_attitude] + a] = rot[a, 0]
+            row[at[CA.load_attitude] + 3 + a] = rot[a, 1]
+            row[at[CA.load_angular_velocity] + a] = w[a]
+            row[at[CA.load_size] + a] = size[a]
         d0, d1, d2 = (robot_pos[i, 0] - load_pos[0], robot_pos[i, 1] - load_pos[1],
                       robot_pos[i, 2] - load_pos[2])
         for a in range(3):
-            row[at.grasp_offset + a] = rot[0, a] * d0 + rot[1, a] * d1 + rot[2, a] * d2
-        row[at.attached] = attached[i]
-        row[at.attached_count] = count
+            row[at[CA.grasp_offset] + a] = rot[0, a] * d0 + rot[1, a] * d1 + rot[2, a] * d2
+        row[at[CA.attached]] = attached[i]
+        row[at[CA.attached_count]] = count
 
 
 @njit(cache=True)
 def load_errors(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray, rate: np.ndarray,
                 target_p: np.ndarray, target_q: np.ndarray, via_hatch: bool,
-                route: RouteParams) -> tuple[float, float, float, float, float]:
+                route: np.ndarray) -> tuple[float, float, float, float, float]:
     """A load's errors to its target pose: distance, attitude error (rad), speed,
     body-rate norm and the length of the way through its next waypoint
-    (:func:`~cobot_envs.tasks.frame_kernels.route_into` of ``route`` when ``via_hatch``;
+    (:func:`~cobot_envs.tasks.frame_kernels.route_into` of the route pack ``route`` when
+    ``via_hatch``;
     else straight: the distance)."""
     dist = dist3(target_p, pos)
     conj, e, rv = np.empty(4), np.empty(4), np.empty(3)

@@ -9,13 +9,13 @@ import numpy as np
 
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.navigation_kernels import (
     NavigationObsAt,
     NavigationWeights,
     navigation_observation,
     navigation_scores,
 )
-from cobot_envs.tasks.phases import Tolerance
 from cobot_envs.tasks.terms import ObsLayout, tail_blocks
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -88,14 +88,14 @@ class NavigationConfig(TaskConfig):
                                  f"{self.region!r} region holds at spacing {self.spacing} m "
                                  f"({cap})")
 
-    def weights(self, radius: float) -> NavigationWeights:
-        """The constants of the compiled score (robots of bounding ``radius``)."""
-        return NavigationWeights(float(radius), Tolerance(self.goal_tolerance,
-                                                          self.attitude_tolerance,
-                                                          self.speed_tolerance),
-                                 self.attitude_weight, self.energy_weight,
-                                 self.collision_penalty, self.separation_weight,
-                                 self.safe_separation, self.wall_weight, self.wall_clearance)
+    def weights(self, radius: float) -> np.ndarray:
+        """The constants of the compiled score (robots of bounding ``radius``), the pack
+        of a :class:`NavigationWeights`."""
+        return pack(NavigationWeights(
+            float(radius), self.goal_tolerance, self.attitude_tolerance, self.speed_tolerance,
+            self.attitude_weight, self.energy_weight, self.collision_penalty,
+            self.separation_weight, self.safe_separation, self.wall_weight,
+            self.wall_clearance))
 
 
 def spawn_box(station: Station, region: str, kind: str, inset: float
@@ -190,7 +190,7 @@ class NavigationTask(Task):
             q = terms.random_quaternion(rng, c.max_attitude_angle)
             self.robot_ids.append(world.add_robot(self.model, p, q))
         self._weights = c.weights(self.model.radius)
-        self._route = terms.route_params(self.station)
+        self._route = pack(terms.route_params(self.station))
         # last step's goal distance and attitude error (NaN: no step yet)
         self._prev = np.full((self.n, 2), np.nan)
         self.success_time = -1.0

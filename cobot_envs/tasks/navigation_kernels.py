@@ -8,8 +8,9 @@ the frame's geometry (wall distances, pairwise distances of
 :class:`~cobot_envs.tasks.terms.RobotArrays`) as inputs, so nothing is computed
 twice. The observation takes its block starts from the task's layout
 (:class:`NavigationObsAt`), the scores their weights from the config
-(:class:`NavigationWeights`); ``tests/tasks/test_navigation_kernels.py`` checks
-both passes against numpy references written in the test.
+(:class:`NavigationWeights`), both packed in arrays
+(:mod:`cobot_envs.tasks.frame_kernels`); ``tests/tasks/test_navigation_kernels.py``
+checks both passes against numpy references written in the test.
 """
 
 from __future__ import annotations
@@ -22,12 +23,13 @@ from numba import njit
 from cobot_envs.kernels import norm3, rotvec_into
 from cobot_envs.tasks.frame_kernels import (
     NEIGHBOUR_SIZE,
-    RouteParams,
+    OwnStateAt,
+    indices,
     neighbours_into,
     own_state_rows,
     route_into,
 )
-from cobot_envs.tasks.phases import Tolerance, within
+from cobot_envs.tasks.phases import Tolerance, within_jit
 
 
 class NavigationObsAt(NamedTuple):
@@ -50,7 +52,9 @@ class NavigationWeights(NamedTuple):
     """The navigation score's constants (``NavigationConfig`` and the robot radius)."""
 
     radius: float
-    at_goal: Tolerance
+    goal_tolerance: float
+    attitude_tolerance: float
+    speed_tolerance: float
     attitude_weight: float
     energy_weight: float
     collision_penalty: float
@@ -60,19 +64,25 @@ class NavigationWeights(NamedTuple):
     wall_clearance: float
 
 
+AT, W = indices(NavigationObsAt), indices(NavigationWeights)
+assert NavigationObsAt._fields[:5] == OwnStateAt._fields  # own_state_rows reads the pack
+
+
 @njit(cache=True)
 def navigation_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray,
                            vel: np.ndarray, rate: np.ndarray, wall_vec: np.ndarray,
                            wall_dist: np.ndarray, rel: np.ndarray, dist: np.ndarray,
-                           goal_p: np.ndarray, goal_q: np.ndarray, route: RouteParams, k: int,
-                           time_left: float, at: NavigationObsAt, out: np.ndarray) -> None:
-    """Observations into ``out`` (n, layout size, zeroed) at the block starts ``at``: own
+                           goal_p: np.ndarray, goal_q: np.ndarray, route: np.ndarray, k: int,
+                           time_left: float, at: np.ndarray, out: np.ndarray) -> None:
+    """Observations into ``out`` (n, layout size, zeroed) at the block starts ``at`` (a
+    pack of :class:`NavigationObsAt`): own
     state, goal minus position, rotation vector to the goal attitude, next route waypoint
     (``route``) minus position, speed and goal distance, ``k`` neighbours, time left."""
     n = pos.shape[0]
     own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, at, out)
     conj, e, way = np.empty(4), np.empty(4), np.empty(3)
-    gp, ga, nb = at.goal_position, at.goal_attitude, at.neighbors
+    gp, ga, nb = at[AT.goal_position], at[AT.goal_attitude], at[AT.neighbors]
+    wp, gs, tl = at[AT.waypoint], at[AT.goal_speed], at[AT.time_left]
     for i in range(n):
         row = out[i]
         for a in range(3):
@@ -80,12 +90,12 @@ def navigation_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray,
         rotvec_into(quat[i], goal_q[i], conj, e, row[ga:ga + 3])
         route_into(pos[i], goal_p[i], route, way)
         for a in range(3):
-            row[at.waypoint + a] = way[a] - pos[i, a]
-        row[at.goal_speed] = norm3(vel[i])
-        row[at.goal_speed + 1] = norm3(row[gp:gp + 3])
+            row[wp + a] = way[a] - pos[i, a]
+        row[gs] = norm3(vel[i])
+        row[gs + 1] = norm3(row[gp:gp + 3])
         if k > 0:
             neighbours_into(rel, dist, vel, k, i, row[nb:nb + NEIGHBOUR_SIZE * k])
-        row[at.time_left] = time_left
+        row[tl] = time_left
 
 
 @njit(cache=True)
@@ -102,15 +112,15 @@ def hinge(x: float, threshold: float) -> float:
 def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
                       wall_dist: np.ndarray, dist: np.ndarray, goal_p: np.ndarray,
                       goal_q: np.ndarray, prev: np.ndarray, energy: np.ndarray,
-                      collision: np.ndarray, w: NavigationWeights, out: np.ndarray
+                      collision: np.ndarray, w: np.ndarray, out: np.ndarray
                       ) -> tuple[bool, float, float, float, float]:
     """Per robot ``[reward, goal distance, attitude error, at goal (0/1)]`` into ``out``
     (n, 4), the rewards without the team success bonus (the task's Rewards section).
 
     ``prev`` (n, 2) holds last step's goal distance and attitude error (NaN on the
     first step of an episode: no progress then) and is updated to this step's;
-    ``dist`` is the (n, n) centre distance matrix (inf on the diagonal); ``w`` holds
-    the task's weights (``NavigationConfig.weights``).
+    ``dist`` is the (n, n) centre distance matrix (inf on the diagonal); ``w`` is the
+    pack of the task's :class:`NavigationWeights` (``NavigationConfig.weights``).
 
     Returns:
         Whether every robot is at its goal, and the sums (in robot order) of the goal
@@ -118,6 +128,9 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
         robots at their goals.
     """
     n = pos.shape[0]
+    at_goal = Tolerance(w[W.goal_tolerance], w[W.attitude_tolerance], w[W.speed_tolerance],
+                        np.inf)
+    radius, safe, clearance = w[W.radius], w[W.safe_separation], w[W.wall_clearance]
     team, sum_d, max_d, sum_a, count = True, 0.0, -np.inf, 0.0, 0.0
     conj, e, rv, rg = np.empty(4), np.empty(4), np.empty(3), np.empty(3)
     for i in range(n):
@@ -132,12 +145,12 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
             if dist[i, j] < sep:
                 sep = dist[i, j]
         p_d, p_a = (d, angle) if prev[i, 0] != prev[i, 0] else (prev[i, 0], prev[i, 1])
-        out[i, 0] = ((p_d - d) + w.attitude_weight * (p_a - angle)
-                     - w.energy_weight * energy[i] - w.collision_penalty * collision[i]
-                     - w.separation_weight * hinge(sep, w.safe_separation)
-                     - w.wall_weight * hinge(wall_dist[i] - w.radius, 2 * w.wall_clearance))
+        out[i, 0] = ((p_d - d) + w[W.attitude_weight] * (p_a - angle)
+                     - w[W.energy_weight] * energy[i] - w[W.collision_penalty] * collision[i]
+                     - w[W.separation_weight] * hinge(sep, safe)
+                     - w[W.wall_weight] * hinge(wall_dist[i] - radius, 2 * clearance))
         out[i, 1], out[i, 2] = d, angle
-        ok = within(d, angle, speed, 0.0, w.at_goal)
+        ok = within_jit(d, angle, speed, 0.0, at_goal)
         out[i, 3] = 1.0 if ok else 0.0
         prev[i, 0], prev[i, 1] = d, angle
         team = team and ok

@@ -4,8 +4,9 @@ A cargo mission is a chain of phases (approach, grasp, carry, place, release);
 the phase tasks (``approach``, ``grasp``, ``transport``, ``placement``) end when
 their phase's check holds, and ``unload`` chains the same checks. Each check is
 one :func:`within` of a :class:`Tolerance` that the task builds from its config
-fields; the default tolerances are written once here and read by the phase
-tasks' configs and by ``UnloadConfig``.
+fields (compiled kernels call the same rule, :data:`within_jit`); the default
+tolerances are written once here and read by the phase tasks' configs and by
+``UnloadConfig``.
 """
 
 from __future__ import annotations
@@ -28,11 +29,15 @@ class Tolerance(NamedTuple):
     rate: float = math.inf
 
 
-@njit(cache=True)
 def within(distance: float, angle: float, speed: float, rate: float, tol: Tolerance) -> bool:
     """Whether every error is below its bound of ``tol`` (the phase check)."""
     return (distance < tol.distance and angle < tol.angle and speed < tol.speed
             and rate < tol.rate)
+
+
+#: :func:`within` compiled, for the score kernels (the same rule; from Python the plain
+#: function is the faster call).
+within_jit = njit(cache=True)(within)
 
 
 #: Reached a pose (unload's approach to D1; the approach task's D2 distance and speed).

@@ -95,7 +95,7 @@ class PlacementConfig(TaskConfig):
                          self.release_rate)
 
 
-_NO_ROUTE = RouteParams(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the straight way to the slot
+_NO_ROUTE = np.zeros(len(RouteParams._fields))  # the straight way to the slot: no route
 
 
 class PlacementTask(Task):

@@ -24,7 +24,6 @@ from cobot_envs.tasks.cargo_kernels import (
     carrier_observation,
     detector_observation,
 )
-from cobot_envs.tasks.frame_kernels import RouteParams
 from cobot_envs.tasks.load_kernels import box_surface_distance
 from cobot_envs.tasks.terms import ObsLayout, tail_blocks
 from cobot_envs.world.sim import ZeroGWorld
@@ -176,10 +175,10 @@ def carrier_layout(k: int, target: str, waypoint: str, clearance: bool) -> ObsLa
 
 def carrier_rows(task: Task, frame: Frame, scene: CarriedLoadScene, rng: np.random.Generator,
                  target_position: np.ndarray, target_rotation: np.ndarray, via_hatch: bool,
-                 route: RouteParams, clearance: np.ndarray) -> np.ndarray:
+                 route: np.ndarray, clearance: np.ndarray) -> np.ndarray:
     """The :func:`carrier_layout` observation (one compiled pass:
     :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`): the load's next waypoint
-    by ``route`` when ``via_hatch`` (else the target), each robot's ``clearance`` (read
+    by the route pack ``route`` when ``via_hatch`` (else the target), each robot's ``clearance`` (read
     only when the layout has the block)."""
     m = frame.measured
     c = task.config

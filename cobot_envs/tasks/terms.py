@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple, TypeVar
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -28,8 +28,6 @@ from cobot_envs.tasks.frame_kernels import (
     wall_nearest,
 )
 from cobot_envs.world.station import Station
-
-_At = TypeVar("_At", bound=NamedTuple)
 
 # =============================================================== observation layout
 
@@ -52,27 +50,28 @@ class ObsLayout:
             self.slices[name] = slice(start, start + size)
             start += size
         self.size = start
-        self._offsets: dict[type, Any] = {}
+        self._offsets: dict[type, np.ndarray] = {}
 
-    def offsets(self, at: type[_At]) -> _At:
-        """The starts of the blocks named by the fields of the NamedTuple class ``at`` (how
-        a compiled kernel learns where to write: no literal offsets in kernels); a field
-        with a default (e.g. ``-1``) may be absent from the layout (computed once per
-        class)."""
+    def offsets(self, at: type[NamedTuple]) -> np.ndarray:
+        """The starts of the blocks named by the fields of the NamedTuple class ``at``, in
+        its field order, as the int64 pack a compiled kernel reads (``pack[indices(at).f]``,
+        :func:`~cobot_envs.tasks.frame_kernels.indices`): no literal offsets in kernels. A
+        field with a default (e.g. ``-1``) may be absent from the layout. Computed once per
+        class."""
         if at in self._offsets:
-            return self._offsets[at]  # type: ignore[no-any-return]
-        defaults: dict[str, Any] = at._field_defaults  # type: ignore[attr-defined]
-        values: dict[str, Any] = {}
-        for name in at._fields:  # type: ignore[attr-defined]
+            return self._offsets[at]
+        defaults: dict[str, Any] = at._field_defaults
+        starts = []
+        for name in at._fields:
             if name in self.slices:
-                values[name] = self.slices[name].start
+                starts.append(self.slices[name].start)
             elif name in defaults:
-                values[name] = defaults[name]
+                starts.append(int(defaults[name]))
             else:
                 raise ValueError(f"{at.__name__} needs the observation block {name!r}; "
                                  f"the layout has {list(self.slices)}")
-        self._offsets[at] = at(**values)
-        return self._offsets[at]  # type: ignore[no-any-return]
+        self._offsets[at] = np.array(starts, dtype=np.int64)
+        return self._offsets[at]
 
     def split(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """The named views of one observation vector (or a batch, last axis)."""
@@ -306,9 +305,10 @@ def load_route(station: Station) -> RouteParams:
     return route_params(station, LOAD_ROUTE_MARGIN, LOAD_CLEAR_LENGTH, LOAD_ROUTE_LATERAL_TOL)
 
 
-def route_waypoint(position: np.ndarray, goal: np.ndarray, route: RouteParams) -> np.ndarray:
+def route_waypoint(position: np.ndarray, goal: np.ndarray, route: np.ndarray) -> np.ndarray:
     """Next waypoint from ``position`` towards ``goal`` through the hatch when the goal is
-    across the bulkhead (the rule of :func:`~cobot_envs.tasks.frame_kernels.route_into`)."""
+    across the bulkhead (the rule of :func:`~cobot_envs.tasks.frame_kernels.route_into`;
+    ``route``: a :func:`~cobot_envs.tasks.frame_kernels.pack` of :class:`RouteParams`)."""
     out = np.empty(3)
     route_into(np.asarray(position, dtype=float).reshape(3),
                np.asarray(goal, dtype=float).reshape(3), route, out)

@@ -10,6 +10,7 @@ import numpy as np
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.load_kernels import load_errors
 from cobot_envs.tasks.phases import HOLD_SECONDS, HoldTimer, Tolerance, terminal_reward, within
 from cobot_envs.tasks.scene import carrier_layout, carrier_rows, spawn_carried, yaw_quaternion
@@ -154,7 +155,7 @@ class TransportTask(Task):
         self.rng = rng
         self.hold = HoldTimer(c.hold_seconds)
         self._prev: tuple[float, float] | None = None
-        self._route = load_route(self.station)
+        self._route = pack(load_route(self.station))
         self._at_target = c.at_target()
 
     def observe(self, frame: Frame) -> np.ndarray:

@@ -13,6 +13,7 @@ from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, mission, phases, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import HatchRules, UnloadObsAt, unload_observation, wait_point
+from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.load_kernels import carried_rows, face_goal
 from cobot_envs.tasks.scene import box_distance, yaw_quaternion
 from cobot_envs.tasks.terms import ObsLayout, tail_blocks
@@ -214,10 +215,11 @@ class UnloadTask(Task):
         self._face_points = [cargo.grasp_point(spec, "-y")[0] for spec in self.specs]
         self._sizes = [np.asarray(spec.size, dtype=float) for spec in self.specs]
         self._goal_memo: tuple[object, ...] | None = None
-        self._robot_route = terms.route_params(self.station)
-        self._load_route = terms.load_route(self.station)
-        self._hatch = HatchRules(float(self.station.config.hatch_x), mission.CORRIDOR,
-                                 mission.REQUEST_ZONE, mission.AISLE_AXIS_TOL, mission.AISLE_NEAR)
+        self._robot_route = pack(terms.route_params(self.station))
+        self._load_route = pack(terms.load_route(self.station))
+        self._hatch = pack(HatchRules(float(self.station.config.hatch_x), mission.CORRIDOR,
+                                      mission.REQUEST_ZONE, mission.AISLE_AXIS_TOL,
+                                      mission.AISLE_NEAR))
         self._checks = c.phase_checks()
         self.rng = rng
         self.holder = np.full(self.n, -1)  # job index each robot works on (-1: none)

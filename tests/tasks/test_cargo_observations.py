@@ -20,8 +20,8 @@ from cobot_envs.tasks.cargo_kernels import (
     approach_scores,
     grasp_scores,
 )
+from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.load_kernels import carried_rows, face_goal, facing_frame, load_errors
-from cobot_envs.tasks.phases import Tolerance
 from cobot_envs.tasks.scene import box_distance
 
 
@@ -346,8 +346,7 @@ def test_approach_and_grasp_scores_match_the_numpy_formulas() -> None:
         prev_e, prev_a = rng.uniform(0, 0.2, n), rng.uniform(0, 1, n)
         seen, energy, coll = rng.random(n) < 0.7, rng.uniform(0, 0.1, n), rng.random(n) < 0.2
         for weight in (0.0, 0.3):
-            params = ApproachWeights(Tolerance(0.05, 0.3, 0.05), 0.2, 0.01, 1e-3, 1.0, weight,
-                                     0.02)
+            params = pack(ApproachWeights(0.05, 0.3, 0.05, 0.2, 0.01, 1e-3, 1.0, weight, 0.02))
             got = np.empty(n)
             ok, e_max, s_max, a_max, view = approach_scores(err, speed, angle, seen, prev_e, prev_a,
                                                             energy, coll.astype(float), params, got)
@@ -364,7 +363,7 @@ def test_approach_and_grasp_scores_match_the_numpy_formulas() -> None:
         got = np.empty(n)
         far, d_max, s_max, a_max, share, pushed = grasp_scores(
             err, speed, angle, attached, newly, imp, before, prev_e, energy,
-            GraspWeights(0.1, 1.0, 10.0, 1e-3), got)
+            pack(GraspWeights(0.1, 1.0, 10.0, 1e-3)), got)
         want = ((prev_e - err) * ~attached + newly - 10.0 * imp - 1e-3 * energy)
         assert np.array_equal(got, want)
         assert far == bool(np.any(~attached & (err > 0.1)))
@@ -385,7 +384,7 @@ def test_load_errors_match_the_numpy_formulas() -> None:
         target = np.array([rng.uniform(1.0, 11.0), *rng.uniform(-0.3, 0.3, 2)])
         vel, rate = rng.normal(size=3), rng.normal(size=3)
         straight = k % 2 == 1
-        got = load_errors(pos, q, vel, rate, target, g, not straight, params)
+        got = load_errors(pos, q, vel, rate, target, g, not straight, pack(params))
         way = target if straight else route(pos, target, params)
         want = [np.linalg.norm(target - pos), np.linalg.norm(terms.rotvec_between(q, g)),
                 np.linalg.norm(vel), np.linalg.norm(rate),

@@ -7,6 +7,7 @@ import pytest
 
 from cobot_envs.robots.rotations import quat_to_matrices
 from cobot_envs.tasks import terms
+from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.navigation import NavigationConfig, NavigationTask
 from cobot_envs.tasks.navigation_kernels import (
     NavigationObsAt,
@@ -90,7 +91,7 @@ def test_observation_matches_numpy_terms(n: int) -> None:
         navigation_observation(m.position, m.quaternion, m.rotation, m.velocity,
                                m.angular_velocity, wall_vec, wall_dist, *m.pairs(),
                                task.goal_position, task.goal_quaternion,
-                               terms.route_params(task.station), task.k, 0.25,
+                               pack(terms.route_params(task.station)), task.k, 0.25,
                                task.layout.offsets(NavigationObsAt), got)
         want = _numpy_observation(task, m, 0.25)
         assert got.shape == (n, task.layout.size)

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import phases, terms
-from cobot_envs.tasks.frame_kernels import nearest_neighbours, route_points
+from cobot_envs.tasks.frame_kernels import indices, nearest_neighbours, pack, route_points
 from cobot_envs.tasks.safety import SafetyMonitor
 from cobot_envs.world.station import Station
 
@@ -54,8 +54,8 @@ def test_wall_geometry_matches_the_station() -> None:
     assert d[0] == pytest.approx(0.3)
 
 
-def _route(margin: float = 0.7, clear_length: float = 0.3) -> terms.RouteParams:
-    return terms.route_params(STATION, margin=margin, clear_length=clear_length)
+def _route(margin: float = 0.7, clear_length: float = 0.3) -> np.ndarray:
+    return pack(terms.route_params(STATION, margin=margin, clear_length=clear_length))
 
 
 def test_route_goes_through_the_hatch_and_clears_it() -> None:
@@ -126,6 +126,8 @@ def test_phase_checks_hold_timer_and_terminal_reward() -> None:
     assert phases.within(0.05, 0.1, 0.2, 1e9, tol)  # rate not checked (inf)
     assert not phases.within(0.1, 0.1, 0.2, 0.0, tol)  # strict bounds
     assert not phases.within(0.0, 0.0, 0.0, 0.5, tol._replace(rate=0.5))
+    for args in ((0.05, 0.1, 0.2, 1e9), (0.1, 0.1, 0.2, 0.0), (0.0, 0.25, 0.0, 0.0)):
+        assert phases.within_jit(*args, tol) == phases.within(*args, tol)  # one rule
     hold = phases.HoldTimer(0.5)
     assert [hold.update(ok, t) for ok, t in ((True, 0.0), (True, 0.3), (False, 0.4),
                                              (True, 0.5), (True, 1.0))] == \
@@ -194,6 +196,7 @@ class _At(NamedTuple):
 def test_obs_layout_offsets_feed_the_kernels() -> None:
     lay = terms.ObsLayout([("a", 3, "first"), ("b", 0, "empty"), ("c", 2, "last")])
     at = lay.offsets(_At)
-    assert at == _At(c=3, a=0, z=-1) and lay.offsets(_At) is at  # computed once
+    assert at.tolist() == [3, 0, -1] and lay.offsets(_At) is at  # computed once
+    assert at[indices(_At).c] == 3 and indices(_At) == _At(0, 1, 2)
     with pytest.raises(ValueError, match="needs the observation block 'c'"):
         terms.ObsLayout([("a", 1, "")]).offsets(_At)
