@@ -101,8 +101,10 @@ def _contact_pose(env, gap: float) -> None:
     t, w = env.task, env.world
     load = w.load_state(t.load_ids[0])
     for i, rid in enumerate(t.robot_ids):
-        point, v = cargo.point_on_load(load, t.points_box[i])
-        n = load.rotation @ t.normals_box[i]
+        arm = load.rotation @ t.scene.points_box[i]  # the grasp point and its velocity
+        point = load.position + arm
+        v = load.linear_velocity + np.cross(load.rotation @ load.angular_velocity, arm)
+        n = load.rotation @ t.scene.normals_box[i]
         rot = cargo.facing_rotation(n)
         w.set_body_state(rid, point + n * (gap + t.model.radius), cargo.matrix_quaternion(rot), v)
 
@@ -195,7 +197,6 @@ def test_unload_layout_and_phases() -> None:
 def test_reward_weights_shape_the_reward_exactly() -> None:
     """precision_weight (approach) and separation_weight (navigation) add their documented
     terms and nothing else: the same seeded rollout, reward difference = the term."""
-    from cobot_envs.tasks import terms
 
     def rollout(task: str, chase: bool = False, **config: object) -> tuple[np.ndarray, list]:
         env = cobot_envs.parallel_env(task, **config)
@@ -219,21 +220,60 @@ def test_reward_weights_shape_the_reward_exactly() -> None:
     env = cobot_envs.parallel_env("approach")
     env.reset(seed=4)
     task = env.task
-    errs = [cargo.grasp_errors(f.robots, task.model, f.loads[0], task.points_box,
-                               task.normals_box, 0.1)[0][0] for f in frames]
+    errs = [cargo.grasp_errors(f.robots, task.model, f.loads[0], task.scene.points_box,
+                               task.scene.normals_box, 0.1)[0][0] for f in frames]
+    seen = np.array([cargo.visible(f.robots, task.model, f.loads[0].position,
+                                   task.detector)[0] for f in frames], dtype=float)
     env.close()
     pot = 2.0 * np.exp(-np.array(errs) / 0.5)
     want = np.diff(np.concatenate([[pot[0]], pot]))  # first step: no previous error
     np.testing.assert_allclose(shaped - base, want, atol=1e-9)
     assert np.abs(want).max() > 1e-4  # the term is really there
     blind, _ = rollout("approach", view_reward=0.0)
-    seen = np.array([f.robots.cache["load_seen"][0] for f in frames], dtype=float)
     np.testing.assert_allclose(base - blind, 0.01 * seen, atol=1e-12)
     assert seen.any()
 
     nav = {"n_robots": 4, "action_mode": "setpoint", "control_hz": 10, "tracker_hz": 10}
     n1, frames = rollout("navigation", chase=True, **nav)
     n2, _ = rollout("navigation", chase=True, separation_weight=3.1, **nav)
-    hinge = terms.smooth_hinge(np.array([f.robots.nearest_distance()[0] for f in frames]), 0.6)
+    nearest = np.array([f.robots.distances()[0].min() for f in frames])
+    hinge = np.square(np.maximum(0.0, 1.0 - nearest / 0.6))
     np.testing.assert_allclose(n1 - n2, 3.0 * hinge, atol=1e-9)
     assert hinge.max() > 0.05  # robot_0 really came inside the safe separation
+
+
+def test_former_literal_weights_are_config_fields() -> None:
+    """The weights that were literals (approach 0.2, transport 0.5, navigation's wall 0.1,
+    grasp's impulse 10) are fields: changing one moves the reward by exactly its term."""
+    def rollout(task: str, seed: int = 3, **config: object) -> tuple[np.ndarray, list]:
+        env = cobot_envs.parallel_env(task, **config)
+        env.reset(seed=seed)
+        rng = np.random.default_rng(1)
+        rewards, frames = [], []
+        for _ in range(25):
+            if not env.agents:
+                break
+            _, rew, *_ = env.step({a: rng.uniform(-1, 1, 6) for a in env.agents})
+            rewards.append(rew["robot_0"])
+            frames.append(env._frame)  # noqa: SLF001 - the scored frame
+        env.close()
+        return np.array(rewards), frames
+
+    nav = {"n_robots": 2, "margin": 0.0}  # robot_0 comes within 2 wall_clearance of a wall
+    base, frames = rollout("navigation", 5, **nav)
+    more, _ = rollout("navigation", 5, wall_weight=2.1, **nav)
+    env = cobot_envs.parallel_env("navigation", **nav)
+    task = env.task
+    gap = np.array([task.walls.nearest(f.robots.position)[1][0] for f in frames]) - \
+        task.model.radius
+    env.close()
+    hinge = np.square(np.maximum(0.0, 1.0 - gap / (2 * task.config.wall_clearance)))
+    np.testing.assert_allclose(base - more, 2.0 * hinge, atol=1e-9)
+    assert hinge.max() > 0.01
+    base, _ = rollout("transport", n_robots=1)
+    flat, _ = rollout("transport", n_robots=1, attitude_weight=0.0)
+    assert np.abs(base - flat).max() > 0  # the attitude progress term is there
+    for task_name, field in (("approach", "angle_weight"), ("grasp", "impulse_weight"),
+                             ("placement", "release_bonus"), ("unload", "stow_bonus")):
+        with pytest.raises(ValueError, match=field):
+            cobot_envs.parallel_env(task_name, **{field: -1.0})
