@@ -38,8 +38,8 @@ def fly_tour(tour: Any = DEFAULT_TOUR, physics_hz: int = 240, control_hz: int = 
              dwell: float = 2.0, seed: int = 0, progress: bool = True) -> dict[str, Any]:
     """Fly ``tour`` in the pybullet station and return the time series and metrics."""
     from agents.control.reference import WaypointPath
-    from agents.control.tracker import PoseTracker, pose_errors
     from cobot_envs.robots.cobot import CobotModel
+    from cobot_envs.robots.tracker import PoseTracker, pose_errors
     from cobot_envs.world.sim import WorldConfig, ZeroGWorld
 
     if physics_hz % control_hz:

@@ -65,12 +65,12 @@ from enum import IntEnum
 
 import numpy as np
 
-from agents.control.attitude import attitude_angle, matrix_to_quat
-from agents.control.reference import ReferenceSample
-from agents.control.tracker import PoseTracker, TrackerGains
+from agents.control.attitude import matrix_to_quat
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.laws import attitude_angle
 from cobot_envs.robots.state import BodyState
+from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, TrackerGains
 from cobot_envs.validation import check_positive, check_range, check_vector
 from cobot_envs.world.sensors import SensorNoise
 

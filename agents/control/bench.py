@@ -41,8 +41,8 @@ def bench_control(nmpc_steps: int = 200) -> list[dict[str, Any]]:
 
 def _tracker_policy(tracker: Any, traj: Any) -> Any:
     """Wrap the PD + SO(3) tracker as ``policy(state13, t) -> u`` on a trajectory function."""
-    from agents.control.reference import ReferenceSample
     from cobot_envs.robots.state import BodyState
+    from cobot_envs.robots.tracker import ReferenceSample
 
     h = 1e-3
 
@@ -63,8 +63,8 @@ def compare_nmpc_pd(duration: float = 12.0, settle: float = 2.0) -> dict[str, di
     from agents.control.nmpc_bench import _start_state, bench_model, nmpc_policy
     from agents.control.nmpc_model import NmpcModel
     from agents.control.nmpc_sim import lissajous_trajectory, loaded_plant, simulate_closed_loop
-    from agents.control.tracker import PoseTracker
     from cobot_envs.robots.cobot import CobotModel
+    from cobot_envs.robots.tracker import PoseTracker
 
     robot = CobotModel()
     truth = bench_model(robot)

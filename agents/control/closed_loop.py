@@ -20,10 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.control.reference import ReferenceSample
-from agents.control.tracker import PoseTracker, pose_errors
 from cobot_envs.robots.dynamics import rigid_body_rhs
 from cobot_envs.robots.state import BodyState
+from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, pose_errors
 from cobot_envs.world.sensors import SensorNoise, noisy_state
 
 Reference = Callable[[float], ReferenceSample]

@@ -25,38 +25,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from agents.control.attitude import Quat, Vec3, quat_multiply
+from agents.control.attitude import quat_multiply
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.laws import Quat, Vec3
+from cobot_envs.robots.tracker import ReferenceSample
 from cobot_envs.validation import check_positive, check_vector
 
-_ZERO: Vec3 = (0.0, 0.0, 0.0)
+_ZERO: Vec3 = (0.0, 0.0, 0.0)  # a default of make_sample
 _S1 = 1.875  # peak of ds/dtau for minimum jerk
 _S2 = 10.0 / math.sqrt(3.0)  # peak of |d2s/dtau2|
-
-
-@dataclass(frozen=True, slots=True)
-class ReferenceSample:
-    """Desired state at one instant (tuples of floats, for the hot path).
-
-    Attributes:
-        position: x_d, inertial frame (m).
-        velocity: v_d, inertial frame (m/s).
-        acceleration: a_d, inertial frame (m/s^2).
-        quaternion: q_d (x, y, z, w).
-        angular_velocity: w_d, desired body frame (rad/s).
-        angular_acceleration: wdot_d, desired body frame (rad/s^2).
-    """
-
-    position: Vec3
-    velocity: Vec3 = _ZERO
-    acceleration: Vec3 = _ZERO
-    quaternion: Quat = (0.0, 0.0, 0.0, 1.0)
-    angular_velocity: Vec3 = _ZERO
-    angular_acceleration: Vec3 = _ZERO
 
 
 def _vec3(name: str, v: Sequence[float]) -> Vec3:

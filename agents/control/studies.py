@@ -24,10 +24,10 @@ from scipy.spatial.transform import Rotation
 
 from agents.control.closed_loop import Trajectory, simulate_rk4, simulate_world
 from agents.control.reference import HoldPose, MinJerkPose
-from agents.control.tracker import PoseTracker, TrackerGains
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
+from cobot_envs.robots.tracker import PoseTracker, TrackerGains
 from cobot_envs.world.sensors import SensorNoise
 
 POSITION_TOL = 0.02

@@ -17,8 +17,8 @@ import numpy as np
 
 from agents.control.reference import MinJerkPose
 from agents.control.studies import random_initial_state
-from agents.control.tracker import PoseTracker
 from cobot_envs.robots.allocation import allocate
+from cobot_envs.robots.tracker import PoseTracker
 
 
 def _stats(ns: list[int]) -> dict[str, float]:

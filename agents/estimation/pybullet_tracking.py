@@ -15,7 +15,7 @@ of ``trajectory.shifted(origin)`` with
 
 * ``"nmpc"``: :class:`~agents.control.nmpc.NmpcController` with the robot-only
   model (:meth:`NmpcModel.from_robot`), as the paper does; or
-* ``"pd"``: :class:`~agents.control.tracker.PoseTracker` (PD + SO(3)) on the robot's
+* ``"pd"``: :class:`~cobot_envs.robots.tracker.PoseTracker` (PD + SO(3)) on the robot's
   :class:`CobotModel`.
 
 ``controller_params`` replaces the robot-only model by a model of robot +
@@ -312,7 +312,7 @@ def _nmpc_reference(ref: ReferenceArrays):  # noqa: ANN202 - returns a closure
 
 
 def _pd_sample(ref: ReferenceArrays, j: int):  # noqa: ANN202 - ReferenceSample
-    from agents.control.reference import ReferenceSample
+    from cobot_envs.robots.tracker import ReferenceSample
 
     return ReferenceSample(tuple(ref.position[j].tolist()), tuple(ref.velocity[j].tolist()),
                            tuple(ref.acceleration[j].tolist()),
@@ -441,7 +441,7 @@ class PybulletTracking:
                 reference = _nmpc_reference(ref)
 
             return step_nmpc, bind, solve, cfg.horizon
-        from agents.control.tracker import PoseTracker
+        from cobot_envs.robots.tracker import PoseTracker
 
         pd_model = model if params is None else pd_model_from_params(model, params)
         tracker = PoseTracker(pd_model, self.pd_gains)

@@ -18,10 +18,9 @@ from typing import Any, Protocol
 import numpy as np
 
 from agents.control.attitude import matrix_to_quat
-from agents.control.reference import ReferenceSample
-from agents.control.tracker import PoseTracker, TrackerGains
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
+from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, TrackerGains
 from cobot_envs.tasks.terms import cross
 
 

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.control.reference import ReferenceSample
 from agents.policies.base import ScriptedPolicy, quat_apply_rotvec, saturate
+from cobot_envs.robots.tracker import ReferenceSample
 from cobot_envs.tasks.terms import cross
 
 

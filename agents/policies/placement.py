@@ -6,9 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.control.reference import ReferenceSample
 from agents.policies.base import ScriptedPolicy
 from agents.policies.transport import LoadController, _formation_guess
+from cobot_envs.robots.tracker import ReferenceSample
 
 
 class PlacementPolicy(ScriptedPolicy):

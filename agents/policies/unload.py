@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.control.reference import ReferenceSample
 from agents.policies.base import ScriptedPolicy, quat_apply_rotvec, saturate
 from agents.policies.navigation import NavigationPolicy
 from agents.policies.transport import LoadController, _formation_guess
+from cobot_envs.robots.tracker import ReferenceSample
 
 PHASES = ("parked", "approach", "grasp", "carry", "place", "retreat")
 

@@ -191,7 +191,7 @@ class CobotParallelEnv(ParallelEnv):
                                   float(task_rng.uniform(0.0, c.max_seconds)))
         self._noisy = self._world.config.sensor_noise.any
         if c.action_mode in TRACKED_MODES:
-            from agents.control.tracker import PoseTracker  # lazy: only this mode needs it
+            from cobot_envs.robots.tracker import PoseTracker  # lazy: only this mode needs it
 
             self._trackers = [PoseTracker(self.task.model) for _ in self.possible_agents]
         self.agents = list(self.possible_agents)
@@ -367,7 +367,7 @@ class CobotParallelEnv(ParallelEnv):
         """Tracker references: each robot's estimated pose moved by ``offset`` (world) and
         turned by ``rotvec`` (body frame; None: not turned), with the feed-forward
         ``velocity`` and body ``rate`` when given."""
-        from agents.control.reference import ReferenceSample
+        from cobot_envs.robots.tracker import ReferenceSample
 
         assert self._frame is not None
         m = self._frame.measured

@@ -9,16 +9,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from agents.control.attitude import (
-    attitude_angle,
     attitude_error,
     attitude_error_matrix,
-    error_quaternion,
     matrix_to_quat,
     quat_multiply,
-    rotate,
     so3_moment,
 )
 from cobot_envs.robots.cobot import CobotModel, skew
+from cobot_envs.robots.laws import attitude_angle, error_quaternion, rotate
 
 RNG = np.random.default_rng(7)
 QUATS = Rotation.random(20, random_state=3).as_quat()

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from agents.control.attitude import attitude_angle
 from agents.control.reference import HoldPose, MinJerkPose, WaypointPath, make_sample, min_jerk
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.laws import attitude_angle
 
 Q1 = tuple(Rotation.from_rotvec([0.3, -1.2, 2.0]).as_quat())
 

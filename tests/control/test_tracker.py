@@ -18,10 +18,10 @@ from agents.control.studies import (
     load_study,
     noise_study,
 )
-from agents.control.tracker import PoseTracker, TrackerGains
 from agents.control.tracker_bench import bench_tracker
 from cobot_envs.robots.allocation import allocate
 from cobot_envs.robots.state import BodyState
+from cobot_envs.robots.tracker import PoseTracker, TrackerGains
 
 
 def test_gains_are_validated() -> None:

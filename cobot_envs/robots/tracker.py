@@ -1,5 +1,11 @@
 """6-DoF pose / trajectory tracker: PD + feedback linearisation + SO(3), then allocation.
 
+It lives with the robot because the tracked action modes of the environments
+(:mod:`cobot_envs.envs.actions`: ``setpoint``, ``velocity``) run it at the physics
+rate; the controllers of :mod:`agents.control` reuse it. The laws are in
+:mod:`cobot_envs.robots.laws`; a :class:`ReferenceSample` is the desired state at one
+instant (references that produce them: :mod:`agents.control.reference`).
+
 One control step (paper section 4)::
 
     p = a_d - k_x e_x - k_v e_v              eq. 9 (+ feed-forward)
@@ -39,13 +45,35 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.control.attitude import attitude_angle, so3_moment_fast
-from agents.control.pd import pd_acceleration_fast
-from agents.control.reference import ReferenceSample
 from cobot_envs.robots.allocation import allocate
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.laws import Quat, Vec3, attitude_angle, pd_acceleration_fast, so3_moment_fast
 from cobot_envs.robots.state import BodyState
 from cobot_envs.validation import check_positive
+
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class ReferenceSample:
+    """Desired state at one instant (tuples of floats, for the hot path).
+
+    Attributes:
+        position: x_d, inertial frame (m).
+        velocity: v_d, inertial frame (m/s).
+        acceleration: a_d, inertial frame (m/s^2).
+        quaternion: q_d (x, y, z, w).
+        angular_velocity: w_d, desired body frame (rad/s).
+        angular_acceleration: wdot_d, desired body frame (rad/s^2).
+    """
+
+    position: Vec3
+    velocity: Vec3 = _ZERO3
+    acceleration: Vec3 = _ZERO3
+    quaternion: Quat = (0.0, 0.0, 0.0, 1.0)
+    angular_velocity: Vec3 = _ZERO3
+    angular_acceleration: Vec3 = _ZERO3
+
 
 
 @dataclass(frozen=True)
