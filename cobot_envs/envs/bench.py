@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import pybullet as pb  # the floor measures the bare engine (module doc)
 
+from cobot_envs.envs.actions import wrench_scale
 from cobot_envs.kernels import clip_rows
 
 #: Robot counts of the benchmark.
@@ -127,7 +128,7 @@ def _interface(env: Any, steps: int) -> float:
     this machine: what is left below it is the task's own work."""
     cid, robots, bodies = _bodies(env)
     agents, n, size = env.possible_agents, len(robots), env.task.layout.size
-    scale = env._wrench_scale  # noqa: SLF001 - the env's own wrench-mode scale
+    scale = wrench_scale(env.task.model)  # the env's own wrench-mode scale
     rng = np.random.default_rng(0)
     actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in agents} for _ in range(steps)]
     sub, dt = env.substeps, env.control_dt

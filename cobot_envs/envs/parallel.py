@@ -1,29 +1,16 @@
 """CobotParallelEnv: a PettingZoo ParallelEnv = one ZeroGWorld + one Task.
 
 The adapter owns everything that is the same for every task: the world and
-its rates (``physics_hz / control_hz`` substeps per step), the three action
+its rates (``physics_hz / control_hz`` substeps per step), the action
 modes, input validation, seeding, the time limit, the numerical guard,
 ``info`` bookkeeping and rendering. The task (:mod:`cobot_envs.tasks`)
 spawns the scene, observes and scores it. Each registered task gets a
 one-level subclass carrying the task's Gymnasium-style docstring
 (:mod:`cobot_envs.registry`).
 
-Action modes (``config.action_mode``), each a ``Box(-1, 1, (6,), float32)``
-per robot; actions are clipped to the box:
-
-* ``rotor``: the six rotor commands ``u`` (eq. 4), held for the control step.
-* ``wrench``: body force ``a[:3] * force_ball_radius`` (N) and torque
-  ``a[3:] * torque_ball_radius`` (N m), allocated to ``u`` torque-first
-  (:func:`cobot_envs.robots.allocation.allocate`).
-* ``setpoint``: a pose increment from the robot's current estimate, position
-  ``a[:3] * setpoint_position_scale`` (m, world frame) and attitude
-  ``exp(a[3:] * setpoint_angle_scale)`` (rotation vector, body frame),
-  tracked by :class:`agents.control.tracker.PoseTracker` at the physics rate.
-* ``velocity``: a linear velocity demand ``a[:3] * velocity_scale`` (m/s, world
-  frame) and a body-rate demand ``a[3:] * rate_scale`` (rad/s), tracked by the
-  same tracker with the moving reference they define from the robot's estimate
-  at the start of the step: ``x_d(t) = x_0 + v_d t``, ``q_d(t) = q_0 exp(w_d t)``
-  (feed-forward ``v_d``, ``w_d``): what a visual-servoing loop commands.
+Action modes (``config.action_mode``: ``rotor``, ``wrench``, ``setpoint``,
+``velocity``), each a ``Box(-1, 1, (6,), float32)`` per robot, clipped to the box: plug-ins
+of :mod:`cobot_envs.envs.actions`, which turn the actions into rotor commands per substep.
 """
 
 from __future__ import annotations
@@ -38,17 +25,11 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cobot_envs.kernels import (
-    add_rotor_energy,
-    allocate_scaled,
-    bounded_float32,
-    clip_rows,
-    frame_geometry,
-)
+from cobot_envs.envs.actions import ActionMode, make_action_mode, measure_states, validate_actions
+from cobot_envs.kernels import add_rotor_energy, bounded_float32, frame_geometry
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
-from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
-from cobot_envs.world.sensors import noisy_state
+from cobot_envs.tasks.base import Frame, Outcome, Task
+from cobot_envs.tasks.terms import RobotArrays
 from cobot_envs.world.sim import Contact, ZeroGWorld
 
 
@@ -116,16 +97,14 @@ class CobotParallelEnv(ParallelEnv):
         self._np_random = np.random.default_rng()
         self._world: ZeroGWorld | None = None
         self._viewer: Any = None
-        self._trackers: list[Any] = []
         self._noisy = False  # the world's sensor noise is on (set at reset)
         st = task.station.config  # the numerical guard's box: the station plus MAX_ESCAPE
         lim = st.half_width + MAX_ESCAPE
         self._escape_box = (np.array([-MAX_ESCAPE, -lim, -lim]),
                             np.array([st.length + MAX_ESCAPE, lim, lim]))
-        self._tracked = self.config.action_mode in TRACKED_MODES
         model = task.model
-        self._wrench_scale = np.array([model.force_ball_radius] * 3
-                                      + [model.torque_ball_radius] * 3)
+        #: The action-mode plug-in (:mod:`cobot_envs.envs.actions`) of ``config.action_mode``.
+        self.action_mode: ActionMode = make_action_mode(self.config, model, task.n)
         # sum_i 2 pi K2 |n_i|^3 with |n_i| = sqrt|u_i| n_max: the model's power at |u_i| = 1
         self._power_coeff = model.rotor_power_proxy(np.ones(6)) / 6.0
         self._init_episode_fields()
@@ -190,10 +169,7 @@ class CobotParallelEnv(ParallelEnv):
             self._failure_plan = (int(task_rng.integers(self.task.n)), int(task_rng.integers(6)),
                                   float(task_rng.uniform(0.0, c.max_seconds)))
         self._noisy = self._world.config.sensor_noise.any
-        if c.action_mode in TRACKED_MODES:
-            from cobot_envs.robots.tracker import PoseTracker  # lazy: only this mode needs it
-
-            self._trackers = [PoseTracker(self.task.model) for _ in self.possible_agents]
+        self.action_mode.reset()
         self.agents = list(self.possible_agents)
         self._frame, _ = self._read_frame([], np.zeros(self.task.n))
         obs = self._observe(self._frame)
@@ -210,7 +186,7 @@ class CobotParallelEnv(ParallelEnv):
             raise RuntimeError("step() called before reset()")
         if self._episode_over or not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset() first")
-        act = self._validate(actions)
+        act = validate_actions(actions, self.agents, self.possible_agents)
         world = self._world
         reason = ""
         try:
@@ -246,58 +222,7 @@ class CobotParallelEnv(ParallelEnv):
         assert len(outcome.rewards) == n
         return obs, rewards, terms, truncs, infos
 
-    def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
-        """Actions as an (n, 6) array in agent order, clipped to [-1, 1]; raises naming the
-        agent on a missing, unknown, misshaped or non-finite action."""
-        if (type(actions) is dict or isinstance(actions, Mapping)) and \
-                len(actions) == len(self.agents):
-            try:  # fast path: every agent present, all well formed
-                arr = np.array([actions[a] for a in self.possible_agents], dtype=float)
-                if arr.shape == (self.task.n, 6):
-                    out = np.empty((self.task.n, 6))
-                    if clip_rows(arr, math.inf, out) < 0:  # all finite: clipped to [-1, 1]
-                        return out
-            except (KeyError, TypeError, ValueError):
-                pass
-        return self._validate_slow(actions)
-
-    def _validate_slow(self, actions: Mapping[str, Any]) -> np.ndarray:
-        if not isinstance(actions, Mapping):
-            raise ValueError(f"actions must be a dict agent -> action, got {type(actions).__name__}"
-                             f"; agents are {self.agents}")
-        unknown = sorted(set(actions) - set(self.agents), key=str)
-        if unknown:
-            raise ValueError(f"actions for unknown or finished agent(s) {unknown}; "
-                             f"live agents are {self.agents}")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"missing actions for agent(s) {missing}; every live agent needs "
-                             f"one: {self.agents}")
-        out = np.zeros((self.task.n, 6))
-        for i, agent in enumerate(self.possible_agents):
-            try:
-                a = np.asarray(actions[agent], dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"action for agent {agent!r} must be 6 numbers, got "
-                                 f"{actions[agent]!r}") from None
-            if a.shape != (6,):
-                raise ValueError(f"action for agent {agent!r} has shape {a.shape}, "
-                                 f"expected (6,)")
-            if not np.all(np.isfinite(a)):
-                bad = int(np.argmax(~np.isfinite(a)))
-                raise ValueError(f"action for agent {agent!r} is not finite at index {bad}: "
-                                 f"{a[bad]}")
-            out[i] = np.clip(a, -1.0, 1.0)
-        return out
-
     # ----------------------------------------------------------------- physics
-    def _commands(self, act: np.ndarray) -> np.ndarray:
-        if self.config.action_mode == "rotor":
-            return act.copy()
-        u = np.empty(act.shape)  # allocate_many of act * scale, in one compiled pass
-        allocate_scaled(act, self._wrench_scale, self.task.model.actuation_inverse, u)
-        return u
-
     def _apply_failure(self, u: np.ndarray, time: float) -> np.ndarray:
         plan = self._failure_plan
         if plan is not None and time >= plan[2]:
@@ -306,80 +231,27 @@ class CobotParallelEnv(ParallelEnv):
         return u
 
     def _simulate(self, world: ZeroGWorld, act: np.ndarray) -> tuple[list[Contact], np.ndarray]:
-        ids = self.task.robot_ids
+        """The control step's substeps: the action mode's commands for each of its intervals
+        (rotor failure applied), the contacts merged and the rotor energy summed."""
+        ids, mode = self.task.robot_ids, self.action_mode
+        assert self._frame is not None
+        mode.begin(act, self._frame)
+        hold = mode.hold
+        interval = world.dt * hold if mode.tracked else self.control_dt
         merged: dict[tuple[str, int, int], list[float]] = {}
         energy = np.zeros(self.task.n)
-        dt = world.dt
-        if not self._tracked:
-            u = self._commands(act)
+        for k in range(self.substeps // hold):
+            u = mode.commands(k, world, ids)
             if self._failure_plan is not None:
                 u = self._apply_failure(u, world.time)
             world.set_rotor_commands_many(ids, u)
-            world.step(self.substeps)
+            world.step(hold)
             contacts = world.contacts()
-            add_rotor_energy(energy, u, self._power_coeff, self.control_dt)
-            if not contacts:
-                return contacts, energy
-            _merge(merged, contacts)
-        else:
-            velocity = self.config.action_mode == "velocity"
-            refs = None if velocity else self._setpoint_references(act)
-            hold = self.config.physics_hz // (self.config.tracker_hz or self.config.physics_hz)
-            for k in range(self.substeps // hold):
-                if velocity:
-                    refs = self._velocity_references(act, k * hold * dt)
-                u = np.array([tr.step(st, ref).u for tr, st, ref in
-                              zip(self._trackers, self._measure(world, ids), refs, strict=True)])
-                u = self._apply_failure(u, world.time)
-                world.set_rotor_commands_many(ids, u)
-                world.step(hold)
-                _merge(merged, world.contacts())
-                add_rotor_energy(energy, u, self._power_coeff, dt * hold)
+            add_rotor_energy(energy, u, self._power_coeff, interval)
+            if contacts:
+                _merge(merged, contacts)
         contacts = [Contact(k, a, b, v[0], v[1]) for (k, a, b), v in sorted(merged.items())]
         return contacts, energy
-
-    @staticmethod
-    def _measure(world: ZeroGWorld, ids: list[int], true: RobotArrays | None = None
-                 ) -> list[BodyState]:
-        """``[world.measure(r) for r in ids]`` from one batched read (or from the true
-        states ``true`` already read): the same states, the same noise draws in order."""
-        if true is None:
-            true = RobotArrays(*world.body_states(ids))
-        noise = world.config.sensor_noise
-        return [noisy_state(true.state(i), noise, world.rng) for i in range(true.n)]
-
-    def _setpoint_references(self, act: np.ndarray) -> list[Any]:
-        """Setpoint mode: the pose increment from the robots' estimates."""
-        c = self.config
-        return self._references(act[:, :3] * c.setpoint_position_scale,
-                                act[:, 3:] * c.setpoint_angle_scale)
-
-    def _velocity_references(self, act: np.ndarray, tau: float) -> list[Any]:
-        """Velocity mode: the moving reference ``tau`` seconds into the control step."""
-        c = self.config
-        v = act[:, :3] * c.velocity_scale
-        w = act[:, 3:] * c.rate_scale
-        return self._references(v * tau, None if tau == 0.0 else w * tau, v, w)
-
-    def _references(self, offset: np.ndarray, rotvec: np.ndarray | None,
-                    velocity: np.ndarray | None = None, rate: np.ndarray | None = None
-                    ) -> list[Any]:
-        """Tracker references: each robot's estimated pose moved by ``offset`` (world) and
-        turned by ``rotvec`` (body frame; None: not turned), with the feed-forward
-        ``velocity`` and body ``rate`` when given."""
-        from cobot_envs.robots.tracker import ReferenceSample
-
-        assert self._frame is not None
-        m = self._frame.measured
-        pos = m.position + offset
-        quat = m.quaternion if rotvec is None else quat_mul(m.quaternion, quat_from_rotvec(rotvec))
-        quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
-        if velocity is None or rate is None:
-            return [ReferenceSample(tuple(p.tolist()), quaternion=tuple(q.tolist()))
-                    for p, q in zip(pos, quat, strict=True)]
-        return [ReferenceSample(tuple(p.tolist()), tuple(vi.tolist()), quaternion=tuple(q.tolist()),
-                                angular_velocity=tuple(wi.tolist()))
-                for p, vi, q, wi in zip(pos, velocity, quat, rate, strict=True)]
 
     def _read_frame(self, contacts: list[Contact], energy: np.ndarray) -> tuple[Frame, str]:
         """The world read once (robots and loads together) as a :class:`Frame`, and the
@@ -394,7 +266,7 @@ class CobotParallelEnv(ParallelEnv):
             RobotArrays(pos, quat, rot, vel, rate)
         measured = robots
         if self._noisy:
-            measured = RobotArrays.stack(self._measure(world, ids, robots))
+            measured = RobotArrays.stack(measure_states(world, ids, robots))
         loads = [BodyState(pos[k], quat[k], vel[k], rate[k])
                  for k in range(n, n + len(load_ids))]
         frame = Frame(world.time, robots, measured, loads, contacts, energy, list(ids),
@@ -523,7 +395,7 @@ class CobotParallelEnv(ParallelEnv):
     def __getstate__(self) -> dict[str, Any]:
         """Pickle the configuration, task and RNG; a copy must be ``reset()`` before use."""
         state = {k: v for k, v in self.__dict__.items() if k not in ("_world", "_viewer",
-                                                                     "_trackers", "_frame")}
+                                                                     "_frame")}
         state["agents"] = []
         return state
 
@@ -531,7 +403,6 @@ class CobotParallelEnv(ParallelEnv):
         self.__dict__.update(state)
         self._world = None
         self._viewer = None
-        self._trackers = []
         self._init_episode_fields()
 
     @property
