@@ -22,17 +22,30 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-#: Evaluation settings per row: (row name, task, env config, scripted variant).
-ROWS: tuple[tuple[str, str, dict[str, Any], str | None], ...] = (
-    ("navigation-1", "navigation", {"n_robots": 1}, None),
-    ("navigation", "navigation", {"n_robots": 4}, None),
-    ("approach", "approach", {}, None),
-    ("grasp", "grasp", {}, None),
-    ("transport-centralised", "transport", {"n_robots": 2}, "centralised"),
-    ("transport-decentralised", "transport", {"n_robots": 2}, "decentralised"),
-    ("placement", "placement", {}, None),
-    ("unload", "unload", {"n_robots": 4, "n_loads": 3}, None),
-)
+from agents.policies.registry import SCRIPTED, SCRIPTED_MODE, make_scripted
+from baselines.eval_episode import RandomPolicy
+from cobot_envs import registry
+
+#: One evaluation row: (row name, task, env config, scripted variant).
+Row = tuple[str, str, dict[str, Any], str | None]
+
+
+def eval_rows() -> list[Row]:
+    """The evaluation rows, derived from the registries: every registered task
+    (:data:`cobot_envs.registry.TASKS`) that has a scripted policy
+    (:data:`agents.policies.registry.SCRIPTED`), one row per entry of its spec's
+    ``eval_rows`` (named ``<task><suffix>``) and, for a task with several scripted
+    variants, per variant (``<task><suffix>-<variant>``)."""
+    out: list[Row] = []
+    for spec in registry.TASKS.values():
+        variants = list(SCRIPTED.get(spec.name, ()))
+        if not variants:
+            continue
+        for suffix, config in spec.eval_rows:
+            for v in (variants if len(variants) > 1 else [None]):
+                out.append((spec.name + suffix + (f"-{v}" if v else ""), spec.name, dict(config), v))
+    return out
+
 
 #: Acceptance targets of the scripted baselines (success fraction) per row.
 TARGETS: dict[str, float] = {"navigation-1": 0.95, "navigation": 0.95, "approach": 0.95,
@@ -92,8 +105,6 @@ class PolicySpec:
     def build(self, env: Any) -> Any:
         """The policy object for ``env``."""
         if self.kind == "scripted":
-            from agents.policies.registry import make_scripted
-
             return make_scripted(self.task, env, self.variant)
         if self.kind == "learned":
             from agents.policies.learned import LearnedPolicy
@@ -102,8 +113,6 @@ class PolicySpec:
             return LearnedPolicy(str(self.weights), env.observation_space(agent).shape[0],
                                  env.action_space(agent).shape[0])
         if self.kind == "random":
-            from baselines.evaluate import RandomPolicy
-
             return RandomPolicy(self.seed)
         raise ValueError(f"PolicySpec.kind must be one of {POLICIES}, got {self.kind!r}")
 
@@ -141,8 +150,6 @@ class Entry:
 
 def interface_of(task: str, config: dict[str, Any]) -> dict[str, Any]:
     """The resolved interface fields of ``task`` under ``config`` (defaults filled in)."""
-    from cobot_envs import registry
-
     resolved = registry.make_task(task, **config).config
     return {k: getattr(resolved, k) for k in INTERFACE_FIELDS}
 
@@ -173,7 +180,6 @@ def learned_entry(row: str, task: str, config: dict[str, Any], variant: str | No
                   seeds: list[int]) -> Entry:
     """The learned cell of a row: weights found and checked, env config with their interface."""
     from agents.policies.learned import LearnedPolicy, WeightsError
-    from cobot_envs import registry
 
     found = [p for p in weights_candidates(row, task, variant) if p.is_file()]
     if not found:
@@ -207,14 +213,12 @@ def learned_entry(row: str, task: str, config: dict[str, Any], variant: str | No
     return entry
 
 
-def build_plan(rows: list[tuple[str, str, dict[str, Any], str | None]], policies: list[str],
+def build_plan(rows: list[Row], policies: list[str],
                episodes: dict[str, dict[str, int]], seed: int) -> list[Entry]:
     """Every (row, policy) cell, with identical cells marked ``same_as``.
 
     ``episodes[row][policy]`` is the number of seeds (``seed, seed + 1, ...``).
     """
-    from agents.policies.registry import SCRIPTED_MODE
-
     entries: list[Entry] = []
     for name, task, config, variant in rows:
         default = {**config, "action_mode": SCRIPTED_MODE[task]}
@@ -241,7 +245,7 @@ def build_plan(rows: list[tuple[str, str, dict[str, Any], str | None]], policies
     return entries
 
 
-def episodes_per_row(rows: list[tuple[str, str, dict[str, Any], str | None]], quick: bool,
+def episodes_per_row(rows: list[Row], quick: bool,
                      episodes: int | None) -> dict[str, dict[str, int]]:
     """Episodes per row and policy: ``--episodes`` for all, else the quick or full table."""
     if episodes is not None and episodes < 1:
@@ -259,12 +263,13 @@ def episodes_per_row(rows: list[tuple[str, str, dict[str, Any], str | None]], qu
     return out
 
 
-def rows_for(tasks: list[str] | None) -> list[tuple[str, str, dict[str, Any], str | None]]:
+def rows_for(tasks: list[str] | None) -> list[Row]:
     """The rows selected by task or row names (all by default)."""
+    every = eval_rows()
     if not tasks:
-        return list(ROWS)
-    out = [r for r in ROWS if r[0] in tasks or r[1] in tasks]
-    unknown = set(tasks) - {r[0] for r in ROWS} - {r[1] for r in ROWS}
+        return every
+    out = [r for r in every if r[0] in tasks or r[1] in tasks]
+    unknown = set(tasks) - {r[0] for r in every} - {r[1] for r in every}
     if unknown:
-        raise ValueError(f"unknown task/row {sorted(unknown)}; rows: {[r[0] for r in ROWS]}")
+        raise ValueError(f"unknown task/row {sorted(unknown)}; rows: {[r[0] for r in every]}")
     return out

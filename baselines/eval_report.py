@@ -1,6 +1,6 @@
 """Tables and files of ``cobot evaluate``: the Markdown table, CSV, JSON.
 
-One summary dict per (row, policy) cell (see :func:`baselines.evaluate.summarise`
+One summary dict per (row, policy) cell (see :func:`summarise`
 plus ``policy``, ``status``, ``interface``, ``target`` ...). Cells that did not
 run (``no weights``, ``weights mismatch``) keep their status and NaN metrics;
 NaN becomes ``null`` in the JSON and an empty field in the CSV.
@@ -15,6 +15,9 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from baselines.eval_episode import EpisodeResult
 from baselines.eval_plan import LEARNED_TARGETS, TARGETS, Entry, interface_label
 
 #: CSV columns (one line per row and policy).
@@ -29,6 +32,40 @@ COLUMNS: tuple[str, ...] = (
 _HEAD = ("row", "policy", "interface", "episodes", "success [95 % CI]", "time to goal (s)",
          "min sep. (m)", "collisions / ep.", "episodes with collision", "peak impulse (N s)",
          "energy (J)", "target")
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)  # exact at the bounds
+    return lo, hi
+
+
+def summarise(name: str, task: str, results: list[EpisodeResult]) -> dict[str, Any]:
+    """Row of the evaluation table."""
+    units = sum(r.units for r in results)
+    done = sum(r.units_done for r in results)
+    lo, hi = wilson_interval(done, units)
+    times = [r.time for r in results if r.success]
+    seps = [r.min_separation for r in results if r.min_separation < 1e3]
+    return {"row": name, "task": task, "episodes": len(results), "units": units,
+            "success_rate": done / units if units else 0.0, "ci95_low": lo, "ci95_high": hi,
+            "episode_success_rate": float(np.mean([r.success for r in results])),
+            "time_to_goal_mean": float(np.mean(times)) if times else float("nan"),
+            "min_separation": float(min(seps)) if seps else float("nan"),
+            "collisions_mean": float(np.mean([r.collisions for r in results])),
+            "robot_collisions_total": float(sum(r.robot_collisions for r in results)),
+            "collision_episode_rate": float(np.mean([r.robot_collisions > 0 for r in results])),
+            "peak_impulse_max": float(max(r.peak_impulse for r in results)),
+            "energy_mean": float(np.mean([r.energy for r in results])),
+            "target": TARGETS.get(name),
+            "failures": sorted({r.failure or r.truncation for r in results if not r.success})}
 
 
 def _num(v: Any, digits: int = 3) -> str:
@@ -118,11 +155,9 @@ def write_outputs(out: Path, payload: dict[str, Any]) -> list[Path]:
 
 
 def cell_summary(entry: Entry, results: list[Any] | None, seconds: float = 0.0) -> dict[str, Any]:
-    """Table row of one (row, policy) cell: :func:`baselines.evaluate.summarise` plus policy,
+    """Table row of one (row, policy) cell: :func:`summarise` plus policy,
     status, interface, target (and whether it is met), wall seconds of its episodes (summed
     over the chunks; ``cpu_seconds`` is added by :func:`collect_cells`)."""
-    from baselines.evaluate import summarise
-
     if results:
         s = summarise(entry.row, entry.task, results)
     else:

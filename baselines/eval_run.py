@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.eval_episode import run_episode
 from baselines.eval_plan import COST_HINT, Entry, PolicySpec
 
 
@@ -86,8 +87,6 @@ def _env_and_policy(task: str, config: dict[str, Any], spec: PolicySpec) -> tupl
 
 
 def _episodes_job(job: dict[str, Any]) -> dict[str, Any]:
-    from baselines.evaluate import run_episode
-
     t0, c0 = time.perf_counter(), time.process_time()
     env, policy = _env_and_policy(job["task"], job["config"], job["spec"])
     results = [run_episode(env, policy, s, job["task"]) for s in job["seeds"]]

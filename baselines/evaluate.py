@@ -24,144 +24,29 @@ through :func:`evaluate_policy`.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import shlex
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from baselines.eval_episode import EpisodeResult, RandomPolicy, run_episode
 from baselines.eval_plan import (
     LEARNED_TARGETS,
     POLICIES,
-    ROWS,
     TARGETS,
     build_plan,
     episodes_per_row,
+    eval_rows,
     rows_for,
 )
-from baselines.eval_report import COLUMNS, collect_cells, markdown, write_outputs
+from baselines.eval_report import COLUMNS, collect_cells, markdown, summarise, wilson_interval, write_outputs
 from baselines.eval_run import VideoSpec, episode_jobs, execute, trace_jobs
 
-__all__ = ["COLUMNS", "LEARNED_TARGETS", "ROWS", "TARGETS", "EpisodeResult", "RandomPolicy",
+__all__ = ["COLUMNS", "LEARNED_TARGETS", "TARGETS", "EpisodeResult", "RandomPolicy", "eval_rows",
            "evaluate_policy", "markdown", "rows_for", "run_episode", "scripted_factory",
            "summarise", "wilson_interval", "write_outputs"]
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95 % by default)."""
-    if n == 0:
-        return 0.0, 1.0
-    p = successes / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    lo = 0.0 if successes == 0 else max(0.0, centre - half)
-    hi = 1.0 if successes == n else min(1.0, centre + half)  # exact at the bounds
-    return lo, hi
-
-
-class RandomPolicy:
-    """Uniform random actions (seeded), with SB3's ``predict``.
-
-    ``reset(episode_seed)`` reseeds from ``(seed, episode_seed)``, so an episode's
-    actions depend on its own seed only (not on which episodes ran before).
-    """
-
-    def __init__(self, seed: int = 0) -> None:
-        self.seed = seed
-        self.rng = np.random.default_rng(seed)
-
-    def reset(self, episode_seed: int | None = None) -> None:
-        """Reseed for an episode (no argument: keep the current stream)."""
-        if episode_seed is not None:
-            self.rng = np.random.default_rng([self.seed, episode_seed])
-
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[Any, Any]:
-        """Random actions shaped like the observation container."""
-        if isinstance(observation, dict):
-            return {a: self.rng.uniform(-1, 1, 6).astype(np.float32) for a in observation}, state
-        obs = np.asarray(observation)
-        shape = (6,) if obs.ndim == 1 else (obs.shape[0], 6)
-        return self.rng.uniform(-1, 1, shape).astype(np.float32), state
-
-
-@dataclass
-class EpisodeResult:
-    """Metrics of one episode (JSON-ready)."""
-
-    seed: int
-    success: bool
-    units: int  # what success counts: 1 per episode, or loads for unload
-    units_done: int
-    time: float
-    steps: int
-    min_separation: float
-    min_wall_gap: float
-    collisions: float
-    robot_collisions: float
-    peak_impulse: float
-    energy: float
-    failure: str
-    truncation: str
-    extra: dict[str, float] = field(default_factory=dict)
-
-
-def run_episode(env: Any, policy: Any, seed: int, task: str) -> EpisodeResult:
-    """One seeded episode of a parallel env with a ``predict`` policy."""
-    obs, _ = env.reset(seed=seed)
-    if isinstance(policy, RandomPolicy):
-        policy.reset(seed)
-    elif hasattr(policy, "reset"):
-        policy.reset()
-    info: dict[str, Any] = {}
-    steps, start = 0, True
-    while env.agents:
-        act, _ = policy.predict(obs, episode_start=start)
-        start = False
-        obs, _, _, _, infos = env.step(act)
-        info = next(iter(infos.values()))
-        steps += 1
-    peak = max((v for k, v in info.items() if k.startswith("peak_impulse_")), default=0.0)
-    if task == "unload":
-        units, done = int(info["loads_total"]), int(info["loads_stowed"])
-    else:
-        units, done = 1, int(bool(info["success"]))
-        if task == "navigation" and info["robot_collisions"] > 0:
-            done = 0
-    keep = ("distance_to_goal", "standoff_error", "grasp_distance", "load_distance_to_goal",
-            "slot_distance", "load_mass", "loads_stowed")
-    return EpisodeResult(seed, done == units, units, done, float(info["time"]), steps,
-                         float(info["min_separation"]), float(info["min_wall_gap"]),
-                         float(info["collisions"]), float(info["robot_collisions"]), float(peak),
-                         float(info["energy"]), str(info["failure"]),
-                         str(info["truncation_reason"]),
-                         {k: float(info[k]) for k in keep if k in info})
-
-
-def summarise(name: str, task: str, results: list[EpisodeResult]) -> dict[str, Any]:
-    """Row of the evaluation table."""
-    units = sum(r.units for r in results)
-    done = sum(r.units_done for r in results)
-    lo, hi = wilson_interval(done, units)
-    times = [r.time for r in results if r.success]
-    seps = [r.min_separation for r in results if r.min_separation < 1e3]
-    return {"row": name, "task": task, "episodes": len(results), "units": units,
-            "success_rate": done / units if units else 0.0, "ci95_low": lo, "ci95_high": hi,
-            "episode_success_rate": float(np.mean([r.success for r in results])),
-            "time_to_goal_mean": float(np.mean(times)) if times else float("nan"),
-            "min_separation": float(min(seps)) if seps else float("nan"),
-            "collisions_mean": float(np.mean([r.collisions for r in results])),
-            "robot_collisions_total": float(sum(r.robot_collisions for r in results)),
-            "collision_episode_rate": float(np.mean([r.robot_collisions > 0 for r in results])),
-            "peak_impulse_max": float(max(r.peak_impulse for r in results)),
-            "energy_mean": float(np.mean([r.energy for r in results])),
-            "target": TARGETS.get(name),
-            "failures": sorted({r.failure or r.truncation for r in results if not r.success})}
 
 
 def _episodes(task: str, make_policy: Callable[[Any], Any], seeds: list[int],

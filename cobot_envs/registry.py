@@ -7,15 +7,25 @@ Nothing heavy is imported here: task modules (and pybullet) load on first use.
 * ``gymnasium.make("cobot/Navigation-v0")``: the single-robot Gymnasium env.
 * ``from cobot_envs import navigation_v0``: ``navigation_v0.parallel_env(...)``,
   ``navigation_v0.env(...)`` (AEC), ``navigation_v0.raw_env`` (the class).
+
+Everything else that lists tasks derives from :data:`TASKS`: the conformance tests
+(``tests/envs/test_conformance.py``, over each spec's ``small_config``) and the rows of
+``cobot evaluate`` (each spec's ``eval_rows`` x its scripted variants). A task defined
+outside the package joins all of them through :func:`register_task`.
+The single-robot Gymnasium class is :class:`cobot_envs.envs.single.CobotEnv` (it reads
+this table; this module names it only as a Gymnasium entry-point string).
 """
 
 from __future__ import annotations
 
 import importlib
+import re
 import sys
 import types
 from dataclasses import dataclass
 from typing import Any
+
+Config = tuple[tuple[str, Any], ...]
 
 VERSION = 0
 
@@ -29,12 +39,17 @@ class TaskSpec:
         entry_point: ``module:Class`` of the :class:`cobot_envs.tasks.base.Task`.
         gym_id: Gymnasium ID of the single-robot version.
         single_defaults: Config overrides of the single-robot version.
+        small_config: The smallest complete scene (conformance tests).
+        eval_rows: Rows of ``cobot evaluate``: ``(suffix, config)``; a row is named
+            ``<name><suffix>`` (plus ``-<variant>`` for tasks with several scripted variants).
     """
 
     name: str
     entry_point: str
     gym_id: str
-    single_defaults: tuple[tuple[str, Any], ...] = (("n_robots", 1),)
+    single_defaults: Config = (("n_robots", 1),)
+    small_config: Config = ()
+    eval_rows: tuple[tuple[str, Config], ...] = (("", ()),)
 
     @property
     def class_name(self) -> str:
@@ -42,20 +57,50 @@ class TaskSpec:
         return self.name.capitalize() + "ParallelEnv"
 
 
-def _spec(name: str, single: tuple[tuple[str, Any], ...] = (("n_robots", 1),)) -> TaskSpec:
+def _spec(name: str, **fields: Any) -> TaskSpec:
     return TaskSpec(name, f"cobot_envs.tasks.{name}:{name.capitalize()}Task",
-                    f"cobot/{name.capitalize()}-v{VERSION}", single)
+                    f"cobot/{name.capitalize()}-v{VERSION}", **fields)
 
 
-#: Every task of the suite, in mission order.
+#: Every task of the suite, in mission order (then those added by :func:`register_task`).
 TASKS: dict[str, TaskSpec] = {s.name: s for s in (
-    _spec("navigation"),
+    _spec("navigation", eval_rows=(("-1", (("n_robots", 1),)), ("", (("n_robots", 4),)))),
     _spec("approach"),
     _spec("grasp"),
-    _spec("transport"),
+    _spec("transport", eval_rows=(("", (("n_robots", 2),)),)),
     _spec("placement"),
-    _spec("unload", (("n_robots", 1), ("n_loads", 1))),
+    _spec("unload", single_defaults=(("n_robots", 1), ("n_loads", 1)),
+          small_config=(("n_loads", 1),), eval_rows=(("", (("n_robots", 4), ("n_loads", 3))),)),
 )}
+
+
+def register_task(name: str, entry_point: str, *, gym_id: str | None = None,
+                  single_defaults: Config = (("n_robots", 1),), small_config: Config = (),
+                  eval_rows: tuple[tuple[str, Config], ...] = (("", ()),)) -> TaskSpec:
+    """Add a task to :data:`TASKS`, with its Gymnasium ID and ``cobot_envs.<name>_v0`` module.
+
+    Args:
+        name: Short name, lower-case letters, digits and ``_`` (``parallel_env(name)``).
+        entry_point: ``module:Class`` of a :class:`cobot_envs.tasks.base.Task` subclass
+            (imported on first use).
+        gym_id: Gymnasium ID (default ``cobot/<Name>-v0``).
+        single_defaults, small_config, eval_rows: See :class:`TaskSpec`.
+
+    Raises:
+        ValueError: On a malformed name or entry point, or a name already registered.
+    """
+    if not re.fullmatch(r"[a-z][a-z0-9_]*", name):
+        raise ValueError(f"task name must be lower-case letters, digits and '_', got {name!r}")
+    if name in TASKS:
+        raise ValueError(f"task {name!r} is already registered; tasks: {list(TASKS)}")
+    if not re.fullmatch(r"[\w.]+:\w+", entry_point):
+        raise ValueError(f"entry_point must be 'module:Class', got {entry_point!r}")
+    spec = TaskSpec(name, entry_point, gym_id or f"cobot/{name.capitalize()}-v{VERSION}",
+                    tuple(single_defaults), tuple(small_config), tuple(eval_rows))
+    TASKS[name] = spec
+    register_gymnasium()
+    versioned_module(name)
+    return spec
 
 
 def _lookup(task: str) -> TaskSpec:
@@ -111,15 +156,9 @@ def aec_env(task: str, render_mode: str | None = None, **config: Any) -> Any:
     return parallel_to_aec(parallel_env(task, render_mode=render_mode, **config))
 
 
-def single_env(task: str, render_mode: str | None = None, **config: Any) -> Any:
-    """The single-robot Gymnasium env (same as ``gymnasium.make(TASKS[task].gym_id)``)."""
-    from cobot_envs.envs.single import CobotEnv
-
-    return CobotEnv(task, render_mode=render_mode, **config)
-
-
 def register_gymnasium() -> None:
-    """Register every single-robot ID (idempotent)."""
+    """Register every single-robot ID (idempotent): entry point
+    ``cobot_envs.envs.single:CobotEnv``, which builds the task's env through this table."""
     from gymnasium.envs.registration import register, registry
 
     for spec in TASKS.values():

@@ -89,7 +89,7 @@ class ScriptedPolicy:
 
     def act_all(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Actions of every agent of a parallel env (override for centralised policies)."""
-        return {a: self.act(np.asarray(_vector(o), dtype=float), a).astype(np.float32)
+        return {a: self.act(np.asarray(vector_of(o), dtype=float), a).astype(np.float32)
                 for a, o in observations.items()}
 
     def reset(self) -> None:
@@ -174,7 +174,7 @@ def saturate(v: np.ndarray, limit: float) -> np.ndarray:
     return v * (limit / n) if n > limit and n > 0 else v
 
 
-def _vector(obs: Any) -> Any:
+def vector_of(obs: Any) -> Any:
     """The flat vector of an observation (itself, or the ``vector`` entry of a dict)."""
     return obs["vector"] if isinstance(obs, dict) else obs
 
@@ -186,4 +186,4 @@ def _truthy(x: Any) -> bool:
     return bool(arr.any()) if arr.size else False
 
 
-__all__ = ["Policy", "ScriptedPolicy", "env_info", "quat_apply_rotvec", "saturate"]
+__all__ = ["Policy", "ScriptedPolicy", "env_info", "quat_apply_rotvec", "saturate", "vector_of"]

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from agents.policies.base import ScriptedPolicy
-from agents.policies.transport import LoadController, _formation_guess
+from agents.policies.transport import LoadController, formation_guess
 from cobot_envs.robots.tracker import ReferenceSample
 
 
@@ -37,7 +37,7 @@ class PlacementPolicy(ScriptedPolicy):
             if self.mode == "setpoint":
                 raise ValueError("PlacementPolicy carries in wrench or rotor mode")
             n = max(1, int(round(float(self.get(obs, "attached_count")[0]))))
-            w = self.controller.wrench(obs, _formation_guess(self.get(obs, "grasp_offset"), n))
+            w = self.controller.wrench(obs, formation_guess(self.get(obs, "grasp_offset"), n))
             return self.wrench_action(self.controller.share(obs, w, n))
         mem = self.memory.setdefault(key, {})
         if "hold" not in mem:

@@ -1,8 +1,13 @@
-"""Scripted policy per task: ``make_scripted(task, env)`` and the action mode each expects."""
+"""Scripted policy per task: ``make_scripted(task, env)`` and the action mode each expects.
+
+A task defined outside the package adds its expert with :func:`register_scripted`; the
+evaluator's rows (:mod:`baselines.eval_plan`) take every task's variants from here.
+"""
 
 from __future__ import annotations
 
 import importlib
+import re
 from typing import Any
 
 #: task -> (variant -> "module:callable"); the first variant is the default.
@@ -19,6 +24,29 @@ SCRIPTED: dict[str, dict[str, str]] = {
 #: The action mode the scripted policies are evaluated in (they support the others too).
 SCRIPTED_MODE: dict[str, str] = {"navigation": "wrench", "approach": "wrench", "grasp": "wrench",
                                  "transport": "wrench", "placement": "wrench", "unload": "wrench"}
+
+
+def register_scripted(task: str, variants: dict[str, str], action_mode: str = "wrench") -> None:
+    """Add the scripted policy of ``task``.
+
+    Args:
+        task: The registered task's name.
+        variants: ``variant -> "module:callable"`` (``callable(env)`` returns an object with
+            SB3's ``predict``); the first is the default. One variant: name it ``default``.
+        action_mode: The action mode the policy is evaluated in.
+
+    Raises:
+        ValueError: On a task that already has one, no variants or a malformed entry.
+    """
+    if task in SCRIPTED:
+        raise ValueError(f"task {task!r} already has a scripted policy: {SCRIPTED[task]}")
+    if not variants:
+        raise ValueError(f"register_scripted({task!r}) needs at least one variant")
+    for name, entry in variants.items():
+        if not re.fullmatch(r"[\w.]+:\w+", entry):
+            raise ValueError(f"variant {name!r} of {task!r} must be 'module:callable', got {entry!r}")
+    SCRIPTED[task] = dict(variants)
+    SCRIPTED_MODE[task] = action_mode
 
 
 def make_scripted(task: str, env: Any, variant: str | None = None) -> Any:

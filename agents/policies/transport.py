@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.policies.base import ScriptedPolicy, _vector, saturate
+from agents.policies.base import ScriptedPolicy, saturate, vector_of
 from cobot_envs.loads import box_inertia
 from cobot_envs.robots.cobot import skew
 from cobot_envs.tasks.terms import cross
@@ -137,7 +137,7 @@ class DecentralisedTransportPolicy(ScriptedPolicy):
         n = max(1, int(round(float(self.get(obs, "attached_count")[0]))))
         own = self.get(obs, "grasp_offset")
         # the others are at the formation's mirror faces: only n and own lever are used
-        offsets = _formation_guess(own, n)
+        offsets = formation_guess(own, n)
         w = self.controller.wrench(obs, offsets)
         return self.wrench_action(self.controller.share(obs, w, n))
 
@@ -154,7 +154,7 @@ class CentralisedTransportPolicy(ScriptedPolicy):
     def act_all(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Actions of every robot from all observations."""
         agents = sorted(observations)
-        obs = {a: np.asarray(_vector(observations[a]), dtype=float) for a in agents}
+        obs = {a: np.asarray(vector_of(observations[a]), dtype=float) for a in agents}
         first = obs[agents[0]]
         offsets = [self.get(obs[a], "grasp_offset") for a in agents]
         w = self.controller.wrench(first, offsets)
@@ -176,7 +176,7 @@ class CentralisedTransportPolicy(ScriptedPolicy):
         return self.act_all({"robot_0": obs})["robot_0"]
 
 
-def _formation_guess(own: np.ndarray, n: int) -> list[np.ndarray]:
+def formation_guess(own: np.ndarray, n: int) -> list[np.ndarray]:
     """Offsets of an n-robot formation for the inertia guess: own lever and its mirror
     images (fore/aft, then top/bottom), the layout of the transport tasks."""
     out = [own]

@@ -18,7 +18,7 @@ import numpy as np
 
 from agents.policies.base import ScriptedPolicy, quat_apply_rotvec, saturate
 from agents.policies.navigation import NavigationPolicy
-from agents.policies.transport import LoadController, _formation_guess
+from agents.policies.transport import LoadController, formation_guess
 from cobot_envs.robots.tracker import ReferenceSample
 
 PHASES = ("parked", "approach", "grasp", "carry", "place", "retreat")
@@ -68,7 +68,7 @@ class UnloadPolicy(ScriptedPolicy):
         own = self.get(obs, "grasp_offset")
         _, rot_l, _, _ = self.controller.load_frame(obs)
         final = self.get(obs, "load_waypoint_final")[0] > 0.5
-        w = self.controller.pd_wrench(obs, _formation_guess(own, n),
+        w = self.controller.pd_wrench(obs, formation_guess(own, n),
                                       -self.get(obs, "load_waypoint"), np.zeros(3),
                                       rot_l @ self.get(obs, "load_waypoint_attitude"),
                                       speed=self.place_speed if final else None)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from agents.policies.learned import WEIGHTS_DIR, LearnedPolicy
-from baselines.eval_plan import ROWS, weights_candidates
+from baselines.eval_plan import eval_rows, weights_candidates
 from cobot_envs import registry
 
 SHIPPED = sorted(WEIGHTS_DIR.glob("*.safetensors"))
@@ -35,9 +35,9 @@ def test_shipped_weights_are_named_after_their_row(path) -> None:
     """The evaluator finds the file for a row with the manifest's task and robot count."""
     manifest = json.loads(path.with_suffix(".json").read_text())
     n = manifest["config"]["env_config"].get("n_robots", 1)
-    rows = [(name, task, cfg) for name, task, cfg, variant in ROWS
+    rows = [(name, task, cfg) for name, task, cfg, variant in eval_rows()
             if path in weights_candidates(name, task, variant)]
-    assert rows, f"{path.name} is not looked up by any row of {[r[0] for r in ROWS]}"
+    assert rows, f"{path.name} is not looked up by any row of {[r[0] for r in eval_rows()]}"
     for name, task, cfg in rows:
         assert manifest["task"] == task, (path.name, name)
         assert registry.make_task(task, **cfg).config.n_robots == n, (path.name, name)
