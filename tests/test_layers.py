@@ -193,8 +193,7 @@ _OTHERS = ("owned by the helpers that split world/sim.py and kernels.py, the tas
 
 def test_the_parser_sees_function_level_imports() -> None:
     # registry's env_class imports the parallel env inside a function
-    assert ("cobot_envs.envs.parallel.CobotParallelEnv", 0) in [
-        (n, 0) for n, _ in imports("cobot_envs.registry")]
+    assert "cobot_envs.envs.parallel.CobotParallelEnv" in [n for n, _ in imports("cobot_envs.registry")]
     assert "cobot_envs.envs.parallel" in graph()["cobot_envs.registry"]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 

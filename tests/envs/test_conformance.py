@@ -1,5 +1,6 @@
-"""Conformance over every registered task: PettingZoo's and Gymnasium's checkers, action
-modes, vector envs, pickling."""
+"""Conformance over every registered task: PettingZoo's and Gymnasium's checkers
+(:mod:`cobot_envs.envs.conformance`, on each spec's ``small_config``), action modes,
+vector envs, pickling."""
 
 import pickle
 import warnings
@@ -7,20 +8,16 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test
+from pettingzoo.test import parallel_api_test, render_test
 
 import cobot_envs
 from cobot_envs import registry
+from cobot_envs.envs import conformance
+from cobot_envs.envs.actions import ACTION_MODE_CLASSES
+from cobot_envs.envs.conformance import make, small
 from cobot_envs.tasks.base import ACTION_MODES
 
 TASKS = list(registry.TASKS)
-#: Small but complete scenes (unload: one load) so the suite stays fast.
-SMALL: dict[str, dict] = {"unload": {"n_loads": 1}}
-
-
-def make(task: str, **kw):
-    return cobot_envs.parallel_env(task, **{**SMALL.get(task, {}), **kw})
 
 
 @pytest.fixture(autouse=True)
@@ -41,24 +38,35 @@ def test_registry_lists_the_six_tasks_and_gym_ids() -> None:
 
 @pytest.mark.parametrize("task", TASKS)
 def test_parallel_api(task: str) -> None:
-    parallel_api_test(make(task), num_cycles=25)
+    conformance.check_parallel_api(task)
 
 
 @pytest.mark.parametrize("task", TASKS)
 def test_aec_api(task: str) -> None:
-    api_test(cobot_envs.aec_env(task, **SMALL.get(task, {})), num_cycles=8)
+    conformance.check_aec_api(task)
 
 
 @pytest.mark.parametrize("task", TASKS)
 def test_parallel_seed(task: str) -> None:
-    parallel_seed_test(lambda: make(task), num_cycles=15)
+    conformance.check_parallel_seed(task)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_seeded_rollouts_are_bitwise_equal(task: str) -> None:
+    conformance.check_determinism(task, steps=20)
+
+
+def test_every_config_mode_has_a_plug_in() -> None:
+    assert tuple(ACTION_MODE_CLASSES) == ACTION_MODES
+    with pytest.raises(ValueError, match="action_mode must be one of"):
+        make("navigation", action_mode="thrust")
 
 
 @pytest.mark.parametrize("task", TASKS)
 def test_render_rgb_array(task: str) -> None:
     def env_fn(render_mode=None):
-        env = cobot_envs.aec_env(task, render_mode=render_mode, render_width=64,
-                                 render_height=48, **SMALL.get(task, {}))
+        env = cobot_envs.aec_env(task, render_mode=render_mode,
+                                 **small(task, render_width=64, render_height=48))
         return env
 
     def not_blank(frame: np.ndarray) -> bool:
@@ -69,9 +77,7 @@ def test_render_rgb_array(task: str) -> None:
 
 @pytest.mark.parametrize("task", TASKS)
 def test_gymnasium_check_env(task: str) -> None:
-    env = gym.make(registry.TASKS[task].gym_id, render_width=32, render_height=24)
-    check_env(env.unwrapped)
-    env.close()
+    conformance.check_gymnasium(task, render_width=32, render_height=24)
 
 
 @pytest.mark.parametrize("mode", ACTION_MODES)

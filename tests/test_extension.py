@@ -1,0 +1,207 @@
+"""Adding a task from outside the package (docs/architecture.md, "Adding a task").
+
+This module is the three pieces a new task needs, and nothing else of the package changes:
+
+1. the task module: :class:`HoverConfig` and :class:`HoverTask` (hold a goal pose), built
+   from the shared terms of :mod:`cobot_envs.tasks.terms` and the base of
+   :mod:`cobot_envs.tasks.base`;
+2. its registry entry: :func:`cobot_envs.registry.register_task`;
+3. its scripted policy: :class:`HoverPolicy` and
+   :func:`agents.policies.registry.register_scripted`.
+
+Registered, the task gets a Gymnasium ID, a ``cobot_envs.hover_v0`` module, the
+conformance suite (:mod:`cobot_envs.envs.conformance`: PettingZoo's parallel, AEC and
+seed tests, Gymnasium's ``check_env``, bitwise determinism), a row of ``cobot evaluate``
+and the scripted-policy evaluator.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cobot_envs
+from agents.policies import registry as policies
+from agents.policies.base import ScriptedPolicy
+from baselines.eval_plan import eval_rows
+from baselines.evaluate import evaluate_policy, scripted_factory
+from cobot_envs import registry
+from cobot_envs.envs import conformance
+from cobot_envs.robots.tracker import ReferenceSample
+from cobot_envs.tasks import terms
+from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.validation import check_positive
+from cobot_envs.world.sim import ZeroGWorld
+
+
+# ------------------------------------------------------------------ 1. the task module
+@dataclass(frozen=True)
+class HoverConfig(TaskConfig):
+    """Hover settings (plus every :class:`TaskConfig` field).
+
+    Attributes:
+        goal_offset: Largest distance of the goal from the start, per axis (m).
+        goal_tolerance: Success radius around the goal (m).
+        attitude_tolerance: Success attitude error (rad).
+        distance_weight: Reward per metre of progress to the goal.
+        success_bonus: Terminal reward when every robot is at its goal.
+    """
+
+    max_seconds: float = 8.0
+    goal_offset: float = 0.3
+    goal_tolerance: float = 0.05
+    attitude_tolerance: float = 0.1
+    distance_weight: float = 1.0
+    success_bonus: float = 5.0
+
+    def check(self) -> None:
+        """Every hover field is positive."""
+        for f in ("goal_offset", "goal_tolerance", "attitude_tolerance", "distance_weight",
+                  "success_bonus"):
+            check_positive(f"HoverConfig.{f}", getattr(self, f))
+
+
+class HoverTask(Task):
+    """Hover: each robot flies to and holds a goal pose near its start.
+
+    ## Action Space
+    ``Box(-1, 1, (6,))`` per robot, meaning set by ``action_mode`` (``rotor``, ``wrench``,
+    ``setpoint``, ``velocity``: :mod:`cobot_envs.envs.actions`).
+
+    ## Observation Space
+    Own state (:data:`cobot_envs.tasks.terms.OWN_STATE_BLOCKS`), goal position minus own
+    position (world, m), rotation vector to the goal attitude (body, rad).
+
+    ## Rewards
+    ``distance_weight`` per metre of progress, ``success_bonus`` at success.
+
+    ## Starting State
+    Robots at rest 1 m apart in the module's middle; goals within ``goal_offset``.
+
+    ## Episode End
+    Terminated when every robot is within the tolerances; truncated at ``max_seconds``.
+
+    ## Arguments
+    :class:`HoverConfig` fields.
+    """
+
+    name = "hover"
+    config_class = HoverConfig
+    config: HoverConfig
+
+    def observation_layout(self) -> terms.ObsLayout:
+        """Own state, goal position, goal attitude."""
+        return terms.ObsLayout(list(terms.OWN_STATE_BLOCKS) + [
+            ("goal_position", 3, "goal minus own position, world frame (m)"),
+            ("goal_attitude", 3, "rotation vector from own to goal attitude, body frame (rad)")])
+
+    def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
+        """Separated starts, goals a random offset away, random goal attitudes."""
+        c = self.config
+        starts = terms.sample_separated(rng, self.n, np.array([3.0, -0.5, -0.5]),
+                                        np.array([5.0, 0.5, 0.5]), 1.0)
+        self.goal_position = starts + rng.uniform(-c.goal_offset, c.goal_offset, starts.shape)
+        self.goal_quaternion = np.array([terms.random_quaternion(rng, 0.3) for _ in starts])
+        for p in starts:
+            self.robot_ids.append(world.add_robot(self.model, p))
+        self.prev_distance: np.ndarray | None = None
+
+    def observe(self, frame: Frame) -> np.ndarray:
+        """Own state and the goal, from the robots' estimates."""
+        m = frame.measured
+        return np.hstack([terms.own_state(m, self.walls), self.goal_position - m.position,
+                          terms.rotvec_between(m.quaternion, self.goal_quaternion)])
+
+    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+        """Progress reward, the safety monitor's costs, team success."""
+        c, r = self.config, frame.robots
+        costs = self.safety_costs(frame)
+        dist = terms.norms(self.goal_position - r.position)
+        angle = terms.norms(terms.rotvec_between(r.quaternion, self.goal_quaternion))
+        prev = dist if self.prev_distance is None else self.prev_distance
+        rewards = c.distance_weight * terms.progress(prev, dist)
+        self.prev_distance = dist
+        success = bool(np.all(dist < c.goal_tolerance) and np.all(angle < c.attitude_tolerance))
+        if success:
+            rewards = rewards + c.success_bonus
+        return Outcome(rewards, costs, success, None, {"distance_to_goal": float(dist.mean())})
+
+
+# ----------------------------------------------------------------- 3. the scripted policy
+class HoverPolicy(ScriptedPolicy):
+    """Track the goal pose read from the observation."""
+
+    def act(self, obs: np.ndarray, key: Any) -> np.ndarray:
+        """The tracker's action towards the goal pose."""
+        state = self.own_state(obs)
+        goal = state.position + self.get(obs, "goal_position")
+        q = terms.quat_mul(state.quaternion, terms.quat_from_rotvec(self.get(obs, "goal_attitude")))[0]
+        ref = ReferenceSample(tuple(goal.tolist()), quaternion=tuple((q / np.linalg.norm(q)).tolist()))
+        return self.track(state, ref)
+
+
+# ------------------------------------------------------------------ 2. the registry entry
+@pytest.fixture(scope="module", autouse=True)
+def hover_registered() -> Iterator[None]:
+    """Register hover (and its expert) for this module's tests, then restore the tables."""
+    saved = dict(registry.TASKS), dict(policies.SCRIPTED), dict(policies.SCRIPTED_MODE)
+    module = __name__
+    spec = registry.register_task("hover", f"{module}:HoverTask", small_config=(("n_robots", 2),),
+                                  eval_rows=(("", (("n_robots", 2),)),))
+    policies.register_scripted("hover", {"default": f"{module}:HoverPolicy"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        yield
+    for table, old in zip((registry.TASKS, policies.SCRIPTED, policies.SCRIPTED_MODE), saved,
+                          strict=True):
+        table.clear()
+        table.update(old)
+    gym.envs.registry.pop(spec.gym_id, None)
+    sys.modules.pop("cobot_envs.hover_v0", None)
+
+
+def test_registering_makes_every_entry_point() -> None:
+    spec = registry.TASKS["hover"]
+    assert spec.gym_id == "cobot/Hover-v0" and spec.gym_id in gym.envs.registry
+    env = cobot_envs.parallel_env("hover", n_robots=3)
+    assert env.possible_agents == ["robot_0", "robot_1", "robot_2"]
+    assert type(env).__name__ == "HoverParallelEnv" and "## Action Space" in type(env).__doc__
+    from cobot_envs import hover_v0
+
+    assert hover_v0.raw_env is registry.env_class("hover")
+    single = cobot_envs.single_env("hover")
+    assert single.observation_space.shape == (25,)
+    for e in (env, single):
+        e.close()
+
+
+def test_bad_registrations_name_the_problem() -> None:
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register_task("hover", f"{__name__}:HoverTask")
+    with pytest.raises(ValueError, match="lower-case"):
+        registry.register_task("Hover 2", f"{__name__}:HoverTask")
+    with pytest.raises(ValueError, match="module:Class"):
+        registry.register_task("hover2", "no_colon_here")
+    with pytest.raises(ValueError, match="already has a scripted policy"):
+        policies.register_scripted("hover", {"default": f"{__name__}:HoverPolicy"})
+
+
+@pytest.mark.parametrize("check", ["parallel_api", "aec_api", "parallel_seed", "gymnasium",
+                                   "determinism"])
+def test_the_conformance_suite_passes(check: str) -> None:
+    getattr(conformance, f"check_{check}")("hover")
+
+
+def test_the_evaluator_has_a_row_and_the_expert_succeeds() -> None:
+    assert ("hover", "hover", {"n_robots": 2}, None) in eval_rows()
+    out = evaluate_policy("hover", scripted_factory("hover", None), episodes=3,
+                          config={"n_robots": 2})
+    assert out["summary"]["success_rate"] == 1.0, out["summary"]["failures"]
+    assert out["summary"]["time_to_goal_mean"] < 8.0
