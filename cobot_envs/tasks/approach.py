@@ -159,7 +159,7 @@ class ApproachTask(Task):
     with noise, range and field of view; outside it the load blocks read 0.
 
     ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint``).
+    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
 
     ## Observation Space
     Own state (``position, velocity, attitude, angular_velocity, wall``), the

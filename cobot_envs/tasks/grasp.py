@@ -79,7 +79,7 @@ class GraspTask(Task):
     impulse above ``max_contact_impulse`` pushes the load away: failure.
 
     ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint``).
+    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
 
     ## Observation Space
     The ``approach`` blocks (own state, detector, ``unseen_time``,

@@ -112,7 +112,7 @@ class NavigationTask(Task):
 
     ## Action Space
     ``Box(-1, 1, (6,), float32)`` per robot; meaning set by ``action_mode``
-    (``rotor`` / ``wrench`` / ``setpoint``, see :mod:`cobot_envs.envs.parallel`).
+    (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``, see :mod:`cobot_envs.envs.actions`).
 
     ## Observation Space
     ``Box(-1e3, 1e3, (19 + 11 + 7 k + 1,), float32)`` per robot (entries clipped),

@@ -92,7 +92,7 @@ class PlacementTask(Task):
     touching it, while the load stays within ``stow_tolerance`` of the slot.
 
     ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint``).
+    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
 
     ## Observation Space
     The ``transport`` blocks (own state, carried load with ``attached``,

@@ -143,7 +143,7 @@ class TransportTask(Task):
     load's mass properties are never observed; its geometry is.
 
     ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint``;
+    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``;
     a setpoint moves the whole rigid assembly, so ``wrench`` is the natural mode).
 
     ## Observation Space

@@ -133,7 +133,7 @@ class UnloadTask(Task):
     ``hatch_granted`` (one body in the corridor at a time).
 
     ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint``).
+    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
 
     ## Observation Space
     Own state blocks; ``phase`` (one-hot, :data:`PHASES`); ``goal_position``,
