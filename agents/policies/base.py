@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from agents.control.attitude import matrix_to_quat
+from cobot_envs.envs.actions import wrench_scale
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, TrackerGains
@@ -40,7 +41,7 @@ def env_info(env: Any) -> tuple[dict[str, slice], Any]:
 
 
 class ScriptedPolicy:
-    """Base of the scripted policies: obs decoding, tracking and the three action modes.
+    """Base of the scripted policies: obs decoding, tracking and the four action modes.
 
     Subclasses implement :meth:`act` for one robot (``key`` identifies it in
     the policy's memory). ``predict`` maps it over dicts and batches.
@@ -62,8 +63,7 @@ class ScriptedPolicy:
         self.model = CobotModel()  # nominal robot: the policy does not know the noise
         self.tracker = PoseTracker(self.model, gains)
         self.dt = 1.0 / self.config.control_hz
-        self._scale = np.array([self.model.force_ball_radius] * 3
-                               + [self.model.torque_ball_radius] * 3)
+        self._scale = wrench_scale(self.model)  # the env's wrench-mode scale
         self.memory: dict[Any, dict[str, Any]] = {}
 
     # -------------------------------------------------------------- protocol
