@@ -185,10 +185,8 @@ def long_files() -> list[str]:
     return sorted(out)
 
 
-# Files other helpers of issue 15 rewrite on their own branches (see the xfail reasons);
-# the lead removes the marks once everything is merged.
-_OTHERS = ("owned by the helpers that split world/sim.py and kernels.py, the task modules, "
-           "approach/nmpc controllers and move the benchmarks")
+# Checks that fail only on files other helpers of issue 15 rewrite on their own branches
+# (named in each reason); the lead removes the marks once everything is merged.
 
 
 def test_the_parser_sees_function_level_imports() -> None:
@@ -206,20 +204,25 @@ def test_layers_point_down() -> None:
     assert upward_imports(graph()) == []
 
 
-@pytest.mark.xfail(strict=False, reason="_private imports in cobot_envs/tasks/* and kernels "
-                   "(cargo_kernels <- kernels): " + _OTHERS)
+@pytest.mark.xfail(strict=False, reason="others' files: cobot_envs/tasks/cargo_kernels.py, "
+                   "navigation_kernels.py and terms.py import _private kernels of "
+                   "cobot_envs/kernels.py; agents/control/bench.py imports _start_state from "
+                   "agents/control/nmpc_bench.py (a benchmark to be moved)")
 def test_no_private_names_across_modules() -> None:
     assert private_imports() == []
 
 
-@pytest.mark.xfail(strict=False, reason="cobot_envs/envs/bench.py imports pybullet: helper D "
-                   "moves it under cobot_envs/world or baselines/bench")
+@pytest.mark.xfail(strict=False, reason="others' file: cobot_envs/envs/bench.py imports pybullet "
+                   "(the benchmarks' move takes it out of envs)")
 def test_only_the_world_imports_pybullet() -> None:
     assert pybullet_importers() == []
 
 
-@pytest.mark.xfail(strict=False, reason="cobot_envs/world/sim.py, cobot_envs/kernels.py, "
-                   "agents/control/approach.py, agents/control/nmpc.py: " + _OTHERS)
+@pytest.mark.xfail(strict=False, reason="others' files: cobot_envs/world/sim.py (822 lines), "
+                   "cobot_envs/kernels.py (766), agents/estimation/pybullet_tracking.py (626), "
+                   "baselines/train.py (540), agents/control/approach.py (526), "
+                   "agents/control/nmpc.py (499), cobot_envs/tasks/unload.py (483), "
+                   "cobot_envs/tasks/terms.py (482)")
 def test_no_file_over_450_lines() -> None:
     assert long_files() == []
 
