@@ -1,6 +1,7 @@
 """Smooth pose references: minimum-jerk position, geodesic slerp attitude.
 
-A reference is anything with ``sample(t) -> ReferenceSample``. A sample holds
+A reference is anything with ``sample(t) -> ReferenceSample`` (the type lives beside the
+tracker, :class:`cobot_envs.robots.tracker.ReferenceSample`). A sample holds
 the full desired state the tracker needs: ``x_d, v_d, a_d`` (inertial frame)
 and ``q_d, w_d, wdot_d`` (rates in the desired body frame, as in eq. 10).
 
