@@ -1,6 +1,7 @@
 """Smooth pose references: minimum-jerk position, geodesic slerp attitude.
 
-A reference is anything with ``sample(t) -> ReferenceSample``. A sample holds
+A reference is anything with ``sample(t) -> ReferenceSample`` (the type lives beside the
+tracker, :class:`cobot_envs.robots.tracker.ReferenceSample`). A sample holds
 the full desired state the tracker needs: ``x_d, v_d, a_d`` (inertial frame)
 and ``q_d, w_d, wdot_d`` (rates in the desired body frame, as in eq. 10).
 
@@ -25,38 +26,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from agents.control.attitude import Quat, Vec3, quat_multiply
+from agents.control.attitude import quat_multiply
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.laws import Quat, Vec3
+from cobot_envs.robots.tracker import ReferenceSample
 from cobot_envs.validation import check_positive, check_vector
 
-_ZERO: Vec3 = (0.0, 0.0, 0.0)
+_ZERO: Vec3 = (0.0, 0.0, 0.0)  # a default of make_sample
 _S1 = 1.875  # peak of ds/dtau for minimum jerk
 _S2 = 10.0 / math.sqrt(3.0)  # peak of |d2s/dtau2|
-
-
-@dataclass(frozen=True, slots=True)
-class ReferenceSample:
-    """Desired state at one instant (tuples of floats, for the hot path).
-
-    Attributes:
-        position: x_d, inertial frame (m).
-        velocity: v_d, inertial frame (m/s).
-        acceleration: a_d, inertial frame (m/s^2).
-        quaternion: q_d (x, y, z, w).
-        angular_velocity: w_d, desired body frame (rad/s).
-        angular_acceleration: wdot_d, desired body frame (rad/s^2).
-    """
-
-    position: Vec3
-    velocity: Vec3 = _ZERO
-    acceleration: Vec3 = _ZERO
-    quaternion: Quat = (0.0, 0.0, 0.0, 1.0)
-    angular_velocity: Vec3 = _ZERO
-    angular_acceleration: Vec3 = _ZERO
 
 
 def _vec3(name: str, v: Sequence[float]) -> Vec3:

@@ -18,10 +18,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from agents.control.attitude import matrix_to_quat
-from agents.control.reference import ReferenceSample
-from agents.control.tracker import PoseTracker, TrackerGains
+from cobot_envs.envs.actions import wrench_scale
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
+from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, TrackerGains
 from cobot_envs.tasks.terms import cross
 
 
@@ -41,7 +41,7 @@ def env_info(env: Any) -> tuple[dict[str, slice], Any]:
 
 
 class ScriptedPolicy:
-    """Base of the scripted policies: obs decoding, tracking and the three action modes.
+    """Base of the scripted policies: obs decoding, tracking and the four action modes.
 
     Subclasses implement :meth:`act` for one robot (``key`` identifies it in
     the policy's memory). ``predict`` maps it over dicts and batches.
@@ -63,8 +63,7 @@ class ScriptedPolicy:
         self.model = CobotModel()  # nominal robot: the policy does not know the noise
         self.tracker = PoseTracker(self.model, gains)
         self.dt = 1.0 / self.config.control_hz
-        self._scale = np.array([self.model.force_ball_radius] * 3
-                               + [self.model.torque_ball_radius] * 3)
+        self._scale = wrench_scale(self.model)  # the env's wrench-mode scale
         self.memory: dict[Any, dict[str, Any]] = {}
 
     # -------------------------------------------------------------- protocol
@@ -90,7 +89,7 @@ class ScriptedPolicy:
 
     def act_all(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Actions of every agent of a parallel env (override for centralised policies)."""
-        return {a: self.act(np.asarray(_vector(o), dtype=float), a).astype(np.float32)
+        return {a: self.act(np.asarray(vector_of(o), dtype=float), a).astype(np.float32)
                 for a, o in observations.items()}
 
     def reset(self) -> None:
@@ -175,7 +174,7 @@ def saturate(v: np.ndarray, limit: float) -> np.ndarray:
     return v * (limit / n) if n > limit and n > 0 else v
 
 
-def _vector(obs: Any) -> Any:
+def vector_of(obs: Any) -> Any:
     """The flat vector of an observation (itself, or the ``vector`` entry of a dict)."""
     return obs["vector"] if isinstance(obs, dict) else obs
 
@@ -187,4 +186,4 @@ def _truthy(x: Any) -> bool:
     return bool(arr.any()) if arr.size else False
 
 
-__all__ = ["Policy", "ScriptedPolicy", "env_info", "quat_apply_rotvec", "saturate"]
+__all__ = ["Policy", "ScriptedPolicy", "env_info", "quat_apply_rotvec", "saturate", "vector_of"]

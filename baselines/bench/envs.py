@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from cobot_envs.envs.actions import wrench_scale
 from cobot_envs.kernels import clip_rows
 from cobot_envs.world.bench_floor import body_uids, floor_rate, floor_substep, read_states
 
@@ -92,7 +93,7 @@ def _interface(env: Any, steps: int) -> float:
     this machine: what is left below it is the task's own work."""
     cid, robots, bodies = _bodies(env)
     agents, n, size = env.possible_agents, len(robots), env.task.layout.size
-    scale = env._wrench_scale  # noqa: SLF001 - the env's own wrench-mode scale
+    scale = wrench_scale(env.task.model)  # the env's own wrench-mode scale
     rng = np.random.default_rng(0)
     actions = [{a: rng.uniform(-1.0, 1.0, 6) for a in agents} for _ in range(steps)]
     sub, dt = env.substeps, env.control_dt
