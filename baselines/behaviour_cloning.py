@@ -23,7 +23,7 @@ BC_SEED = 50_000
 
 
 def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC_SEED,
-            actor: Any = None, variant: str | None = None
+            actor: Any = None, variant: str | None = None, bar: Any = None
             ) -> tuple[np.ndarray, np.ndarray, float]:
     """Observations, scripted actions (clipped to [-1, 1]) and the success rate of the
     policy that flew, over ``episodes`` seeded episodes of ``task`` under ``env_config``.
@@ -33,6 +33,7 @@ def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC
             with SB3's ``predict`` flies and the scripted one only labels the states it
             visits (DAgger): the data then covers the learner's own mistakes.
         variant: The scripted variant (e.g. ``decentralised`` for transport); None = default.
+        bar: A tqdm bar advanced by one per episode (None: no progress shown).
     """
     from agents.policies.registry import make_scripted
     from cobot_envs import registry
@@ -55,6 +56,9 @@ def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC
             obs, _, _, _, step_infos = env.step(act)
             infos.update(step_infos)
         wins += int(any(bool(i.get("success")) for i in infos.values()))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(success=f"{wins}/{ep + 1}")
     env.close()
     return np.array(obs_rows), np.array(act_rows), wins / max(episodes, 1)
 
@@ -80,20 +84,29 @@ def dagger(model: Any, vec_normalize: Any, task: str, env_config: dict[str, Any]
     """Behaviour cloning on ``episodes`` scripted episodes, then ``iterations`` DAgger
     rounds of ``episodes`` learner episodes labelled by the scripted policy, refitting
     on everything gathered after each. ``weighting`` is passed to :func:`clone`.
-    Returns the record for the manifest."""
-    obs, act, scripted = collect(task, env_config, episodes, variant=variant)
+    Returns the record for the manifest. A tqdm bar counts the episodes flown (scripted,
+    then learner) and names the phase."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=episodes * (1 + iterations), desc=f"imitate {task}: scripted demos",
+               unit="ep")
+    obs, act, scripted = collect(task, env_config, episodes, variant=variant, bar=bar)
+    bar.set_description(f"imitate {task}: fit")
     record: dict[str, Any] = {"episodes": episodes, "variant": variant, "weighting": weighting,
                               "scripted_success": scripted, "bc_samples": int(obs.shape[0]),
                               **clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed,
                                       weighting=weighting)}
     rounds = []
     for k in range(iterations):
+        bar.set_description(f"imitate {task}: DAgger {k + 1}/{iterations}")
         o, a, learner = collect(task, env_config, episodes, seed=BC_SEED + (k + 1) * episodes,
-                                actor=ModelActor(model, vec_normalize), variant=variant)
+                                actor=ModelActor(model, vec_normalize), variant=variant, bar=bar)
         obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
+        bar.set_description(f"imitate {task}: fit {k + 1}/{iterations}")
         fit = clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed + k + 1,
                     weighting=weighting)
         rounds.append({"learner_success": learner, "samples": int(obs.shape[0]), **fit})
+    bar.close()
     record["samples"] = int(obs.shape[0])  # with the DAgger rounds' data
     record["dagger"] = rounds
     return record

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.cli_args import positive_float, positive_int, seed_int
+
 
 def record(task: str, seed: int = 0, fps: float = 10.0, max_seconds: float | None = None,
            width: int = 320, height: int = 240, variant: str | None = None,
@@ -79,10 +81,16 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Record and write the demo video."""
+    """Record and write the demo video (the writer's packages are checked first)."""
+    from baselines.extras import require
+
+    out = Path(args.out or f"demo_{args.task}.gif")
+    if out.suffix.lower() not in (".gif", ".mp4"):
+        raise ValueError(f"--out must end in .gif or .mp4, got {str(out)!r}")
+    if out.suffix.lower() == ".mp4":
+        require(f"cobot demo --out {out}", "imageio", "imageio_ffmpeg")
     frames, info = record(args.task, args.seed, args.fps, args.seconds, args.width, args.height,
                           args.variant)
-    out = Path(args.out or f"demo_{args.task}.gif")
     write_video(frames, out, args.fps)
     outcome = "success" if info.get("success") else (info.get("failure")
                                                      or info.get("truncation_reason"))
@@ -98,10 +106,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="write a video of the scripted policy on a task")
     p.add_argument("task", choices=list(TASKS))
     p.add_argument("--out", default=None, help="output .gif or .mp4 (default demo_TASK.gif)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fps", type=float, default=10.0)
-    p.add_argument("--seconds", type=float, default=None, help="cap the episode length")
-    p.add_argument("--width", type=int, default=320)
-    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--seed", type=seed_int, default=0, help="episode seed")
+    p.add_argument("--fps", type=positive_float, default=10.0, help="frames per simulated second")
+    p.add_argument("--seconds", type=positive_float, default=None, help="cap the episode length")
+    p.add_argument("--width", type=positive_int, default=320, help="frame width (pixels)")
+    p.add_argument("--height", type=positive_int, default=240, help="frame height (pixels)")
     p.add_argument("--variant", default=None, help="scripted variant (transport: decentralised)")
     p.set_defaults(func=run)

@@ -49,6 +49,15 @@ from agents.estimation.loads_paper import sample_ctb_loads, sample_paper_loads
 from agents.estimation.processing import DEFAULT_SAMPLE_HZ
 from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
 from agents.estimation.study import PerfectTracking, TrackFn, run_estimation_study, summarise
+from baselines.cli_args import (
+    HelpFormatter,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    seed_int,
+)
+from baselines.extras import require
 from cobot_envs.robots.cobot import CobotModel
 
 #: Tracking modes implemented (argparse choices).
@@ -66,38 +75,40 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     """
     p = subparsers.add_parser("estimate", help="inertial parameter estimation study (Fig. 8)",
                               description=__doc__,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--loads", type=int, default=5, help="number of loads drawn")
-    p.add_argument("--trajectories", type=int, default=5, help="excitation designs per objective")
-    p.add_argument("--seed", type=int, default=0)
+                              formatter_class=HelpFormatter)
+    p.add_argument("--loads", type=positive_int, default=5, help="number of loads drawn")
+    p.add_argument("--trajectories", type=positive_int, default=5, help="excitation designs per objective")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of loads, designs and noise")
     p.add_argument("--out", type=Path, required=True, help="output directory")
-    p.add_argument("--tracking", choices=TRACKERS, default="perfect")
+    p.add_argument("--tracking", choices=TRACKERS, default="perfect", help="how the robot flies")
     p.add_argument("--objectives", nargs="+", choices=OBJECTIVES, default=["j1"],
                    help="excitation objectives (j1 = the paper's eq. 26)")
-    p.add_argument("--load-distribution", choices=("paper", "ctb"), default="paper")
-    p.add_argument("--ctb-type", choices=("0.5", "1.0", "2.0"), default="0.5")
-    p.add_argument("--period", type=float, default=20.0, help="T_f in s")
-    p.add_argument("--harmonics", type=int, default=3, help="n_ref of the designs")
-    p.add_argument("--n-end", type=int, default=10, help="last harmonic count tried")
-    p.add_argument("--cycles", type=int, default=10, help="cycles C tracked")
-    p.add_argument("--sample-hz", type=float, default=DEFAULT_SAMPLE_HZ,
-                   help="pose sampling rate (Hz, default 150); with white pose noise the "
+    p.add_argument("--load-distribution", choices=("paper", "ctb"), default="paper",
+                   help="where the loads are drawn from")
+    p.add_argument("--ctb-type", choices=("0.5", "1.0", "2.0"), default="0.5",
+                   help="CTB size (ctb loads)")
+    p.add_argument("--period", type=positive_float, default=20.0, help="T_f in s")
+    p.add_argument("--harmonics", type=positive_int, default=3, help="n_ref of the designs")
+    p.add_argument("--n-end", type=positive_int, default=10, help="last harmonic count tried")
+    p.add_argument("--cycles", type=positive_int, default=10, help="cycles C tracked")
+    p.add_argument("--sample-hz", type=positive_float, default=DEFAULT_SAMPLE_HZ,
+                   help="pose sampling rate (Hz); with white pose noise the "
                         "errors fall as 1/sqrt(rate); the paper's minimum is 50")
-    p.add_argument("--pose-noise", type=float, nargs=2, default=(0.05, 0.03),
+    p.add_argument("--pose-noise", type=non_negative_float, nargs=2, default=(0.05, 0.03),
                    metavar=("POS_M", "ATT_RAD"), help="pose noise std")
-    p.add_argument("--restarts", type=int, default=3, help="SLSQP starts per design")
-    p.add_argument("--physics-hz", type=int, default=300,
+    p.add_argument("--restarts", type=positive_int, default=3, help="SLSQP starts per design")
+    p.add_argument("--physics-hz", type=positive_int, default=300,
                    help="pybullet rate (pd/nmpc tracking); a multiple of the sample and "
                         "control rates")
-    p.add_argument("--control-hz", type=float, default=None,
+    p.add_argument("--control-hz", type=positive_float, default=None,
                    help="controller rate (default: nmpc 20, pd 50)")
-    p.add_argument("--workers", type=int, default=1, help="parallel estimate processes")
+    p.add_argument("--workers", type=positive_int, default=1, help="parallel estimate processes")
     p.add_argument("--pose-bounds", type=float, nargs=6, default=None,
                    metavar=("X", "Y", "Z", "PHI", "THETA", "PSI"),
                    help="excitation pose half-ranges about the start (m, rad); default "
                         "ExcitationBounds' 0.4 m / 0.5 rad (the module is 8 m long in x, "
                         "2 m across)")
-    p.add_argument("--refine-cycles", type=int, default=0,
+    p.add_argument("--refine-cycles", type=non_negative_int, default=0,
                    help="pd/nmpc: fly this many cycles first, estimate, and fly the C cycles "
                         "used with the estimated model (0 = off, the paper's single pass)")
     p.set_defaults(func=run)
@@ -163,6 +174,10 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
     Returns:
         The summary per objective (also in the JSON).
     """
+    from tqdm import tqdm
+
+    if args.tracking == "nmpc":
+        require("cobot estimate --tracking nmpc", "casadi")
     start = time.perf_counter()
     model = CobotModel()
     noise = (args.pose_noise[0],) * 3 + (args.pose_noise[1],) * 3
@@ -184,6 +199,8 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
                               pose_noise_std=noise)
     designs: list[dict[str, object]] = []
     records: dict[str, list[dict[str, object]]] = {}
+    bar = tqdm(total=len(args.objectives) * args.trajectories, unit="design",
+               desc="cobot estimate: designing excitations")
     for obj in args.objectives:
         trajs = []
         for k in range(args.trajectories):
@@ -196,8 +213,13 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
                             "objective_value": d.objective, "bound_ratio": d.bound_ratio,
                             "rest_violation": d.rest_violation, "wall_time_s": d.wall_time_s,
                             "trajectory": d.trajectory.as_dict()})
+            bar.update(1)
+            bar.set_postfix(objective=obj, cond_w=f"{d.cond_w:.3g}")
+        bar.write(f"estimating {len(loads)} loads x {len(trajs)} trajectories ({obj}, "
+                  f"{args.tracking} tracking)")
         records[obj] = run_estimation_study(loads, trajs, track, model, est_cfg, seed=args.seed,
                                             workers=getattr(args, "workers", 1))
+    bar.close()
     summaries = {o: summarise(r) for o, r in records.items()}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -234,7 +256,9 @@ def _json_default(obj: object) -> object:
 
 def main(argv: list[str] | None = None) -> int:
     """Stand-alone entry point: ``python -m baselines.estimate estimate --out DIR``."""
-    parser = argparse.ArgumentParser(prog="cobot")
+    from baselines.cli_args import Parser
+
+    parser = Parser(prog="cobot")
     sub = parser.add_subparsers(dest="command", required=True)
     add_parser(sub)
     args = parser.parse_args(argv)

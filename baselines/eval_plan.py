@@ -170,12 +170,14 @@ def weights_candidates(row: str, task: str, variant: str | None) -> list[Path]:
 
 
 def learned_entry(row: str, task: str, config: dict[str, Any], variant: str | None,
-                  seeds: list[int]) -> Entry:
-    """The learned cell of a row: weights found and checked, env config with their interface."""
+                  seeds: list[int], weights: str | Path | None = None) -> Entry:
+    """The learned cell of a row: weights found (the shipped ones, or ``weights`` when given:
+    ``cobot evaluate --weights``) and checked, env config with their interface."""
     from agents.policies.learned import LearnedPolicy, WeightsError
     from cobot_envs import registry
 
-    found = [p for p in weights_candidates(row, task, variant) if p.is_file()]
+    found = [Path(weights)] if weights is not None else \
+        [p for p in weights_candidates(row, task, variant) if p.is_file()]
     if not found:
         names = ", ".join(p.name for p in weights_candidates(row, task, variant))
         return Entry(row, task, "learned", dict(config), None, seeds,
@@ -208,10 +210,12 @@ def learned_entry(row: str, task: str, config: dict[str, Any], variant: str | No
 
 
 def build_plan(rows: list[tuple[str, str, dict[str, Any], str | None]], policies: list[str],
-               episodes: dict[str, dict[str, int]], seed: int) -> list[Entry]:
+               episodes: dict[str, dict[str, int]], seed: int,
+               weights: str | Path | None = None) -> list[Entry]:
     """Every (row, policy) cell, with identical cells marked ``same_as``.
 
-    ``episodes[row][policy]`` is the number of seeds (``seed, seed + 1, ...``).
+    ``episodes[row][policy]`` is the number of seeds (``seed, seed + 1, ...``); ``weights``
+    replaces the shipped learned weights of every row.
     """
     from agents.policies.registry import SCRIPTED_MODE
 
@@ -225,7 +229,7 @@ def build_plan(rows: list[tuple[str, str, dict[str, Any], str | None]], policies
             elif policy == "random":
                 e = Entry(name, task, policy, default, PolicySpec("random", task, seed=seed), seeds)
             else:
-                e = learned_entry(name, task, config, variant, seeds)
+                e = learned_entry(name, task, config, variant, seeds, weights)
             if e.status == "ok":
                 e.interface = interface_of(task, e.config)
             entries.append(e)

@@ -6,7 +6,8 @@ each process keeps one env and policy per (config, policy) and reuses it
 across the chunks it gets. Episodes are seeded one by one (``env.reset(seed=s)``,
 policy reset, random policy reseeded from the episode seed), so results do not
 depend on the number of workers or on the chunking. Jobs run longest first
-(:data:`baselines.eval_plan.COST_HINT`) and a tqdm bar counts episodes.
+(:data:`baselines.eval_plan.COST_HINT`); a tqdm bar advances by job cost (its ETA holds)
+and counts episodes.
 """
 
 from __future__ import annotations
@@ -186,13 +187,19 @@ def execute(jobs: list[dict[str, Any]], workers: int, progress: bool = True,
 
     jobs = sorted(jobs, key=_cost, reverse=True)
     total = sum(len(j["seeds"]) if j["kind"] == "episodes" else 1 for j in jobs)
-    bar = tqdm(total=total, desc="cobot evaluate", unit="ep", disable=not progress,
-               dynamic_ncols=True)
+    # the bar advances by each job's estimated cost, so its rate and ETA hold although
+    # the longest jobs run first; the postfix counts episodes
+    bar = tqdm(total=sum(_cost(j) for j in jobs), desc="cobot evaluate", disable=not progress,
+               dynamic_ncols=True, bar_format="{l_bar}{bar}| {postfix} [{elapsed}<{remaining}]")
     outputs = []
+    count = [0]
+    bar.set_postfix_str(f"0/{total} episodes")
 
     def done(job: dict[str, Any], out: dict[str, Any]) -> None:
         outputs.append(out)
-        bar.update(len(job["seeds"]) if job["kind"] == "episodes" else 1)
+        count[0] += len(job["seeds"]) if job["kind"] == "episodes" else 1
+        bar.set_postfix_str(f"{count[0]}/{total} episodes", refresh=False)
+        bar.update(_cost(job))
         if verbose and "results" in out:
             for r in out["results"]:
                 state = "ok" if r.success else "FAIL " + (r.failure or r.truncation)

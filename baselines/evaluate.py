@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.cli_args import non_negative_int, positive_int, seed_int
 from baselines.eval_plan import (
     LEARNED_TARGETS,
     POLICIES,
@@ -46,6 +47,7 @@ from baselines.eval_plan import (
 )
 from baselines.eval_report import COLUMNS, collect_cells, markdown, write_outputs
 from baselines.eval_run import VideoSpec, episode_jobs, execute, trace_jobs
+from baselines.train_records import platform_info
 
 __all__ = ["COLUMNS", "LEARNED_TARGETS", "ROWS", "TARGETS", "EpisodeResult", "RandomPolicy",
            "evaluate_policy", "markdown", "rows_for", "run_episode", "scripted_factory",
@@ -233,7 +235,8 @@ def command_line(args: argparse.Namespace) -> str:
     parts = ["cobot", "evaluate"]
     if args.quick:
         parts.append("--quick")
-    for flag, value, default in (("--policy", args.policy, None), ("--tasks", args.tasks, None),
+    for flag, value, default in (("--weights", args.weights, None),
+                                 ("--policy", args.policy, None), ("--tasks", args.tasks, None),
                                  ("--episodes", args.episodes, None), ("--seed", args.seed, 0),
                                  ("--workers", args.workers, 0), ("--out", args.out, "out/evaluate")):
         if value is not None and value != default:
@@ -250,9 +253,15 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     rows = rows_for(args.tasks)
+    weights = None
+    if args.weights:
+        from baselines.eval_weights import resolve_weights, rows_for_weights
+
+        weights = resolve_weights(args.weights)
+        rows = rows_for_weights(weights, rows, ROWS)
     policies = list(dict.fromkeys(args.policy or POLICIES))
     episodes = episodes_per_row(rows, args.quick, args.episodes)
-    entries = build_plan(rows, policies, episodes, args.seed)
+    entries = build_plan(rows, policies, episodes, args.seed, weights)
     workers = args.workers if args.workers and args.workers > 0 else (os.cpu_count() or 1)
     video = None if args.no_videos else (VideoSpec(96, 72, 5.0, 15) if args.quick
                                          else VideoSpec(160, 120, 5.0, 60))
@@ -268,12 +277,14 @@ def run(args: argparse.Namespace) -> int:
               f"GIF at {video.fps:g} fps, at most {video.max_frames} frames (evenly spaced frames "
               "of the whole episode when it is longer)"),
              "random and scripted act in the default interface; learned in its manifest's",
+             *([f"learned: {weights} (--weights)"] if weights else []),
              "episodes with collision: share of episodes with a robot-robot or robot-wall "
              "collision onset"] + [f"trace failed: {e}" for e in trace_errors]
     payload = {"command": command_line(args), "seed": args.seed, "quick": bool(args.quick),
                "policies": policies, "episodes": episodes, "workers": workers, "results": cells,
                "figures": [], "videos": {}, "notes": notes,
-               "wall_seconds": time.perf_counter() - t0, "cpu_count": os.cpu_count()}
+               "wall_seconds": time.perf_counter() - t0, "cpu_count": os.cpu_count(),
+               "platform": platform_info()}
     write_outputs(out, payload)  # the tables first: a figure failure must not lose them
     weights = sorted({Path(e.weights) for e in entries if e.weights}) or \
         sorted(WEIGHTS_DIR.glob("*.safetensors"))
@@ -301,17 +312,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="score scripted, learned and random policies on every task")
     p.add_argument("--policy", nargs="+", choices=list(POLICIES), default=None,
                    help="policies to score (default: all three)")
-    p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
+    p.add_argument("--weights", default=None, metavar="PATH",
+                   help="score these learned weights instead of the shipped ones: a .safetensors "
+                        "file (its .json manifest beside it) or a `cobot train` run directory")
+    p.add_argument("--out", default="out/evaluate", help="output folder")
     p.add_argument("--quick", action="store_true",
                    help="CI size: 3 episodes a row (unload 1), tiny videos")
-    p.add_argument("--episodes", type=int, default=None,
+    p.add_argument("--episodes", type=positive_int, default=None,
                    help="episodes per row and policy (default: 50 a row, unload 20; "
                         "random at most 20)")
-    p.add_argument("--seed", type=int, default=0, help="first episode seed")
+    p.add_argument("--seed", type=seed_int, default=0, help="first episode seed")
     p.add_argument("--tasks", nargs="*", default=None, help="rows or tasks (default: all)")
     p.add_argument("--verbose", action="store_true", help="print every episode")
-    p.add_argument("--workers", type=int, default=0,
-                   help="worker processes (default 0: one per CPU core)")
+    p.add_argument("--workers", type=non_negative_int, default=0,
+                   help="worker processes (0: one per CPU core)")
     p.add_argument("--no-videos", action="store_true", help="skip the GIFs")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

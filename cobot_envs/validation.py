@@ -46,3 +46,29 @@ def check_vector(name: str, array: Any, size: int) -> np.ndarray:
     if arr.shape != (size,):
         raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
     return check_finite(name, arr)
+
+
+def check_seed(name: str, seed: Any) -> int:
+    """Return ``seed`` as an int; raise unless it is an integer >= 0 (numpy's seed range)."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer >= 0 or None, got {seed!r}")
+    if seed < 0:
+        raise ValueError(f"{name} must be an integer >= 0 or None, got {seed}")
+    return int(seed)
+
+
+def check_action(agent: str, action: Any, size: int) -> np.ndarray:
+    """An agent's action as a finite float vector of ``size`` numbers, or a ``ValueError``
+    naming the agent: strings, objects and booleans are refused (numpy would turn
+    ``'1.5'`` into 1.5), as are wrong shapes and nan/inf."""
+    arr = np.asarray(action)
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"action for agent {agent!r} must be {size} numbers (int or float), "
+                         f"got {action!r} (dtype {arr.dtype})")
+    if arr.shape != (size,):
+        raise ValueError(f"action for agent {agent!r} has shape {arr.shape}, expected ({size},)")
+    arr = arr.astype(float)
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argmax(~np.isfinite(arr)))
+        raise ValueError(f"action for agent {agent!r} is not finite at index {bad}: {arr[bad]}")
+    return arr

@@ -13,21 +13,54 @@ order, ``action.weight`` / ``action.bias`` for the mean head, ``obs_mean``
 and ``obs_var`` for the normaliser (optional). The manifest's ``activation``
 (``tanh`` or ``relu``, default ``tanh``) and ``squash`` (``true``: the mean goes
 through ``tanh``, as SAC's does) say how to run them.
+
+Reproducibility: each dense layer is :func:`dense`, a compiled fixed-order loop
+(float64, one accumulator per output summed over the inputs in index order, then the
+bias; no fast-math, so no reassociation or fused multiply-add), not ``x @ w.T``:
+BLAS picks its kernel by CPU (``OPENBLAS_CORETYPE``) and splits sums by thread
+count, which changed the learned rows' digits between machines. A rollout of a
+learned policy is then bitwise the same for any BLAS thread count or kernel choice
+(``tests/policies/test_learned_weights.py`` checks it in subprocesses). ``tanh``
+comes from the C library's ``tanh`` in the same kernel (not numpy's SIMD-dispatched
+one); two machines agree bitwise when their libm's ``tanh`` does.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 
 
-#: Hidden-layer activations of the exported actors.
-_ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+#: Hidden-layer activations of the exported actors, as :func:`dense`'s ``activation`` code.
+ACTIVATIONS: dict[str, int] = {"identity": 0, "tanh": 1, "relu": 2}
+
+
+@njit(cache=True)
+def dense(x: np.ndarray, w: np.ndarray, b: np.ndarray, activation: int) -> np.ndarray:
+    """``act(x @ w.T + b)`` for rows ``x`` (n, in), ``w`` (out, in), ``b`` (out,), in a fixed
+    order: ``sum_k x[i, k] * w[j, k]`` accumulated over ``k = 0, 1, ...``, then ``+ b[j]``,
+    then the activation (0 identity, 1 tanh, 2 relu). Bitwise independent of BLAS."""
+    n, m = x.shape[0], w.shape[0]
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for k in range(w.shape[1]):
+                acc += x[i, k] * w[j, k]
+            v = acc + b[j]
+            if activation == 1:
+                v = math.tanh(v)
+            elif activation == 2:
+                v = max(v, 0.0)
+            out[i, j] = v
+    return out
 
 
 class WeightsError(ValueError):
@@ -72,22 +105,22 @@ class LearnedPolicy:
         self.layers: list[tuple[np.ndarray, np.ndarray]] = []
         k = 0
         while f"pi.{k}.weight" in tensors:
-            self.layers.append((tensors[f"pi.{k}.weight"].astype(np.float64),
-                                tensors[f"pi.{k}.bias"].astype(np.float64)))
+            self.layers.append((np.ascontiguousarray(tensors[f"pi.{k}.weight"], np.float64),
+                                np.ascontiguousarray(tensors[f"pi.{k}.bias"], np.float64)))
             k += 1
         if "action.weight" not in tensors or "action.bias" not in tensors:
             raise WeightsError(f"weights file {self.path} has no action head "
                                f"(tensors: {sorted(tensors)})")
-        self.head = (tensors["action.weight"].astype(np.float64),
-                     tensors["action.bias"].astype(np.float64))
+        self.head = (np.ascontiguousarray(tensors["action.weight"], np.float64),
+                     np.ascontiguousarray(tensors["action.bias"], np.float64))
         self.obs_mean = tensors.get("obs_mean")
         self.obs_var = tensors.get("obs_var")
         self.clip_obs = float(self.manifest.get("clip_obs", 10.0))
         activation = self.manifest.get("activation", "tanh")
-        if activation not in _ACTIVATIONS:
+        if activation not in ("tanh", "relu"):
             raise WeightsError(f"manifest of {self.path}: activation must be one of "
-                               f"{sorted(_ACTIVATIONS)}, got {activation!r}")
-        self._act = _ACTIVATIONS[activation]
+                               f"['relu', 'tanh'], got {activation!r}")
+        self._act = ACTIVATIONS[activation]
         self.squash = bool(self.manifest.get("squash", False))
         dims = [w.shape for w, _ in self.layers] + [self.head[0].shape]
         for (out_a, _), (_, in_b) in zip(dims[:-1], dims[1:]):
@@ -109,10 +142,13 @@ class LearnedPolicy:
         if self.obs_mean is not None and self.obs_var is not None:
             x = np.clip((x - self.obs_mean) / np.sqrt(self.obs_var + 1e-8),
                         -self.clip_obs, self.clip_obs)
+        rows = np.ascontiguousarray(x.reshape(-1, self.observation_dim))
         for w, b in self.layers:
-            x = self._act(x @ w.T + b)
-        mean = x @ self.head[0].T + self.head[1]
-        return np.tanh(mean) if self.squash else np.clip(mean, -1.0, 1.0)
+            rows = dense(rows, w, b, self._act)
+        mean = dense(rows, self.head[0], self.head[1], ACTIVATIONS["tanh" if self.squash
+                                                                   else "identity"])
+        mean = mean.reshape(*x.shape[:-1], self.action_dim)
+        return mean if self.squash else np.clip(mean, -1.0, 1.0)
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[Any, Any]:

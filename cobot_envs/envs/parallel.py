@@ -48,6 +48,7 @@ from cobot_envs.kernels import (
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import TRACKED_MODES, Frame, Outcome, Task
 from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
+from cobot_envs.validation import check_action, check_seed
 from cobot_envs.world.sensors import noisy_state
 from cobot_envs.world.sim import Contact, ZeroGWorld
 
@@ -165,7 +166,7 @@ class CobotParallelEnv(ParallelEnv):
               ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         """Start an episode; ``seed`` makes it bitwise reproducible (also across processes)."""
         if seed is not None:
-            self._np_random = np.random.default_rng(seed)
+            self._np_random = np.random.default_rng(check_seed("seed", seed))
         episode_seed = int(self._np_random.integers(0, 2**62))
         task_rng = np.random.default_rng([episode_seed, 1])
         # visual shapes only where something draws them (render modes, cameras)
@@ -252,8 +253,9 @@ class CobotParallelEnv(ParallelEnv):
         if (type(actions) is dict or isinstance(actions, Mapping)) and \
                 len(actions) == len(self.agents):
             try:  # fast path: every agent present, all well formed
-                arr = np.array([actions[a] for a in self.possible_agents], dtype=float)
-                if arr.shape == (self.task.n, 6):
+                arr = np.array([actions[a] for a in self.possible_agents])
+                if arr.dtype.kind in "iuf" and arr.shape == (self.task.n, 6):  # no strings
+                    arr = arr.astype(float, copy=False)
                     out = np.empty((self.task.n, 6))
                     if clip_rows(arr, math.inf, out) < 0:  # all finite: clipped to [-1, 1]
                         return out
@@ -275,19 +277,7 @@ class CobotParallelEnv(ParallelEnv):
                              f"one: {self.agents}")
         out = np.zeros((self.task.n, 6))
         for i, agent in enumerate(self.possible_agents):
-            try:
-                a = np.asarray(actions[agent], dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"action for agent {agent!r} must be 6 numbers, got "
-                                 f"{actions[agent]!r}") from None
-            if a.shape != (6,):
-                raise ValueError(f"action for agent {agent!r} has shape {a.shape}, "
-                                 f"expected (6,)")
-            if not np.all(np.isfinite(a)):
-                bad = int(np.argmax(~np.isfinite(a)))
-                raise ValueError(f"action for agent {agent!r} is not finite at index {bad}: "
-                                 f"{a[bad]}")
-            out[i] = np.clip(a, -1.0, 1.0)
+            out[i] = np.clip(check_action(agent, actions[agent], 6), -1.0, 1.0)
         return out
 
     # ----------------------------------------------------------------- physics

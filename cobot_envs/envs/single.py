@@ -16,6 +16,7 @@ import numpy as np
 
 from cobot_envs import registry
 from cobot_envs.envs.parallel import render_modes
+from cobot_envs.validation import check_seed
 
 
 class CobotEnv(gym.Env):
@@ -55,7 +56,7 @@ class CobotEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (Gymnasium seeding)."""
-        super().reset(seed=seed)
+        super().reset(seed=None if seed is None else check_seed("seed", seed))
         episode_seed = int(self.np_random.integers(0, 2**62))
         obs, infos = self.par.reset(seed=episode_seed, options=options)
         return obs[self.agent], infos[self.agent]

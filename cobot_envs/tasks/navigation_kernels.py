@@ -70,7 +70,10 @@ def score_params(config: Any, radius: float) -> np.ndarray:
 
 @njit(cache=True)
 def _hinge(x: float, threshold: float) -> float:
-    """``max(0, 1 - x / threshold)^2`` (:func:`cobot_envs.tasks.terms.smooth_hinge`)."""
+    """``max(0, 1 - x / threshold)^2`` (:func:`cobot_envs.tasks.terms.smooth_hinge`); 0 for a
+    zero threshold (no margin asked: no penalty)."""
+    if threshold <= 0.0:
+        return 0.0
     y = max(0.0, 1.0 - x / threshold)
     return y * y
 

@@ -342,9 +342,10 @@ def progress(prev: np.ndarray, now: np.ndarray) -> np.ndarray:
 
 
 def smooth_hinge(x: np.ndarray, threshold: float) -> np.ndarray:
-    """``max(0, 1 - x / threshold)^2``: 0 beyond ``threshold``, 1 at 0 (penalty shape)."""
+    """``max(0, 1 - x / threshold)^2``: 0 beyond ``threshold``, 1 at 0 (penalty shape); all 0
+    for a zero threshold (no margin asked: no penalty)."""
     x = np.asarray(x, dtype=float)
-    if x.size == 0 or x.min() >= threshold:
+    if x.size == 0 or threshold <= 0.0 or x.min() >= threshold:
         return np.zeros(x.shape)
     return np.square(np.maximum(0.0, 1.0 - x / threshold))
 

@@ -1,6 +1,7 @@
 """``cobot train`` smoke tests: tiny budgets, export equals SB3's actor, resume continues."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -14,9 +15,10 @@ FAST = ["--n-envs", "2", "--eval-episodes", "1", "--env", "control_hz=10", "--en
 
 def test_train_exports_actor_equal_to_sb3(tmp_path) -> None:
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from agents.policies.learned import LearnedPolicy
+    from baselines.train_checkpoints import load_normaliser
     from cobot_envs.envs.single import CobotEnv
 
     out = tmp_path / "run"
@@ -28,8 +30,8 @@ def test_train_exports_actor_equal_to_sb3(tmp_path) -> None:
     env = CobotEnv("navigation", n_robots=1, control_hz=10, max_seconds=5)
     obs, _ = env.reset(seed=3)
     model = PPO.load(out / "checkpoints" / "model_2048_steps.zip", device="cpu")
-    norm = VecNormalize.load(str(out / "checkpoints" / "vecnormalize_2048_steps.pkl"),
-                             DummyVecEnv([lambda: CobotEnv("navigation", n_robots=1)]))
+    norm = load_normaliser(DummyVecEnv([lambda: CobotEnv("navigation", n_robots=1)]),
+                           out / "checkpoints" / "vecnormalize_2048_steps")
     want, _ = model.predict(norm.normalize_obs(obs[None]), deterministic=True)
     got, _ = pol.predict(obs)
     np.testing.assert_allclose(got, np.clip(want[0], -1, 1), atol=1e-5)
@@ -38,9 +40,10 @@ def test_train_exports_actor_equal_to_sb3(tmp_path) -> None:
 
 def test_sac_export_equals_sb3s_deterministic_actor(tmp_path) -> None:
     from stable_baselines3 import SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from agents.policies.learned import LearnedPolicy
+    from baselines.train_checkpoints import load_normaliser
     from cobot_envs.envs.single import CobotEnv
 
     out = tmp_path / "sac"
@@ -50,8 +53,8 @@ def test_sac_export_equals_sb3s_deterministic_actor(tmp_path) -> None:
     assert manifest["algo"] == "sac" and manifest["activation"] == "relu" and manifest["squash"]
     pol = LearnedPolicy(out / "policy.safetensors")
     model = SAC.load(out / "checkpoints" / "model_512_steps.zip", device="cpu")
-    norm = VecNormalize.load(str(out / "checkpoints" / "vecnormalize_512_steps.pkl"),
-                             DummyVecEnv([lambda: CobotEnv("navigation", n_robots=1)]))
+    norm = load_normaliser(DummyVecEnv([lambda: CobotEnv("navigation", n_robots=1)]),
+                           out / "checkpoints" / "vecnormalize_512_steps")
     env = CobotEnv("navigation", n_robots=1, control_hz=10, max_seconds=5)
     for seed in range(3):
         obs, _ = env.reset(seed=seed)
@@ -62,14 +65,14 @@ def test_sac_export_equals_sb3s_deterministic_actor(tmp_path) -> None:
     env.close()
 
 
-def test_resume_continues_from_checkpoint(tmp_path) -> None:
+def test_resume_continues_from_checkpoint(tmp_path, capsys) -> None:
     out = tmp_path / "run"
     args = ["train", "navigation", "--out", str(out), "--checkpoint-every", "512", *FAST]
     assert main([*args, "--timesteps", "1024"]) == 0
     first = (out / "progress.csv").read_text().count("\n")
     # a fresh run into the same directory would mix two runs' checkpoints and history
-    with pytest.raises(SystemExit, match="already holds another run.*--resume"):
-        main([*args, "--timesteps", "2048"])
+    assert main([*args, "--timesteps", "2048"]) == 2
+    assert re.search("already holds another run.*--resume", capsys.readouterr().err)
     assert main([*args, "--timesteps", "2048", "--resume"]) == 0
     manifest = json.loads((out / "policy.json").read_text())
     assert manifest["resumed_from"] == 1024
@@ -113,7 +116,7 @@ def test_central_critic_and_warm_start_from_the_cli(tmp_path) -> None:
         env.observation_space("robot_0").shape[0]
 
 
-def test_hyperparameter_overrides_are_checked_and_saved(tmp_path) -> None:
+def test_hyperparameter_overrides_are_checked_and_saved(tmp_path, capsys) -> None:
     out = tmp_path / "hp"
     assert main(["train", "navigation", "--timesteps", "256", "--out", str(out),
                  "--ppo", "policy_kwargs.log_std_init=-2", "--ppo", "n_steps=64",
@@ -121,8 +124,8 @@ def test_hyperparameter_overrides_are_checked_and_saved(tmp_path) -> None:
     ppo = json.loads((out / "config.json").read_text())["ppo"]
     assert ppo["policy_kwargs"]["log_std_init"] == -2 and ppo["n_steps"] == 64
     assert ppo["learning_rate"] == 3e-4  # the other defaults stay
-    with pytest.raises(SystemExit, match="unknown key"):
-        main(["train", "navigation", "--ppo", "lr=1", "--out", str(out)])
+    assert main(["train", "navigation", "--ppo", "lr=1", "--out", str(out)]) == 2
+    assert "unknown key" in capsys.readouterr().err
 
 
 def test_critic_warmup_keeps_the_actor_and_trains_the_critic(tmp_path) -> None:
@@ -161,7 +164,7 @@ def test_freeze_obs_norm_keeps_the_imitation_statistics(tmp_path) -> None:
     """After behaviour cloning, PPO's VecNormalize keeps the demonstrations' observation
     statistics with --freeze-obs-norm (reward statistics still update); without it they
     drift."""
-    import pickle
+    from safetensors.numpy import load_file
 
     from baselines.train import TrainConfig
 
@@ -169,9 +172,8 @@ def test_freeze_obs_norm_keeps_the_imitation_statistics(tmp_path) -> None:
         TrainConfig(task="navigation", freeze_obs_norm=True)
 
     def stats(out, steps: int) -> tuple[np.ndarray, float]:
-        with open(out / "checkpoints" / f"vecnormalize_{steps}_steps.pkl", "rb") as fh:
-            vn = pickle.load(fh)
-        return vn.obs_rms.mean.copy(), float(vn.ret_rms.count)
+        t = load_file(str(out / "checkpoints" / f"vecnormalize_{steps}_steps.safetensors"))
+        return t["obs_rms.mean"], float(t["ret_rms.count"][0])
 
     means = {}
     for flag in ([], ["--freeze-obs-norm"]):

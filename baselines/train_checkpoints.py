@@ -1,0 +1,119 @@
+"""Checkpoints of ``cobot train`` that ``--resume`` reads without unpickling anything.
+
+A checkpoint is ``checkpoints/model_<steps>_steps.zip`` (SB3's archive) next to
+``vecnormalize_<steps>_steps.safetensors`` (observation and return statistics)
+and ``vecnormalize_<steps>_steps.json`` (clip ranges, gamma, flags). On resume the
+model is built afresh from the run's config and only its tensors are read from the
+archive (``set_parameters``: torch's ``weights_only`` loader, which refuses code),
+never the archive's cloudpickled ``data`` entry; the statistics come from the
+safetensors file. A run directory that holds a pickled normaliser
+(``vecnormalize_*.pkl``, what SB3's ``VecNormalize.save`` writes) is refused: a
+crafted pickle would run code when loaded.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class UnsafeCheckpoint(ValueError):
+    """A checkpoint that would have to be unpickled, or whose tensors cannot be read safely."""
+
+
+def latest_checkpoint(run: Path) -> tuple[Path, int] | None:
+    """The newest ``model_<steps>_steps.zip`` of ``run`` and its step count (None if none)."""
+    best = None
+    for p in (run / "checkpoints").glob("model_*_steps.zip"):
+        m = re.match(r"model_(\d+)_steps", p.stem)
+        if m and (best is None or int(m.group(1)) > best[1]):
+            best = (p, int(m.group(1)))
+    return best
+
+
+def save_normaliser(vec_normalize: Any, stem: Path) -> None:
+    """Write ``vec_normalize``'s statistics to ``<stem>.safetensors`` and ``<stem>.json``."""
+    from safetensors.numpy import save_file
+
+    tensors = {}
+    for name in ("obs_rms", "ret_rms"):
+        rms = getattr(vec_normalize, name)
+        tensors[f"{name}.mean"] = np.ascontiguousarray(rms.mean, dtype=np.float64).reshape(-1)
+        tensors[f"{name}.var"] = np.ascontiguousarray(rms.var, dtype=np.float64).reshape(-1)
+        tensors[f"{name}.count"] = np.array([rms.count], dtype=np.float64)
+    save_file(tensors, str(stem.with_suffix(".safetensors")))
+    meta = {k: (bool(v) if isinstance(v, bool) else float(v)) for k, v in (
+        ("norm_obs", vec_normalize.norm_obs), ("norm_reward", vec_normalize.norm_reward),
+        ("clip_obs", vec_normalize.clip_obs), ("clip_reward", vec_normalize.clip_reward),
+        ("gamma", vec_normalize.gamma), ("epsilon", vec_normalize.epsilon))}
+    stem.with_suffix(".json").write_text(json.dumps(meta, indent=2))
+
+
+def load_normaliser(venv: Any, stem: Path) -> Any:
+    """A ``VecNormalize`` around ``venv`` with the statistics saved at ``stem`` (no pickle).
+
+    Raises:
+        UnsafeCheckpoint: only a pickled ``<stem>.pkl`` is there, or the files are unreadable.
+    """
+    from safetensors.numpy import load_file
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    tensors_path, meta_path = stem.with_suffix(".safetensors"), stem.with_suffix(".json")
+    if not tensors_path.is_file() or not meta_path.is_file():
+        pickled = stem.with_suffix(".pkl")
+        what = f"only a pickled normaliser {pickled.name} (refused: unpickling runs code)" \
+            if pickled.exists() else "no normaliser"
+        raise UnsafeCheckpoint(f"checkpoint {stem.parent}: {what}; --resume needs "
+                               f"{tensors_path.name} and {meta_path.name}")
+    try:
+        tensors = load_file(str(tensors_path))
+        meta = json.loads(meta_path.read_text())
+    except Exception as exc:  # noqa: BLE001 - any parse failure is a corrupt checkpoint
+        raise UnsafeCheckpoint(f"normaliser {tensors_path} is unreadable: {exc}") from None
+    vec = VecNormalize(venv, norm_obs=bool(meta["norm_obs"]), norm_reward=bool(meta["norm_reward"]),
+                       clip_obs=meta["clip_obs"], clip_reward=meta["clip_reward"],
+                       gamma=meta["gamma"], epsilon=meta["epsilon"])
+    for name in ("obs_rms", "ret_rms"):
+        rms = getattr(vec, name)
+        shape = np.shape(rms.mean)
+        rms.mean = tensors[f"{name}.mean"].reshape(shape).copy()
+        rms.var = tensors[f"{name}.var"].reshape(shape).copy()
+        rms.count = float(tensors[f"{name}.count"][0])
+    return vec
+
+
+def save_checkpoint(model: Any, run: Path) -> Path:
+    """Save model and normaliser statistics as ``checkpoints/model_<steps>_steps``."""
+    ck = run / "checkpoints"
+    ck.mkdir(parents=True, exist_ok=True)
+    path = ck / f"model_{model.num_timesteps}_steps.zip"
+    model.save(path)
+    env = model.get_env()
+    if env is not None and hasattr(env, "obs_rms"):
+        save_normaliser(env, ck / f"vecnormalize_{model.num_timesteps}_steps")
+    return path
+
+
+def load_parameters(model: Any, path: Path, steps: int) -> None:
+    """Load the tensors (policy, optimisers, entropy coefficient) of checkpoint ``path`` into
+    ``model``, built afresh with the run's config, and set its step count; nothing is unpickled
+    (torch's ``weights_only`` loader).
+
+    Raises:
+        UnsafeCheckpoint: the archive's tensors cannot be read by the safe loader.
+    """
+    from stable_baselines3.common.save_util import load_from_zip_file, recursive_setattr
+
+    try:
+        model.set_parameters(str(path), exact_match=True, device="cpu")
+        _, _, variables = load_from_zip_file(str(path), device="cpu", load_data=False)
+    except Exception as exc:  # noqa: BLE001 - a refused or corrupt archive
+        raise UnsafeCheckpoint(f"checkpoint {path} cannot be loaded safely (tensors only, no "
+                               f"pickled objects): {type(exc).__name__}: {exc}") from None
+    for name, value in (variables or {}).items():
+        recursive_setattr(model, f"{name}.data", value.data)
+    model.num_timesteps = steps
