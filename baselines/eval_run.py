@@ -190,7 +190,7 @@ def execute(jobs: list[dict[str, Any]], workers: int, progress: bool = True,
     # the bar advances by each job's estimated cost, so its rate and ETA hold although
     # the longest jobs run first; the postfix counts episodes
     bar = tqdm(total=sum(_cost(j) for j in jobs), desc="cobot evaluate", disable=not progress,
-               dynamic_ncols=True, bar_format="{l_bar}{bar}| {postfix} [{elapsed}<{remaining}]")
+               dynamic_ncols=True, bar_format="{l_bar}{bar}| [{elapsed}<{remaining}{postfix}]")
     outputs = []
     count = [0]
     bar.set_postfix_str(f"0/{total} episodes")

@@ -1,9 +1,10 @@
 """The ``cobot train`` sub-command: options -> :class:`baselines.train.TrainConfig` -> a run.
 
-A quick first run (imitation of the scripted grasp, then DAgger; a few minutes on
-two cores), scored next to the random policy on the evaluation seeds::
+A quick first run: imitation of the scripted grasp, then two DAgger rounds (256 s of
+CPU, one core), scored next to the random policy on the evaluation seeds::
 
-    cobot train grasp --timesteps 0 --bc-episodes 20 --dagger-iterations 2 --out runs/first
+    cobot train grasp --timesteps 0 --n-envs 1 --bc-episodes 30 --dagger-iterations 2 \
+        --bc-epochs 20 --bc-weighting precision --eval-episodes 20 --out runs/first
     cobot evaluate --weights runs/first --tasks grasp --policy learned random --no-videos
 
 Every count is checked as it is parsed (``--n-envs 0`` stops at once with one line);
