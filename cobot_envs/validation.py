@@ -59,11 +59,11 @@ def check_seed(name: str, seed: Any) -> int:
 
 def check_action(agent: str, action: Any, size: int) -> np.ndarray:
     """An agent's action as a finite float vector of ``size`` numbers, or a ``ValueError``
-    naming the agent: strings, objects and booleans are refused (numpy would turn
+    naming the agent: strings and objects are refused (numpy would turn
     ``'1.5'`` into 1.5), as are wrong shapes and nan/inf."""
     arr = np.asarray(action)
-    if arr.dtype.kind not in "iuf":
-        raise ValueError(f"action for agent {agent!r} must be {size} numbers (int or float), "
+    if arr.dtype.kind not in "biuf":
+        raise ValueError(f"action for agent {agent!r} must be {size} numbers (bool, int or float), "
                          f"got {action!r} (dtype {arr.dtype})")
     if arr.shape != (size,):
         raise ValueError(f"action for agent {agent!r} has shape {arr.shape}, expected ({size},)")

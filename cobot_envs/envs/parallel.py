@@ -254,7 +254,7 @@ class CobotParallelEnv(ParallelEnv):
                 len(actions) == len(self.agents):
             try:  # fast path: every agent present, all well formed
                 arr = np.array([actions[a] for a in self.possible_agents])
-                if arr.dtype.kind in "iuf" and arr.shape == (self.task.n, 6):  # no strings
+                if arr.dtype.kind in "biuf" and arr.shape == (self.task.n, 6):  # no strings
                     arr = arr.astype(float, copy=False)
                     out = np.empty((self.task.n, 6))
                     if clip_rows(arr, math.inf, out) < 0:  # all finite: clipped to [-1, 1]

@@ -141,3 +141,34 @@ def test_blow_up_repeats_the_last_observation_whatever_the_caller_did_to_it(env)
     assert all(trunc.values())
     for a in before:
         assert np.array_equal(again[a], before[a])
+
+
+@pytest.mark.parametrize("seed", [-1, -(2**40), 1.5, "3", True])
+def test_bad_seed_names_seed(seed) -> None:
+    env = cobot_envs.parallel_env("navigation")
+    with pytest.raises(ValueError, match=r"seed must be an integer >= 0"):
+        env.reset(seed=seed)
+    single = cobot_envs.registry.single_env("navigation")
+    with pytest.raises(ValueError, match=r"seed must be an integer >= 0"):
+        single.reset(seed=seed)
+    env.close()
+    single.close()
+
+
+@pytest.mark.parametrize("bad", [np.array(["1.5"] * 6), ["1.5"] * 6, [None] * 6,
+                                 np.array([object()] * 6)])
+def test_non_numeric_actions_are_refused_naming_the_agent(env, bad) -> None:
+    acts = zeros(env)
+    acts["robot_1"] = bad
+    with pytest.raises(ValueError, match=r"robot_1.*must be 6 numbers"):
+        env.step(acts)
+
+
+@pytest.mark.parametrize("field", ["safe_separation", "wall_clearance"])
+def test_zero_clearances_run_without_their_penalty(field: str) -> None:
+    env = cobot_envs.parallel_env("navigation", **{field: 0.0})
+    env.reset(seed=0)
+    for _ in range(5):
+        _, rewards, *_ = env.step({a: np.full(6, 0.3) for a in env.agents})
+    assert all(np.isfinite(list(rewards.values())))
+    env.close()

@@ -155,7 +155,7 @@ def valid_seed(seed: Any) -> bool:
 def valid_action(action: Any) -> bool:
     arr = np.asarray(action) if not isinstance(action, (dict, str)) and action is not None \
         else None
-    return (arr is not None and arr.dtype.kind in "iuf" and arr.shape == (6,)
+    return (arr is not None and arr.dtype.kind in "biuf" and arr.shape == (6,)
             and bool(np.all(np.isfinite(arr))))
 
 
