@@ -19,8 +19,9 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 
 class FrozenRunningMeanStd(RunningMeanStd):
-    """A :class:`RunningMeanStd` whose ``update`` does nothing (picklable with the
-    ``VecNormalize`` checkpoints, so a ``--resume`` stays frozen)."""
+    """A :class:`RunningMeanStd` whose ``update`` does nothing. Checkpoints store the
+    statistics as safetensors (:mod:`baselines.train_checkpoints`), never this object; a
+    ``--resume`` of a ``--freeze-obs-norm`` run freezes the loaded statistics again."""
 
     def update(self, arr: np.ndarray) -> None:
         """Keep the statistics."""

@@ -30,7 +30,7 @@ import cobot_envs
 from cobot_envs import registry, validation
 
 TASKS = sorted(registry.TASKS)
-SETTINGS = settings(max_examples=25, deadline=None, derandomize=True,
+SETTINGS = settings(max_examples=50, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
