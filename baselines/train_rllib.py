@@ -102,12 +102,15 @@ def train_rllib(cfg: Any) -> dict[str, Any]:
                                runners.get("num_env_steps_sampled_lifetime", steps)))
         history.append({"iteration": i + 1, "env_steps": steps,
                         "episode_return_mean": runners.get("episode_return_mean")})
+    from baselines.train_records import platform_info
+
     wall = time.perf_counter() - t0
     checkpoint = algo.save(str((run / "rllib_checkpoint").resolve()))
     algo.stop()
     manifest = {"task": cfg.task, "algo": "ppo", "backend": "rllib", "config": asdict(cfg),
                 "seed": cfg.seed, "iterations": cfg.iterations, "env_steps": steps,
                 "wall_time_s": wall, "env_steps_per_s": steps / wall if wall > 0 else None,
-                "history": history, "checkpoint": str(getattr(checkpoint, "checkpoint", checkpoint))}
+                "platform": platform_info(), "history": history,
+                "checkpoint": str(getattr(checkpoint, "checkpoint", checkpoint))}
     (run / "rllib_manifest.json").write_text(json.dumps(manifest, indent=2, default=str))
     return manifest
