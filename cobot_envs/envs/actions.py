@@ -33,7 +33,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from cobot_envs.kernels import allocate_scaled, clip_rows
+from cobot_envs.robots.actuation import clip_rows
+from cobot_envs.robots.allocation import allocate_scaled
+from cobot_envs.validation import check_action
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample
@@ -64,8 +66,9 @@ def validate_actions(actions: Mapping[str, Any], live: list[str], agents: list[s
     missing, unknown, misshaped or non-finite action."""
     if (type(actions) is dict or isinstance(actions, Mapping)) and len(actions) == len(live):
         try:  # fast path: every agent present, all well formed
-            arr = np.array([actions[a] for a in agents], dtype=float)
-            if arr.shape == (len(agents), 6):
+            arr = np.array([actions[a] for a in agents])
+            if arr.dtype.kind in "biuf" and arr.shape == (len(agents), 6):  # no strings
+                arr = arr.astype(float, copy=False)
                 out = np.empty((len(agents), 6))
                 if clip_rows(arr, math.inf, out) < 0:  # all finite: clipped to [-1, 1]
                     return out
@@ -88,19 +91,7 @@ def _validate_slow(actions: Mapping[str, Any], live: list[str], agents: list[str
                          f"one: {live}")
     out = np.zeros((len(agents), 6))
     for i, agent in enumerate(agents):
-        try:
-            a = np.asarray(actions[agent], dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"action for agent {agent!r} must be 6 numbers, got "
-                             f"{actions[agent]!r}") from None
-        if a.shape != (6,):
-            raise ValueError(f"action for agent {agent!r} has shape {a.shape}, "
-                             f"expected (6,)")
-        if not np.all(np.isfinite(a)):
-            bad = int(np.argmax(~np.isfinite(a)))
-            raise ValueError(f"action for agent {agent!r} is not finite at index {bad}: "
-                             f"{a[bad]}")
-        out[i] = np.clip(a, -1.0, 1.0)
+        out[i] = np.clip(check_action(agent, actions[agent], 6), -1.0, 1.0)
     return out
 
 

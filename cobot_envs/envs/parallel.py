@@ -32,6 +32,7 @@ from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import Frame, Outcome, Task
 from cobot_envs.tasks.frame_kernels import frame_geometry
 from cobot_envs.tasks.terms import RobotArrays
+from cobot_envs.validation import check_seed
 from cobot_envs.world.sim import Contact, ZeroGWorld
 
 
@@ -146,7 +147,7 @@ class CobotParallelEnv(ParallelEnv):
               ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         """Start an episode; ``seed`` makes it bitwise reproducible (also across processes)."""
         if seed is not None:
-            self._np_random = np.random.default_rng(seed)
+            self._np_random = np.random.default_rng(check_seed("seed", seed))
         episode_seed = int(self._np_random.integers(0, 2**62))
         task_rng = np.random.default_rng([episode_seed, 1])
         # visual shapes only where something draws them (render modes, cameras)
