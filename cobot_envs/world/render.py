@@ -3,7 +3,8 @@
 * :func:`render_rgb`: headless ``rgb_array`` frame with pybullet's tiny
   (software) renderer from the world's own DIRECT client.
 * :func:`body_camera`: the view of a camera fixed to a robot (optional
-  per-robot ``rgb`` / ``depth`` observations).
+  per-robot ``rgb`` / ``depth`` observations); :func:`body_camera_frame` adds
+  the segmentation mask (``cobot_envs.world.camera`` builds on it).
 * :class:`GuiViewer`: the ``human`` mode, a pybullet GUI client that mirrors
   every body of the world's client (shapes and colours read once, poses
   copied at each frame); the simulation itself stays in DIRECT.
@@ -44,6 +45,20 @@ def body_camera(client: int, position: Sequence[float], rotation: np.ndarray,
                 width: int = 64, height: int = 48, fov: float = 90.0, near: float = 0.05,
                 far: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
     """RGB (h, w, 3) uint8 and metric depth (h, w) float32 from a body-fixed camera."""
+    rgb, depth, _ = body_camera_frame(client, position, rotation, axis_body, up_body, width,
+                                      height, fov, near, far)
+    return rgb, depth
+
+
+def body_camera_frame(client: int, position: Sequence[float], rotation: np.ndarray,
+                      axis_body: Sequence[float], up_body: Sequence[float] = (0.0, 0.0, 1.0),
+                      width: int = 64, height: int = 48, fov: float = 90.0, near: float = 0.05,
+                      far: float = 5.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`body_camera` plus pybullet's segmentation mask (h, w) int32 of body unique ids
+    (-1 where no body is seen); the intrinsics are :class:`cobot_envs.world.camera.Intrinsics`.
+
+    Depth is metric along the optical axis (z of the camera), not the range.
+    """
     rot = np.asarray(rotation, dtype=float)
     eye = np.asarray(position, dtype=float)
     fwd = rot @ np.asarray(axis_body, dtype=float)
@@ -51,14 +66,14 @@ def body_camera(client: int, position: Sequence[float], rotation: np.ndarray,
     view = pb.computeViewMatrix(eye.tolist(), (eye + fwd).tolist(), up.tolist())
     proj = pb.computeProjectionMatrixFOV(fov=fov, aspect=width / height, nearVal=near,
                                          farVal=far)
-    _, _, rgba, depth_buf, _ = pb.getCameraImage(width, height, viewMatrix=view,
-                                                 projectionMatrix=proj,
-                                                 renderer=pb.ER_TINY_RENDERER, shadow=0,
-                                                 physicsClientId=client)
+    _, _, rgba, depth_buf, seg = pb.getCameraImage(width, height, viewMatrix=view,
+                                                   projectionMatrix=proj,
+                                                   renderer=pb.ER_TINY_RENDERER, shadow=0,
+                                                   physicsClientId=client)
     rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
     zb = np.asarray(depth_buf, dtype=np.float64).reshape(height, width)
     depth = (far * near / (far - (far - near) * zb)).astype(np.float32)
-    return rgb, depth
+    return rgb, depth, np.asarray(seg, dtype=np.int32).reshape(height, width)
 
 
 def display_available() -> bool:

@@ -391,6 +391,10 @@ class ZeroGWorld:
         """Ids of all loads, in creation order."""
         return [k for k, b in self._bodies.items() if b.kind == "load"]
 
+    def body_uid(self, wid: int) -> int:
+        """pybullet unique id of body ``wid`` (what camera segmentation masks hold)."""
+        return self._get(wid).uid
+
     # --------------------------------------------------------------- state
     def set_body_state(self, wid: int, position: Any, quaternion: Any = _IDENTITY_Q,
                        linear_velocity: Any = (0.0, 0.0, 0.0),

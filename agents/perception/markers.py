@@ -1,0 +1,189 @@
+"""Marker-based load perception: detection, pose by PnP, identification (OpenCV).
+
+Pipeline of one camera frame:
+
+1. ``cv2.aruco.ArucoDetector`` finds the markers' corners (sub-pixel refined);
+   ids not in the :class:`~cobot_envs.markers.LoadManifest` are dropped.
+2. ``cv2.solvePnP(..., SOLVEPNP_IPPE_SQUARE)`` gives each marker's pose in the
+   camera frame from its four corners, the manifest's marker size and the
+   camera's :class:`~cobot_envs.world.camera.Intrinsics` (K).
+3. Each marker's pose on its load (manifest) turns it into the load's box-frame
+   pose; markers of the same load are fused (mean position, mean rotation) and
+   put in the world frame with the camera pose.
+4. :meth:`MarkerPerception.identify` picks the target load among the others
+   (decoys) by the identity the markers encode.
+
+Needs the ``vision`` extra (``opencv-python-headless``); importing this module
+without it raises an ImportError that says so.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from cobot_envs.markers import LoadManifest, marker_corners
+from cobot_envs.world.camera import CameraFrame, Intrinsics
+
+try:
+    import cv2
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError("agents.perception.markers needs OpenCV: install the vision extra "
+                      "(pip install 'cobot-envs[vision]')") from exc
+
+
+@dataclass(frozen=True)
+class MarkerDetection:
+    """One detected marker of the manifest.
+
+    Attributes:
+        marker_id: Marker id.
+        corners: (4, 2) image corners, TL, TR, BR, BL (pixels).
+        rotation: R_cm, marker frame to camera frame (3x3).
+        translation: Marker centre in the camera frame (m).
+        reprojection_error: RMS corner reprojection error of the PnP pose (pixels).
+    """
+
+    marker_id: int
+    corners: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    reprojection_error: float
+
+
+@dataclass(frozen=True)
+class LoadObservation:
+    """A load's box-frame pose measured from its markers.
+
+    Attributes:
+        load: Load identity (manifest).
+        position: Box centre in the world (m).
+        quaternion: Box attitude in the world (x, y, z, w).
+        marker_ids: Ids of the markers that gave it.
+        distance: Camera to box centre (m).
+        time: Time of the frame (s).
+    """
+
+    load: str
+    position: np.ndarray
+    quaternion: np.ndarray
+    marker_ids: tuple[int, ...]
+    distance: float
+    time: float = 0.0
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """R_wb of the box (3x3)."""
+        return Rotation.from_quat(self.quaternion).as_matrix()
+
+
+@dataclass
+class MarkerPerception:
+    """Detects the manifest's markers in RGB frames and turns them into load poses.
+
+    Attributes:
+        manifest: Marker ids, sizes and poses on the loads.
+        intrinsics: The camera's intrinsics (K).
+        max_reprojection_error: Marker poses whose RMS reprojection error exceeds
+            this (pixels) are dropped.
+        unknown_ids: Count of detected ids that are not in the manifest.
+    """
+
+    manifest: LoadManifest
+    intrinsics: Intrinsics
+    max_reprojection_error: float = 2.0
+    unknown_ids: int = field(default=0, init=False)
+
+    def __post_init__(self) -> None:
+        if not self.max_reprojection_error > 0:
+            raise ValueError("MarkerPerception.max_reprojection_error must be > 0, got "
+                             f"{self.max_reprojection_error}")
+        name = self.manifest.config.dictionary
+        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
+        params = cv2.aruco.DetectorParameters()
+        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        self._detector = cv2.aruco.ArucoDetector(dictionary, params)
+        self._k = self.intrinsics.matrix
+        self._dist = self.intrinsics.distortion
+
+    def detect(self, rgb: np.ndarray) -> list[MarkerDetection]:
+        """The manifest's markers in an (H, W, 3) uint8 image, each with its PnP pose."""
+        img = np.asarray(rgb)
+        if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+            raise ValueError(f"rgb must be an (H, W, 3) uint8 image, got {img.shape} {img.dtype}")
+        gray = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+        corners, ids, _ = self._detector.detectMarkers(gray)
+        out: list[MarkerDetection] = []
+        if ids is None:
+            return out
+        for c, mid in zip(corners, ids.ravel()):
+            if int(mid) not in self.manifest:
+                self.unknown_ids += 1
+                continue
+            entry = self.manifest.entry(int(mid))
+            obj = marker_corners(entry.size)
+            img_pts = c.reshape(4, 2).astype(np.float64)
+            ok, rvec, tvec = cv2.solvePnP(obj, img_pts, self._k, self._dist,
+                                          flags=cv2.SOLVEPNP_IPPE_SQUARE)
+            if not ok:
+                continue
+            proj, _ = cv2.projectPoints(obj, rvec, tvec, self._k, self._dist)
+            err = float(np.sqrt(np.mean(np.sum((proj.reshape(4, 2) - img_pts) ** 2, axis=1))))
+            if err > self.max_reprojection_error:
+                continue
+            out.append(MarkerDetection(int(mid), img_pts, cv2.Rodrigues(rvec)[0], tvec.ravel(), err))
+        return out
+
+    def load_poses(self, detections: Sequence[MarkerDetection], camera_position: np.ndarray,
+                   camera_rotation: np.ndarray, time: float = 0.0) -> dict[str, LoadObservation]:
+        """Box-frame world poses of the loads seen, one per load (its markers fused).
+
+        Args:
+            detections: Output of :meth:`detect`.
+            camera_position: Camera centre in the world (m).
+            camera_rotation: R_wc of the camera.
+            time: Frame time recorded in the observations.
+        """
+        p_wc = np.asarray(camera_position, dtype=float)
+        r_wc = np.asarray(camera_rotation, dtype=float)
+        per_load: dict[str, list[tuple[int, np.ndarray, np.ndarray]]] = {}
+        for det in detections:
+            entry = self.manifest.entry(det.marker_id)
+            r_mb, t_mb = entry.box_from_marker()
+            r_cb = det.rotation @ r_mb
+            t_cb = det.rotation @ t_mb + det.translation
+            per_load.setdefault(entry.load, []).append((det.marker_id, r_wc @ r_cb, p_wc + r_wc @ t_cb))
+        out: dict[str, LoadObservation] = {}
+        for load, items in per_load.items():
+            position = np.mean([p for _, _, p in items], axis=0)
+            quat = Rotation.from_matrix(np.stack([r for _, r, _ in items])).mean().as_quat()
+            out[load] = LoadObservation(load, position, quat, tuple(i for i, _, _ in items),
+                                        float(np.linalg.norm(position - p_wc)), time)
+        return out
+
+    def observe(self, frame: CameraFrame) -> dict[str, LoadObservation]:
+        """:meth:`detect` then :meth:`load_poses` on a camera frame."""
+        return self.load_poses(self.detect(frame.rgb), frame.position, frame.rotation, frame.time)
+
+    def identify(self, observations: dict[str, LoadObservation], target: str) -> LoadObservation | None:
+        """The target load's observation among all loads seen (decoys ignored), or None."""
+        if target not in self.manifest.sizes:
+            raise ValueError(f"unknown target load {target!r}; manifest loads: {self.manifest.loads}")
+        return observations.get(target)
+
+
+def draw_detections(rgb: np.ndarray, detections: Sequence[MarkerDetection], intrinsics: Intrinsics,
+                    axis_length: float = 0.08) -> np.ndarray:
+    """A copy of ``rgb`` with the detected markers outlined, their ids and their pose axes drawn."""
+    bgr = cv2.cvtColor(np.asarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR)
+    if detections:
+        corners = [d.corners.reshape(1, 4, 2).astype(np.float32) for d in detections]
+        ids = np.array([[d.marker_id] for d in detections], dtype=np.int32)
+        cv2.aruco.drawDetectedMarkers(bgr, corners, ids)
+        for d in detections:
+            cv2.drawFrameAxes(bgr, intrinsics.matrix, intrinsics.distortion,
+                              cv2.Rodrigues(d.rotation)[0], d.translation, axis_length, 2)
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)

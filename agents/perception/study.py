@@ -1,0 +1,226 @@
+"""Marker perception study: pose accuracy, detection and identification rates, cost per frame.
+
+A world built directly (station, a target CTB and decoy CTBs with markers, a
+free camera pose), not a task. Each trial puts the camera at a given range
+from the centre of the target's ``-x`` face marker, at a given viewing angle
+from that face's normal (random azimuth), aims it at the marker (a few cm of
+random aim error) and compares the perceived box pose with the truth.
+
+Tables (``--json`` prints them as one JSON object):
+
+Columns: ``marker_*`` are the errors of the facing marker's own PnP pose
+(position of its centre, attitude); ``pos_*`` / ``att_*`` those of the target
+box pose (marker poses moved to the box centre through the manifest, so an
+attitude error also moves the centre by the lever arm, half the box depth).
+
+* ``range``: errors vs range (0.3-3 m) at near-frontal view (0-10 deg), for
+  each resolution;
+* ``angle``: errors vs viewing angle at 1 m;
+* ``decoys``: target plus decoys in view (1-2.5 m): detection, identification
+  and false-identification rates;
+* ``cost``: render and detect milliseconds per frame for each resolution.
+
+Run: ``python -m agents.perception.study [--trials N] [--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from agents.perception.markers import MarkerPerception
+from cobot_envs.loads import LoadSpec
+from cobot_envs.markers import LoadManifest
+from cobot_envs.world.camera import Intrinsics, look_at
+from cobot_envs.world.markers_visual import MarkerVisuals
+from cobot_envs.world.sim import WorldConfig, ZeroGWorld
+
+#: Target box centre in the station module (m).
+TARGET = np.array([5.0, 0.0, 0.0])
+RANGES = (0.3, 0.5, 1.0, 1.5, 2.0, 3.0)
+ANGLES = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0)
+RESOLUTIONS = ((320, 240), (640, 480))
+FOV = 60.0
+
+
+@dataclass
+class Scene:
+    """A station with a target CTB and decoys, their markers drawn."""
+
+    world: ZeroGWorld
+    manifest: LoadManifest
+    visuals: MarkerVisuals
+    ids: dict[str, int]
+    spec: LoadSpec
+
+
+def build_scene(n_decoys: int = 0, seed: int = 0) -> Scene:
+    """The target ``ctb_1.0`` at :data:`TARGET` (attitude identity) and ``n_decoys`` CTBs
+    around it (0.5-0.7 m away, off the -x side so they do not hide it)."""
+    rng = np.random.default_rng(seed)
+    world = ZeroGWorld(WorldConfig())
+    spec = LoadSpec.ctb("ctb_1.0")
+    ids = {"target": world.add_load(spec, TARGET)}
+    sizes = [("target", spec.size)]
+    for k in range(n_decoys):
+        decoy = LoadSpec.ctb(("ctb_0.5", "ctb_1.0")[k % 2])
+        ang = 2 * np.pi * k / max(n_decoys, 1) + rng.uniform(-0.3, 0.3)
+        offset = np.array([rng.uniform(0.1, 0.5), 0.6 * np.cos(ang), 0.6 * np.sin(ang)])
+        quat = Rotation.from_rotvec(rng.uniform(-0.4, 0.4, 3)).as_quat()
+        ids[f"decoy{k}"] = world.add_load(decoy, TARGET + offset, quat)
+        sizes.append((f"decoy{k}", decoy.size))
+    manifest = LoadManifest(sizes)
+    return Scene(world, manifest, MarkerVisuals(world, manifest, ids), ids, spec)
+
+
+def camera_for(scene: Scene, distance: float, angle_deg: float,
+               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Camera pose ``distance`` from the target's -x marker, ``angle_deg`` off its normal."""
+    entry = next(e for e in scene.manifest.markers_of("target") if e.face == "-x")
+    state = scene.world.load_state(scene.ids["target"])
+    centre = state.position + state.rotation @ entry.position
+    normal = state.rotation @ entry.rotation[:, 2]
+    psi = rng.uniform(0, 2 * np.pi)
+    axis = np.array([0.0, np.cos(psi), np.sin(psi)])
+    direction = Rotation.from_rotvec(np.radians(angle_deg) * axis).apply(normal)
+    aim = centre + rng.uniform(-0.02, 0.02, 3)
+    return look_at(centre + distance * direction, aim)
+
+
+def _att_err_deg(r_obs: np.ndarray, r_true: np.ndarray) -> float:
+    return float(np.degrees(Rotation.from_matrix(r_obs @ r_true.T).magnitude()))
+
+
+def trial(scene: Scene, perception: MarkerPerception, intr: Intrinsics, distance: float,
+          angle_deg: float, rng: np.random.Generator) -> dict[str, float | bool | int]:
+    """One frame: render, detect, compare with the truth.
+
+    Marker errors are those of the target's facing (-x) marker's PnP pose; load
+    errors those of the target box pose fused from all its detected markers. A
+    detection is a false identification when the marker centre it measures lies
+    more than 0.1 m from the true centre of the marker its id names.
+    """
+    position, rotation = camera_for(scene, distance, angle_deg, rng)
+    t0 = time.perf_counter()
+    frame = scene.visuals.capture(position, rotation, intr)
+    t1 = time.perf_counter()
+    detections = perception.detect(frame.rgb)
+    obs = perception.load_poses(detections, frame.position, frame.rotation, frame.time)
+    t2 = time.perf_counter()
+    out: dict[str, float | bool | int] = {"render_ms": 1e3 * (t1 - t0), "detect_ms": 1e3 * (t2 - t1),
+                                          "detected": "target" in obs, "false_ids": 0}
+    right = False
+    for det in detections:
+        entry = scene.manifest.entry(det.marker_id)
+        truth = scene.world.load_state(scene.ids[entry.load])
+        centre = truth.position + truth.rotation @ entry.position
+        measured = frame.position + frame.rotation @ det.translation
+        if np.linalg.norm(measured - centre) > 0.1:
+            out["false_ids"] = int(out["false_ids"]) + 1
+            continue
+        if entry.load == "target":
+            right = True
+            if entry.face == "-x":
+                out["marker_pos_err"] = float(np.linalg.norm(measured - centre))
+                out["marker_att_err"] = _att_err_deg(frame.rotation @ det.rotation,
+                                                     truth.rotation @ entry.rotation)
+    if "target" in obs:
+        truth = scene.world.load_state(scene.ids["target"])
+        out["pos_err"] = float(np.linalg.norm(obs["target"].position - truth.position))
+        out["att_err"] = _att_err_deg(obs["target"].rotation, truth.rotation)
+    out["identified"] = right
+    return out
+
+
+def summarise(rows: Sequence[dict[str, float | bool | int]]) -> dict[str, float | int | None]:
+    """Rates, error statistics (median and 95th percentile; mm, deg) and median cost."""
+
+    def stat(key: str, scale: float, q: float) -> float | None:
+        a = np.array([r[key] for r in rows if key in r]) * scale
+        return None if a.size == 0 else round(float(np.percentile(a, q)), 2)
+
+    n = len(rows)
+    out: dict[str, float | int | None] = {
+        "frames": n, "detection_rate": round(sum(bool(r["detected"]) for r in rows) / n, 3),
+        "identification_rate": round(sum(bool(r["identified"]) for r in rows) / n, 3),
+        "false_ids": int(sum(int(r["false_ids"]) for r in rows))}
+    for key, scale, unit in (("marker_pos_err", 1e3, "mm"), ("marker_att_err", 1.0, "deg"),
+                             ("pos_err", 1e3, "mm"), ("att_err", 1.0, "deg")):
+        name = key.replace("pos_err", "pos").replace("att_err", "att")
+        out[f"{name}_{unit}_median"] = stat(key, scale, 50)
+        out[f"{name}_{unit}_p95"] = stat(key, scale, 95)
+    out["render_ms_median"] = round(float(np.median([r["render_ms"] for r in rows])), 1)
+    out["detect_ms_median"] = round(float(np.median([r["detect_ms"] for r in rows])), 2)
+    return out
+
+
+def run_study(trials: int = 8, seed: int = 0, resolutions: Sequence[tuple[int, int]] = RESOLUTIONS,
+              ranges: Sequence[float] = RANGES, angles: Sequence[float] = ANGLES,
+              n_decoys: int = 3) -> dict[str, list[dict[str, object]]]:
+    """All four tables (see the module docstring); ``trials`` frames per cell."""
+    rng = np.random.default_rng(seed)
+    tables: dict[str, list[dict[str, object]]] = {"range": [], "angle": [], "decoys": [], "cost": []}
+    scene = build_scene(0, seed)
+    for w, h in resolutions:
+        intr = Intrinsics(w, h, FOV)
+        perception = MarkerPerception(scene.manifest, intr)
+        for d in ranges:
+            rows = [trial(scene, perception, intr, d, rng.uniform(0, 10), rng) for _ in range(trials)]
+            tables["range"].append({"resolution": f"{w}x{h}", "range_m": d, **summarise(rows)})
+    w, h = resolutions[-1]
+    intr = Intrinsics(w, h, FOV)
+    perception = MarkerPerception(scene.manifest, intr)
+    for a in angles:
+        rows = [trial(scene, perception, intr, 1.0, a, rng) for _ in range(trials)]
+        tables["angle"].append({"resolution": f"{w}x{h}", "angle_deg": a, **summarise(rows)})
+    scene.world.close()
+    decoy_scene = build_scene(n_decoys, seed + 1)
+    perception = MarkerPerception(decoy_scene.manifest, intr)
+    rows = [trial(decoy_scene, perception, intr, rng.uniform(1.0, 2.5), rng.uniform(0, 30), rng)
+            for _ in range(3 * trials)]
+    tables["decoys"].append({"resolution": f"{w}x{h}", "decoys": n_decoys, **summarise(rows)})
+    for w, h in ((64, 48), *resolutions):
+        intr = Intrinsics(w, h, FOV)
+        perception = MarkerPerception(decoy_scene.manifest, intr)
+        rows = [trial(decoy_scene, perception, intr, 1.5, 10.0, rng) for _ in range(trials)]
+        tables["cost"].append({"resolution": f"{w}x{h}", "bodies": len(decoy_scene.ids),
+                               "render_ms_median": summarise(rows)["render_ms_median"],
+                               "detect_ms_median": summarise(rows)["detect_ms_median"]})
+    decoy_scene.world.close()
+    return tables
+
+
+def format_tables(tables: dict[str, list[dict[str, object]]]) -> str:
+    """Markdown tables of :func:`run_study`'s result."""
+    out = []
+    for name, rows in tables.items():
+        if not rows:
+            continue
+        keys = list(rows[0])
+        out.append(f"### {name}\n\n| " + " | ".join(keys) + " |\n|" + "---|" * len(keys))
+        out += ["| " + " | ".join("-" if r[k] is None else str(r[k]) for k in keys) + " |" for r in rows]
+        out.append("")
+    return "\n".join(out)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """CLI: ``python -m agents.perception.study [--trials N] [--seed S] [--json]``."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--trials", type=int, default=8, help="frames per table cell")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true", help="print the tables as JSON")
+    args = parser.parse_args(argv)
+    if args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials}")
+    tables = run_study(args.trials, args.seed)
+    print(json.dumps(tables, indent=1) if args.json else format_tables(tables))
+
+
+if __name__ == "__main__":
+    main()
