@@ -8,8 +8,9 @@ Pipeline of one camera frame:
    camera frame from its four corners, the manifest's marker size and the
    camera's :class:`~cobot_envs.world.camera.Intrinsics` (K).
 3. Each marker's pose on its load (manifest) turns it into the load's box-frame
-   pose; markers of the same load are fused (mean position, mean rotation) and
-   put in the world frame with the camera pose.
+   pose; when several markers of one load are seen, PnP on all their corners
+   (Levenberg-Marquardt from the best marker's pose) fuses them. The camera pose
+   puts the result in the world frame.
 4. :meth:`MarkerPerception.identify` picks the target load among the others
    (decoys) by the identity the markers encode.
 
@@ -64,6 +65,11 @@ class LoadObservation:
         quaternion: Box attitude in the world (x, y, z, w).
         marker_ids: Ids of the markers that gave it.
         distance: Camera to box centre (m).
+        covariance: (6, 6) first-order covariance of [position, attitude error]
+            (world frame; attitude as a left rotation vector) from the corners'
+            pixel noise: ``pixel_std^2 (J^T J)^-1`` with J the PnP Jacobian. It is
+            large along the line of sight and, for a single marker seen head-on,
+            for the out-of-plane attitude.
         time: Time of the frame (s).
     """
 
@@ -72,6 +78,7 @@ class LoadObservation:
     quaternion: np.ndarray
     marker_ids: tuple[int, ...]
     distance: float
+    covariance: np.ndarray
     time: float = 0.0
 
     @property
@@ -89,12 +96,15 @@ class MarkerPerception:
         intrinsics: The camera's intrinsics (K).
         max_reprojection_error: Marker poses whose RMS reprojection error exceeds
             this (pixels) are dropped.
+        pixel_std: Corner noise (pixels) of the observation covariance; the
+            renderer's hard edges quantise corners to about half a pixel.
         unknown_ids: Count of detected ids that are not in the manifest.
     """
 
     manifest: LoadManifest
     intrinsics: Intrinsics
     max_reprojection_error: float = 2.0
+    pixel_std: float = 0.5
     unknown_ids: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
@@ -128,7 +138,12 @@ class MarkerPerception:
             img_pts = c.reshape(4, 2).astype(np.float64)
             ok, rvec, tvec = cv2.solvePnP(obj, img_pts, self._k, self._dist,
                                           flags=cv2.SOLVEPNP_IPPE_SQUARE)
-            if not ok:
+            if ok and not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+                # IPPE_SQUARE answers NaN (with ok) for an exactly fronto-parallel square,
+                # which a renderer produces: fall back to the iterative solver
+                ok, rvec, tvec = cv2.solvePnP(obj, img_pts, self._k, self._dist,
+                                              flags=cv2.SOLVEPNP_ITERATIVE)
+            if not ok or not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
                 continue
             proj, _ = cv2.projectPoints(obj, rvec, tvec, self._k, self._dist)
             err = float(np.sqrt(np.mean(np.sum((proj.reshape(4, 2) - img_pts) ** 2, axis=1))))
@@ -149,20 +164,60 @@ class MarkerPerception:
         """
         p_wc = np.asarray(camera_position, dtype=float)
         r_wc = np.asarray(camera_rotation, dtype=float)
-        per_load: dict[str, list[tuple[int, np.ndarray, np.ndarray]]] = {}
+        per_load: dict[str, list[MarkerDetection]] = {}
         for det in detections:
-            entry = self.manifest.entry(det.marker_id)
-            r_mb, t_mb = entry.box_from_marker()
-            r_cb = det.rotation @ r_mb
-            t_cb = det.rotation @ t_mb + det.translation
-            per_load.setdefault(entry.load, []).append((det.marker_id, r_wc @ r_cb, p_wc + r_wc @ t_cb))
+            per_load.setdefault(self.manifest.entry(det.marker_id).load, []).append(det)
         out: dict[str, LoadObservation] = {}
-        for load, items in per_load.items():
-            position = np.mean([p for _, _, p in items], axis=0)
-            quat = Rotation.from_matrix(np.stack([r for _, r, _ in items])).mean().as_quat()
-            out[load] = LoadObservation(load, position, quat, tuple(i for i, _, _ in items),
-                                        float(np.linalg.norm(position - p_wc)), time)
+        for load, dets in per_load.items():
+            r_cb, t_cb, obj = self._box_pose(dets)
+            position = p_wc + r_wc @ t_cb
+            quat = Rotation.from_matrix(r_wc @ r_cb).as_quat()
+            cov = self._covariance(obj, r_cb, t_cb, r_wc)
+            out[load] = LoadObservation(load, position, quat, tuple(d.marker_id for d in dets),
+                                        float(np.linalg.norm(t_cb)), cov, time)
         return out
+
+    def _box_pose(self, dets: Sequence[MarkerDetection]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Box pose in the camera (R_cb, t_cb) from one load's markers, and the box-frame
+        corners used: the best marker's IPPE pose moved to the box centre, refined by
+        Levenberg-Marquardt PnP on the corners of all its markers when it has several."""
+        best = min(dets, key=lambda d: d.reprojection_error)
+        r_mb, t_mb = self.manifest.entry(best.marker_id).box_from_marker()
+        r_cb, t_cb = best.rotation @ r_mb, best.rotation @ t_mb + best.translation
+        obj, img = [], []
+        for det in dets:
+            entry = self.manifest.entry(det.marker_id)
+            obj.append(marker_corners(entry.size) @ entry.rotation.T + entry.position)
+            img.append(det.corners)
+        points = np.concatenate(obj)
+        if len(dets) == 1:
+            return r_cb, t_cb, points
+        rvec, tvec = cv2.Rodrigues(r_cb)[0], t_cb.reshape(3, 1).copy()
+        ok, rvec, tvec = cv2.solvePnP(points, np.concatenate(img), self._k, self._dist,
+                                      rvec, tvec, useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+        if not ok or not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+            return r_cb, t_cb, points  # the refinement failed: keep the best marker's pose
+        return cv2.Rodrigues(rvec)[0], tvec.ravel(), points
+
+    def _covariance(self, points: np.ndarray, r_cb: np.ndarray, t_cb: np.ndarray,
+                    r_wc: np.ndarray) -> np.ndarray:
+        """World-frame covariance of [position, attitude] (see :class:`LoadObservation`)."""
+        rvec = cv2.Rodrigues(r_cb)[0]
+        _, jac = cv2.projectPoints(points, rvec, t_cb.reshape(3, 1), self._k, self._dist)
+        j = jac[:, :6]  # d(pixels) / d(rvec, tvec)
+        cov_rt = self.pixel_std ** 2 * np.linalg.pinv(j.T @ j)
+        # rotation-vector perturbation -> left (camera-frame) attitude error: SO(3) left Jacobian
+        phi = rvec.ravel()
+        theta = float(np.linalg.norm(phi))
+        hat = np.array([[0.0, -phi[2], phi[1]], [phi[2], 0.0, -phi[0]], [-phi[1], phi[0], 0.0]])
+        jl = np.eye(3)
+        if theta > 1e-9:
+            jl = (jl + (1 - np.cos(theta)) / theta ** 2 * hat
+                  + (theta - np.sin(theta)) / theta ** 3 * hat @ hat)
+        m = np.zeros((6, 6))  # [position_w, attitude_w] = m @ [rvec, tvec]
+        m[0:3, 3:6] = r_wc
+        m[3:6, 0:3] = r_wc @ jl
+        return m @ cov_rt @ m.T
 
     def observe(self, frame: CameraFrame) -> dict[str, LoadObservation]:
         """:meth:`detect` then :meth:`load_poses` on a camera frame."""

@@ -18,9 +18,12 @@ attitude error also moves the centre by the lever arm, half the box depth).
 * ``angle``: errors vs viewing angle at 1 m;
 * ``decoys``: target plus decoys in view (1-2.5 m): detection, identification
   and false-identification rates;
-* ``cost``: render and detect milliseconds per frame for each resolution.
+* ``cost``: render and detect milliseconds per frame for each resolution;
+* ``tracking``: :func:`tracking_run`, the tracker on rendered frames of a
+  drifting, tumbling load with dropped frames, a blackout and an outlier.
 
-Run: ``python -m agents.perception.study [--trials N] [--json]``.
+Run: ``python -m agents.perception.study [--trials N] [--json]``;
+``--frame docs/vision_frame.png`` saves a frame with the detections drawn.
 """
 
 from __future__ import annotations
@@ -34,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from agents.perception.markers import MarkerPerception
+from agents.perception.markers import MarkerPerception, draw_detections
+from agents.perception.tracker import LoadTracker
 from cobot_envs.loads import LoadSpec
 from cobot_envs.markers import LoadManifest
 from cobot_envs.world.camera import Intrinsics, look_at
@@ -160,12 +164,100 @@ def summarise(rows: Sequence[dict[str, float | bool | int]]) -> dict[str, float 
     return out
 
 
+def tracking_run(seed: int = 0, frames: int = 60, rate_hz: float = 10.0,
+                 resolution: tuple[int, int] = (640, 480), drop: float = 0.2,
+                 gap: tuple[int, int] = (30, 40), outlier_frame: int = 20,
+                 trace: bool = False) -> dict[str, object]:
+    """A drifting, tumbling target among two decoys seen by a fixed camera at ``rate_hz``:
+    marker perception feeding :class:`~agents.perception.tracker.LoadTracker`.
+
+    A fraction ``drop`` of the frames is dropped at random and every frame in
+    ``gap`` (a one-second blackout); at ``outlier_frame`` the measurement is
+    displaced by 0.3 m (a misread marker). Errors are against the true state;
+    ``trace`` adds the per-frame rows under ``"trace"``.
+    """
+    rng = np.random.default_rng(seed)
+    scene = build_scene(2, seed)
+    world, target = scene.world, scene.ids["target"]
+    world.set_body_state(target, TARGET, (0, 0, 0, 1), (-0.03, 0.01, -0.005), (0.05, 0.1, 0.15))
+    intr = Intrinsics(*resolution, FOV)
+    perception = MarkerPerception(scene.manifest, intr)
+    position, rotation = look_at(TARGET - np.array([1.5, 0.0, 0.0]), TARGET)
+    tracker = LoadTracker()  # measurement noise: each observation's own covariance
+    substeps = int(round(world.config.physics_hz / rate_hz))
+    rows = []
+    for k in range(frames):
+        if k:
+            world.step(substeps)
+        t = world.time
+        meas = None
+        dropped = gap[0] <= k < gap[1] or (k != outlier_frame and rng.random() < drop)
+        if not dropped:
+            obs = perception.observe(scene.visuals.capture(position, rotation, intr)).get("target")
+            if obs is not None:
+                meas = (obs.position + (0.3 if k == outlier_frame else 0.0), obs.quaternion,
+                        obs.covariance)
+        accepted = tracker.update(t, *meas) if meas is not None else None
+        if meas is None:
+            tracker.predict(t)
+        truth = world.load_state(target)
+        rows.append({"k": k, "status": tracker.status, "measured": meas is not None,
+                     "accepted": accepted,
+                     "pos_err": float(np.linalg.norm(tracker.position - truth.position)),
+                     "vel_err": float(np.linalg.norm(tracker.velocity - truth.linear_velocity)),
+                     "att_err": float(np.degrees((Rotation.from_quat(tracker.quaternion)
+                                                  * Rotation.from_quat(truth.quaternion).inv()).magnitude())),
+                     "rate_err": float(np.linalg.norm(tracker.angular_velocity
+                                                      - truth.angular_velocity_world))})
+    world.close()
+    settled = [r for r in rows if r["k"] >= 10 and r["status"] != "none"]
+    coast = [r for r in rows if gap[0] <= r["k"] < gap[1]]
+
+    def med(key: str, sel: list[dict[str, object]], scale: float = 1.0) -> float:
+        return round(float(np.median([float(r[key]) for r in sel])) * scale, 2)
+
+    return {"resolution": f"{resolution[0]}x{resolution[1]}", "frames": frames, "rate_hz": rate_hz,
+            "measured_frames": sum(bool(r["measured"]) for r in rows),
+            "outlier_rejected": rows[outlier_frame]["accepted"] is False,
+            "final_status": rows[-1]["status"],
+            "pos_err_mm_median": med("pos_err", settled, 1e3),
+            "pos_err_mm_max_in_gap": round(max(float(r["pos_err"]) for r in coast) * 1e3, 1),
+            "vel_err_mm_s_median": med("vel_err", settled, 1e3),
+            "att_err_deg_median": med("att_err", settled),
+            "rate_err_deg_s_median": med("rate_err", settled, float(np.degrees(1.0))),
+            "statuses": sorted({str(r["status"]) for r in rows}), **({"trace": rows} if trace else {})}
+
+
+def save_frame(path: str, seed: int = 0, resolution: tuple[int, int] = (640, 480)) -> list[int]:
+    """Render the decoy scene from 1.6 m, draw the detected markers and their axes, write a PNG.
+
+    Returns the detected marker ids.
+    """
+    import cv2  # noqa: PLC0415 - the vision extra, already needed by agents.perception.markers
+
+    scene = build_scene(3, seed)
+    intr = Intrinsics(*resolution, FOV)
+    perception = MarkerPerception(scene.manifest, intr)
+    position, rotation = look_at(TARGET + np.array([-1.6, -0.35, -0.25]), TARGET + np.array([0.2, 0.1, 0.1]))
+    frame = scene.visuals.capture(position, rotation, intr)
+    detections = perception.detect(frame.rgb)
+    img = draw_detections(frame.rgb, detections, intr)
+    for name, obs in perception.load_poses(detections, position, rotation).items():
+        uv = intr.project(frame.to_camera(obs.position))[0]
+        cv2.putText(img, name, (int(uv[0]) - 30, int(uv[1])), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+                    (255, 40, 40), 2)
+    cv2.imwrite(path, cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    scene.world.close()
+    return [d.marker_id for d in detections]
+
+
 def run_study(trials: int = 8, seed: int = 0, resolutions: Sequence[tuple[int, int]] = RESOLUTIONS,
               ranges: Sequence[float] = RANGES, angles: Sequence[float] = ANGLES,
-              n_decoys: int = 3) -> dict[str, list[dict[str, object]]]:
-    """All four tables (see the module docstring); ``trials`` frames per cell."""
+              n_decoys: int = 3, tracking: bool = True) -> dict[str, list[dict[str, object]]]:
+    """All the tables (see the module docstring); ``trials`` frames per cell."""
     rng = np.random.default_rng(seed)
-    tables: dict[str, list[dict[str, object]]] = {"range": [], "angle": [], "decoys": [], "cost": []}
+    tables: dict[str, list[dict[str, object]]] = {"range": [], "angle": [], "decoys": [], "cost": [],
+                                                  "tracking": [tracking_run(seed)] if tracking else []}
     scene = build_scene(0, seed)
     for w, h in resolutions:
         intr = Intrinsics(w, h, FOV)
@@ -215,7 +307,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--trials", type=int, default=8, help="frames per table cell")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="print the tables as JSON")
+    parser.add_argument("--frame", metavar="PNG", help="only save a frame with the detections drawn")
     args = parser.parse_args(argv)
+    if args.frame:
+        print(f"wrote {args.frame}: markers {save_frame(args.frame, args.seed)}")
+        return
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")
     tables = run_study(args.trials, args.seed)

@@ -55,7 +55,7 @@ class TrackerConfig:
     position_std: float = 0.01
     attitude_std: float = 0.03
     init_velocity_std: float = 0.2
-    init_rate_std: float = 0.5
+    init_rate_std: float = 0.2
     gate_probability: float = 0.999
     max_coast: float = 2.0
     reacquire_after: int = 5
@@ -134,13 +134,14 @@ class LoadTracker:
         return np.sqrt(np.diag(self.P)[0:3])
 
     # ----------------------------------------------------------- filtering
-    def _start(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> None:
+    def _start(self, t: float, position: np.ndarray, quaternion: np.ndarray, r: np.ndarray) -> None:
         c = self.config
         self.x = np.zeros(12)
         self.x[0:3] = position
         self.q = quaternion / np.linalg.norm(quaternion)
-        self.P = np.diag([c.position_std ** 2] * 3 + [c.init_velocity_std ** 2] * 3
-                         + [c.attitude_std ** 2] * 3 + [c.init_rate_std ** 2] * 3)
+        self.P = np.diag([0.0] * 3 + [c.init_velocity_std ** 2] * 3 + [0.0] * 3 + [c.init_rate_std ** 2] * 3)
+        idx = [0, 1, 2, 6, 7, 8]
+        self.P[np.ix_(idx, idx)] = r
         self.time = self.last_update = t
         self.status = "tracking"
         self.rejected = 0
@@ -172,33 +173,45 @@ class LoadTracker:
         elif self.last_update is not None and self.time > self.last_update:
             self.status = "coasting"
 
-    def update(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> bool:
+    def update(self, t: float, position: np.ndarray, quaternion: np.ndarray,
+               covariance: np.ndarray | None = None) -> bool:
         """Fuse a measured pose at time ``t``; returns whether it passed the gate.
 
         Starts the track if there is none (or it was lost).
+
+        Args:
+            t: Time of the measurement (s).
+            position: Measured box centre (m, world).
+            quaternion: Measured attitude (x, y, z, w).
+            covariance: (6, 6) covariance of [position, attitude error] (world
+                frame), e.g. :attr:`LoadObservation.covariance`; default the
+                config's ``position_std`` / ``attitude_std``.
         """
         z_p = check_vector("LoadTracker.update position", position, 3)
         z_q = check_vector("LoadTracker.update quaternion", quaternion, 4)
+        r = self._r if covariance is None else np.asarray(covariance, dtype=float)
+        if r.shape != (6, 6) or not np.all(np.isfinite(r)):
+            raise ValueError(f"LoadTracker.update covariance must be a finite 6x6 matrix, got {r.shape}")
         if self.status in ("none", "lost"):
-            self._start(float(t), z_p, z_q)
+            self._start(float(t), z_p, z_q, r)
             return True
         self.predict(t)
         y = np.concatenate([z_p - self.x[0:3],
                             (Rotation.from_quat(z_q) * Rotation.from_quat(self.q).inv()).as_rotvec()])
-        s = self._h @ self.P @ self._h.T + self._r
+        s = self._h @ self.P @ self._h.T + r
         s_inv = np.linalg.inv(s)
         self.last_nis = float(y @ s_inv @ y)
         if self.last_nis > self._gate:
             self.rejected += 1
             self.outliers += 1
             if self.rejected >= self.config.reacquire_after:
-                self._start(float(t), z_p, z_q)
+                self._start(float(t), z_p, z_q, r)
                 return True
             return False
         k = self.P @ self._h.T @ s_inv
         dx = k @ y
         ikh = np.eye(12) - k @ self._h
-        self.P = ikh @ self.P @ ikh.T + k @ self._r @ k.T
+        self.P = ikh @ self.P @ ikh.T + k @ r @ k.T
         self.x[0:6] += dx[0:6]
         self.x[9:12] += dx[9:12]
         self.q = (Rotation.from_rotvec(dx[6:9]) * Rotation.from_quat(self.q)).as_quat()
@@ -207,8 +220,9 @@ class LoadTracker:
         self.rejected = 0
         return True
 
-    def step(self, t: float, measurement: tuple[np.ndarray, np.ndarray] | None) -> str:
-        """One frame: update with ``(position, quaternion)`` or coast on ``None``; the status."""
+    def step(self, t: float, measurement: tuple[np.ndarray, ...] | None) -> str:
+        """One frame: update with ``(position, quaternion[, covariance])`` or coast on ``None``;
+        returns the status."""
         if measurement is None:
             self.predict(t)
         else:

@@ -79,6 +79,8 @@ def test_tracker_restarts_after_repeated_rejections_and_validates() -> None:
     moved = p + np.array([1.0, 0.0, 0.0])
     assert [trk.update(0.1 * k, moved, q) for k in (1, 2, 3)] == [False, False, True]
     assert np.allclose(trk.position, moved)
+    with pytest.raises(ValueError, match="covariance must be a finite 6x6"):
+        trk.update(0.5, p, q, np.eye(3))
     with pytest.raises(ValueError, match="time went back"):
         trk.predict(0.0)
     with pytest.raises(ValueError, match="TrackerConfig.gate_probability"):

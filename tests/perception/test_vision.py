@@ -92,6 +92,12 @@ def test_pnp_pose_error_at_one_metre_is_within_bounds(angle: float) -> None:
     # box pose: the marker's attitude error moves the centre by its lever arm (0.25 m)
     assert np.linalg.norm(obs.position - TARGET) < 0.03
     assert Rotation.from_quat(obs.quaternion).magnitude() < np.radians(5.0)
+    # its covariance is symmetric positive definite and covers the actual error
+    # (chi-square 3 dof, 99.9 %: 16.3)
+    cov = obs.covariance
+    assert np.allclose(cov, cov.T) and np.linalg.eigvalsh(cov).min() > 0
+    err = obs.position - TARGET
+    assert err @ np.linalg.solve(cov[:3, :3], err) < 16.3
     world.close()
 
 

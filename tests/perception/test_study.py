@@ -1,0 +1,27 @@
+"""The perception study on a tiny budget (needs OpenCV)."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("cv2")
+
+from agents.perception.study import format_tables, run_study, tracking_run  # noqa: E402
+
+
+def test_study_tables_on_a_tiny_budget() -> None:
+    tables = run_study(trials=2, resolutions=((320, 240),), ranges=(1.0,), angles=(30.0,),
+                       n_decoys=2, tracking=False)
+    (rng,), (ang,), (dec,) = tables["range"], tables["angle"], tables["decoys"]
+    assert rng["detection_rate"] == 1.0 and rng["identification_rate"] == 1.0
+    assert rng["marker_pos_mm_median"] < 30.0 and ang["marker_att_deg_median"] < 10.0
+    assert dec["false_ids"] == 0 and dec["frames"] == 6
+    assert [c["resolution"] for c in tables["cost"]] == ["64x48", "320x240"]
+    assert "| range_m |" in format_tables(tables).replace("| resolution ", "")
+
+
+def test_tracking_run_coasts_through_the_blackout_and_rejects_the_outlier() -> None:
+    out = tracking_run(frames=24, resolution=(320, 240), gap=(12, 18), outlier_frame=8, drop=0.1)
+    assert out["outlier_rejected"] is True
+    assert out["final_status"] == "tracking" and "coasting" in out["statuses"]
+    assert out["pos_err_mm_max_in_gap"] < 60.0
