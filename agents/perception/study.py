@@ -16,6 +16,8 @@ attitude error also moves the centre by the lever arm, half the box depth).
 * ``range``: errors vs range (0.3-3 m) at near-frontal view (0-10 deg), for
   each resolution;
 * ``angle``: errors vs viewing angle at 1 m;
+* ``pose_noise``: errors in the world frame at 1 m when the camera pose the
+  robot believes is noisy (:data:`POSE_NOISE`);
 * ``decoys``: target plus decoys in view (1-2.5 m): detection, identification
   and false-identification rates;
 * ``cost``: render and detect milliseconds per frame for each resolution;
@@ -50,6 +52,9 @@ TARGET = np.array([5.0, 0.0, 0.0])
 RANGES = (0.3, 0.5, 1.0, 1.5, 2.0, 3.0)
 ANGLES = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0)
 RESOLUTIONS = ((320, 240), (640, 480))
+#: Camera pose noise (position std m, attitude std rad): none, a good localiser, the
+#: paper's measurement noise (DESIGN.md: 0.05 m, 0.03 rad).
+POSE_NOISE = ((0.0, 0.0), (0.01, 0.01), (0.05, 0.03))
 FOV = 60.0
 
 
@@ -102,20 +107,25 @@ def _att_err_deg(r_obs: np.ndarray, r_true: np.ndarray) -> float:
 
 
 def trial(scene: Scene, perception: MarkerPerception, intr: Intrinsics, distance: float,
-          angle_deg: float, rng: np.random.Generator) -> dict[str, float | bool | int]:
+          angle_deg: float, rng: np.random.Generator,
+          pose_noise: tuple[float, float] = (0.0, 0.0)) -> dict[str, float | bool | int]:
     """One frame: render, detect, compare with the truth.
 
     Marker errors are those of the target's facing (-x) marker's PnP pose; load
-    errors those of the target box pose fused from all its detected markers. A
-    detection is a false identification when the marker centre it measures lies
-    more than 0.1 m from the true centre of the marker its id names.
+    errors those of the target box pose fused from all its detected markers, both
+    in the world frame through the camera pose the robot believes: the true one
+    plus ``pose_noise`` (position std m, attitude std rad). A detection is a false
+    identification when its image centre is not on the true image of the marker
+    its id names (farther than half its side, at least 3 px).
     """
     position, rotation = camera_for(scene, distance, angle_deg, rng)
     t0 = time.perf_counter()
     frame = scene.visuals.capture(position, rotation, intr)
     t1 = time.perf_counter()
     detections = perception.detect(frame.rgb)
-    obs = perception.load_poses(detections, frame.position, frame.rotation, frame.time)
+    believed_p = position + rng.normal(0.0, pose_noise[0], 3)
+    believed_r = Rotation.from_rotvec(rng.normal(0.0, pose_noise[1], 3)).as_matrix() @ rotation
+    obs = perception.load_poses(detections, believed_p, believed_r, frame.time)
     t2 = time.perf_counter()
     out: dict[str, float | bool | int] = {"render_ms": 1e3 * (t1 - t0), "detect_ms": 1e3 * (t2 - t1),
                                           "detected": "target" in obs, "false_ids": 0}
@@ -124,15 +134,17 @@ def trial(scene: Scene, perception: MarkerPerception, intr: Intrinsics, distance
         entry = scene.manifest.entry(det.marker_id)
         truth = scene.world.load_state(scene.ids[entry.load])
         centre = truth.position + truth.rotation @ entry.position
-        measured = frame.position + frame.rotation @ det.translation
-        if np.linalg.norm(measured - centre) > 0.1:
+        side = float(np.linalg.norm(det.corners[1] - det.corners[0]))
+        seen_at = intr.project(frame.to_camera(centre))[0]
+        if np.linalg.norm(det.corners.mean(axis=0) - seen_at) > max(3.0, side / 2):
             out["false_ids"] = int(out["false_ids"]) + 1
             continue
         if entry.load == "target":
             right = True
             if entry.face == "-x":
+                measured = believed_p + believed_r @ det.translation
                 out["marker_pos_err"] = float(np.linalg.norm(measured - centre))
-                out["marker_att_err"] = _att_err_deg(frame.rotation @ det.rotation,
+                out["marker_att_err"] = _att_err_deg(believed_r @ det.rotation,
                                                      truth.rotation @ entry.rotation)
     if "target" in obs:
         truth = scene.world.load_state(scene.ids["target"])
@@ -256,7 +268,8 @@ def run_study(trials: int = 8, seed: int = 0, resolutions: Sequence[tuple[int, i
               n_decoys: int = 3, tracking: bool = True) -> dict[str, list[dict[str, object]]]:
     """All the tables (see the module docstring); ``trials`` frames per cell."""
     rng = np.random.default_rng(seed)
-    tables: dict[str, list[dict[str, object]]] = {"range": [], "angle": [], "decoys": [], "cost": [],
+    tables: dict[str, list[dict[str, object]]] = {"range": [], "angle": [], "pose_noise": [],
+                                                  "decoys": [], "cost": [],
                                                   "tracking": [tracking_run(seed)] if tracking else []}
     scene = build_scene(0, seed)
     for w, h in resolutions:
@@ -271,6 +284,10 @@ def run_study(trials: int = 8, seed: int = 0, resolutions: Sequence[tuple[int, i
     for a in angles:
         rows = [trial(scene, perception, intr, 1.0, a, rng) for _ in range(trials)]
         tables["angle"].append({"resolution": f"{w}x{h}", "angle_deg": a, **summarise(rows)})
+    for noise in POSE_NOISE:
+        rows = [trial(scene, perception, intr, 1.0, rng.uniform(0, 30), rng, noise) for _ in range(trials)]
+        tables["pose_noise"].append({"resolution": f"{w}x{h}", "camera_pos_std_m": noise[0],
+                                     "camera_att_std_rad": noise[1], **summarise(rows)})
     scene.world.close()
     decoy_scene = build_scene(n_decoys, seed + 1)
     perception = MarkerPerception(decoy_scene.manifest, intr)
