@@ -95,7 +95,8 @@ class MarkerPerception:
         manifest: Marker ids, sizes and poses on the loads.
         intrinsics: The camera's intrinsics (K).
         max_reprojection_error: Marker poses whose RMS reprojection error exceeds
-            this (pixels) are dropped.
+            this (pixels) are dropped (close up, the renderer's texture sampling leaves
+            about 2 px on a 300 px marker).
         pixel_std: Corner noise (pixels) of the observation covariance; the
             renderer's hard edges quantise corners to about half a pixel.
         unknown_ids: Count of detected ids that are not in the manifest.
@@ -103,7 +104,7 @@ class MarkerPerception:
 
     manifest: LoadManifest
     intrinsics: Intrinsics
-    max_reprojection_error: float = 2.0
+    max_reprojection_error: float = 3.0
     pixel_std: float = 0.5
     unknown_ids: int = field(default=0, init=False)
 
