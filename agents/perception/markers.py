@@ -67,7 +67,8 @@ class LoadObservation:
         distance: Camera to box centre (m).
         covariance: (6, 6) first-order covariance of [position, attitude error]
             (world frame; attitude as a left rotation vector) from the corners'
-            pixel noise: ``pixel_std^2 (J^T J)^-1`` with J the PnP Jacobian. It is
+            pixel noise: ``pixel_std^2 (J^T J)^-1`` with J the PnP Jacobian, plus
+            ``covariance_floor``. It is
             large along the line of sight and, for a single marker seen head-on,
             for the out-of-plane attitude.
         time: Time of the frame (s).
@@ -97,21 +98,31 @@ class MarkerPerception:
         max_reprojection_error: Marker poses whose RMS reprojection error exceeds
             this (pixels) are dropped (close up, the renderer's texture sampling leaves
             about 2 px on a 300 px marker).
-        pixel_std: Corner noise (pixels) of the observation covariance; the
-            renderer's hard edges quantise corners to about half a pixel.
+        pixel_std: Corner noise (pixels) of the observation covariance. The
+            renderer's hard edges quantise corners to about half a pixel, with
+            errors correlated across the corners of a view (a marker looks a
+            pixel too small or too large), hence a full pixel.
+        covariance_floor: Standard deviations (m, rad) added to every
+            observation's position and attitude variances, for what the corner
+            model leaves out (with several markers it alone gives ~1 mm, 0.2 deg
+            while rendered views err by a few mm).
         unknown_ids: Count of detected ids that are not in the manifest.
     """
 
     manifest: LoadManifest
     intrinsics: Intrinsics
     max_reprojection_error: float = 3.0
-    pixel_std: float = 0.5
+    pixel_std: float = 1.0
+    covariance_floor: tuple[float, float] = (0.003, 0.01)
     unknown_ids: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
         if not self.max_reprojection_error > 0:
             raise ValueError("MarkerPerception.max_reprojection_error must be > 0, got "
                              f"{self.max_reprojection_error}")
+        if not self.pixel_std > 0 or min(self.covariance_floor) < 0:
+            raise ValueError("MarkerPerception.pixel_std must be > 0 and covariance_floor >= 0, got "
+                             f"{self.pixel_std}, {self.covariance_floor}")
         name = self.manifest.config.dictionary
         dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
         params = cv2.aruco.DetectorParameters()
@@ -218,7 +229,8 @@ class MarkerPerception:
         m = np.zeros((6, 6))  # [position_w, attitude_w] = m @ [rvec, tvec]
         m[0:3, 3:6] = r_wc
         m[3:6, 0:3] = r_wc @ jl
-        return m @ cov_rt @ m.T
+        floor = np.repeat(np.square(self.covariance_floor), 3)
+        return m @ cov_rt @ m.T + np.diag(floor)
 
     def observe(self, frame: CameraFrame) -> dict[str, LoadObservation]:
         """:meth:`detect` then :meth:`load_poses` on a camera frame."""

@@ -24,8 +24,8 @@ attitude error also moves the centre by the lever arm, half the box depth).
 * ``tracking``: :func:`tracking_run`, the tracker on rendered frames of a
   drifting, tumbling load with dropped frames, a blackout and an outlier.
 
-Run: ``python -m agents.perception.study [--trials N] [--json]``;
-``--frame docs/vision_frame.png`` saves a frame with the detections drawn.
+Run: ``python -m agents.perception.study [--trials N] [--json]``
+(images: :mod:`agents.perception.media`).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from agents.perception.markers import MarkerPerception, draw_detections
+from agents.perception.markers import MarkerPerception
 from agents.perception.tracker import LoadTracker
 from cobot_envs.loads import LoadSpec
 from cobot_envs.markers import LoadManifest
@@ -240,29 +240,6 @@ def tracking_run(seed: int = 0, frames: int = 60, rate_hz: float = 10.0,
             "statuses": sorted({str(r["status"]) for r in rows}), **({"trace": rows} if trace else {})}
 
 
-def save_frame(path: str, seed: int = 0, resolution: tuple[int, int] = (640, 480)) -> list[int]:
-    """Render the decoy scene from 1.6 m, draw the detected markers and their axes, write a PNG.
-
-    Returns the detected marker ids.
-    """
-    import cv2  # noqa: PLC0415 - the vision extra, already needed by agents.perception.markers
-
-    scene = build_scene(3, seed)
-    intr = Intrinsics(*resolution, FOV)
-    perception = MarkerPerception(scene.manifest, intr)
-    position, rotation = look_at(TARGET + np.array([-1.6, -0.35, -0.25]), TARGET + np.array([0.2, 0.1, 0.1]))
-    frame = scene.visuals.capture(position, rotation, intr)
-    detections = perception.detect(frame.rgb)
-    img = draw_detections(frame.rgb, detections, intr)
-    for name, obs in perception.load_poses(detections, position, rotation).items():
-        uv = intr.project(frame.to_camera(obs.position))[0]
-        cv2.putText(img, name, (int(uv[0]) - 30, int(uv[1])), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                    (255, 40, 40), 2)
-    cv2.imwrite(path, cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-    scene.world.close()
-    return [d.marker_id for d in detections]
-
-
 def run_study(trials: int = 8, seed: int = 0, resolutions: Sequence[tuple[int, int]] = RESOLUTIONS,
               ranges: Sequence[float] = RANGES, angles: Sequence[float] = ANGLES,
               n_decoys: int = 3, tracking: bool = True) -> dict[str, list[dict[str, object]]]:
@@ -324,11 +301,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--trials", type=int, default=8, help="frames per table cell")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="print the tables as JSON")
-    parser.add_argument("--frame", metavar="PNG", help="only save a frame with the detections drawn")
     args = parser.parse_args(argv)
-    if args.frame:
-        print(f"wrote {args.frame}: markers {save_frame(args.frame, args.seed)}")
-        return
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")
     tables = run_study(args.trials, args.seed)
