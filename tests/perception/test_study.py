@@ -25,3 +25,15 @@ def test_tracking_run_coasts_through_the_blackout_and_rejects_the_outlier() -> N
     assert out["outlier_rejected"] is True
     assert out["final_status"] == "tracking" and "coasting" in out["statuses"]
     assert out["pos_err_mm_max_in_gap"] < 60.0
+
+
+def test_media_frame_and_gif(tmp_path) -> None:  # noqa: ANN001 - pytest fixture
+    pytest.importorskip("imageio")
+    from agents.perception.media import save_frame, save_gif
+
+    ids = save_frame(str(tmp_path / "f.png"), resolution=(320, 240))
+    assert 1 in ids  # the target's -x marker (ids 0..5 are the target's)
+    assert (tmp_path / "f.png").stat().st_size > 1000
+    out = save_gif(str(tmp_path / "a.gif"), frames=3)
+    assert out["frames"] == 3 and (tmp_path / "a.gif").stat().st_size > 1000
+    assert out["final_status"] == "tracking"
