@@ -7,6 +7,7 @@ Modules:
         coasting and loss of track (numpy/scipy only).
     study: Marker pose accuracy, detection/identification rates and per-frame
         cost (``python -m agents.perception.study``).
+    media: A frame and a robot-camera GIF with the detections drawn.
 
 Importing this package imports neither OpenCV nor the simulator.
 """
