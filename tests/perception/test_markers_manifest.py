@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cobot_envs.markers import FACES, LoadManifest, MarkerConfig, face_frame, marker_corners, quad_mesh
+from cobot_envs.markers import (
+    FACES,
+    LoadManifest,
+    MarkerConfig,
+    face_frame,
+    marker_corners,
+    marker_texture,
+    quad_mesh,
+)
 
 
 def test_manifest_gives_six_markers_per_load_on_the_faces() -> None:
@@ -55,3 +63,23 @@ def test_quad_mesh_corners_match_the_marker_frame_and_the_texture_cells() -> Non
     for face in FACES:
         r = face_frame(face)
         assert np.allclose(np.cross(r[:, 0], r[:, 1]), r[:, 2])
+
+
+def test_marker_texture_without_opencv_names_the_vision_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "cv2", None)  # import cv2 -> ImportError
+    with pytest.raises(ImportError, match=r"vision extra"):
+        marker_texture(MarkerConfig(), [0, 1])
+
+
+def test_marker_texture_draws_the_markers_opencv_reads_back() -> None:
+    cv2 = pytest.importorskip("cv2")
+    cfg = MarkerConfig()
+    atlas = marker_texture(cfg, [3, 17])
+    side = cfg.cells * cfg.pixels_per_cell
+    assert atlas.shape == (side, 2 * side, 3) and atlas.dtype == np.uint8
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    padded = cv2.copyMakeBorder(atlas, 20, 20, 20, 20, cv2.BORDER_CONSTANT, value=(255, 255, 255))
+    _, ids, _ = cv2.aruco.ArucoDetector(dictionary).detectMarkers(padded)
+    assert sorted(ids.ravel().tolist()) == [3, 17]
