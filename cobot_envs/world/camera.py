@@ -234,8 +234,9 @@ class RobotCamera:
         world: The world.
         robot: World id of the robot carrying the camera.
         intrinsics: Image size and field of view.
-        mount: Pose of the camera on the robot (default: :meth:`CameraMount.gripper`
-            of the robot's model is what the envs use; here the body origin looking -Y).
+        mount: Pose of the camera on the robot. The default is the body origin looking
+            along body -Y; the envs' camera is ``CameraMount.gripper(model.gripper_point,
+            model.gripper_axis)``.
         rate_hz: Camera rate; :meth:`capture_if_due` returns a frame at most this often.
         uid_to_world: Extra segmentation entries (marker quads -> load ids).
     """

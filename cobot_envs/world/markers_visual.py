@@ -51,6 +51,9 @@ class MarkerVisuals:
         manifest: Marker ids and poses of each load.
         loads: Load identity (as in the manifest) -> world load id.
 
+    The bodies live in the world's current pybullet client: build a new
+    ``MarkerVisuals`` after ``world.restart()`` (or an env reset that rebuilds the world).
+
     Raises:
         ValueError: An identity is not in the manifest or an id is not a load.
         ImportError: OpenCV (the ``vision`` extra) is missing.

@@ -81,3 +81,26 @@ def test_robot_camera_segmentation_names_world_ids_and_honours_its_rate() -> Non
     with pytest.raises(ValueError, match="RobotCamera.robot"):
         RobotCamera(world, load)
     world.close()
+
+
+def test_robot_camera_sees_what_the_envs_camera_observation_sees() -> None:
+    """The envs' camera (render.body_camera at the gripper point, body z up) and a
+    RobotCamera with the gripper mount and the same fov give the same image, so the
+    intrinsics documented here are those of the env observations too."""
+    from cobot_envs.world.render import body_camera
+
+    world = ZeroGWorld(WorldConfig())
+    model = CobotModel()
+    tilt = (0.1, -0.05, 0.2, 0.97)
+    robot = world.add_robot(model, (2.0, 0.1, 0.0), tilt)
+    load = world.add_load(LoadSpec.ctb("ctb_0.5"), (2.3, -0.8, 0.1))
+    intr = Intrinsics(64, 48, 90.0, 0.05, 5.0)  # the envs' defaults
+    cam = RobotCamera(world, robot, intr, CameraMount.gripper(model.gripper_point, model.gripper_axis))
+    state = world.robot_state(robot)
+    rgb, depth = body_camera(world.client, state.position + state.rotation @ model.gripper_point,
+                             state.rotation, model.gripper_axis, (0.0, 0.0, 1.0), 64, 48, 90.0)
+    frame = cam.capture()
+    assert np.mean(frame.segmentation == load) > 0.05  # the load is in view
+    assert np.mean(np.all(frame.rgb == rgb, axis=2)) > 0.995
+    assert np.allclose(frame.depth, depth, atol=1e-3)
+    world.close()
