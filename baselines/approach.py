@@ -1,6 +1,6 @@
 """``cobot approach``: reproduce the paper's Fig. 6 (three-phase approach and grasp).
 
-Runs :func:`agents.control.approach.run_approach` in the pybullet world: the
+Runs :func:`agents.control.approach_study.run_approach` in the pybullet world: the
 paper's small object drifting at 0.03 m/s along Y, the robot 1 m away at rest.
 Writes to ``--out``:
 
@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.control.approach import ApproachConfig, ApproachScenario, Phase, run_approach
+from agents.control.approach import ApproachConfig, Phase
+from agents.control.approach_study import ApproachScenario, run_approach
 
 
 def plateau_stats(result: dict[str, Any]) -> dict[str, float | None]:

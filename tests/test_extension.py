@@ -126,7 +126,7 @@ class HoverTask(Task):
         dist = terms.norms(self.goal_position - r.position)
         angle = terms.norms(terms.rotvec_between(r.quaternion, self.goal_quaternion))
         prev = dist if self.prev_distance is None else self.prev_distance
-        rewards = c.distance_weight * terms.progress(prev, dist)
+        rewards = c.distance_weight * (prev - dist)  # progress
         self.prev_distance = dist
         success = bool(np.all(dist < c.goal_tolerance) and np.all(angle < c.attitude_tolerance))
         if success:

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from cobot_envs import kernels as K
+from cobot_envs import geometry as G
+from cobot_envs.geometry import compose
+from cobot_envs.robots import allocation as AL
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotations import compose
 from cobot_envs.tasks import frame_kernels as FK
 from cobot_envs.tasks import load_kernels as LK
 
@@ -25,12 +26,12 @@ def test_quaternion_kernels_match_scipy(seed: int) -> None:
     rng = np.random.default_rng(seed)
     q, g = _quats(rng, 9), _quats(rng, 9)
     want = (Rotation.from_quat(q).inv() * Rotation.from_quat(g)).as_rotvec()
-    np.testing.assert_allclose(K.rotvecs_between(q, g), want, atol=1e-12)
-    one = K.rotvecs_between(q, g[:1])  # one goal for every row
+    np.testing.assert_allclose(G.rotvecs_between(q, g), want, atol=1e-12)
+    one = G.rotvecs_between(q, g[:1])  # one goal for every row
     np.testing.assert_allclose(one, (Rotation.from_quat(q).inv() * Rotation.from_quat(g[0])
                                      ).as_rotvec(), atol=1e-12)
-    np.testing.assert_allclose(K.rotvecs_between(q, q), 0.0, atol=1e-15)
-    np.testing.assert_allclose(K.rotvecs_between(q, -q), 0.0, atol=1e-15)  # same attitude
+    np.testing.assert_allclose(G.rotvecs_between(q, q), 0.0, atol=1e-15)
+    np.testing.assert_allclose(G.rotvecs_between(q, -q), 0.0, atol=1e-15)  # same attitude
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -41,7 +42,7 @@ def test_body_frames_convert_the_inertial_frame(seed: int) -> None:
                           rng.normal(size=(n, 3)), rng.normal(size=(n, 3))], axis=1)
     arm, turn = rng.normal(size=(n, 3)) * 0.2, _quats(rng, n)
     moved = np.array([True, False] * 3)
-    pos, quat, rot, vel, rate, bad = K.body_frames(raw, arm, turn, moved)
+    pos, quat, rot, vel, rate, bad = G.body_frames(raw, arm, turn, moved)
     assert bad == -1
     for i in range(n):
         q_com = raw[i, 3:7] / np.linalg.norm(raw[i, 3:7])
@@ -57,7 +58,7 @@ def test_body_frames_convert_the_inertial_frame(seed: int) -> None:
         np.testing.assert_allclose(vel[i], v, atol=1e-14)
         np.testing.assert_allclose(rate[i], r.T @ w_world, atol=1e-14)
     raw[3, 8] = np.nan
-    assert K.body_frames(raw, arm, turn, moved)[-1] == 3
+    assert G.body_frames(raw, arm, turn, moved)[-1] == 3
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -67,7 +68,7 @@ def test_pairs_neighbours_and_separation(seed: int) -> None:
     pos, vel = rng.uniform(-2, 2, (n, 3)), rng.normal(size=(n, 3))
     pos[5] = pos[2] + [0.0, 0.0, 1.0]  # a tie: 2 and 5 both 1 m from ...
     pos[6] = pos[2] - [0.0, 0.0, 1.0]  # ... 6 is also 1 m from 2 (ties by index)
-    rel, dist = FK.pair_geometry(pos)
+    rel, dist = G.pair_geometry(pos)
     want = np.linalg.norm(pos[None] - pos[:, None], axis=2)
     np.fill_diagonal(want, np.inf)
     np.testing.assert_allclose(dist, want, atol=1e-15)
@@ -110,7 +111,7 @@ def test_wall_nearest_matches_the_box_distance(seed: int) -> None:
     rng = np.random.default_rng(seed)
     center, half = rng.uniform(-3, 3, (5, 3)), rng.uniform(0.1, 1.0, (5, 3))
     pts = np.concatenate([rng.uniform(-4, 4, (20, 3)), center[:2] + 0.05])  # two inside
-    vec, dist = FK.wall_nearest(pts, center, half, center - half, center + half)
+    vec, dist = G.wall_nearest(pts, center, half, center - half, center + half)
     q = np.abs(pts[:, None] - center[None]) - half[None]
     d = np.linalg.norm(np.maximum(q, 0), axis=2) + np.minimum(q.max(axis=2), 0)
     np.testing.assert_allclose(dist, d.min(axis=1), atol=1e-14)
@@ -126,7 +127,7 @@ def test_allocate_rows_solves_inside_and_saturates_torque_first(seed: int) -> No
     a, inv = MODEL.actuation_matrix, MODEL.actuation_inverse
     w = rng.normal(size=(40, 6)) * rng.uniform(0.05, 4.0, (40, 1)) * \
         np.array([MODEL.force_ball_radius] * 3 + [MODEL.torque_ball_radius] * 3)
-    u, alpha, beta, sat = K.allocate_rows(inv, w)
+    u, alpha, beta, sat = AL.allocate_rows(inv, w)
     exact = np.linalg.solve(a, w.T).T
     inside = np.abs(exact).max(axis=1) <= 1.0
     assert inside.any() and (~inside).any()
@@ -178,7 +179,7 @@ def test_matrix_rotvecs_match_scipy() -> None:
     vecs = np.concatenate([vecs, extra, rng.normal(size=(20, 3)) * 0.01])
     mats = Rotation.from_rotvec(vecs).as_matrix()
     out = np.empty((len(mats), 3))
-    K.matrix_rotvecs(mats, out)
+    G.matrix_rotvecs(mats, out)
     want = Rotation.from_matrix(mats).as_rotvec()
     near_pi = np.linalg.norm(want, axis=1) > np.pi - 1e-6  # +-pi: either sign is the rotation
     np.testing.assert_allclose(out[~near_pi], want[~near_pi], rtol=1e-9, atol=1e-12)
@@ -191,7 +192,7 @@ def test_frames_from_columns_complete_the_rotation() -> None:
 
     mats = Rotation.random(30, random_state=5).as_matrix()
     out = np.empty_like(mats)
-    K.frames_from_columns(np.ascontiguousarray(mats[:, :, 0]), np.ascontiguousarray(mats[:, :, 1]),
+    G.frames_from_columns(np.ascontiguousarray(mats[:, :, 0]), np.ascontiguousarray(mats[:, :, 1]),
                           out)
     np.testing.assert_array_equal(out[:, :, :2], mats[:, :, :2])
     np.testing.assert_array_equal(out[:, :, 2], np.cross(mats[:, :, 0], mats[:, :, 1]))
@@ -218,7 +219,7 @@ def test_matrix_quaternions_match_scipy() -> None:
 
     rot = Rotation.random(100, random_state=6)
     out = np.empty((100, 4))
-    K.matrix_quaternions(rot.as_matrix(), out)
+    G.matrix_quaternions(rot.as_matrix(), out)
     want = rot.as_quat()
     want[want[:, 3] < 0] *= -1
     np.testing.assert_allclose(out, want, atol=1e-14)
@@ -247,7 +248,7 @@ def test_frame_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
             code = FK.frame_geometry(pos, vel, rate, n_robots, 20.0, 60.0, lo, hi, walls.centers,
                                     walls.half, walls.lo, walls.hi, rel, dist, vec, gap)
             assert code == FK.blowup_code(pos, vel, rate, 20.0, 60.0, lo, hi) == (0, 2, 4)[case]
-            want_rel, want_dist = FK.pair_geometry(pos[:n_robots])
+            want_rel, want_dist = G.pair_geometry(pos[:n_robots])
             want_vec, want_gap = walls.nearest(pos[:n_robots])
             for got, want in ((rel, want_rel), (dist, want_dist), (vec, want_vec), (gap, want_gap)):
                 assert np.array_equal(got, want)
@@ -262,5 +263,5 @@ def test_allocate_scaled_is_the_allocation_of_the_scaled_actions() -> None:
     for n in (1, 4, 16):
         act = rng.uniform(-1, 1, (n, 6))  # most of them saturate: both branches run
         got = np.empty((n, 6))
-        K.allocate_scaled(act, scale, model.actuation_inverse, got)
+        AL.allocate_scaled(act, scale, model.actuation_inverse, got)
         assert np.array_equal(got, allocate_many(model, act * scale))

@@ -16,8 +16,6 @@ import ast
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("cobot_envs", "agents", "baselines")
 LAYER = {"cobot_envs": 0, "agents": 1, "baselines": 2}
@@ -204,25 +202,14 @@ def test_layers_point_down() -> None:
     assert upward_imports(graph()) == []
 
 
-@pytest.mark.xfail(strict=False, reason="others' files: cobot_envs/tasks/cargo_kernels.py, "
-                   "navigation_kernels.py and terms.py import _private kernels of "
-                   "cobot_envs/kernels.py; agents/control/bench.py imports _start_state from "
-                   "agents/control/nmpc_bench.py (a benchmark to be moved)")
 def test_no_private_names_across_modules() -> None:
     assert private_imports() == []
 
 
-@pytest.mark.xfail(strict=False, reason="others' file: cobot_envs/envs/bench.py imports pybullet "
-                   "(the benchmarks' move takes it out of envs)")
 def test_only_the_world_imports_pybullet() -> None:
     assert pybullet_importers() == []
 
 
-@pytest.mark.xfail(strict=False, reason="others' files: cobot_envs/world/sim.py (822 lines), "
-                   "cobot_envs/kernels.py (766), agents/estimation/pybullet_tracking.py (626), "
-                   "baselines/train.py (540), agents/control/approach.py (526), "
-                   "agents/control/nmpc.py (499), cobot_envs/tasks/unload.py (483), "
-                   "cobot_envs/tasks/terms.py (482)")
 def test_no_file_over_450_lines() -> None:
     assert long_files() == []
 

@@ -4,8 +4,8 @@ The law itself, its derivation and its hot-path float form (:func:`so3_moment_fa
 error quaternion, :func:`attitude_angle`) are in :mod:`cobot_envs.robots.laws`, beside the
 pose tracker that runs it; here are the array forms and the helpers controllers use:
 :func:`attitude_error` (eq. 10's ``e_R = sign(w_e) v_e``), the literal matrix formula
-:func:`attitude_error_matrix` kept as the reference the tests compare against,
-:func:`matrix_to_quat`, :func:`quat_multiply` and :func:`so3_moment`.
+:func:`attitude_error_matrix` kept as the reference the tests compare against
+and :func:`so3_moment` (quaternion helpers: :mod:`cobot_envs.geometry`).
 """
 
 from __future__ import annotations
@@ -15,13 +15,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-# the quaternion maths is cobot_envs.geometry's, the float control laws cobot_envs.robots.laws';
-# these names stay importable from here
-from cobot_envs.geometry import Quat as Quat
-from cobot_envs.geometry import Vec3, error_quaternion, rotate
-from cobot_envs.geometry import matrix_to_quat as matrix_to_quat
-from cobot_envs.geometry import quat_product as quat_multiply  # noqa: F401
-from cobot_envs.geometry import rotate_inverse as rotate_inverse
+# the quaternion maths is cobot_envs.geometry's, the float control laws cobot_envs.robots.laws'
+from cobot_envs.geometry import error_quaternion
 from cobot_envs.robots.laws import so3_moment_fast
 
 

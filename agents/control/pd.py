@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.control.attitude import rotate_inverse
+from cobot_envs.geometry import rotate_inverse
 from cobot_envs.robots.laws import pd_acceleration_fast
 
 

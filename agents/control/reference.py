@@ -29,9 +29,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.control.attitude import quat_multiply
+from cobot_envs.geometry import Quat, Vec3
+from cobot_envs.geometry import quat_product as quat_multiply
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.laws import Quat, Vec3
 from cobot_envs.robots.tracker import ReferenceSample
 from cobot_envs.validation import check_positive, check_vector
 

@@ -18,8 +18,8 @@ import numpy as np
 
 from agents.control.approach import ApproachConfig, ApproachGuidance
 from agents.policies.base import ScriptedPolicy, env_info
+from cobot_envs.geometry import cross
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.terms import cross
 
 
 class FaceGuidance(ApproachGuidance):
@@ -97,7 +97,7 @@ class ApproachPolicy(ScriptedPolicy):
                 f["n_box"] = f["n_box"] + kp * (meas["n_box"] - f["n_box"])
         if f is None:
             return None
-        from agents.control.attitude import matrix_to_quat
+        from cobot_envs.geometry import matrix_to_quat
 
         load = BodyState(f["p"], np.array(matrix_to_quat(f["R"])), f["v"], f["R"].T @ f["w"])
         return load, f["p_box"], f["R"] @ (f["n_box"] / np.linalg.norm(f["n_box"]))

@@ -17,12 +17,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from agents.control.attitude import matrix_to_quat
 from cobot_envs.envs.actions import wrench_scale
+from cobot_envs.geometry import cross, matrix_to_quat
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, TrackerGains
-from cobot_envs.tasks.terms import cross
 
 
 class Policy(Protocol):

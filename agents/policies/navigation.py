@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 
 from agents.policies.base import ScriptedPolicy, quat_apply_rotvec, saturate
+from cobot_envs.geometry import cross
 from cobot_envs.robots.tracker import ReferenceSample
-from cobot_envs.tasks.terms import cross
 
 
 class NavigationPolicy(ScriptedPolicy):

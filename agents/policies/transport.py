@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 
 from agents.policies.base import ScriptedPolicy, saturate, vector_of
+from cobot_envs.geometry import cross
 from cobot_envs.loads import box_inertia
 from cobot_envs.robots.cobot import skew
-from cobot_envs.tasks.terms import cross
 
 #: Prior packing density of cargo bags (kg/m^3), from the CTB presets.
 CTB_DENSITY = 290.0

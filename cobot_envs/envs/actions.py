@@ -35,12 +35,12 @@ import numpy as np
 
 from cobot_envs.robots.actuation import clip_rows
 from cobot_envs.robots.allocation import allocate_scaled
-from cobot_envs.validation import check_action
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample
 from cobot_envs.tasks.base import Frame, TaskConfig
 from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
+from cobot_envs.validation import check_action
 from cobot_envs.world.sensors import noisy_state
 from cobot_envs.world.sim import ZeroGWorld
 

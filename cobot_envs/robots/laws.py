@@ -75,7 +75,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from cobot_envs.geometry import Quat, Vec3, error_quaternion, rotate
+from cobot_envs.geometry import Vec3, error_quaternion, rotate
+
 
 # ----------------------------------------------------------------- attitude distance
 def attitude_angle(q: Sequence[float], q_d: Sequence[float]) -> float:

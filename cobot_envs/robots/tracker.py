@@ -45,9 +45,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs.geometry import Quat, Vec3
 from cobot_envs.robots.allocation import allocate
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.laws import Quat, Vec3, attitude_angle, pd_acceleration_fast, so3_moment_fast
+from cobot_envs.robots.laws import attitude_angle, pd_acceleration_fast, so3_moment_fast
 from cobot_envs.robots.state import BodyState
 from cobot_envs.validation import check_positive
 

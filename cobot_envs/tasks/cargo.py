@@ -22,10 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.kernels import matrix_quaternions
+from cobot_envs.geometry import matrix_quaternions, quat_to_matrix
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotations import quat_to_matrix
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.load_kernels import (
@@ -129,7 +128,7 @@ _UP = np.array([0.0, 0.0, 1.0])
 
 def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (compiled:
-    :func:`cobot_envs.kernels.matrix_quaternions`)."""
+    :func:`cobot_envs.geometry.matrix_quaternions`)."""
     out = np.empty((1, 4))
     matrix_quaternions(np.ascontiguousarray(rot, dtype=float).reshape(1, 3, 3), out)
     return out[0]

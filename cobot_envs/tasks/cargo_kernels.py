@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from cobot_envs.kernels import frame_from_columns_into, log_into, matrix_quat_into, rotvec_into
+from cobot_envs.geometry import frame_from_columns_into, log_into, matrix_quat_into, rotvec_into
 from cobot_envs.tasks.frame_kernels import (
     NEIGHBOUR_SIZE,
     OwnStateAt,

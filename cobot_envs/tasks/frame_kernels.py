@@ -20,6 +20,8 @@ from typing import NamedTuple, TypeVar
 import numpy as np
 from numba import njit
 
+from cobot_envs.geometry import pair_geometry_into, wall_nearest_into
+
 _T = TypeVar("_T")
 
 #: The robots' route parameters (margin from the bulkhead, half length that must clear
@@ -68,64 +70,6 @@ class OwnStateAt(NamedTuple):
 
 #: Entry names of the packs the kernels here read.
 ROUTE, OWN = indices(RouteParams), indices(OwnStateAt)
-
-
-def pair_geometry(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Relative positions ``rel[i, j] = p_j - p_i`` (n, n, 3) and centre distances (n, n),
-    inf on the diagonal (:func:`pair_geometry_into` into new arrays)."""
-    n = pos.shape[0]
-    rel, dist = np.zeros((n, n, 3)), np.empty((n, n))
-    pair_geometry_into(pos, rel, dist)
-    return rel, dist
-
-
-@njit(cache=True)
-def pair_geometry_into(pos: np.ndarray, rel: np.ndarray, dist: np.ndarray) -> None:
-    """:func:`pair_geometry` into ``rel`` (zeroed) and ``dist``."""
-    n = pos.shape[0]
-    for i in range(n):
-        dist[i, i] = np.inf
-        for j in range(i + 1, n):
-            dx, dy, dz = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
-            rel[i, j, 0], rel[i, j, 1], rel[i, j, 2] = dx, dy, dz
-            rel[j, i, 0], rel[j, i, 1], rel[j, i, 2] = -dx, -dy, -dz
-            d = math.sqrt(dx * dx + dy * dy + dz * dz)
-            dist[i, j] = d
-            dist[j, i] = d
-
-
-def wall_nearest(points: np.ndarray, center: np.ndarray, half: np.ndarray, lo: np.ndarray,
-                 hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each point: the vector to the nearest point of the nearest wall box (centres
-    ``center``, half extents ``half``, corners ``lo = center - half``, ``hi``) and the
-    signed distance to that box (< 0 inside) (:func:`wall_nearest_into`, new arrays)."""
-    n = points.shape[0]
-    vec, out = np.empty((n, 3)), np.empty(n)
-    wall_nearest_into(points, center, half, lo, hi, vec, out)
-    return vec, out
-
-
-@njit(cache=True)
-def wall_nearest_into(points: np.ndarray, center: np.ndarray, half: np.ndarray,
-                      lo: np.ndarray, hi: np.ndarray, vec: np.ndarray, out: np.ndarray) -> None:
-    """:func:`wall_nearest` into ``vec`` (n, 3) and ``out`` (n)."""
-    n, m = points.shape[0], lo.shape[0]
-    for i in range(n):
-        best, kbest = np.inf, 0
-        for k in range(m):
-            outside, inside = 0.0, -np.inf
-            for a in range(3):
-                q = abs(points[i, a] - center[k, a]) - half[k, a]
-                if q > 0.0:
-                    outside += q * q
-                if q > inside:
-                    inside = q
-            d = math.sqrt(outside) + min(inside, 0.0)
-            if d < best:
-                best, kbest = d, k
-        out[i] = best
-        for a in range(3):
-            vec[i, a] = min(max(points[i, a], lo[kbest, a]), hi[kbest, a]) - points[i, a]
 
 
 @njit(cache=True)

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from cobot_envs.kernels import (
+from cobot_envs.geometry import (
     cross_into,
     dist3,
     mat_vec,

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cobot_envs.robots.rotations import quat_to_matrices
+from cobot_envs.geometry import quat_to_matrices
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.phases import HOLD_SECONDS, HoldTimer
 from cobot_envs.tasks.scene import yaw_quaternion

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from cobot_envs.kernels import norm3, rotvec_into
+from cobot_envs.geometry import norm3, rotvec_into
 from cobot_envs.tasks.frame_kernels import (
     NEIGHBOUR_SIZE,
     OwnStateAt,

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs.geometry import cross
 from cobot_envs.loads import LoadSpec, random_ctb
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms
@@ -76,7 +77,7 @@ def spawn_floating(task: Task, world: ZeroGWorld, rng: np.random.Generator,
     rot_l = terms.quat_to_matrices(q_load[None])[0]
     for p_box, n_box in pts:
         n = rot_l @ n_box
-        side = terms.unit(terms.cross(n, rng.normal(size=3)))
+        side = terms.unit(cross(n, rng.normal(size=3)))
         grip = pos + rot_l @ p_box + n * rng.uniform(*distance) + side * rng.uniform(0, lateral)
         rot = cargo.facing_rotation(n)
         q = terms.quat_mul(cargo.matrix_quaternion(rot), terms.random_quaternion(rng, angle))[0]

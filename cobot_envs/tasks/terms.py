@@ -14,18 +14,17 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from cobot_envs.kernels import rotvecs_between
-from cobot_envs.robots.rotations import cross, quat_to_matrices  # noqa: F401 - cross re-exported
+from cobot_envs.geometry import pair_geometry, quat_to_matrices, rotvecs_between, wall_nearest
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.frame_kernels import (
     NEIGHBOUR_SIZE,
     ROUTE_CLEAR_LENGTH,
     ROUTE_LATERAL_TOL,
     ROUTE_MARGIN,
+    OwnStateAt,
     RouteParams,
-    pair_geometry,
+    own_state_rows,
     route_into,
-    wall_nearest,
 )
 from cobot_envs.world.station import Station
 
@@ -94,6 +93,7 @@ OWN_STATE_BLOCKS: tuple[tuple[str, int, str], ...] = (
     ("angular_velocity", 3, "own body rates (rad/s)"),
     ("wall", 4, "vector to the nearest wall point, world frame (m), and its distance"),
 )
+_OWN_LAYOUT = ObsLayout(OWN_STATE_BLOCKS)  # the layout of :func:`own_state`
 
 
 def tail_blocks(k: int) -> list[tuple[str, int, str]]:
@@ -282,6 +282,17 @@ class WallGeometry:
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Signed distance of each point to the nearest wall box (< 0 inside one)."""
         return self.nearest(points)[1]
+
+
+def own_state(robots: RobotArrays, walls: WallGeometry) -> np.ndarray:
+    """The own-state blocks (:data:`OWN_STATE_BLOCKS`) of every robot, (n, 19): what a new
+    task's observation starts with (the compiled
+    :func:`~cobot_envs.tasks.frame_kernels.own_state_rows` on a layout of just those blocks)."""
+    wall_vec, wall_dist = robots.walls(walls)
+    out = np.empty((robots.position.shape[0], _OWN_LAYOUT.size))
+    own_state_rows(robots.position, robots.velocity, robots.rotation, robots.angular_velocity,
+                   wall_vec, wall_dist, _OWN_LAYOUT.offsets(OwnStateAt), out)
+    return out
 
 
 def route_params(station: Station, margin: float = ROUTE_MARGIN,

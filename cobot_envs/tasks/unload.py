@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs.kernels import attitude_error, dist3, norm3
+from cobot_envs.geometry import attitude_error, dist3, norm3
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, mission, phases, terms

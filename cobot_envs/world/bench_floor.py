@@ -32,7 +32,7 @@ Wrench = tuple[list[float], list[float]]
 
 def body_uids(world: ZeroGWorld, ids: Sequence[int]) -> list[int]:
     """The pybullet body ids of the world bodies ``ids`` (robots or loads), in order."""
-    return [world._get(i).uid for i in ids]  # noqa: SLF001 - the world package's own bodies
+    return [world.body_uid(i) for i in ids]
 
 
 def floor_substep(client: int, uids: Sequence[int], wrenches: Sequence[Wrench],

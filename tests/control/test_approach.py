@@ -14,14 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.control.approach import (
-    ApproachConfig,
-    ApproachGuidance,
-    ApproachScenario,
-    Phase,
-    grasp_study,
-    run_approach,
-)
+from agents.control.approach import ApproachConfig, ApproachGuidance, Phase
+from agents.control.approach_study import ApproachScenario, grasp_study, run_approach
 from baselines import approach as approach_cli
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel

@@ -8,15 +8,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from agents.control.attitude import (
-    attitude_error,
-    attitude_error_matrix,
-    matrix_to_quat,
-    quat_multiply,
-    so3_moment,
-)
+from agents.control.attitude import attitude_error, attitude_error_matrix, so3_moment
+from cobot_envs.geometry import error_quaternion, matrix_to_quat, rotate
+from cobot_envs.geometry import quat_product as quat_multiply
 from cobot_envs.robots.cobot import CobotModel, skew
-from cobot_envs.robots.laws import attitude_angle, error_quaternion, rotate
+from cobot_envs.robots.laws import attitude_angle
 
 RNG = np.random.default_rng(7)
 QUATS = Rotation.random(20, random_state=3).as_quat()

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
+from cobot_envs.geometry import quat_to_matrices, quat_to_matrix
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotations import quat_to_matrices, quat_to_matrix
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms
 

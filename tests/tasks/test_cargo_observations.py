@@ -10,8 +10,8 @@ from scipy.spatial.transform import Rotation
 
 import cobot_envs
 from agents.policies.registry import make_scripted
+from cobot_envs.geometry import cross, quat_to_matrices, quat_to_matrix
 from cobot_envs.loads import random_ctb
-from cobot_envs.robots.rotations import cross, quat_to_matrices, quat_to_matrix
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, mission, terms, unload
 from cobot_envs.tasks.cargo_kernels import (

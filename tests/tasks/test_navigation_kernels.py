@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cobot_envs.robots.rotations import quat_to_matrices
+from cobot_envs.geometry import quat_to_matrices
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.navigation import NavigationConfig, NavigationTask
