@@ -215,10 +215,15 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
                             "trajectory": d.trajectory.as_dict()})
             bar.update(1)
             bar.set_postfix(objective=obj, cond_w=f"{d.cond_w:.3g}")
-        bar.write(f"estimating {len(loads)} loads x {len(trajs)} trajectories ({obj}, "
-                  f"{args.tracking} tracking)")
+        bar.close()
+        est_bar = tqdm(total=len(loads) * len(trajs), unit="estimate",
+                       desc=f"cobot estimate: {obj}, {args.tracking} tracking")
         records[obj] = run_estimation_study(loads, trajs, track, model, est_cfg, seed=args.seed,
-                                            workers=getattr(args, "workers", 1))
+                                            workers=getattr(args, "workers", 1),
+                                            on_done=lambda _rec, b=est_bar: b.update(1))
+        est_bar.close()
+        bar = tqdm(total=(len(args.objectives) - len(records)) * args.trajectories, unit="design",
+                   desc="cobot estimate: designing excitations")
     bar.close()
     summaries = {o: summarise(r) for o, r in records.items()}
     out = Path(args.out)

@@ -160,9 +160,9 @@ def interface_label(interface: dict[str, Any]) -> str:
     if not interface:
         return "-"
     text = f"{interface['action_mode']} {interface['control_hz']} Hz"
-    from cobot_envs.tasks.base import TRACKED_MODES
+    from cobot_envs.envs.actions import ACTION_MODE_CLASSES
 
-    if interface["action_mode"] in TRACKED_MODES:
+    if ACTION_MODE_CLASSES[interface["action_mode"]].tracked:
         tracker = interface["tracker_hz"] or interface["physics_hz"]
         text += f"/tracker {tracker} Hz"
     return text

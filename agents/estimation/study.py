@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,6 +112,7 @@ def run_estimation_study(
     seed: int = 0,
     floor_draws: int = 500,
     workers: int = 1,
+    on_done: Callable[[dict[str, object]], None] | None = None,
 ) -> list[dict[str, object]]:
     """Run every load with every trajectory and estimate (Algorithm 1).
 
@@ -130,6 +131,8 @@ def run_estimation_study(
             (``floor_samples`` in the record, for pooled floors).
         workers: Processes running estimates in parallel (1 = in this process);
             the callback must then be picklable. Results do not depend on it.
+        on_done: Called with each record as its estimate finishes (in order), e.g. to
+            advance a progress bar.
 
     Returns:
         One JSON-friendly record per estimate, in (load, trajectory) order
@@ -139,12 +142,22 @@ def run_estimation_study(
     base = config or EstimatorConfig()
     tasks = [(i, j, load, traj, track, model, base, seed * 1000 + i * 100 + j, floor_draws)
              for i, load in enumerate(loads) for j, traj in enumerate(trajectories)]
+    records: list[dict[str, object]] = []
     if workers <= 1 or len(tasks) <= 1:
-        return [_one_estimate(task) for task in tasks]
+        results: Iterable[dict[str, object]] = map(_one_estimate, tasks)
+        for rec in results:
+            records.append(rec)
+            if on_done is not None:
+                on_done(rec)
+        return records
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
-        return list(pool.map(_one_estimate, tasks))
+        for rec in pool.map(_one_estimate, tasks):
+            records.append(rec)
+            if on_done is not None:
+                on_done(rec)
+    return records
 
 
 def summarise(records: Sequence[dict[str, object]]) -> dict[str, object]:

@@ -25,9 +25,9 @@ from cobot_envs.world.sensors import SensorNoise
 from cobot_envs.world.sim import WorldConfig, ZeroGWorld
 from cobot_envs.world.station import Station
 
+#: The action modes a config accepts; each is a plug-in of :mod:`cobot_envs.envs.actions`
+#: (its ``ACTION_MODE_CLASSES`` table is keyed by these names; a test keeps them equal).
 ACTION_MODES: tuple[str, ...] = ("rotor", "wrench", "setpoint", "velocity")
-#: Action modes whose actions the PD + SO(3) tracker follows.
-TRACKED_MODES: tuple[str, ...] = ("setpoint", "velocity")
 CAMERAS: tuple[str, ...] = ("none", "rgb", "depth")
 
 

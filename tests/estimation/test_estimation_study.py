@@ -26,8 +26,11 @@ def test_noise_free_study_recovers_every_load(trajectory, load) -> None:  # noqa
     loads = [load, load.__class__(mass=12.0, com_offset=[0.0, 0.1, -0.05],
                                   inertia_com=load.inertia_com * 1.3)]
     track = PerfectTracking(cycles=2, sample_hz=10.0, pose_noise_std=(0.0,) * 6)
-    recs = run_estimation_study(loads, [trajectory], track, config=EstimatorConfig(n_end=4))
+    seen: list[dict] = []
+    recs = run_estimation_study(loads, [trajectory], track, config=EstimatorConfig(n_end=4),
+                                on_done=seen.append)
     assert len(recs) == 2
+    assert seen == recs  # the progress callback sees every record, in order
     for r in recs:
         assert r["errors"]["mass_pct"] < 1e-6 and r["errors"]["inertia_pct"] < 1e-6
         assert r["n_selected"] == 3
