@@ -22,6 +22,7 @@ import numpy as np
 
 from agents.control.approach import ApproachConfig, Phase
 from agents.control.approach_study import ApproachScenario, run_approach
+from baselines.cli_args import non_negative_float, positive_float, positive_int
 
 
 def plateau_stats(result: dict[str, Any]) -> dict[str, float | None]:
@@ -113,14 +114,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot approach``."""
     p = sub.add_parser("approach", help="three-phase approach and grasp (paper Fig. 6)")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--speed", type=float, default=0.03, help="object drift speed (m/s)")
+    p.add_argument("--speed", type=non_negative_float, default=0.03, help="object drift speed (m/s)")
     p.add_argument("--direction", type=float, nargs=3, default=(0.0, 1.0, 0.0),
                    metavar=("X", "Y", "Z"), help="object drift direction")
     p.add_argument("--object-position", type=float, nargs=3, default=(1.0, 0.0, 0.0),
                    metavar=("X", "Y", "Z"), help="object start (robot starts at the origin)")
-    p.add_argument("--d1", type=float, default=0.4, help="matching distance D1 (m)")
-    p.add_argument("--d2", type=float, default=0.1, help="grasp distance D2 (m)")
-    p.add_argument("--control-hz", type=int, default=60)
-    p.add_argument("--physics-hz", type=int, default=240)
+    p.add_argument("--d1", type=positive_float, default=0.4, help="matching distance D1 (m)")
+    p.add_argument("--d2", type=positive_float, default=0.1, help="grasp distance D2 (m)")
+    p.add_argument("--control-hz", type=positive_int, default=60)
+    p.add_argument("--physics-hz", type=positive_int, default=240)
     p.add_argument("--no-png", action="store_true", help="skip the plot")
     p.set_defaults(func=run)

@@ -19,6 +19,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
+from baselines.cli_args import positive_int, seed_int
+
 #: The default tour: the aft end, through the hatch into the logistics module and back,
 #: turning on the way (positions m, attitudes as Z-Y-X Euler angles in degrees).
 DEFAULT_TOUR: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
@@ -144,7 +146,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot fly``."""
     p = sub.add_parser("fly", help="fly one CoBot through a tour of poses in the station")
     p.add_argument("--out", default="out/fly", help="output directory")
-    p.add_argument("--physics-hz", type=int, default=240)
-    p.add_argument("--control-hz", type=int, default=60)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--physics-hz", type=positive_int, default=240)
+    p.add_argument("--control-hz", type=positive_int, default=60)
+    p.add_argument("--seed", type=seed_int, default=0)
     p.set_defaults(func=run)

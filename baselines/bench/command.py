@@ -20,6 +20,8 @@ import argparse
 import json
 from typing import Any
 
+from baselines.cli_args import positive_int
+
 
 def _print_table(rows: list[dict[str, Any]]) -> None:
     keys = list(rows[0])
@@ -71,7 +73,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate, train")
     p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate", "train"])
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.add_argument("--steps", type=int, default=2000, help="physics steps per timing (world)")
+    p.add_argument("--steps", type=positive_int, default=2000, help="physics steps per timing (world)")
     p.add_argument("--tasks", nargs="+", default=None, help="tasks (train; default all)")
-    p.add_argument("--iterations", type=int, default=2, help="timed PPO iterations (train)")
+    p.add_argument("--iterations", type=positive_int, default=2, help="timed PPO iterations (train)")
     p.set_defaults(func=run)

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.cli_args import seed_int
+
 
 def bench_estimate(seed: int = 0, repeats: int = 3, timed_cycles: int = 1,
                    controllers: tuple[str, ...] = ("nmpc", "pd")) -> list[dict[str, Any]]:
@@ -90,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     """Print :func:`bench_estimate` as a table or JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=seed_int, default=0)
     args = parser.parse_args(argv)
     rows = bench_estimate(seed=args.seed)
     if args.json:

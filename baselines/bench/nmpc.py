@@ -29,6 +29,7 @@ from agents.control.nmpc_sim import (
     nmpc_policy,
     simulate_closed_loop,
 )
+from baselines.cli_args import positive_int
 from cobot_envs.robots.cobot import CobotModel
 
 #: The benchmark load: 5 kg, CoM 0.4 m out on the gripper side, small box inertia.
@@ -126,11 +127,11 @@ def nmpc_tracking_comparison(duration: float = 12.0, settle: float = 2.0) -> dic
 def main(argv: list[str] | None = None) -> None:
     """CLI: print the benchmark (and optionally the tracking comparison) as JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=200)
-    parser.add_argument("--horizon", type=int, default=20)
+    parser.add_argument("--steps", type=positive_int, default=200)
+    parser.add_argument("--horizon", type=positive_int, default=20)
     parser.add_argument("--jit", action="store_true")
     parser.add_argument("--qp-solver", default="hpipm")
-    parser.add_argument("--sqp-iterations", type=int, default=2)
+    parser.add_argument("--sqp-iterations", type=positive_int, default=2)
     parser.add_argument("--compare", action="store_true", help="also run the RMS comparison")
     args = parser.parse_args(argv)
     result = {"nmpc": bench_nmpc(args.steps, args.horizon, args.jit, args.qp_solver,

@@ -35,6 +35,9 @@ def test_estimate_rejects_non_positive_loads_up_front(capsys, tmp_path, value: s
     (["evaluate", "--episodes", "0"], "--episodes"),
     (["evaluate", "--workers", "-2"], "--workers"),
     (["demo", "grasp", "--fps", "0"], "--fps"),
+    (["fly", "--control-hz", "0"], "--control-hz"),
+    (["approach", "--d2", "-0.1"], "--d2"),
+    (["bench", "world", "--steps", "0"], "--steps"),
 ])
 def test_counts_are_checked_as_they_are_parsed(capsys, argv: list[str], option: str) -> None:
     with pytest.raises(SystemExit) as exc:
