@@ -48,7 +48,7 @@ def test_run_directory_is_scored_on_its_row_with_its_own_weights(tmp_path, capsy
 def test_weights_for_another_robot_count_get_their_own_row(tmp_path) -> None:
     nav = learned.WEIGHTS_DIR / "navigation.safetensors"
     run = as_run_dir(tmp_path, nav, n_robots=2)
-    rows = rows_for_weights(resolve_weights(run), list(eval_plan.ROWS), eval_plan.ROWS)
+    rows = rows_for_weights(resolve_weights(run), eval_plan.eval_rows(), eval_plan.eval_rows())
     assert rows == [("navigation-2", "navigation", {"n_robots": 2}, None)]
     # a file path works as well as the run directory
     assert resolve_weights(run / "policy.safetensors") == run / "policy.safetensors"

@@ -148,7 +148,7 @@ def test_bad_seed_names_seed(seed) -> None:
     env = cobot_envs.parallel_env("navigation")
     with pytest.raises(ValueError, match=r"seed must be an integer >= 0"):
         env.reset(seed=seed)
-    single = cobot_envs.registry.single_env("navigation")
+    single = cobot_envs.single_env("navigation")
     with pytest.raises(ValueError, match=r"seed must be an integer >= 0"):
         single.reset(seed=seed)
     env.close()
