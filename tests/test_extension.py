@@ -34,6 +34,7 @@ from baselines.eval_plan import eval_rows
 from baselines.evaluate import evaluate_policy, scripted_factory
 from cobot_envs import registry
 from cobot_envs.envs import conformance
+from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 from cobot_envs.robots.tracker import ReferenceSample
 from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
@@ -142,7 +143,7 @@ class HoverPolicy(ScriptedPolicy):
         """The tracker's action towards the goal pose."""
         state = self.own_state(obs)
         goal = state.position + self.get(obs, "goal_position")
-        q = terms.quat_mul(state.quaternion, terms.quat_from_rotvec(self.get(obs, "goal_attitude")))[0]
+        q = quat_multiply_rows(state.quaternion, quat_from_rotvec(self.get(obs, "goal_attitude")))[0]
         ref = ReferenceSample(tuple(goal.tolist()), quaternion=tuple((q / np.linalg.norm(q)).tolist()))
         return self.track(state, ref)
 

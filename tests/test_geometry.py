@@ -35,7 +35,8 @@ def test_product_forms_equal_scipy_and_each_other(seed: int) -> None:
         single = g.quat_multiply(a[i], b[i])
         floats = g.quat_product(a[i].tolist(), b[i].tolist())
         g.hamilton_into(a[i], b[i], compiled)
-        assert np.array_equal(single, rows[i])
+        # the batched einsum sums the same products in another order: equal to rounding
+        np.testing.assert_allclose(rows[i], single, rtol=0, atol=4e-16)
         assert np.array_equal(single, np.array(floats))
         assert np.array_equal(single, compiled)
     # the scalar-last sign: the product of two rotations about z adds the angles

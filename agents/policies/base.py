@@ -161,9 +161,9 @@ class ScriptedPolicy:
 
 def quat_apply_rotvec(q: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
     """``q * exp(rotvec)`` (body-frame increment)."""
-    from cobot_envs.tasks.terms import quat_from_rotvec, quat_mul
+    from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 
-    out = quat_mul(q, quat_from_rotvec(rotvec))[0]
+    out = quat_multiply_rows(q, quat_from_rotvec(rotvec))[0]
     return out / np.linalg.norm(out)
 
 

@@ -33,13 +33,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 from cobot_envs.robots.actuation import clip_rows
 from cobot_envs.robots.allocation import allocate_scaled
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample
 from cobot_envs.tasks.base import Frame, TaskConfig
-from cobot_envs.tasks.terms import RobotArrays, quat_from_rotvec, quat_mul
+from cobot_envs.tasks.terms import RobotArrays
 from cobot_envs.validation import check_action
 from cobot_envs.world.sensors import noisy_state
 from cobot_envs.world.sim import ZeroGWorld
@@ -187,7 +188,7 @@ class TrackedMode(ActionMode):
         ``rate`` when given."""
         m = self._frame.measured
         pos = m.position + offset
-        quat = m.quaternion if rotvec is None else quat_mul(m.quaternion, quat_from_rotvec(rotvec))
+        quat = m.quaternion if rotvec is None else quat_multiply_rows(m.quaternion, quat_from_rotvec(rotvec))
         quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
         if velocity is None or rate is None:
             return [ReferenceSample(tuple(p.tolist()), quaternion=tuple(q.tolist()))

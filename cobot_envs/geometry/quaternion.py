@@ -79,10 +79,23 @@ def quat_multiply(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarr
     return np.array(hamilton_terms(*a, *b))
 
 
+def _hamilton_tensor() -> np.ndarray:
+    """T with ``(a * b)_i = T_ijk a_j b_k``, filled from :func:`hamilton_terms` on the basis."""
+    t = np.zeros((4, 4, 4))
+    basis = np.eye(4)
+    for j in range(4):
+        for k in range(4):
+            t[:, j, k] = hamilton_terms(*basis[j], *basis[k])
+    return t
+
+
+_HAMILTON = _hamilton_tensor()
+
+
 def quat_multiply_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """:func:`quat_multiply` row by row, (n, 4) x (n, 4) -> (n, 4) (either may be one row)."""
-    a2, b2 = np.atleast_2d(np.asarray(a, dtype=float)), np.atleast_2d(np.asarray(b, dtype=float))
-    return np.stack(np.broadcast_arrays(*hamilton_terms(*a2.T, *b2.T)), axis=-1)
+    """:func:`quat_multiply` row by row, (n, 4) x (n, 4) -> (n, 4) (either may be one row),
+    as one ``einsum`` with the Hamilton tensor (the tasks' and action modes' batched form)."""
+    return np.einsum("ijk,nj,nk->ni", _HAMILTON, np.atleast_2d(a), np.atleast_2d(b))
 
 
 def quat_product(a: Sequence[float], b: Sequence[float]) -> Quat:

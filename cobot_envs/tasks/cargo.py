@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.geometry import matrix_quaternions, quat_to_matrix
+from cobot_envs.geometry import matrix_quaternions, quat_from_rotvec, quat_to_matrix
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
@@ -37,7 +37,7 @@ from cobot_envs.tasks.load_kernels import (
     grasp_geometry,
     load_detections,
 )
-from cobot_envs.tasks.terms import ObsLayout, RobotArrays, quat_from_rotvec
+from cobot_envs.tasks.terms import ObsLayout, RobotArrays
 from cobot_envs.validation import check_range
 
 #: Outward face normals of a box, box frame, in the order robots are assigned to them.

@@ -14,7 +14,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from cobot_envs.geometry import pair_geometry, quat_to_matrices, rotvecs_between, wall_nearest
+from cobot_envs.geometry import (
+    pair_geometry,
+    quat_from_rotvec,
+    quat_to_matrices,
+    rotvecs_between,
+    wall_nearest,
+)
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.frame_kernels import (
     NEIGHBOUR_SIZE,
@@ -204,29 +210,6 @@ class FrameMemo:
 # ============================================================================ geometry
 
 
-def _hamilton_tensor() -> np.ndarray:
-    """T with ``(a * b)_i = T_ijk a_j b_k`` for (x, y, z, w) quaternions."""
-    t = np.zeros((4, 4, 4))
-    basis = np.eye(4)
-    for j in range(4):
-        for k in range(4):
-            ax, ay, az, aw = basis[j]
-            bx, by, bz, bw = basis[k]
-            t[:, j, k] = (aw * bx + ax * bw + ay * bz - az * by,
-                          aw * by - ax * bz + ay * bw + az * bx,
-                          aw * bz + ax * by - ay * bx + az * bw,
-                          aw * bw - ax * bx - ay * by - az * bz)
-    return t
-
-
-_HAMILTON = _hamilton_tensor()
-
-
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a * b of (x, y, z, w) quaternions; batched."""
-    return np.einsum("ijk,nj,nk->ni", _HAMILTON, np.atleast_2d(a), np.atleast_2d(b))
-
-
 def rotvec_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     """Rotation vector (body frame of ``q``) taking attitude ``q`` to ``q_goal``; batched."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
@@ -236,15 +219,6 @@ def rotvec_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
     if q.shape[0] == 1 and q_goal.shape[0] > 1:
         q = np.repeat(q, q_goal.shape[0], axis=0)
     return rotvecs_between(q, q_goal)  # type: ignore[no-any-return]
-
-
-def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a rotation vector; batched over the first axis."""
-    v = np.atleast_2d(v)
-    angle = norms(v)
-    half = 0.5 * angle
-    k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-12), 0.5)
-    return np.concatenate([v * k[:, None], np.cos(half)[:, None]], axis=1)
 
 
 def norms(x: np.ndarray) -> np.ndarray:

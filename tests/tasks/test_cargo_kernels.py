@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from cobot_envs.geometry import quat_to_matrices, quat_to_matrix
+from cobot_envs.geometry import quat_from_rotvec, quat_to_matrices, quat_to_matrix
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms
@@ -82,7 +82,7 @@ def _reference_detections(r: terms.RobotArrays, model: CobotModel, load: BodySta
         if det is not None:
             rel_p = rel_p + rng.normal(0.0, det.position_noise, 3)
             if det.attitude_noise > 0:
-                dq = terms.quat_from_rotvec(rng.normal(0.0, det.attitude_noise, 3))[0]
+                dq = quat_from_rotvec(rng.normal(0.0, det.attitude_noise, 3))[0]
                 rel_r = quat_to_matrix(dq) @ rel_r
             rel_v = rel_v + rng.normal(0.0, det.velocity_noise, 3)
             rate = rate + rng.normal(0.0, det.velocity_noise, 3)

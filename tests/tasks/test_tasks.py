@@ -68,7 +68,8 @@ def test_detector_loses_the_load_outside_the_field_of_view() -> None:
     rid = env.task.robot_ids[0]
     st = env.world.robot_state(rid)
     # turn the camera (body -Y) away from the load: half a turn about body Z
-    from cobot_envs.tasks.terms import quat_from_rotvec, quat_mul
+    from cobot_envs.geometry import quat_from_rotvec
+    from cobot_envs.geometry import quat_multiply_rows as quat_mul
 
     q = quat_mul(st.quaternion, quat_from_rotvec(np.array([0, 0, math.pi])))[0]
     env.world.set_body_state(rid, st.position, q, st.linear_velocity)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import phases, terms
 from cobot_envs.tasks.frame_kernels import indices, nearest_neighbours, pack, route_points
@@ -28,11 +29,11 @@ def test_quaternion_helpers_match_scipy() -> None:
     a, b = Rotation.random(6, random_state=1), Rotation.random(6, random_state=2)
     np.testing.assert_allclose(terms.rotvec_between(a.as_quat(), b.as_quat()),
                                (a.inv() * b).as_rotvec(), atol=1e-12)
-    prod = terms.quat_mul(a.as_quat(), b.as_quat())
+    prod = quat_multiply_rows(a.as_quat(), b.as_quat())
     np.testing.assert_allclose(Rotation.from_quat(prod).as_matrix(), (a * b).as_matrix(),
                                atol=1e-12)
     v = np.random.default_rng(0).normal(size=(5, 3))
-    np.testing.assert_allclose(Rotation.from_quat(terms.quat_from_rotvec(v)).as_rotvec(), v,
+    np.testing.assert_allclose(Rotation.from_quat(quat_from_rotvec(v)).as_rotvec(), v,
                                atol=1e-12)
     np.testing.assert_allclose(terms.quat_to_matrices(a.as_quat()), a.as_matrix(), atol=1e-12)
     # the short way round: 350 deg about z is -10 deg

@@ -1,0 +1,110 @@
+"""A/B of two checkouts in one run: env-steps/s of the same rows, interleaved.
+
+``python -m baselines.bench.ab --old PATH --new PATH [--rounds 5] [--steps 2400]``
+
+Each checkout gets one long-lived worker process (its own ``cobot_envs`` on
+``sys.path``, one thread); the driver asks both for the same row in turn
+(order alternating by round), so machine load hits both sides alike. A row
+is a whole-episode loop through the public API only (``parallel_env``,
+``reset``, random actions, ``step``; resets included), so any two versions
+of the package can be compared. Reports the median rate of each side and the
+median of the paired new/old ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROWS: tuple[tuple[str, int], ...] = (
+    ("navigation", 1), ("navigation", 4), ("navigation", 16), ("approach", 1), ("grasp", 1),
+    ("transport", 1), ("transport", 4), ("placement", 1), ("unload", 1), ("unload", 4))
+
+
+def rate(task: str, n_robots: int, steps: int, seed: int) -> float:
+    """Env-steps/s of ``steps`` random-action steps (resets included) of one env."""
+    import numpy as np
+
+    import cobot_envs
+
+    extra: dict[str, Any] = {"n_loads": 1} if task == "unload" else {}
+    env = cobot_envs.parallel_env(task, n_robots=n_robots, **extra)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        if not env.agents:
+            env.reset()
+        env.step({a: rng.uniform(-1, 1, 6) for a in env.agents})
+    dt = time.perf_counter() - t0
+    env.close()
+    return steps / dt
+
+
+def _worker() -> None:
+    for line in sys.stdin:
+        task, n, steps, seed = json.loads(line)
+        print(json.dumps(rate(task, n, steps, seed)), flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the A/B and print a markdown table and the raw rates (JSON)."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--old", type=Path, required=True, help="checkout A (e.g. a git worktree)")
+    p.add_argument("--new", type=Path, required=True, help="checkout B")
+    p.add_argument("--rounds", type=int, default=5)
+    p.add_argument("--steps", type=int, default=2400, help="env steps per measurement")
+    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.worker:
+        _worker()
+        return 0
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "PYTHONPATH": ""}
+    me = Path(__file__).resolve()
+    procs = {}
+    for side, tree in (("old", args.old), ("new", args.new)):
+        code = (f"import sys; sys.path.insert(0, {str(tree.resolve())!r}); import runpy; "
+                f"sys.argv = ['ab', '--old', '.', '--new', '.', '--worker']; "
+                f"runpy.run_path({str(me)!r}, run_name='__main__')")
+        procs[side] = subprocess.Popen([sys.executable, "-c", code], cwd=tree, stdin=subprocess.PIPE,
+                                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                                       env=env)
+
+    def ask(side: str, *job: Any) -> float:
+        proc = procs[side]
+        assert proc.stdin is not None and proc.stdout is not None
+        proc.stdin.write(json.dumps(job) + "\n")
+        proc.stdin.flush()
+        return float(json.loads(proc.stdout.readline()))
+
+    res: dict[tuple[str, int], dict[str, list[float]]] = {r: {"old": [], "new": []} for r in ROWS}
+    for r in ROWS:  # warm-up: imports and compiled caches
+        ask("old", *r, 300, 0)
+        ask("new", *r, 300, 0)
+    for k in range(args.rounds):
+        for r in ROWS:
+            for side in (("old", "new") if k % 2 == 0 else ("new", "old")):
+                res[r][side].append(ask(side, *r, args.steps, 100 + k))
+    for proc in procs.values():
+        proc.kill()
+    print("| row | old env-steps/s (median) | new (median) | new/old (median of paired ratios) |")
+    print("|---|---:|---:|---:|")
+    for r in ROWS:
+        old, new = res[r]["old"], res[r]["new"]
+        ratio = statistics.median(b / a for a, b in zip(old, new))
+        print(f"| {r[0]}, {r[1]} | {statistics.median(old):,.0f} | {statistics.median(new):,.0f} "
+              f"| {ratio:.3f} |")
+    print(json.dumps({f"{t}-{n}": v for (t, n), v in res.items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
