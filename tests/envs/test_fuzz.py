@@ -52,7 +52,8 @@ def field_ranges(task: str) -> dict[str, tuple[float, float, bool, bool]]:
 
     config_cls = registry.task_class(task).config_class  # imports the task's modules first
     patched = []
-    for mod in list(sys.modules.values()):
+    ours = [m for name, m in list(sys.modules.items()) if name.split(".")[0] == "cobot_envs"]
+    for mod in ours:  # only the package's modules (others may raise on getattr)
         for attr, real, fake in (("check_range", real_range, rec_range),
                                  ("check_positive", real_positive, rec_positive)):
             if getattr(mod, attr, None) is real:
