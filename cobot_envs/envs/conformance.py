@@ -17,6 +17,16 @@ import numpy as np
 
 from cobot_envs import registry
 
+#: Camera configurations the suite also runs (on ``approach``, tests/envs/test_conformance.py):
+#: every image kind at a decimated rate, and the marker pipeline as the load detector (it
+#: needs OpenCV). Small images keep them fast.
+CAMERA_CONFIGS: tuple[dict[str, Any], ...] = (
+    {"camera": "all", "camera_width": 64, "camera_height": 48, "camera_hz": 20},
+    {"camera": "segmentation", "camera_width": 64, "camera_height": 48, "camera_hz": 30},
+    {"camera": "rgb", "camera_width": 64, "camera_height": 48, "camera_hz": 15,
+     "load_detector": "markers"},
+)
+
 
 def small(task: str, **config: Any) -> dict[str, Any]:
     """``config`` over the task's ``small_config`` (the conformance scene)."""
@@ -71,7 +81,9 @@ def rollout_digest(task: str, seed: int, steps: int, **config: Any) -> str:
     rng = np.random.default_rng(seed + 1)
     for _ in range(steps):
         for a in sorted(obs):
-            h.update(np.asarray(obs[a]).tobytes())
+            o = obs[a]
+            for part in ([o[k] for k in sorted(o)] if isinstance(o, dict) else [o]):
+                h.update(np.asarray(part).tobytes())  # a camera observation: each image
         h.update(json.dumps(infos, sort_keys=True, default=str).encode())
         if not env.agents:
             break

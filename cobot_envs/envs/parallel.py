@@ -26,6 +26,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from cobot_envs.envs.actions import ActionMode, make_action_mode, measure_states, validate_actions
+from cobot_envs.envs.camera_obs import EnvCameras, start_sensors
 from cobot_envs.envs.render_view import render_frame
 from cobot_envs.robots.actuation import add_rotor_energy, bounded_float32
 from cobot_envs.robots.state import BodyState
@@ -88,11 +89,10 @@ class CobotParallelEnv(ParallelEnv):
         obs_space: spaces.Space = spaces.Box(-OBS_BOUND, OBS_BOUND, (task.layout.size,),
                                              np.float32)
         c = self.config
-        if c.camera != "none":
-            shape = (c.camera_height, c.camera_width, 3 if c.camera == "rgb" else 1)
-            cam = (spaces.Box(0, 255, shape, np.uint8) if c.camera == "rgb"
-                   else spaces.Box(0.0, np.inf, shape, np.float32))
-            obs_space = spaces.Dict({"vector": obs_space, "camera": cam})
+        #: The robots' cameras (:mod:`cobot_envs.envs.camera_obs`), None without.
+        self.cameras = EnvCameras(c) if c.camera != "none" else None
+        if self.cameras is not None:
+            obs_space = self.cameras.space(obs_space)
         self._obs_spaces = {a: obs_space for a in self.possible_agents}
         self._act_spaces = {a: spaces.Box(-1.0, 1.0, (6,), np.float32)
                             for a in self.possible_agents}
@@ -153,7 +153,8 @@ class CobotParallelEnv(ParallelEnv):
         # visual shapes only where something draws them (render modes, cameras)
         world_config = self.config.world_config(
             episode_seed % (2**31),
-            visuals=self.render_mode is not None or self.config.camera != "none")
+            visuals=(self.render_mode is not None or self.config.camera != "none"
+                     or self.task.needs_markers()))
         if self._world is None:
             self._world = ZeroGWorld(world_config)
         else:  # a new, empty world on the same pybullet client (see ZeroGWorld.restart)
@@ -168,6 +169,7 @@ class CobotParallelEnv(ParallelEnv):
                                f"{len(self.task.robot_ids)} robots, expected "
                                f"{len(self.possible_agents)}")
         c = self.config
+        self._start_sensors(self._world)
         if c.rotor_failure_probability > 0 and task_rng.random() < c.rotor_failure_probability:
             self._failure_plan = (int(task_rng.integers(self.task.n)), int(task_rng.integers(6)),
                                   float(task_rng.uniform(0.0, c.max_seconds)))
@@ -179,6 +181,10 @@ class CobotParallelEnv(ParallelEnv):
         infos = {a: {"time": 0.0, "success": False, "failure": "", "truncation_reason": ""}
                  for a in self.agents}
         return obs, infos
+
+    def _start_sensors(self, world: ZeroGWorld) -> None:
+        """The loads' markers and the robots' cameras (:func:`camera_obs.start_sensors`)."""
+        start_sensors(self.config, self.task, world, self.cameras)
 
     # -------------------------------------------------------------------- step
     def step(self, actions: Mapping[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, float],
@@ -297,26 +303,10 @@ class CobotParallelEnv(ParallelEnv):
         bounded_float32(raw, OBS_BOUND, obs)  # never NaN, whatever a task computed
         # agents all live until the episode ends, together
         live = list(enumerate(self.possible_agents)) if self.agents else []
-        if self.config.camera == "none":
+        if self.cameras is None:
             return {a: obs[i] for i, a in live}
-        return {a: {"vector": obs[i], "camera": self._camera_image(i, frame)}
-                for i, a in live}
-
-    def _camera_image(self, i: int, frame: Frame | None) -> np.ndarray:
-        """Robot ``i``'s camera (gripper side, optical axis body -Y)."""
-        c = self.config
-        if frame is None:  # blow-up: a blank image
-            space = self._obs_spaces[self.possible_agents[i]]["camera"]  # type: ignore[index]
-            return np.zeros(space.shape, space.dtype)
-        from cobot_envs.world import render as rd
-
-        model = self.task.model
-        r = frame.robots
-        eye = r.position[i] + r.rotation[i] @ model.gripper_point
-        rgb, depth = rd.body_camera(self.world.client, eye, r.rotation[i], model.gripper_axis,
-                                    (0.0, 0.0, 1.0), c.camera_width, c.camera_height,
-                                    c.camera_fov)
-        return rgb if c.camera == "rgb" else depth[:, :, None]
+        images = self.cameras.images(self._step_count, frame is not None) if live else []
+        return {a: {"vector": obs[i], **images[i]} for i, a in live}
 
     def _infos(self, frame: Frame, outcome: Outcome, truncation: str) -> dict[str, dict[str, Any]]:
         safety = self.task.safety

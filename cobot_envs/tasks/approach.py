@@ -11,6 +11,7 @@ from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import ApproachWeights, approach_scores
+from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
 from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, terminal_reward
 from cobot_envs.tasks.scene import (
@@ -55,6 +56,7 @@ class ApproachConfig(TaskConfig):
     """
 
     max_robots = 2
+    uses_load_detector = True
     max_seconds: float = 60.0
     load: cargo.FloatingLoad = field(default_factory=cargo.FloatingLoad)
     detector: cargo.DetectorConfig = field(default_factory=cargo.DetectorConfig)
@@ -157,6 +159,11 @@ class ApproachTask(Task):
     config_class = ApproachConfig
     config: ApproachConfig
 
+    def __init__(self, config: ApproachConfig | None = None) -> None:
+        super().__init__(config)
+        #: Where the load observation comes from (``config.load_detector``).
+        self.load_detector: LoadDetector = make_detector(self.config.load_detector, self.config)
+
     def n_loads(self) -> int:
         """One load."""
         return 1
@@ -174,6 +181,7 @@ class ApproachTask(Task):
                                     c.start_lateral, c.start_angle)
         self.rng = rng
         self.detector = c.detector
+        self.load_detector.reset(world, self.robot_ids, self.load_ids, self.model, rng)
         self.last_seen = np.zeros(self.n)
         self.hold = HoldTimer(c.hold_seconds)
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
@@ -189,11 +197,13 @@ class ApproachTask(Task):
         """See the class docstring's Observation Space (one compiled pass:
         :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
-        seen = self._seen(m, load)
-        self.last_seen[seen] = frame.time
         sc = self.scene
-        det = cargo.load_observation(m, self.model, load, sc.points_box, sc.normals_box, seen,
-                                     self.detector, self.rng)
+        if isinstance(self.load_detector, AbstractDetector):
+            seen, det = self.load_detector.rows(frame, sc.points_box, sc.normals_box,
+                                                self._seen(m, load))
+        else:
+            seen, det = self.load_detector.rows(frame, sc.points_box, sc.normals_box)
+        self.last_seen[seen] = frame.time
         return detector_rows(self, frame, det, np.minimum(frame.time - self.last_seen, 10.0),
                              self.config.d2, _NO_FLAGS)
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, is_dataclass, replace
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -25,10 +25,14 @@ from cobot_envs.world.sensors import SensorNoise
 from cobot_envs.world.sim import WorldConfig, ZeroGWorld
 from cobot_envs.world.station import Station
 
+if TYPE_CHECKING:
+    from cobot_envs.world.markers_visual import MarkerVisuals
+
 ACTION_MODES: tuple[str, ...] = ("rotor", "wrench", "setpoint", "velocity")
 #: Action modes whose actions the PD + SO(3) tracker follows.
 TRACKED_MODES: tuple[str, ...] = ("setpoint", "velocity")
-CAMERAS: tuple[str, ...] = ("none", "rgb", "depth")
+#: Camera observations: one image (``rgb``, ``depth``, ``segmentation``) or ``all`` three.
+CAMERAS: tuple[str, ...] = ("none", "rgb", "depth", "segmentation", "all")
 
 
 @dataclass(frozen=True)
@@ -66,11 +70,22 @@ class TaskConfig:
         energy_weight: Reward weight per joule of rotor power proxy.
         render_width, render_height: ``rgb_array`` frame size (pixels).
         camera: Per-robot camera observation: ``none`` (flat vector observation),
-            ``rgb`` or ``depth``; then each observation is a dict ``{"vector": ...,
-            "camera": (H, W, 3) uint8 or (H, W, 1) float32 metres}`` from a camera on
-            the gripper side (optical axis body -Y).
+            ``rgb``, ``depth`` or ``segmentation``; then each observation is a dict
+            ``{"vector": ..., "camera": (H, W, 3) uint8 | (H, W, 1) float32 metres |
+            (H, W, 1) int32 world body id (-1: none)}`` from a camera on the gripper side
+            (optical axis body -Y, :class:`cobot_envs.world.camera.RobotCamera`); ``all``
+            gives ``{"vector", "rgb", "depth", "segmentation"}``.
         camera_width, camera_height: Camera image size (pixels).
         camera_fov: Camera vertical field of view (degrees).
+        camera_hz: Camera rate (Hz; 0 = every control step); must divide ``control_hz``.
+            Between frames the last image is repeated.
+        camera_markers: Draw the loads' fiducial markers (ArUco, :mod:`cobot_envs.markers`)
+            when a camera is on (needs OpenCV, the ``vision`` extra). Visual only: the
+            dynamics are those of the camera-less env.
+        load_detector: Where the cargo tasks' load observation comes from: ``abstract``
+            (range, field of view and noise on the true pose) or a registered
+            :class:`cobot_envs.tasks.detectors.LoadDetector` name, e.g. ``markers``
+            (camera + ArUco + PnP + Kalman tracker, ``agents.perception``).
         exact_free_flight: World RK4 free-flight step (see :class:`WorldConfig`).
     """
 
@@ -102,15 +117,20 @@ class TaskConfig:
     camera_width: int = 64
     camera_height: int = 48
     camera_fov: float = 90.0
+    camera_hz: int = 0
+    camera_markers: bool = True
+    load_detector: str = "abstract"
     exact_free_flight: bool = False
 
     #: Largest number of robots the task supports (subclasses lower it).
     max_robots: ClassVar[int] = 16
+    #: Whether the task reads ``load_detector`` (the cargo tasks that see a load).
+    uses_load_detector: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         name = type(self).__name__
         for f in ("n_robots", "physics_hz", "control_hz", "tracker_hz", "k_neighbors", "render_width",
-                  "render_height", "camera_width", "camera_height"):
+                  "render_height", "camera_width", "camera_height", "camera_hz"):
             v = getattr(self, f)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
                 raise ValueError(f"{name}.{f} must be an int, got {v!r}")
@@ -150,6 +170,17 @@ class TaskConfig:
         check_range(f"{name}.camera_width", self.camera_width, 8, 1024)
         check_range(f"{name}.camera_height", self.camera_height, 8, 1024)
         check_range(f"{name}.camera_fov", self.camera_fov, 10.0, 170.0)
+        if self.camera_hz < 0 or (self.camera_hz and self.control_hz % self.camera_hz):
+            raise ValueError(f"{name}.camera_hz={self.camera_hz} must be 0 (every control step) "
+                             f"or divide control_hz={self.control_hz}")
+        if not isinstance(self.camera_markers, bool):
+            raise ValueError(f"{name}.camera_markers must be a bool, got {self.camera_markers!r}")
+        if not isinstance(self.load_detector, str) or not self.load_detector:
+            raise ValueError(f"{name}.load_detector must be a detector name (e.g. 'abstract', "
+                             f"'markers'), got {self.load_detector!r}")
+        if self.load_detector != "abstract" and not self.uses_load_detector:
+            raise ValueError(f"{name}.load_detector={self.load_detector!r}: this task has no "
+                             "load detector; only 'abstract' is allowed")
         self.check()
 
     def check(self) -> None:
@@ -247,6 +278,8 @@ class Task:
 
     name: ClassVar[str] = "task"
     config_class: ClassVar[type[TaskConfig]] = TaskConfig
+    #: The load detector of a cargo task (:mod:`cobot_envs.tasks.detectors`); None without.
+    load_detector: Any = None
 
     def __init__(self, config: TaskConfig | None = None) -> None:
         config = config or self.config_class()
@@ -279,6 +312,17 @@ class Task:
         """Reset the shared per-episode bookkeeping (called by :meth:`reset`)."""
         self.robot_ids, self.load_ids = [], []
         self.safety = self._new_monitor()
+
+    def needs_markers(self) -> bool:
+        """Whether the task's load detector reads the loads' fiducial markers (then the env
+        draws them at reset and hands them over with :meth:`attach_markers`)."""
+        return bool(self.load_detector is not None and self.load_detector.needs_markers)
+
+    def attach_markers(self, markers: MarkerVisuals | None) -> None:
+        """The loads' marker quads of this episode (None: not drawn); called by the env after
+        :meth:`reset`, before the first observation (handed to the load detector)."""
+        if self.load_detector is not None:
+            self.load_detector.attach_markers(markers)
 
     def safety_costs(self, frame: Frame) -> dict[str, np.ndarray]:
         """Fold a frame into the safety monitor; the per-robot cost components."""

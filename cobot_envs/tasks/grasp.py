@@ -10,6 +10,7 @@ import numpy as np
 from cobot_envs.tasks import cargo
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import GraspWeights, grasp_scores
+from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
 from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
 from cobot_envs.tasks.scene import (
@@ -45,6 +46,7 @@ class GraspConfig(TaskConfig):
     """
 
     max_robots = 2
+    uses_load_detector = True
     max_seconds: float = 20.0
     load: cargo.FloatingLoad = field(default_factory=cargo.FloatingLoad)
     detector: cargo.DetectorConfig = field(default_factory=cargo.DetectorConfig)
@@ -127,6 +129,11 @@ class GraspTask(Task):
     config_class = GraspConfig
     config: GraspConfig
 
+    def __init__(self, config: GraspConfig | None = None) -> None:
+        super().__init__(config)
+        #: Where the load observation comes from (``config.load_detector``).
+        self.load_detector: LoadDetector = make_detector(self.config.load_detector, self.config)
+
     def n_loads(self) -> int:
         """One load."""
         return 1
@@ -144,6 +151,7 @@ class GraspTask(Task):
                                     c.start_angle)
         self.rng = rng
         self.detector = c.detector
+        self.load_detector.reset(world, self.robot_ids, self.load_ids, self.model, rng)
         self.attached = np.zeros(self.n, dtype=bool)
         self.impulse_before = np.zeros(self.n)
         self._prev: np.ndarray | None = None
@@ -154,10 +162,13 @@ class GraspTask(Task):
         """See the class docstring's Observation Space (one compiled pass:
         :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
-        seen = cargo.visible(m, self.model, load.position, self.detector) | self.attached
         sc = self.scene
-        det = cargo.load_observation(m, self.model, load, sc.points_box, sc.normals_box, seen,
-                                     self.detector, self.rng)
+        if isinstance(self.load_detector, AbstractDetector):
+            seen = self.load_detector.visible(m, load) | self.attached
+            _, det = self.load_detector.rows(frame, sc.points_box, sc.normals_box, seen)
+        else:
+            seen, det = self.load_detector.rows(frame, sc.points_box, sc.normals_box)
+            seen = seen | self.attached
         return detector_rows(self, frame, det, np.where(seen, 0.0, 10.0), 0.0, self.attached)
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:

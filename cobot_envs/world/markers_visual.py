@@ -23,7 +23,7 @@ from collections.abc import Mapping
 import numpy as np
 import pybullet as pb
 
-from cobot_envs.markers import LoadManifest, marker_texture, quad_mesh
+from cobot_envs.markers import LoadManifest, MarkerConfig, marker_texture, quad_mesh
 from cobot_envs.world.camera import CameraFrame, Intrinsics, RobotCamera, capture, segmentation_lookup
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -112,3 +112,25 @@ class MarkerVisuals:
         ``uid_to_world=self.uid_to_world`` so its segmentation counts markers as loads)."""
         self.sync()
         return camera.capture()
+
+
+def load_identity(index: int) -> str:
+    """The manifest identity of a task's ``index``-th load (``load_0``, ``load_1`` ...)."""
+    return f"load_{index}"
+
+
+def box_size(world: ZeroGWorld, wid: int) -> np.ndarray:
+    """Full box extents (m) of load ``wid``, read from its collision shape."""
+    data = pb.getCollisionShapeData(world.body_uid(wid), -1, physicsClientId=world.client)
+    if not data or data[0][2] != pb.GEOM_BOX:
+        raise ValueError(f"load {wid} is not a box")
+    return np.asarray(data[0][3], dtype=float)
+
+
+def scene_markers(world: ZeroGWorld, load_ids: list[int],
+                  config: MarkerConfig | None = None) -> MarkerVisuals:
+    """Markers on the given loads of ``world`` (identities :func:`load_identity` in order,
+    marker ids six per load from 0), e.g. a task's ``load_ids``."""
+    names = {load_identity(k): wid for k, wid in enumerate(load_ids)}
+    manifest = LoadManifest([(name, box_size(world, wid)) for name, wid in names.items()], config)
+    return MarkerVisuals(world, manifest, names)

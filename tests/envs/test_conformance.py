@@ -191,7 +191,7 @@ def test_observation_slices_cover_the_vector() -> None:
 
 @pytest.mark.parametrize("camera", ["rgb", "depth"])
 def test_camera_observations(camera: str) -> None:
-    env = make("approach", camera=camera, camera_width=32, camera_height=24)
+    env = make("approach", camera=camera, camera_width=32, camera_height=24, camera_markers=False)
     parallel_api_test(env, num_cycles=3)
     obs, _ = env.reset(seed=2)
     o = obs["robot_0"]
@@ -206,6 +206,14 @@ def test_camera_observations(camera: str) -> None:
     act, _ = make_scripted("approach", env).predict(obs)
     assert act["robot_0"].shape == (6,)
     env.close()
+
+
+@pytest.mark.parametrize("config", conformance.CAMERA_CONFIGS,
+                         ids=lambda c: f"{c['camera']}-{c.get('load_detector', 'abstract')}")
+def test_camera_configs_pass_the_conformance_suite(config: dict) -> None:
+    """PettingZoo (parallel, AEC, seed), Gymnasium and determinism with cameras on."""
+    pytest.importorskip("cv2")  # the markers drawn on the loads
+    conformance.check_task("approach", **config)
 
 
 def test_human_viewer_mirrors_the_world(monkeypatch) -> None:

@@ -1,0 +1,158 @@
+"""The marker pipeline as a task load detector: ``load_detector="markers"``.
+
+:class:`MarkerLoadDetector` implements :class:`cobot_envs.tasks.detectors.LoadDetector`:
+each robot carries a :class:`~cobot_envs.world.camera.RobotCamera` (gripper side, own
+resolution and rate); each frame is searched for ArUco markers, their PnP poses fused into
+load poses (:class:`~agents.perception.markers.MarkerPerception`), the target load (the
+task's load 0, ``load_0`` in the manifest; markers of other loads are not its own) is
+identified and fed to a per-robot :class:`~agents.perception.tracker.LoadTracker`. The
+tracker's estimate (tracking or coasting) fills the same observation rows as the abstract
+detector, relative to the robot's *measured* state: the camera pose used to place a
+detection in the world is the robot's own estimate, as on a real robot.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from agents.perception.markers import LoadObservation, MarkerPerception
+from agents.perception.tracker import LoadTracker, TrackerConfig
+from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks.base import Frame
+from cobot_envs.tasks.detectors import estimate_rows
+from cobot_envs.validation import check_range
+from cobot_envs.world.camera import CameraFrame, CameraMount, Intrinsics, RobotCamera
+from cobot_envs.world.markers_visual import MarkerVisuals, load_identity
+from cobot_envs.world.sim import ZeroGWorld
+
+#: Tracker statuses whose estimate is handed to the policy.
+VALID = ("tracking", "coasting")
+
+
+class MarkerLoadDetector:
+    """Camera + ArUco + PnP + identification + Kalman tracker, per robot.
+
+    Args:
+        config: The task config (unused beyond the protocol; the camera is set here).
+        width, height: Detector camera resolution (pixels). 160x120 with a 60 deg fov sees a
+            ``ctb_0.5`` face marker (about 0.2 m) 19 px wide at 1.5 m, the approach's
+            farthest start; 64x48 would see 8 px, below ArUco's reliable size.
+        fov: Vertical field of view (degrees).
+        rate_hz: Camera rate (Hz); between frames the trackers predict.
+        tracker: Tracker noise model and gating.
+        keep_frames: Keep the last camera frame of each robot (:attr:`last_frames`, for plots).
+    """
+
+    needs_markers = True
+
+    def __init__(self, config: Any = None, width: int = 160, height: int = 120, fov: float = 60.0,
+                 rate_hz: float = 10.0, tracker: TrackerConfig | None = None,
+                 keep_frames: bool = False) -> None:
+        check_range("MarkerLoadDetector.rate_hz", rate_hz, 0.1, 1000.0)
+        self.intrinsics = Intrinsics(width, height, fov, 0.05, 8.0)
+        self.rate_hz = float(rate_hz)
+        self.tracker_config = tracker or TrackerConfig()
+        self.keep_frames = keep_frames
+        self._clear()
+
+    def _clear(self) -> None:
+        self.world: ZeroGWorld | None = None
+        self.model: CobotModel | None = None
+        self.markers: MarkerVisuals | None = None
+        self.perception: MarkerPerception | None = None
+        self.cameras: list[RobotCamera] = []
+        self.trackers: list[LoadTracker] = []
+        self.last_frames: list[CameraFrame | None] = []
+        self.last_observations: list[LoadObservation | None] = []
+        self.frames = 0
+        self.measurements = 0
+        self._next = 0.0
+
+    def reset(self, world: ZeroGWorld, robot_ids: list[int], load_ids: list[int],
+              model: CobotModel, rng: np.random.Generator) -> None:
+        """New trackers for the episode's robots (cameras come with the markers)."""
+        self._clear()
+        self.world, self.model = world, model
+        self._robot_ids = list(robot_ids)
+        self.trackers = [LoadTracker(self.tracker_config) for _ in robot_ids]
+        self.last_frames = [None] * len(robot_ids)
+        self.last_observations = [None] * len(robot_ids)
+
+    def attach_markers(self, markers: MarkerVisuals | None) -> None:
+        """The episode's marker quads: its manifest is what the perception knows."""
+        if markers is None:
+            raise ValueError("load_detector='markers' needs the loads' markers (the env draws "
+                             "them at reset); got None")
+        assert self.world is not None and self.model is not None, "reset() first"
+        self.markers = markers
+        self.perception = MarkerPerception(markers.manifest, self.intrinsics)
+        mount = CameraMount.gripper(self.model.gripper_point, self.model.gripper_axis)
+        self.cameras = [RobotCamera(self.world, wid, self.intrinsics, mount, self.rate_hz,
+                                    markers.uid_to_world) for wid in self._robot_ids]
+
+    def _measure(self, frame: Frame) -> None:
+        """One camera frame per robot: detect, identify the target, update its tracker."""
+        assert self.markers is not None and self.perception is not None
+        self.markers.sync()
+        m = frame.measured
+        target = load_identity(0)
+        for i, (cam, tracker) in enumerate(zip(self.cameras, self.trackers, strict=True)):
+            shot = cam.capture()
+            self.frames += 1
+            # the camera's pose as the robot believes it: its measured pose times the mount
+            r_bc = frame.robots.rotation[i].T @ shot.rotation
+            p_bc = frame.robots.rotation[i].T @ (shot.position - frame.robots.position[i])
+            p_wc, r_wc = m.position[i] + m.rotation[i] @ p_bc, m.rotation[i] @ r_bc
+            seen = self.perception.load_poses(self.perception.detect(shot.rgb), p_wc, r_wc,
+                                              frame.time)
+            obs = self.perception.identify(seen, target)
+            self.last_observations[i] = obs
+            if self.keep_frames:
+                self.last_frames[i] = shot
+            if obs is None:
+                tracker.step(frame.time, None)
+            else:
+                self.measurements += 1
+                tracker.step(frame.time, (obs.position, obs.quaternion, obs.covariance))
+
+    def estimates(self, frame: Frame) -> list[BodyState | None]:
+        """Each robot's tracked load state at ``frame`` (None: no valid track)."""
+        if self.perception is None:
+            raise RuntimeError("MarkerLoadDetector has no markers: attach_markers() first")
+        if frame.time >= self._next - 1e-9:
+            self._measure(frame)
+            self._next = frame.time + 1.0 / self.rate_hz
+        else:
+            for tracker in self.trackers:
+                tracker.predict(frame.time)
+        out: list[BodyState | None] = []
+        for tracker in self.trackers:
+            if tracker.status in VALID:
+                out.append(BodyState(tracker.position.copy(), tracker.quaternion.copy(),
+                                     tracker.velocity.copy(), tracker.angular_velocity_body.copy()))
+            else:
+                out.append(None)
+        return out
+
+    def rows(self, frame: Frame, points_box: np.ndarray, normals_box: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """See :meth:`cobot_envs.tasks.detectors.LoadDetector.rows`."""
+        assert self.model is not None
+        return estimate_rows(frame, self.model, self.estimates(frame), points_box, normals_box)
+
+    @property
+    def statuses(self) -> list[str]:
+        """Each robot's tracker status."""
+        return [t.status for t in self.trackers]
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle the settings only (cameras and markers hold the running world)."""
+        return {"intrinsics": self.intrinsics, "rate_hz": self.rate_hz,
+                "tracker_config": self.tracker_config, "keep_frames": self.keep_frames}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._clear()
