@@ -11,6 +11,8 @@ Modules:
     envs: ``cobot bench envs``, env-steps/s (sustained headline, best burst beside it)
         next to the bare-engine floor and the interface floor.
     estimate: ``cobot bench estimate``, wall times of the estimation pipeline.
+    vision: ``cobot bench vision``, camera render and marker detection ms per frame, and
+        env-steps/s with cameras and the marker detector on vs off.
     train: ``cobot bench train``, env steps/s during PPO per task and backend.
 
 The bare-engine floor loop itself calls pybullet, so it lives in

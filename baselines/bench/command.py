@@ -10,6 +10,8 @@
   allocation and NMPC (when the controllers are installed).
 * ``cobot bench envs``: env-steps/s and agent-steps/s of every task next to
   its floor loop, and memory per env.
+* ``cobot bench vision``: render and marker-detection cost per frame, and env-steps/s
+  with cameras (and the marker detector) on next to the same env with cameras off.
 * ``cobot bench estimate``: wall times of excitation design, processing and
   a full Fig. 8 reproduction.
 """
@@ -51,6 +53,12 @@ def run(args: argparse.Namespace) -> int:
         rows = bench_envs()
         print(json.dumps(rows, indent=2) if args.json else format_rows(rows))
         return 0
+    elif args.target == "vision":
+        from baselines.bench.vision import bench_vision, format_vision
+
+        result = bench_vision(episodes=args.episodes)
+        print(json.dumps(result, indent=2) if args.json else format_vision(result))
+        return 0
     elif args.target == "train":
         from baselines.bench.train import bench_training
 
@@ -68,10 +76,13 @@ def run(args: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot bench``."""
-    p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate, train")
-    p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate", "train"])
+    p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate, train, "
+                                     "vision")
+    p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate", "train",
+                                      "vision"])
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--steps", type=int, default=2000, help="physics steps per timing (world)")
     p.add_argument("--tasks", nargs="+", default=None, help="tasks (train; default all)")
     p.add_argument("--iterations", type=int, default=2, help="timed PPO iterations (train)")
+    p.add_argument("--episodes", type=int, default=3, help="timed episodes per env (vision)")
     p.set_defaults(func=run)

@@ -1,0 +1,89 @@
+"""Visual servoing: the scripted approach with the camera kept on the tracked load.
+
+:class:`ServoApproachPolicy` is :class:`agents.policies.approach.ApproachPolicy` (the
+paper's three-phase guidance on the observed load) whose attitude reference is turned,
+about the gripper point, so the camera axis (the gripper axis, body -Y) points at the
+estimated load centre (:func:`point_camera`). Far from the load the pointing has full
+weight; it fades out between ``far`` and ``near`` metres, where the guidance's own
+attitude (gripper axis along the grasp face's inward normal) takes over: on the face
+normal the two agree, off it the pointing keeps the load in view while the guidance
+brings the robot onto the normal.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from agents.policies.approach import ApproachPolicy
+from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.state import BodyState
+from cobot_envs.robots.tracker import ReferenceSample
+
+
+def point_camera(ref: ReferenceSample, model: CobotModel, target: np.ndarray,
+                 weight: float = 1.0) -> ReferenceSample:
+    """``ref`` turned about its gripper point so the camera axis points at ``target``.
+
+    Args:
+        ref: Tracker reference (body-centre position, attitude).
+        model: The robot (gripper point and axis, body frame).
+        target: World point to look at (m).
+        weight: Fraction of the rotation applied (0: ``ref`` unchanged, 1: pointing).
+    """
+    if weight <= 0.0:
+        return ref
+    r_d = Rotation.from_quat(ref.quaternion)
+    grip = np.asarray(model.gripper_point, dtype=float)
+    eye = np.asarray(ref.position) + r_d.apply(grip)
+    axis = r_d.apply(np.asarray(model.gripper_axis, dtype=float))
+    look = np.asarray(target, dtype=float) - eye
+    dist = float(np.linalg.norm(look))
+    if dist < 1e-6:
+        return ref
+    look /= dist
+    turn = np.cross(axis, look)
+    s, c = float(np.linalg.norm(turn)), float(axis @ look)
+    if s < 1e-9:
+        return ref
+    rot = Rotation.from_rotvec(turn / s * np.arctan2(s, c) * min(weight, 1.0)) * r_d
+    position = eye - rot.apply(grip)
+    return ReferenceSample(tuple(position.tolist()), ref.velocity, ref.acceleration,
+                           tuple(rot.as_quat().tolist()), ref.angular_velocity,
+                           ref.angular_acceleration)
+
+
+class ServoApproachPolicy(ApproachPolicy):
+    """The scripted approach with the camera pointed at the estimated load (see module doc).
+
+    Args:
+        env: The environment.
+        near, far: Distance gripper point to load centre (m) between which the pointing
+            fades in (none at ``near``, full at ``far``).
+        **kwargs: :class:`ApproachPolicy` arguments.
+    """
+
+    def __init__(self, env: Any, near: float = 0.5, far: float = 1.0, **kwargs: Any) -> None:
+        super().__init__(env, **kwargs)
+        if not 0 <= near < far:
+            raise ValueError(f"ServoApproachPolicy needs 0 <= near < far, got {near}, {far}")
+        self.near, self.far = near, far
+        self._target: np.ndarray | None = None
+
+    def load_estimate(self, obs: np.ndarray, own: BodyState, mem: dict[str, Any]
+                      ) -> tuple[BodyState, np.ndarray, np.ndarray] | None:
+        """The parent's estimate; its load centre is kept for :meth:`track`."""
+        est = super().load_estimate(obs, own, mem)
+        self._target = None if est is None else est[0].position
+        return est
+
+    def track(self, state: BodyState, ref: ReferenceSample) -> np.ndarray:
+        """Track ``ref`` with the camera turned towards the load."""
+        if self._target is not None:
+            eye = state.position + state.rotation @ np.asarray(self.model.gripper_point)
+            dist = float(np.linalg.norm(self._target - eye))
+            weight = float(np.clip((dist - self.near) / (self.far - self.near), 0.0, 1.0))
+            ref = point_camera(ref, self.model, self._target, weight)
+        return super().track(state, ref)

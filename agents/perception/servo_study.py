@@ -1,0 +1,221 @@
+"""Closed loop: the three-phase approach and grasp driven by the marker tracker, against the
+abstract detector, over seeded scenarios with drifting, tumbling loads and decoys.
+
+    python -m agents.perception.servo_study --scenarios 20 --json
+    python -m agents.perception.servo_study --scenarios 1 --plot docs/fig6_vision.png
+
+Each scenario (seed ``s``) is two episodes, one robot:
+
+1. ``approach`` (start 0.9-1.5 m from the grasp face, the load drifting at 0.03 m/s and
+   tumbling at up to ``--tumble`` deg/s, two decoy CTBs with their own markers placed
+   0.6-0.8 m beside it, drifting with it) flown by
+   :class:`~agents.perception.servo.ServoApproachPolicy` (the camera kept on the load);
+2. ``grasp`` from D2 (same seed) by :func:`agents.policies.approach.grasp_policy`.
+
+Success = both succeed. The detector is either ``abstract`` (range, field of view, noise
+on the true pose) or ``markers`` (:class:`~agents.perception.detector.MarkerLoadDetector`:
+160x120, 60 deg for the approach; 160x120, 110 deg for the grasp, whose camera is 0.1 m
+from the face, too close for the 60 deg camera to hold the whole marker). The decoys are
+physical bodies: touching one is a robot-load contact, a failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from agents.perception.detector import MarkerLoadDetector
+from agents.perception.servo import ServoApproachPolicy
+from agents.policies.approach import grasp_policy
+from cobot_envs import registry
+from cobot_envs.loads import LoadSpec
+from cobot_envs.markers import LoadManifest
+from cobot_envs.tasks.detectors import register_detector
+from cobot_envs.world.markers_visual import MarkerVisuals
+
+#: The grasp's close-range camera (see the module doc).
+register_detector("markers_close", functools.partial(MarkerLoadDetector, fov=110.0))
+DETECTOR_OF = {("abstract", "approach"): "abstract", ("abstract", "grasp"): "abstract",
+               ("markers", "approach"): "markers", ("markers", "grasp"): "markers_close"}
+
+
+def add_decoys(env: Any, rng: np.random.Generator, n: int = 2) -> MarkerVisuals | None:
+    """``n`` CTBs beside the target, across the robot's view, drifting with it; markers
+    (ids after the target's) when the env draws markers."""
+    world, task = env.world, env.task
+    load = world.load_state(task.load_ids[0])
+    robot = world.robot_state(task.robot_ids[0])
+    side = robot.rotation[:, 0]  # the image's horizontal direction
+    back = load.position - robot.position
+    back /= np.linalg.norm(back)
+    ids, sizes = {}, []
+    for k in range(n):
+        spec = LoadSpec.ctb(("ctb_0.5", "ctb_1.0")[k % 2])
+        pos = (load.position + (1 if k % 2 == 0 else -1) * rng.uniform(0.6, 0.8) * side
+               + rng.uniform(0.1, 0.3) * back)
+        ids[f"decoy_{k}"] = world.add_load(spec, pos, load.quaternion, load.linear_velocity)
+        sizes.append((f"decoy_{k}", spec.size))
+    if not (env.task.needs_markers() or env.config.camera != "none"):
+        return None
+    return MarkerVisuals(world, LoadManifest(sizes, first_id=6 * len(task.load_ids)), ids)
+
+
+def episode(task: str, detector: str, seed: int, tumble: float, decoys: int,
+            record: bool = False, max_seconds: float | None = None) -> dict[str, Any]:
+    """One seeded episode; ``record``: the per-step trace (Fig. 6 data); ``max_seconds``:
+    another time limit than the task's."""
+    limit = {} if max_seconds is None else {"max_seconds": max_seconds}
+    env = registry.parallel_env(task, n_robots=1, load_detector=DETECTOR_OF[(detector, task)],
+                                load={"drift_speed": 0.03, "tumble_rate": math.radians(tumble)},
+                                **limit)
+    obs, _ = env.reset(seed=seed)
+    decoy_markers = add_decoys(env, np.random.default_rng([seed, 7]), decoys)
+    policy = ServoApproachPolicy(env) if task == "approach" else grasp_policy(env)
+    sl = env.observation_slices
+    trace, info, steps, t0 = [], {}, 0, time.perf_counter()
+    while env.agents:
+        if decoy_markers is not None:
+            decoy_markers.sync()
+        act = {a: policy.act(o, a) for a, o in obs.items()}
+        obs, _, _, _, infos = env.step(act)
+        info, steps = infos["robot_0"], steps + 1
+        if record:
+            f = env.task
+            world = env.world
+            load = world.load_state(f.load_ids[0])
+            r = world.robot_state(f.robot_ids[0])
+            grip = r.position + r.rotation @ np.asarray(f.model.gripper_point)
+            point = load.position + load.rotation @ f.scene.points_box[0]
+            o = obs["robot_0"]
+            status = policy.memory.get("robot_0", {}).get("status")
+            det = f.load_detector
+            trace.append({"t": info["time"], "distance": float(np.linalg.norm(point - grip)),
+                          "observed": float(np.linalg.norm(o[sl["grasp_point"]]))
+                          if o[sl["detected"]][0] > 0 else None,
+                          "phase": int(status.phase) if status is not None else 0,
+                          "track": det.statuses[0] if hasattr(det, "statuses") else "abstract"})
+    det = env.task.load_detector
+    out = {"task": task, "detector": detector, "seed": seed, "success": bool(info["success"]),
+           "failure": info["failure"] or info["truncation_reason"], "time": info["time"],
+           "steps": steps, "wall_s": time.perf_counter() - t0,
+           "camera_frames": getattr(det, "frames", 0),
+           "marker_measurements": getattr(det, "measurements", 0)}
+    if task == "grasp":
+        out["contact_impulse_before_grasp"] = float(info["contact_impulse_before_grasp"])
+    if record:
+        out["trace"] = trace
+    env.close()
+    return out
+
+
+def scenario(detector: str, seed: int, tumble: float, decoys: int) -> dict[str, Any]:
+    """Approach then grasp; success when both succeed."""
+    app = episode("approach", detector, seed, tumble, decoys)
+    grasp = episode("grasp", detector, seed, tumble, decoys)
+    return {"seed": seed, "detector": detector, "success": app["success"] and grasp["success"],
+            "approach": app, "grasp": grasp}
+
+
+def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Success rates, failures, contact impulse before grasp, time and cost."""
+    n = len(rows)
+    impulses = [r["grasp"]["contact_impulse_before_grasp"] for r in rows]
+    fails: dict[str, int] = {}
+    for r in rows:
+        for part in ("approach", "grasp"):
+            if not r[part]["success"]:
+                key = f"{part}: {r[part]['failure']}"
+                fails[key] = fails.get(key, 0) + 1
+    frames = sum(r[p]["camera_frames"] for r in rows for p in ("approach", "grasp"))
+    meas = sum(r[p]["marker_measurements"] for r in rows for p in ("approach", "grasp"))
+    return {"scenarios": n, "success_rate": sum(r["success"] for r in rows) / n,
+            "approach_success": sum(r["approach"]["success"] for r in rows) / n,
+            "grasp_success": sum(r["grasp"]["success"] for r in rows) / n,
+            "failures": fails,
+            "impulse_before_grasp_max": max(impulses), "impulse_before_grasp_median":
+                float(np.median(impulses)),
+            "approach_time_median_s": float(np.median([r["approach"]["time"] for r in rows])),
+            "frames_with_target_marker": meas / frames if frames else None,
+            "wall_s_per_scenario": float(np.mean([r["approach"]["wall_s"] + r["grasp"]["wall_s"]
+                                                  for r in rows]))}
+
+
+def plot(result: dict[str, Any], path: str) -> None:
+    """Fig. 6 from the vision run: true and observed gripper-to-grasp-point distance over
+    time, phases shaded, marker-track status along the bottom."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = result["trace"]
+    t = np.array([s["t"] for s in tr])
+    fig, ax = plt.subplots(figsize=(7.5, 4.0))
+    colours = {1: "#dbe9f6", 2: "#fbe3c8", 3: "#d9f0d3", 4: "#eeeeee"}
+    names = {1: "match (D1)", 2: "approach", 3: "hold D2", 4: "done"}
+    phase = np.array([s["phase"] for s in tr])
+    for p, col in colours.items():
+        on = phase == p
+        if on.any():
+            ax.fill_between(t, 0, 1, where=on, color=col, transform=ax.get_xaxis_transform(),
+                            label=names[p], step="mid")
+    ax.plot(t, [s["distance"] for s in tr], "k-", lw=1.5, label="true distance")
+    obs_t = [s["t"] for s in tr if s["observed"] is not None]
+    ax.plot(obs_t, [s["observed"] for s in tr if s["observed"] is not None], ".", ms=2,
+            color="tab:red", label="marker tracker estimate")
+    lost = [s["t"] for s in tr if s["track"] not in ("tracking", "abstract")]
+    ax.plot(lost, np.full(len(lost), 0.01), "|", color="tab:gray", label="no marker fix")
+    for d in (0.4, 0.1):
+        ax.axhline(d, color="gray", lw=0.6, ls="--")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("gripper to grasp point (m)")
+    ax.set_title(f"Visual-servo approach on ArUco markers (seed {result['seed']}, "
+                 f"{'success' if result['success'] else result['failure']})")
+    ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line (see the module doc)."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--scenarios", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0, help="first scenario seed")
+    p.add_argument("--tumble", type=float, default=2.0, help="largest tumble rate (deg/s)")
+    p.add_argument("--decoys", type=int, default=2)
+    p.add_argument("--detectors", default="abstract,markers")
+    p.add_argument("--plot", help="write the Fig. 6-style plot of the first markers approach")
+    p.add_argument("--json", action="store_true", help="print everything (per-scenario rows too)")
+    a = p.parse_args(argv)
+    if a.scenarios < 1:
+        p.error("--scenarios must be >= 1")
+    out: dict[str, Any] = {"config": vars(a).copy()}
+    for det in a.detectors.split(","):
+        rows = [scenario(det, a.seed + k, a.tumble, a.decoys) for k in range(a.scenarios)]
+        out[det] = summary(rows)
+        out[det]["failed_seeds"] = [r["seed"] for r in rows if not r["success"]]
+        out[det]["rows"] = rows
+    if a.plot:
+        run = episode("approach", "markers", a.seed, a.tumble, a.decoys, record=True)
+        plot(run, a.plot)
+        out["plot"] = {"path": a.plot, "success": run["success"], "time": run["time"]}
+    if a.json:
+        print(json.dumps(out, indent=1, default=str))
+    else:
+        for det in a.detectors.split(","):
+            s = out[det]
+            print(f"{det:9s} success {s['success_rate']:.0%} (approach {s['approach_success']:.0%}, "
+                  f"grasp {s['grasp_success']:.0%}) over {s['scenarios']}; impulse before grasp "
+                  f"max {s['impulse_before_grasp_max']:.3f} N s; failures {s['failures']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
