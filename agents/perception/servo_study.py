@@ -99,7 +99,8 @@ def episode(task: str, detector: str, seed: int, tumble: float, decoys: int,
                           "observed": float(np.linalg.norm(o[sl["grasp_point"]]))
                           if o[sl["detected"]][0] > 0 else None,
                           "phase": int(status.phase) if status is not None else 0,
-                          "track": det.statuses[0] if hasattr(det, "statuses") else "abstract"})
+                          "fix": (det.last_observations[0] is not None
+                                  if hasattr(det, "last_observations") else True)})
     det = env.task.load_detector
     out = {"task": task, "detector": detector, "seed": seed, "success": bool(info["success"]),
            "failure": info["failure"] or info["truncation_reason"], "time": info["time"],
@@ -169,8 +170,12 @@ def plot(result: dict[str, Any], path: str) -> None:
     obs_t = [s["t"] for s in tr if s["observed"] is not None]
     ax.plot(obs_t, [s["observed"] for s in tr if s["observed"] is not None], ".", ms=2,
             color="tab:red", label="marker tracker estimate")
-    lost = [s["t"] for s in tr if s["track"] not in ("tracking", "abstract")]
-    ax.plot(lost, np.full(len(lost), 0.01), "|", color="tab:gray", label="no marker fix")
+    lost = [s["t"] for s in tr if not s["fix"]]
+    ax.plot(lost, np.full(len(lost), 0.01), "|", color="tab:gray",
+            label="last camera frame: no target marker")
+    if "grasp_start" in result:
+        ax.axvline(result["grasp_start"], color="k", lw=0.8)
+        ax.text(result["grasp_start"], 1.0, " grasp episode", fontsize=7, va="top")
     for d in (0.4, 0.1):
         ax.axhline(d, color="gray", lw=0.6, ls="--")
     ax.set_xlabel("time (s)")
@@ -204,8 +209,14 @@ def main(argv: list[str] | None = None) -> int:
         out[det]["rows"] = rows
     if a.plot:
         run = episode("approach", "markers", a.seed, a.tumble, a.decoys, record=True)
+        grasp = episode("grasp", "markers", a.seed, a.tumble, a.decoys, record=True)
+        run["grasp_start"] = run["time"]  # the grasp episode drawn after the approach
+        run["trace"] += [{**s, "t": s["t"] + run["time"]} for s in grasp["trace"]]
+        run["success"] = run["success"] and grasp["success"]
+        run["failure"] = run["failure"] or grasp["failure"]
         plot(run, a.plot)
-        out["plot"] = {"path": a.plot, "success": run["success"], "time": run["time"]}
+        out["plot"] = {"path": a.plot, "success": run["success"], "approach_s": run["grasp_start"],
+                       "grasp_s": grasp["time"]}
     if a.json:
         print(json.dumps(out, indent=1, default=str))
     else:
