@@ -10,7 +10,9 @@ The PettingZoo parallel env of the task is wrapped by RLlib's
   ``ray start --address=HEAD:6379`` on the workers, each with
   ``pip install -e '.[rllib]'``), then run the same command on the head with
   ``--address auto`` (or ``--address HEAD:6379``) and as many
-  ``--num-env-runners`` as the cluster has cores to spare.
+  ``--num-env-runners`` as the cluster has cores to spare. The manifest's
+  ``ray`` block records the cluster's nodes and, per env runner, the node it
+  ran on and its pid (:func:`runner_placement`), so a run shows where it sampled.
 
 Ray is an extra (``pip install -e '.[rllib]'``); it pins gymnasium 1.2.2.
 """
@@ -77,10 +79,37 @@ def init_ray(cfg: Any) -> None:
                  ignore_reinit_error=True, log_to_driver=False)
 
 
+def cluster_nodes() -> list[dict[str, Any]]:
+    """The alive nodes of the connected Ray cluster: node id, IP and CPUs."""
+    import ray
+
+    return [{"node_id": n["NodeID"], "node_ip": n["NodeManagerAddress"],
+             "cpus": n.get("Resources", {}).get("CPU", 0.0)}
+            for n in ray.nodes() if n.get("Alive")]
+
+
+def _where(_runner: Any) -> dict[str, Any]:
+    """Node id, node IP and pid of the process this runs in (an env runner)."""
+    import os
+
+    import ray
+
+    return {"node_id": ray.get_runtime_context().get_node_id(),
+            "node_ip": ray.util.get_node_ip_address(), "pid": os.getpid()}
+
+
+def runner_placement(algo: Any) -> list[dict[str, Any]]:
+    """Where ``algo``'s env runners run: one ``{node_id, node_ip, pid}`` per remote runner,
+    or the driver's local runner alone when there are none (``--num-env-runners 0``)."""
+    group = algo.env_runner_group
+    remote = group.num_remote_env_runners() > 0
+    return list(group.foreach_env_runner(_where, local_env_runner=not remote))
+
+
 def train_rllib(cfg: Any) -> dict[str, Any]:
     """Train ``cfg`` (a :class:`baselines.train.TrainConfig`) with RLlib PPO; returns a manifest."""
     try:
-        import ray  # noqa: F401 - only to fail early with a clear message
+        import ray
     except ImportError as exc:
         raise SystemExit(f"--backend rllib needs Ray RLlib ({exc.name} is missing): "
                          "pip install torch==2.13.0 && pip install -e '.[rllib]'") from None
@@ -105,12 +134,16 @@ def train_rllib(cfg: Any) -> dict[str, Any]:
     from baselines.train_records import platform_info
 
     wall = time.perf_counter() - t0
+    placement = runner_placement(algo)
+    ray_info = {"version": ray.__version__, "address": cfg.address, "nodes": cluster_nodes(),
+                "env_runners": placement,
+                "env_runner_nodes": len({r["node_id"] for r in placement})}
     checkpoint = algo.save(str((run / "rllib_checkpoint").resolve()))
     algo.stop()
     manifest = {"task": cfg.task, "algo": "ppo", "backend": "rllib", "config": asdict(cfg),
                 "seed": cfg.seed, "iterations": cfg.iterations, "env_steps": steps,
                 "wall_time_s": wall, "env_steps_per_s": steps / wall if wall > 0 else None,
-                "platform": platform_info(), "history": history,
+                "platform": platform_info(), "ray": ray_info, "history": history,
                 "checkpoint": str(getattr(checkpoint, "checkpoint", checkpoint))}
     (run / "rllib_manifest.json").write_text(json.dumps(manifest, indent=2, default=str))
     return manifest
