@@ -16,6 +16,8 @@ INSTALL: dict[str, str] = {
     "stable_baselines3": "pip install torch==2.13.0 && pip install -e '.[train]'",
     "ray": "pip install -e '.[rllib]' (a separate environment: ray pins gymnasium 1.2)",
     "casadi": "pip install -e '.[mpc]'",
+    "benchmarl": "pip install torch==2.13.0 -e '.[marl]' (torch pinned in the same command)",
+    "torchrl": "pip install torch==2.13.0 -e '.[marl]' (torch pinned in the same command)",
     "imageio": "pip install -e '.[dev]'",
     "imageio_ffmpeg": "pip install imageio-ffmpeg",
 }

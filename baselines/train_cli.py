@@ -83,8 +83,30 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     return cfg
 
 
+def marl_config_from_args(args: argparse.Namespace) -> Any:
+    """``--backend benchmarl``: the run's :class:`baselines.train_marl.MarlConfig`."""
+    from baselines.train_marl import MarlConfig
+
+    env_config = config_from_args(argparse.Namespace(**{**vars(args), "backend": "sb3",
+                                                        "algo": "ppo"})).env_config
+    extra = _override({"frames_per_batch": 4000, "minibatch_size": 800, "minibatch_iters": 20,
+                       "lr": 3e-4, "hidden": [256, 256]}, args.marl or [], "marl")
+    return MarlConfig(task=args.task, algorithm=args.algorithm, env_config=env_config,
+                      frames=args.timesteps, n_envs=args.n_envs, seed=args.seed,
+                      out=args.out or "", checkpoint_every=args.checkpoint_every, **extra)
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry of ``cobot train``."""
+    if args.backend == "benchmarl":
+        require("cobot train --backend benchmarl", "benchmarl", "torchrl", "torch")
+        from baselines.train_marl import train_benchmarl
+
+        manifest = train_benchmarl(marl_config_from_args(args), resume=args.resume,
+                                   argv=getattr(args, "argv", None))
+        print(json.dumps({k: manifest[k] for k in manifest if k not in ("config", "platform")},
+                         indent=2, default=str))
+        return 0
     cfg = config_from_args(args)
     if cfg.backend == "rllib":
         require("cobot train --backend rllib", "ray", "torch")
@@ -109,7 +131,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        description=__doc__)
     p.add_argument("task", choices=list(registry.TASKS))
     p.add_argument("--algo", choices=["ppo", "sac"], default="ppo", help="algorithm")
-    p.add_argument("--backend", choices=["sb3", "rllib"], default="sb3", help="library")
+    p.add_argument("--backend", choices=["sb3", "rllib", "benchmarl"], default="sb3",
+                   help="library (benchmarl: multi-robot MAPPO/IPPO/MASAC, the marl extra)")
+    p.add_argument("--algorithm", choices=["mappo", "ippo", "masac"], default="mappo",
+                   help="--backend benchmarl: MAPPO (centralised critic on state()), IPPO, MASAC")
+    p.add_argument("--marl", action="append", metavar="KEY=VALUE",
+                   help="--backend benchmarl override: frames_per_batch, minibatch_size, "
+                        "minibatch_iters, lr, hidden")
     p.add_argument("--timesteps", type=non_negative_int, default=200_000,
                    help="env steps (summed over robots); 0 with --bc-episodes: imitation only")
     p.add_argument("--iterations", type=positive_int, default=10, help="RLlib training iterations")

@@ -26,6 +26,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from cobot_envs.envs.actions import ActionMode, make_action_mode, measure_states, validate_actions
+from cobot_envs.envs.info_schema import numeric_infos, numeric_reset
 from cobot_envs.envs.render_view import render_frame
 from cobot_envs.robots.actuation import add_rotor_energy, bounded_float32
 from cobot_envs.robots.state import BodyState
@@ -176,6 +177,8 @@ class CobotParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._frame, _ = self._read_frame([], np.zeros(self.task.n))
         obs = self._observe(self._frame)
+        if self.config.info_schema == "numeric":
+            return obs, numeric_reset(self.agents, self.task.info_metrics)
         infos = {a: {"time": 0.0, "success": False, "failure": "", "truncation_reason": ""}
                  for a in self.agents}
         return obs, infos
@@ -204,6 +207,8 @@ class CobotParallelEnv(ParallelEnv):
             obs = self._observe(None)
             infos = {a: {"time": self._step_count * self.control_dt, "success": False,
                          "failure": "", "truncation_reason": reason} for a in self.agents}
+            if self.config.info_schema == "numeric":
+                infos = numeric_infos(infos, self.task.info_metrics)
             done = dict.fromkeys(self.agents, True)
             out = (obs, dict.fromkeys(self.agents, 0.0), dict.fromkeys(self.agents, False), done,
                    infos)
@@ -215,6 +220,8 @@ class CobotParallelEnv(ParallelEnv):
         truncated = not terminated and self._step_count >= self.max_steps
         obs = self._observe(frame)
         infos = self._infos(frame, outcome, "time_limit" if truncated else "")
+        if self.config.info_schema == "numeric":
+            infos = numeric_infos(infos, self.task.info_metrics)
         rewards = dict(zip(self.possible_agents, np.asarray(outcome.rewards, float).tolist(),
                            strict=True))
         terms = dict.fromkeys(self.agents, bool(terminated))

@@ -29,6 +29,8 @@ ACTION_MODES: tuple[str, ...] = ("rotor", "wrench", "setpoint", "velocity")
 #: Action modes whose actions the PD + SO(3) tracker follows.
 TRACKED_MODES: tuple[str, ...] = ("setpoint", "velocity")
 CAMERAS: tuple[str, ...] = ("none", "rgb", "depth")
+#: ``info`` layouts (``TaskConfig.info_schema``; :mod:`cobot_envs.envs.info_schema`).
+INFO_SCHEMAS: tuple[str, ...] = ("default", "numeric")
 
 
 @dataclass(frozen=True)
@@ -72,6 +74,11 @@ class TaskConfig:
         camera_width, camera_height: Camera image size (pixels).
         camera_fov: Camera vertical field of view (degrees).
         exact_free_flight: World RK4 free-flight step (see :class:`WorldConfig`).
+        info_schema: ``default`` (today's ``info``: strings for ``failure`` and
+            ``truncation_reason``, the task's own keys, fewer keys at reset) or ``numeric``
+            (the same float-valued keys at reset and at every step, strings as integer
+            codes; for wrappers that build fixed specs, e.g. TorchRL's
+            ``PettingZooWrapper``). See :mod:`cobot_envs.envs.info_schema`.
     """
 
     n_robots: int = 1
@@ -103,6 +110,7 @@ class TaskConfig:
     camera_height: int = 48
     camera_fov: float = 90.0
     exact_free_flight: bool = False
+    info_schema: str = "default"
 
     #: Largest number of robots the task supports (subclasses lower it).
     max_robots: ClassVar[int] = 16
@@ -150,6 +158,9 @@ class TaskConfig:
         check_range(f"{name}.camera_width", self.camera_width, 8, 1024)
         check_range(f"{name}.camera_height", self.camera_height, 8, 1024)
         check_range(f"{name}.camera_fov", self.camera_fov, 10.0, 170.0)
+        if self.info_schema not in INFO_SCHEMAS:
+            raise ValueError(f"{name}.info_schema must be one of {INFO_SCHEMAS}, "
+                             f"got {self.info_schema!r}")
         self.check()
 
     def check(self) -> None:
@@ -247,6 +258,8 @@ class Task:
 
     name: ClassVar[str] = "task"
     config_class: ClassVar[type[TaskConfig]] = TaskConfig
+    #: The keys of ``Outcome.metrics`` that ``info_schema="numeric"`` carries (0 at reset).
+    info_metrics: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: TaskConfig | None = None) -> None:
         config = config or self.config_class()

@@ -42,6 +42,9 @@ class NavigationConfig(TaskConfig):
         speed_tolerance: Speed below which a robot counts as stopped (m/s).
         terminate_on_collision: End the episode (failure) at the first collision.
         success_bonus: Team reward when every robot is at its goal.
+        goal_bonus: Per-robot reward for each step that robot is at its own goal
+            (within the three tolerances): a per-robot success signal for RL
+            (default 0: off).
         collision_penalty: Penalty per collision onset of a robot.
         attitude_weight: Reward per radian of attitude-error progress (position
             progress earns 1 per metre).
@@ -62,6 +65,7 @@ class NavigationConfig(TaskConfig):
     speed_tolerance: float = 0.05
     terminate_on_collision: bool = False
     success_bonus: float = 10.0
+    goal_bonus: float = 0.0
     collision_penalty: float = 5.0
     attitude_weight: float = 0.2
     separation_weight: float = 0.1
@@ -78,6 +82,7 @@ class NavigationConfig(TaskConfig):
         check_range("NavigationConfig.margin", self.margin, 0.0, 0.5)
         check_range("NavigationConfig.separation_weight", self.separation_weight, 0.0, 1e3)
         check_range("NavigationConfig.wall_weight", self.wall_weight, 0.0, 1e3)
+        check_range("NavigationConfig.goal_bonus", self.goal_bonus, 0.0, 1e3)
         check_range("NavigationConfig.max_attitude_angle", self.max_attitude_angle, 0.0, math.pi)
         station = Station()
         for kind in ("start", "goal"):
@@ -145,7 +150,9 @@ class NavigationTask(Task):
     minus ``collision_penalty`` per collision onset, minus a separation
     hinge ``separation_weight (1 - d / safe_separation)^2`` (``d``: distance to the
     nearest robot) and a wall hinge ``wall_weight (1 - gap / (2 wall_clearance))^2``; plus
-    ``success_bonus`` to everyone when all robots are at their goals.
+    ``success_bonus`` to everyone when all robots are at their goals; with
+    ``goal_bonus > 0`` (default 0), plus ``goal_bonus`` to each robot for every step
+    it is at its own goal (the per-robot success signal used for MAPPO training).
     ``info['cost']`` counts collisions, separation and clearance violations.
 
     ## Starting State
@@ -165,6 +172,8 @@ class NavigationTask(Task):
 
     name = "navigation"
     config_class = NavigationConfig
+    info_metrics = ("distance_to_goal", "max_distance_to_goal", "attitude_error", "at_goal",
+                    "time_to_goal")
     config: NavigationConfig
 
     def observation_layout(self) -> ObsLayout:
@@ -220,6 +229,8 @@ class NavigationTask(Task):
             self.goal_position, self.goal_quaternion, self._prev, frame.energy,
             costs["cost_collision"], self._weights, scores)
         rewards = scores[:, 0]
+        if c.goal_bonus > 0:  # per-robot arrival signal (off by default: rewards unchanged)
+            rewards = rewards + c.goal_bonus * scores[:, 3]
         if success:
             rewards = rewards + c.success_bonus
             self.success_time = frame.time

@@ -1,0 +1,141 @@
+"""A thin TorchRL ``EnvBase`` over a batch of :class:`CobotParallelEnv` s (one agent group).
+
+TorchRL's ``PettingZooWrapper`` wraps the suite's parallel envs unchanged (with
+``info_schema="numeric"``, see :mod:`cobot_envs.envs.info_schema`) but converts every
+agent's dict entry by entry and steps one env per call. :class:`CobotTorchEnv` holds
+``num_envs`` envs in one process and moves their rows as whole arrays: the agents form one
+group ``robot`` (``(num_envs, n_robots, ...)`` tensors, the layout BenchMARL's VMAS tasks
+use), ``state`` is ``env.state()`` (every body's true state) followed by every robot's
+observation, for centralised critics (``state()`` alone holds no goals: a critic could
+not tell how far the team is from done), and
+``("robot", "info")`` carries the numeric info keys :data:`INFO_KEYS`. ``docs/learning.md``
+("MARL backend") has the measured throughput of the three ways (env alone, wrapper, this).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+import cobot_envs
+
+#: Numeric-schema info keys copied into ``("robot", "info")`` (one float per agent).
+INFO_KEYS: tuple[str, ...] = ("success", "at_goal", "agent_collisions", "robot_collisions")
+#: The agent group's name.
+GROUP = "robot"
+
+
+class CobotTorchEnv(EnvBase):
+    """``num_envs`` copies of one registered task as a batched TorchRL environment.
+
+    Args:
+        task: Registered task name (``cobot_envs.registry.TASKS``).
+        env_config: Task config fields (``info_schema`` is forced to ``numeric``).
+        num_envs: Envs stepped together (the batch size).
+        seed: Base seed: env ``b`` is first reset with ``seed + b`` (then its own RNG).
+        device: Torch device of the tensors.
+    """
+
+    def __init__(self, task: str, env_config: dict[str, Any] | None = None, num_envs: int = 1,
+                 seed: int = 0, device: str = "cpu") -> None:
+        if int(num_envs) < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        super().__init__(batch_size=torch.Size([int(num_envs)]), device=device)
+        config = {**(env_config or {}), "info_schema": "numeric"}
+        self.task_name = task
+        self.env_config = dict(env_config or {})
+        self.envs = [cobot_envs.parallel_env(task, **config) for _ in range(int(num_envs))]
+        first = self.envs[0]
+        self.agents = list(first.possible_agents)
+        self.group_map = {GROUP: self.agents}
+        self.n = len(self.agents)
+        obs_dim = first.observation_space(self.agents[0]).shape
+        if len(obs_dim) != 1:
+            raise ValueError(f"CobotTorchEnv needs flat observations (camera='none'), task "
+                             f"{task!r} gives {first.observation_space(self.agents[0])}")
+        self.obs_dim = int(obs_dim[0])
+        self.state_dim = int(first.state_space.shape[0]) + self.n * self.obs_dim
+        self.max_steps = first.max_steps
+        self._base_seed = int(seed)
+        self._seeded = False
+        b, n = int(num_envs), self.n
+        info = Composite({k: Unbounded((b, n), dtype=torch.float32, device=device)
+                          for k in INFO_KEYS}, shape=(b, n), device=device)
+        self.observation_spec = Composite({
+            GROUP: Composite({"observation": Unbounded((b, n, self.obs_dim), device=device),
+                              "info": info}, shape=(b, n), device=device),
+            "state": Unbounded((b, self.state_dim), device=device)}, shape=(b,), device=device)
+        self.action_spec = Composite({GROUP: Composite(
+            {"action": Bounded(-1.0, 1.0, (b, n, 6), device=device)}, shape=(b, n),
+            device=device)}, shape=(b,), device=device)
+        self.reward_spec = Composite({GROUP: Composite(
+            {"reward": Unbounded((b, n, 1), device=device)}, shape=(b, n), device=device)},
+            shape=(b,), device=device)
+        self.done_spec = Composite({k: Categorical(2, (b, 1), dtype=torch.bool, device=device)
+                                    for k in ("done", "terminated", "truncated")},
+                                   shape=(b,), device=device)
+        self._obs = np.zeros((b, n, self.obs_dim), np.float32)
+        self._state = np.zeros((b, self.state_dim), np.float32)
+        self._info = np.zeros((len(INFO_KEYS), b, n), np.float32)
+
+    # ------------------------------------------------------------------ helpers
+    def _write(self, i: int, obs: dict[str, np.ndarray], infos: dict[str, dict[str, float]]
+               ) -> None:
+        env = self.envs[i]
+        if obs:  # an ended episode hands out no observations: keep the last rows
+            self._obs[i] = np.stack([obs[a] for a in self.agents])
+            self._state[i] = np.concatenate([env.state(), self._obs[i].reshape(-1)])
+        for k, key in enumerate(INFO_KEYS):
+            self._info[k, i] = [infos[a][key] if a in infos else 0.0 for a in self.agents]
+
+    def _out(self, extra: dict[str, Any]) -> TensorDict:
+        info = {k: torch.from_numpy(self._info[j].copy()) for j, k in enumerate(INFO_KEYS)}
+        group = TensorDict({"observation": torch.from_numpy(self._obs.copy()), "info": info,
+                            **extra.pop(GROUP, {})}, batch_size=(self.batch_size[0], self.n))
+        return TensorDict({GROUP: group, "state": torch.from_numpy(self._state.copy()), **extra},
+                          batch_size=self.batch_size, device=self.device)
+
+    # ------------------------------------------------------------------ EnvBase
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDict:
+        b = self.batch_size[0]
+        mask = np.ones(b, bool)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(b).cpu().numpy()
+        for i in np.flatnonzero(mask):
+            seed = self._base_seed + int(i) if not self._seeded else None
+            obs, infos = self.envs[i].reset(seed=seed)
+            self._write(int(i), obs, infos)
+        self._seeded = True
+        zeros = torch.zeros((b, 1), dtype=torch.bool)
+        return self._out({"done": zeros, "terminated": zeros.clone(), "truncated": zeros.clone()})
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDict:
+        act = tensordict.get((GROUP, "action")).detach().cpu().numpy()
+        b = self.batch_size[0]
+        rew = np.zeros((b, self.n, 1), np.float32)
+        term, trunc = np.zeros((b, 1), bool), np.zeros((b, 1), bool)
+        for i, env in enumerate(self.envs):
+            obs, r, te, tr, infos = env.step(dict(zip(self.agents, act[i], strict=True)))
+            rew[i, :, 0] = [r[a] for a in self.agents]
+            term[i, 0] = any(te.values())
+            trunc[i, 0] = any(tr.values())
+            self._write(i, obs, infos)
+        done = term | trunc
+        return self._out({GROUP: {"reward": torch.from_numpy(rew)},
+                          "done": torch.from_numpy(done), "terminated": torch.from_numpy(term),
+                          "truncated": torch.from_numpy(trunc)})
+
+    def _set_seed(self, seed: int | None) -> None:
+        self._base_seed = int(seed or 0)
+        self._seeded = False
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        """Close every wrapped env."""
+        for env in self.envs:
+            env.close()
+        super().close(raise_if_closed=raise_if_closed)

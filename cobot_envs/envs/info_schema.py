@@ -1,0 +1,65 @@
+"""The ``numeric`` info schema: the same float-valued keys at reset and at every step.
+
+The default ``info`` of :class:`~cobot_envs.envs.parallel.CobotParallelEnv` carries
+strings (``failure``, ``truncation_reason``), per-task keys, and fewer keys at reset
+than after a step: fine for people, fatal for wrappers that build fixed tensor specs
+from the first reset (TorchRL's ``PettingZooWrapper``, BenchMARL). With
+``info_schema="numeric"`` every agent's ``info`` holds exactly :func:`numeric_keys`,
+all Python floats, at reset (zeros, ``time`` 0) and at every step:
+
+* ``time``, ``success`` (0/1), ``rotor_failure`` (0/1: this robot's rotor is stuck);
+* ``failure``: 0 none, 1 the task's failure (the reason string is in the default schema);
+* ``truncation``: the index in :data:`TRUNCATION_CODES` (0 none, 1 ``time_limit``,
+  2 ``numerical_blowup``);
+* the safety monitor's episode summary (:data:`SAFETY_KEYS`) and the robot's own
+  ``cost``, ``agent_collisions``, ``agent_energy``, ``energy_step``;
+* the task's ``Task.info_metrics`` (e.g. navigation's ``at_goal``, ``distance_to_goal``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+#: ``info["truncation"]`` codes of the numeric schema (the default schema's reasons).
+TRUNCATION_CODES: tuple[str, ...] = ("", "time_limit", "numerical_blowup")
+#: The safety monitor's summary keys carried by the numeric schema.
+SAFETY_KEYS: tuple[str, ...] = ("min_separation", "min_wall_gap", "energy", "collisions",
+                                "robot_collisions")
+#: Per-agent keys of the numeric schema, before the task's metrics.
+BASE_KEYS: tuple[str, ...] = ("time", "success", "failure", "truncation", "rotor_failure",
+                              "cost", "agent_collisions", "agent_energy", "energy_step",
+                              *SAFETY_KEYS)
+
+
+def numeric_keys(info_metrics: tuple[str, ...]) -> tuple[str, ...]:
+    """Every key of a numeric ``info``, in order (base keys, then the task's metrics)."""
+    return BASE_KEYS + tuple(k for k in info_metrics if k not in BASE_KEYS)
+
+
+def truncation_code(reason: str) -> int:
+    """The :data:`TRUNCATION_CODES` index of a default-schema ``truncation_reason``."""
+    if not reason:
+        return 0
+    return 1 if reason == "time_limit" else 2
+
+
+def numeric_reset(agents: list[str], info_metrics: tuple[str, ...]) -> dict[str, dict[str, float]]:
+    """Numeric infos at reset: every key 0.0."""
+    keys = numeric_keys(info_metrics)
+    return {a: dict.fromkeys(keys, 0.0) for a in agents}
+
+
+def numeric_infos(infos: dict[str, dict[str, Any]], info_metrics: tuple[str, ...]
+                  ) -> dict[str, dict[str, float]]:
+    """Default-schema step infos -> numeric ones (missing keys 0.0; strings as codes)."""
+    keys = numeric_keys(info_metrics)
+    out = {}
+    for agent, info in infos.items():
+        row = dict.fromkeys(keys, 0.0)
+        for k in keys:
+            if k in info and k not in ("failure", "truncation"):
+                row[k] = float(info[k])
+        row["failure"] = 1.0 if info.get("failure") else 0.0
+        row["truncation"] = float(truncation_code(info.get("truncation_reason", "")))
+        out[agent] = row
+    return out

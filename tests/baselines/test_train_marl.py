@@ -1,0 +1,104 @@
+"""The MARL backend: numeric infos, TorchRL wrapping, BenchMARL smoke runs (skipped without
+the ``marl`` extra)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import cobot_envs
+from cobot_envs.envs.info_schema import TRUNCATION_CODES, numeric_keys
+
+NAV = {"n_robots": 3, "action_mode": "velocity", "control_hz": 20, "tracker_hz": 20,
+       "max_seconds": 2.0}
+
+
+def test_numeric_info_schema_same_keys_floats_codes():
+    env = cobot_envs.parallel_env("navigation", info_schema="numeric", **NAV)
+    keys = numeric_keys(env.task.info_metrics)
+    _, infos = env.reset(seed=3)
+    assert all(tuple(i) == keys and set(map(type, i.values())) == {float} for i in infos.values())
+    rng = np.random.default_rng(0)
+    while env.agents:
+        _, _, _, truncs, infos = env.step({a: rng.uniform(-1, 1, 6) for a in env.agents})
+        assert all(tuple(i) == keys and set(map(type, i.values())) == {float}
+                   for i in infos.values())
+    assert any(truncs.values())
+    assert infos["robot_0"]["truncation"] == TRUNCATION_CODES.index("time_limit") == 1
+    assert infos["robot_0"]["time"] == pytest.approx(2.0)
+    assert 0.0 <= infos["robot_0"]["at_goal"] <= 1.0
+
+
+def test_default_info_schema_keeps_strings():
+    env = cobot_envs.parallel_env("navigation", **NAV)
+    _, infos = env.reset(seed=3)
+    assert infos["robot_0"]["failure"] == "" and infos["robot_0"]["truncation_reason"] == ""
+    with pytest.raises(ValueError, match="info_schema"):
+        cobot_envs.parallel_env("navigation", info_schema="strings")
+
+
+torchrl = pytest.importorskip("torchrl", reason="the marl extra (torchrl) is not installed")
+
+
+def test_pettingzoo_wrapper_check_env_specs():
+    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    env = PettingZooWrapper(env=cobot_envs.parallel_env("navigation", info_schema="numeric",
+                                                        **NAV),
+                            use_mask=False, categorical_actions=False, return_state=True)
+    check_env_specs(env, seed=0)
+    assert env.group_map == {"robot": ["robot_0", "robot_1", "robot_2"]}
+
+
+def test_batched_adapter_check_env_specs_and_autoreset():
+    from torchrl.envs.utils import check_env_specs
+
+    from baselines.marl_env import CobotTorchEnv
+
+    env = CobotTorchEnv("navigation", {**NAV, "max_seconds": 0.5}, num_envs=2, seed=1)
+    check_env_specs(env, seed=0)
+    td = env.rollout(25, break_when_any_done=False)  # 10-step episodes, reset inside
+    assert td.batch_size == (2, 25)
+    assert td["robot", "observation"].shape == (2, 25, 3, env.obs_dim)
+    assert td["next", "done"].sum().item() == 2 * 2  # steps 10 and 20 of each env
+    assert math.isfinite(float(td["next", "robot", "reward"].sum()))
+
+
+pytest.importorskip("benchmarl", reason="the marl extra (benchmarl) is not installed")
+
+
+@pytest.mark.parametrize("algorithm", ["mappo", "ippo", "masac"])
+def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
+    import torch
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from agents.policies.learned import LearnedPolicy
+    from baselines.train_marl import MarlConfig, build_experiment, newest_checkpoint, train_benchmarl
+
+    cfg = MarlConfig(task="navigation", algorithm=algorithm, env_config=NAV, frames=200,
+                     n_envs=2, out=str(tmp_path), frames_per_batch=100, minibatch_size=50,
+                     minibatch_iters=2, hidden=[16, 16], checkpoint_every=100)
+    manifest = train_benchmarl(cfg, argv=["train", "navigation"])
+    assert newest_checkpoint(tmp_path).name == "checkpoint_200.pt"
+    saved = json.loads((tmp_path / "manifest.json").read_text())
+    assert saved["algo"] == algorithm and saved["frames"] == 200 == manifest["frames"]
+    assert saved["library_versions"]["benchmarl"] == "1.5.2"
+    assert saved["command"] == "cobot train navigation" and saved["wall_seconds"] > 0
+    rows = (tmp_path / "progress.csv").read_text().splitlines()
+    assert rows[0].startswith("frames,wall_seconds") and len(rows) == 3
+    # the exported numpy actor is the torch actor's deterministic action
+    exp = build_experiment(cfg, tmp_path / "reload", [], newest_checkpoint(tmp_path))
+    policy = LearnedPolicy(tmp_path / "policy.safetensors")
+    obs = torch.randn(5, 3, policy.observation_dim)
+    td = TensorDict({"robot": TensorDict({"observation": obs}, [5, 3])}, [5])
+    actor = exp.algorithm.get_policy_for_loss("robot")
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        want = actor(td)["robot", "action"].numpy()
+    got, _ = policy.predict(obs.numpy())
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    assert np.abs(want).max() > 1e-3
