@@ -40,6 +40,32 @@ def test_default_info_schema_keeps_strings():
         cobot_envs.parallel_env("navigation", info_schema="strings")
 
 
+def test_benchmarl_backend_without_the_extra_names_it(capsys, monkeypatch, tmp_path):
+    import importlib.util
+
+    from baselines.cli import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "benchmarl" else real(name, *a))
+    assert main(["train", "navigation", "--backend", "benchmarl", "--out",
+                 str(tmp_path / "r")]) == 2
+    err = [x for x in capsys.readouterr().err.strip().splitlines()
+           if not x.startswith("pybullet build time")]
+    assert len(err) == 1 and "'benchmarl'" in err[0] and ".[marl]" in err[0]
+    assert not (tmp_path / "r").exists()
+
+
+def test_marl_config_rejects_bad_values():
+    pytest.importorskip("benchmarl")
+    from baselines.train_marl import MarlConfig
+
+    with pytest.raises(ValueError, match="MarlConfig.algorithm"):
+        MarlConfig(task="navigation", algorithm="qmix")
+    with pytest.raises(ValueError, match="frames_per_batch"):
+        MarlConfig(task="navigation", n_envs=3, frames_per_batch=100)
+
+
 torchrl = pytest.importorskip("torchrl", reason="the marl extra (torchrl) is not installed")
 
 
