@@ -32,6 +32,21 @@ def test_numeric_info_schema_same_keys_floats_codes():
     assert 0.0 <= infos["robot_0"]["at_goal"] <= 1.0
 
 
+def test_goal_bonus_adds_per_robot_reward_at_goal():
+    loose = {**NAV, "goal_tolerance": 20.0, "attitude_tolerance": 3.2, "speed_tolerance": 10.0}
+
+    def first_rewards(bonus: float) -> list[float]:
+        env = cobot_envs.parallel_env("navigation", goal_bonus=bonus, **loose)
+        env.reset(seed=5)
+        _, rewards, terms, _, infos = env.step({a: np.zeros(6) for a in env.agents})
+        assert all(terms.values()) and infos["robot_0"]["at_goal"] == 1.0  # all at goal
+        return list(rewards.values())
+
+    np.testing.assert_allclose(np.subtract(first_rewards(0.5), first_rewards(0.0)), 0.5)
+    with pytest.raises(ValueError, match="goal_bonus"):
+        cobot_envs.parallel_env("navigation", goal_bonus=-1.0)
+
+
 def test_default_info_schema_keeps_strings():
     env = cobot_envs.parallel_env("navigation", **NAV)
     _, infos = env.reset(seed=3)
