@@ -143,3 +143,10 @@ def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
     got, _ = policy.predict(obs.numpy())
     np.testing.assert_allclose(got, want, atol=1e-5)
     assert np.abs(want).max() > 1e-3
+    if algorithm == "mappo":  # --resume continues from the newest checkpoint
+        from dataclasses import replace
+
+        again = train_benchmarl(replace(cfg, frames=300), resume=True, argv=["train", "more"])
+        assert newest_checkpoint(tmp_path).name == "checkpoint_300.pt"
+        assert again["commands"] == ["cobot train navigation", "cobot train more"]
+        assert again["wall_seconds"] > saved["wall_seconds"]
