@@ -3,6 +3,7 @@ the ``marl`` extra)."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 
@@ -12,6 +13,10 @@ import pytest
 import cobot_envs
 from cobot_envs.envs.info_schema import TRUNCATION_CODES, numeric_keys
 
+needs_torchrl = pytest.mark.skipif(importlib.util.find_spec("torchrl") is None,
+                                   reason="the marl extra (torchrl) is not installed")
+needs_benchmarl = pytest.mark.skipif(importlib.util.find_spec("benchmarl") is None,
+                                     reason="the marl extra (benchmarl) is not installed")
 NAV = {"n_robots": 3, "action_mode": "velocity", "control_hz": 20, "tracker_hz": 20,
        "max_seconds": 2.0}
 
@@ -71,8 +76,8 @@ def test_benchmarl_backend_without_the_extra_names_it(capsys, monkeypatch, tmp_p
     assert not (tmp_path / "r").exists()
 
 
+@needs_benchmarl
 def test_marl_config_rejects_bad_values():
-    pytest.importorskip("benchmarl")
     from baselines.train_marl import MarlConfig
 
     with pytest.raises(ValueError, match="MarlConfig.algorithm"):
@@ -81,9 +86,7 @@ def test_marl_config_rejects_bad_values():
         MarlConfig(task="navigation", n_envs=3, frames_per_batch=100)
 
 
-torchrl = pytest.importorskip("torchrl", reason="the marl extra (torchrl) is not installed")
-
-
+@needs_torchrl
 def test_pettingzoo_wrapper_check_env_specs():
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
     from torchrl.envs.utils import check_env_specs
@@ -95,6 +98,7 @@ def test_pettingzoo_wrapper_check_env_specs():
     assert env.group_map == {"robot": ["robot_0", "robot_1", "robot_2"]}
 
 
+@needs_torchrl
 def test_batched_adapter_check_env_specs_and_autoreset():
     from torchrl.envs.utils import check_env_specs
 
@@ -109,9 +113,7 @@ def test_batched_adapter_check_env_specs_and_autoreset():
     assert math.isfinite(float(td["next", "robot", "reward"].sum()))
 
 
-pytest.importorskip("benchmarl", reason="the marl extra (benchmarl) is not installed")
-
-
+@needs_benchmarl
 @pytest.mark.parametrize("algorithm", ["mappo", "ippo", "masac"])
 def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
     import torch
