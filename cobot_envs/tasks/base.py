@@ -33,6 +33,8 @@ if TYPE_CHECKING:
 ACTION_MODES: tuple[str, ...] = ("rotor", "wrench", "setpoint", "velocity")
 #: Camera observations: one image (``rgb``, ``depth``, ``segmentation``) or ``all`` three.
 CAMERAS: tuple[str, ...] = ("none", "rgb", "depth", "segmentation", "all")
+#: ``info`` layouts (``TaskConfig.info_schema``; :mod:`cobot_envs.envs.info_schema`).
+INFO_SCHEMAS: tuple[str, ...] = ("default", "numeric")
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,11 @@ class TaskConfig:
             :class:`cobot_envs.tasks.detectors.LoadDetector` name, e.g. ``markers``
             (camera + ArUco + PnP + Kalman tracker, ``agents.perception``).
         exact_free_flight: World RK4 free-flight step (see :class:`WorldConfig`).
+        info_schema: ``default`` (today's ``info``: strings for ``failure`` and
+            ``truncation_reason``, the task's own keys, fewer keys at reset) or ``numeric``
+            (the same float-valued keys at reset and at every step, strings as integer
+            codes; for wrappers that build fixed specs, e.g. TorchRL's
+            ``PettingZooWrapper``). See :mod:`cobot_envs.envs.info_schema`.
     """
 
     n_robots: int = 1
@@ -121,6 +128,7 @@ class TaskConfig:
     camera_markers: bool = True
     load_detector: str = "abstract"
     exact_free_flight: bool = False
+    info_schema: str = "default"
 
     #: Largest number of robots the task supports (subclasses lower it).
     max_robots: ClassVar[int] = 16
@@ -181,6 +189,9 @@ class TaskConfig:
         if self.load_detector != "abstract" and not self.uses_load_detector:
             raise ValueError(f"{name}.load_detector={self.load_detector!r}: this task has no "
                              "load detector; only 'abstract' is allowed")
+        if self.info_schema not in INFO_SCHEMAS:
+            raise ValueError(f"{name}.info_schema must be one of {INFO_SCHEMAS}, "
+                             f"got {self.info_schema!r}")
         self.check()
 
     def check(self) -> None:
@@ -280,6 +291,8 @@ class Task:
     config_class: ClassVar[type[TaskConfig]] = TaskConfig
     #: The load detector of a cargo task (:mod:`cobot_envs.tasks.detectors`); None without.
     load_detector: Any = None
+    #: The keys of ``Outcome.metrics`` that ``info_schema="numeric"`` carries (0 at reset).
+    info_metrics: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: TaskConfig | None = None) -> None:
         config = config or self.config_class()
