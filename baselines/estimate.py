@@ -45,9 +45,10 @@ from agents.estimation.excitation import (
     ExcitationConfig,
     design_excitation,
 )
+from agents.estimation.load_bodies import draw_pybullet_loads
 from agents.estimation.loads_paper import sample_ctb_loads, sample_paper_loads
 from agents.estimation.processing import DEFAULT_SAMPLE_HZ
-from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
+from agents.estimation.pybullet_tracking import PybulletTracking
 from agents.estimation.study import PerfectTracking, TrackFn, run_estimation_study, summarise
 from baselines.cli_args import (
     HelpFormatter,

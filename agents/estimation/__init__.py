@@ -30,8 +30,9 @@ from agents.estimation.excitation import (
     design_excitation,
 )
 from agents.estimation.fourier import FourierTrajectory
+from agents.estimation.load_bodies import draw_pybullet_loads
 from agents.estimation.params import InertialParams
-from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
+from agents.estimation.pybullet_tracking import PybulletTracking
 from agents.estimation.study import PerfectTracking, run_estimation_study, summarise
 
 __all__ = [

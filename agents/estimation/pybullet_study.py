@@ -32,8 +32,9 @@ import numpy as np
 from agents.estimation.estimator import EstimatorConfig, estimate_inertial_parameters
 from agents.estimation.excitation import ExcitationConfig, design_excitation
 from agents.estimation.fourier import FourierTrajectory
+from agents.estimation.load_bodies import draw_pybullet_loads
 from agents.estimation.params import InertialParams
-from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
+from agents.estimation.pybullet_tracking import PybulletTracking
 from agents.estimation.study import PAPER_POSE_NOISE
 from cobot_envs.robots.cobot import CobotModel
 

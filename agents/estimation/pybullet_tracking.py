@@ -86,14 +86,7 @@ from scipy.spatial.transform import Rotation
 
 from agents.estimation.euler import quaternion_to_euler_zyx, unwrap_angles
 from agents.estimation.fourier import FourierTrajectory, ReferenceArrays
-from agents.estimation.load_bodies import (  # noqa: F401 - UnrealisableLoad, load_body_from_box re-exported
-    UnrealisableLoad,
-    draw_pybullet_loads,
-    load_body_from_box,
-    load_body_from_combined,
-    pd_model_from_params,
-    realisation_issues,
-)
+from agents.estimation.load_bodies import load_body_from_combined, pd_model_from_params
 from agents.estimation.params import InertialParams
 from agents.estimation.processing import DEFAULT_SAMPLE_HZ
 from agents.estimation.study import PAPER_POSE_NOISE, TrackResult

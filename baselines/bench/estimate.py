@@ -42,8 +42,9 @@ def bench_estimate(seed: int = 0, repeats: int = 3, timed_cycles: int = 1,
     """
     from agents.estimation.estimator import EstimatorConfig, estimate_inertial_parameters
     from agents.estimation.excitation import ExcitationConfig, design_excitation
+    from agents.estimation.load_bodies import draw_pybullet_loads
     from agents.estimation.processing import DEFAULT_SAMPLE_HZ
-    from agents.estimation.pybullet_tracking import PybulletTracking, draw_pybullet_loads
+    from agents.estimation.pybullet_tracking import PybulletTracking
     from agents.estimation.study import PAPER_POSE_NOISE, PerfectTracking
     from cobot_envs.robots.cobot import CobotModel
 

@@ -10,11 +10,7 @@ import pytest
 
 from agents.estimation.estimator import EstimatorConfig, estimate_inertial_parameters
 from agents.estimation.excitation import ExcitationConfig, design_excitation
-from agents.estimation.loads_paper import combine_robot_and_box, sample_ctb_box
-from agents.estimation.params import InertialParams, parallel_axis
-from agents.estimation.pybullet_study import weak_points_markdown
-from agents.estimation.pybullet_tracking import (
-    PybulletTracking,
+from agents.estimation.load_bodies import (
     UnrealisableLoad,
     draw_pybullet_loads,
     load_body_from_box,
@@ -22,6 +18,10 @@ from agents.estimation.pybullet_tracking import (
     pd_model_from_params,
     realisation_issues,
 )
+from agents.estimation.loads_paper import combine_robot_and_box, sample_ctb_box
+from agents.estimation.params import InertialParams, parallel_axis
+from agents.estimation.pybullet_study import weak_points_markdown
+from agents.estimation.pybullet_tracking import PybulletTracking
 from baselines.estimate import main
 from cobot_envs.robots.cobot import CobotModel
 
