@@ -200,9 +200,9 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
                               pose_noise_std=noise)
     designs: list[dict[str, object]] = []
     records: dict[str, list[dict[str, object]]] = {}
-    bar = tqdm(total=len(args.objectives) * args.trajectories, unit="design",
-               desc="cobot estimate: designing excitations")
     for obj in args.objectives:
+        bar = tqdm(total=args.trajectories, unit="design",
+                   desc=f"cobot estimate: designing excitations ({obj})")
         trajs = []
         for k in range(args.trajectories):
             d = design_excitation(ExcitationConfig(
@@ -215,7 +215,7 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
                             "rest_violation": d.rest_violation, "wall_time_s": d.wall_time_s,
                             "trajectory": d.trajectory.as_dict()})
             bar.update(1)
-            bar.set_postfix(objective=obj, cond_w=f"{d.cond_w:.3g}")
+            bar.set_postfix(cond_w=f"{d.cond_w:.3g}")
         bar.close()
         est_bar = tqdm(total=len(loads) * len(trajs), unit="estimate",
                        desc=f"cobot estimate: {obj}, {args.tracking} tracking")
@@ -223,9 +223,6 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
                                             workers=getattr(args, "workers", 1),
                                             on_done=lambda _rec, b=est_bar: b.update(1))
         est_bar.close()
-        bar = tqdm(total=(len(args.objectives) - len(records)) * args.trajectories, unit="design",
-                   desc="cobot estimate: designing excitations")
-    bar.close()
     summaries = {o: summarise(r) for o, r in records.items()}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
