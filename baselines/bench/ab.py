@@ -1,6 +1,6 @@
 """A/B of two checkouts in one run: env-steps/s of the same rows, interleaved.
 
-``python -m baselines.bench.ab --old PATH --new PATH [--rounds 5] [--steps 2400]``
+``python -m baselines.bench.ab --old PATH --new PATH [--rounds 5] [--steps 2400] [--clock cpu]``
 
 Each checkout gets one long-lived worker process (its own ``cobot_envs`` on
 ``sys.path``, one thread); the driver asks both for the same row in turn
@@ -8,7 +8,10 @@ Each checkout gets one long-lived worker process (its own ``cobot_envs`` on
 is a whole-episode loop through the public API only (``parallel_env``,
 ``reset``, random actions, ``step``; resets included), so any two versions
 of the package can be compared. Reports the median rate of each side and the
-median of the paired new/old ratios.
+median of the paired new/old ratios. ``--clock cpu`` times each measurement by
+the worker's own CPU time (``time.process_time``) instead of the wall clock: on a
+shared machine the wall clock also counts the time the worker waited for a core,
+which other tenants' load decides, while the CPU time is the work the code did.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ ROWS: tuple[tuple[str, int], ...] = (
     ("transport", 1), ("transport", 4), ("placement", 1), ("unload", 1), ("unload", 4))
 
 
-def rate(task: str, n_robots: int, steps: int, seed: int) -> float:
-    """Env-steps/s of ``steps`` random-action steps (resets included) of one env."""
+def rate(task: str, n_robots: int, steps: int, seed: int, clock: str = "wall") -> float:
+    """Env-steps/s of ``steps`` random-action steps (resets included) of one env, by the
+    ``wall`` clock or the process's ``cpu`` time."""
     import numpy as np
 
     import cobot_envs
@@ -38,20 +42,21 @@ def rate(task: str, n_robots: int, steps: int, seed: int) -> float:
     env = cobot_envs.parallel_env(task, n_robots=n_robots, **extra)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
-    t0 = time.perf_counter()
+    timer = time.process_time if clock == "cpu" else time.perf_counter
+    t0 = timer()
     for _ in range(steps):
         if not env.agents:
             env.reset()
         env.step({a: rng.uniform(-1, 1, 6) for a in env.agents})
-    dt = time.perf_counter() - t0
+    dt = timer() - t0
     env.close()
     return steps / dt
 
 
 def _worker() -> None:
     for line in sys.stdin:
-        task, n, steps, seed = json.loads(line)
-        print(json.dumps(rate(task, n, steps, seed)), flush=True)
+        task, n, steps, seed, clock = json.loads(line)
+        print(json.dumps(rate(task, n, steps, seed, clock)), flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--new", type=Path, required=True, help="checkout B")
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--steps", type=int, default=2400, help="env steps per measurement")
+    p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                   help="time each measurement by the wall clock or the worker's CPU time")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:
@@ -87,14 +94,15 @@ def main(argv: list[str] | None = None) -> int:
 
     res: dict[tuple[str, int], dict[str, list[float]]] = {r: {"old": [], "new": []} for r in ROWS}
     for r in ROWS:  # warm-up: imports and compiled caches
-        ask("old", *r, 300, 0)
-        ask("new", *r, 300, 0)
+        ask("old", *r, 300, 0, args.clock)
+        ask("new", *r, 300, 0, args.clock)
     for k in range(args.rounds):
         for r in ROWS:
             for side in (("old", "new") if k % 2 == 0 else ("new", "old")):
-                res[r][side].append(ask(side, *r, args.steps, 100 + k))
+                res[r][side].append(ask(side, *r, args.steps, 100 + k, args.clock))
     for proc in procs.values():
         proc.kill()
+    print(f"clock: {args.clock}; {args.rounds} rounds of {args.steps} steps per row and side")
     print("| row | old env-steps/s (median) | new (median) | new/old (median of paired ratios) |")
     print("|---|---:|---:|---:|")
     for r in ROWS:
