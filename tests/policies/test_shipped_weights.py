@@ -11,9 +11,12 @@ from baselines.eval_plan import eval_rows, weights_candidates
 from cobot_envs import registry
 
 SHIPPED = sorted(WEIGHTS_DIR.glob("*.safetensors"))
+#: Run directories kept beside the rows (docs/rl_results.md), scored with ``--weights``.
+STUDIES = sorted(WEIGHTS_DIR.glob("studies/*/policy.safetensors"))
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+@pytest.mark.parametrize("path", SHIPPED + STUDIES,
+                         ids=[p.stem for p in SHIPPED] + [p.parent.name for p in STUDIES])
 def test_shipped_weights_match_their_env(path) -> None:
     manifest = json.loads(path.with_suffix(".json").read_text())
     for key in ("command", "config", "seed", "timesteps", "wall_time_s", "success_rate"):
