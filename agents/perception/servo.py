@@ -8,6 +8,14 @@ weight; it fades out between ``far`` and ``near`` metres, where the guidance's o
 attitude (gripper axis along the grasp face's inward normal) takes over: on the face
 normal the two agree, off it the pointing keeps the load in view while the guidance
 brings the robot onto the normal.
+
+Under tumble the guidance's reference (the D1 / D2 point and the facing attitude, both
+fixed to the grasp face) turns with the load, but eq. 11's reference velocity holds only
+the grasp point's own velocity and no rate: the robot lags behind the turning face by a
+few centimetres, about the match tolerance, and may never leave MATCH.
+:meth:`ServoApproachPolicy.track` adds the rigid-body feed-forward of the estimated load
+rate (:func:`turning_with`): the reference's velocity gains ``w x (x_d - x_g)``, its rate
+and angular acceleration are the load's.
 """
 
 from __future__ import annotations
@@ -55,6 +63,26 @@ def point_camera(ref: ReferenceSample, model: CobotModel, target: np.ndarray,
                            ref.angular_acceleration)
 
 
+def turning_with(ref: ReferenceSample, load: BodyState, grasp_point: np.ndarray) -> ReferenceSample:
+    """``ref`` (whose velocity is the load's grasp point's) made to turn with ``load``: velocity
+    plus ``w x (x_d - x_g)``, acceleration plus ``w x (w x (x_d - x_g))`` and the rate ``w``
+    (body frame of ``ref``), ``w`` the load's world-frame angular velocity.
+
+    Args:
+        ref: Guidance reference (body centre, attitude).
+        load: Load state (box frame rate).
+        grasp_point: The grasp point (world, m).
+    """
+    w = load.rotation @ np.asarray(load.angular_velocity, dtype=float)
+    arm = np.asarray(ref.position) - np.asarray(grasp_point, dtype=float)
+    wr = np.cross(w, arm)
+    r_d = Rotation.from_quat(ref.quaternion)
+    return ReferenceSample(ref.position, tuple((np.asarray(ref.velocity) + wr).tolist()),
+                           tuple((np.asarray(ref.acceleration) + np.cross(w, wr)).tolist()),
+                           ref.quaternion, tuple(r_d.inv().apply(w).tolist()),
+                           ref.angular_acceleration)
+
+
 class ServoApproachPolicy(ApproachPolicy):
     """The scripted approach with the camera pointed at the estimated load (see module doc).
 
@@ -62,25 +90,34 @@ class ServoApproachPolicy(ApproachPolicy):
         env: The environment.
         near, far: Distance gripper point to load centre (m) between which the pointing
             fades in (none at ``near``, full at ``far``).
+        feedforward: Turn the reference with the estimated load rate (:func:`turning_with`).
         **kwargs: :class:`ApproachPolicy` arguments.
     """
 
-    def __init__(self, env: Any, near: float = 0.5, far: float = 1.0, **kwargs: Any) -> None:
+    def __init__(self, env: Any, near: float = 0.5, far: float = 1.0, feedforward: bool = True,
+                 **kwargs: Any) -> None:
         super().__init__(env, **kwargs)
+        self.feedforward = feedforward
         if not 0 <= near < far:
             raise ValueError(f"ServoApproachPolicy needs 0 <= near < far, got {near}, {far}")
         self.near, self.far = near, far
         self._target: np.ndarray | None = None
+        self._estimate: tuple[BodyState, np.ndarray, np.ndarray] | None = None
 
     def load_estimate(self, obs: np.ndarray, own: BodyState, mem: dict[str, Any]
                       ) -> tuple[BodyState, np.ndarray, np.ndarray] | None:
         """The parent's estimate; its load centre is kept for :meth:`track`."""
         est = super().load_estimate(obs, own, mem)
         self._target = None if est is None else est[0].position
+        self._estimate = est
         return est
 
     def track(self, state: BodyState, ref: ReferenceSample) -> np.ndarray:
-        """Track ``ref`` with the camera turned towards the load."""
+        """Track ``ref`` (turned with the load, :func:`turning_with`) with the camera turned
+        towards the load."""
+        if self.feedforward and self._estimate is not None:
+            load, p_box, _ = self._estimate
+            ref = turning_with(ref, load, load.position + load.rotation @ p_box)
         if self._target is not None:
             eye = state.position + state.rotation @ np.asarray(self.model.gripper_point)
             dist = float(np.linalg.norm(self._target - eye))

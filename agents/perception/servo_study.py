@@ -45,20 +45,76 @@ DETECTOR_OF = {("abstract", "approach"): "abstract", ("abstract", "grasp"): "abs
                ("markers", "approach"): "markers", ("markers", "grasp"): "markers_close"}
 
 
-def add_decoys(env: Any, rng: np.random.Generator, n: int = 2) -> MarkerVisuals | None:
-    """``n`` CTBs beside the target, across the robot's view, drifting with it; markers
-    (ids after the target's) when the env draws markers."""
+#: Decoy placement: clearance kept from the walls, the target, the other decoys and the robot's
+#: path (m, between bounding spheres), and the drift horizon over which the wall clearance holds (s).
+DECOY_CLEARANCE, DECOY_HORIZON, DECOY_TRIES = 0.05, 30.0, 200
+
+
+def _sphere(size: Any) -> float:
+    """Bounding-sphere radius of a box (m): what a tumbling box can sweep."""
+    return 0.5 * float(np.linalg.norm(np.asarray(size, dtype=float)))
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance from ``p`` to the segment ``a``-``b``."""
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def decoy_positions(env: Any, rng: np.random.Generator, kinds: list[str]) -> list[np.ndarray]:
+    """Positions of decoy CTBs (``kinds``) beside and behind the target, in the robot's view,
+    inside the station's free space: each decoy's bounding sphere stays
+    :data:`DECOY_CLEARANCE` clear of the module walls at the start and after drifting with
+    the load for :data:`DECOY_HORIZON` s (or the episode, if shorter), clear of the target,
+    of the decoys placed before it, of the robot and of the robot's straight path to the
+    target. Rejection sampling (:data:`DECOY_TRIES` draws per decoy); where no draw passes,
+    the draw with the largest clearance is kept."""
     world, task = env.world, env.task
     load = world.load_state(task.load_ids[0])
     robot = world.robot_state(task.robot_ids[0])
-    side = robot.rotation[:, 0]  # the image's horizontal direction
+    c = task.station.config
+    lo = np.array([0.0, -c.half_width, -c.half_width])
+    hi = np.array([c.hatch_x, c.half_width, c.half_width])
+    horizon = min(DECOY_HORIZON, float(task.config.max_seconds))
+    drift = np.asarray(load.linear_velocity, dtype=float) * horizon
+    side, up = robot.rotation[:, 0], robot.rotation[:, 2]  # the image's horizontal, vertical
     back = load.position - robot.position
     back /= np.linalg.norm(back)
+    grip = robot.position + robot.rotation @ np.asarray(task.model.gripper_point)
+    r_target, r_robot = _sphere(task.scene.spec.size), float(task.model.radius)
+    placed: list[tuple[np.ndarray, float]] = []
+    for k, kind in enumerate(kinds):
+        r = _sphere(LoadSpec.ctb(kind).size)
+        best, best_gap = None, -np.inf
+        for t in range(DECOY_TRIES):  # its own side first, then the other
+            sign = (1.0 if k % 2 == 0 else -1.0) * (1.0 if t < DECOY_TRIES // 2 else -1.0)
+            pos = (load.position + sign * rng.uniform(0.3, 0.8) * side
+                   + rng.uniform(-0.3, 0.3) * up + rng.uniform(0.2, 0.8) * back)
+            gaps = [float(np.min(np.concatenate([p - lo, hi - p]))) - r for p in (pos, pos + drift)]
+            gaps += [float(np.linalg.norm(pos - load.position)) - r - r_target,
+                     float(np.linalg.norm(pos - robot.position)) - r - r_robot,
+                     _segment_distance(pos, grip, load.position) - r - r_robot]
+            gaps += [float(np.linalg.norm(pos - q)) - r - rq for q, rq in placed]
+            gap = min(gaps)
+            if gap > best_gap:
+                best, best_gap = pos, gap
+            if gap >= DECOY_CLEARANCE:
+                break
+        assert best is not None
+        placed.append((best, r))
+    return [p for p, _ in placed]
+
+
+def add_decoys(env: Any, rng: np.random.Generator, n: int = 2) -> MarkerVisuals | None:
+    """``n`` CTBs beside and behind the target (:func:`decoy_positions`), with its attitude,
+    drifting with it; markers (ids after the target's) when the env draws markers."""
+    world, task = env.world, env.task
+    load = world.load_state(task.load_ids[0])
+    kinds = [("ctb_0.5", "ctb_1.0")[k % 2] for k in range(n)]
     ids, sizes = {}, []
-    for k in range(n):
-        spec = LoadSpec.ctb(("ctb_0.5", "ctb_1.0")[k % 2])
-        pos = (load.position + (1 if k % 2 == 0 else -1) * rng.uniform(0.6, 0.8) * side
-               + rng.uniform(0.1, 0.3) * back)
+    for k, (kind, pos) in enumerate(zip(kinds, decoy_positions(env, rng, kinds), strict=True)):
+        spec = LoadSpec.ctb(kind)
         ids[f"decoy_{k}"] = world.add_load(spec, pos, load.quaternion, load.linear_velocity)
         sizes.append((f"decoy_{k}", spec.size))
     if not (env.task.needs_markers() or env.config.camera != "none"):
@@ -76,7 +132,8 @@ def episode(task: str, detector: str, seed: int, tumble: float, decoys: int,
                                 **limit)
     obs, _ = env.reset(seed=seed)
     decoy_markers = add_decoys(env, np.random.default_rng([seed, 7]), decoys)
-    policy = ServoApproachPolicy(env) if task == "approach" else grasp_policy(env)
+    policy = (ServoApproachPolicy(env) if task == "approach"
+              else grasp_policy(env, ServoApproachPolicy))
     sl = env.observation_slices
     trace, info, steps, t0 = [], {}, 0, time.perf_counter()
     while env.agents:

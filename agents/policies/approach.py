@@ -121,11 +121,18 @@ class ApproachPolicy(ScriptedPolicy):
         return self.track(own, status.reference)
 
 
-def grasp_policy(env: Any) -> ApproachPolicy:
+def grasp_policy(env: Any, policy: type[ApproachPolicy] | None = None, **kwargs: Any) -> ApproachPolicy:
     """Grasp: from D2, close in at a slow constant rate until the env's gripper attaches
-    (the same guidance with D1 = the start standoff and D2 just short of contact)."""
+    (the same guidance with D1 = the start standoff and D2 just short of contact).
+
+    Args:
+        env: The environment.
+        policy: The :class:`ApproachPolicy` (sub)class to build (default ApproachPolicy).
+        **kwargs: Its further arguments.
+    """
     _, config = env_info(env)
     start = float(getattr(config, "d2", 0.1))
-    return ApproachPolicy(env, ApproachConfig(
+    return (policy or ApproachPolicy)(env, guidance=ApproachConfig(
         d1=start, d2=0.005, approach_speed=0.02, approach_accel=0.02, match_hold=0.3,
-        match_position_tol=0.02, match_velocity_tol=0.02, match_attitude_tol=math.radians(4.0)))
+        match_position_tol=0.02, match_velocity_tol=0.02, match_attitude_tol=math.radians(4.0)),
+        **kwargs)
