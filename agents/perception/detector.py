@@ -9,6 +9,11 @@ identified and fed to a per-robot :class:`~agents.perception.tracker.LoadTracker
 tracker's estimate (tracking or coasting) fills the same observation rows as the abstract
 detector, relative to the robot's *measured* state: the camera pose used to place a
 detection in the world is the robot's own estimate, as on a real robot.
+
+By default every robot looks for load 0. A task with several loads (``unload``) names each
+robot's target with :meth:`MarkerLoadDetector.set_targets` (a load index, or -1: that
+robot's camera is off and its tracker idle); a robot whose target changes starts a new
+track.
 """
 
 from __future__ import annotations
@@ -67,6 +72,7 @@ class MarkerLoadDetector:
         self.trackers: list[LoadTracker] = []
         self.last_frames: list[CameraFrame | None] = []
         self.last_observations: list[LoadObservation | None] = []
+        self.targets: list[int] = []
         self.frames = 0
         self.measurements = 0
         self._next = 0.0
@@ -80,6 +86,23 @@ class MarkerLoadDetector:
         self.trackers = [LoadTracker(self.tracker_config) for _ in robot_ids]
         self.last_frames = [None] * len(robot_ids)
         self.last_observations = [None] * len(robot_ids)
+        self.targets = [0] * len(robot_ids)
+
+    def set_targets(self, targets: list[int]) -> None:
+        """The load index each robot looks for (-1: none, its camera stays off); a robot
+        whose target changes forgets its track.
+
+        Raises:
+            ValueError: Not one integer >= -1 per robot.
+        """
+        if len(targets) != len(self.trackers) or any(int(t) < -1 for t in targets):
+            raise ValueError(f"MarkerLoadDetector.set_targets needs one load index >= -1 per "
+                             f"robot ({len(self.trackers)}), got {list(targets)}")
+        for i, t in enumerate(targets):
+            if int(t) != self.targets[i]:
+                self.targets[i] = int(t)
+                self.trackers[i].reset()
+                self.last_observations[i] = None
 
     def attach_markers(self, markers: MarkerVisuals | None) -> None:
         """The episode's marker quads: its manifest is what the perception knows."""
@@ -98,8 +121,10 @@ class MarkerLoadDetector:
         assert self.markers is not None and self.perception is not None
         self.markers.sync()
         m = frame.measured
-        target = load_identity(0)
         for i, (cam, tracker) in enumerate(zip(self.cameras, self.trackers, strict=True)):
+            if self.targets[i] < 0:
+                continue
+            target = load_identity(self.targets[i])
             shot = cam.capture()
             self.frames += 1
             # the camera's pose as the robot believes it: its measured pose times the mount
@@ -119,7 +144,8 @@ class MarkerLoadDetector:
                 tracker.step(frame.time, (obs.position, obs.quaternion, obs.covariance))
 
     def estimates(self, frame: Frame) -> list[BodyState | None]:
-        """Each robot's tracked load state at ``frame`` (None: no valid track)."""
+        """Each robot's tracked state of its target load at ``frame`` (None: no valid track
+        or no target)."""
         if self.perception is None:
             raise RuntimeError("MarkerLoadDetector has no markers: attach_markers() first")
         if frame.time >= self._next - 1e-9:
@@ -129,8 +155,8 @@ class MarkerLoadDetector:
             for tracker in self.trackers:
                 tracker.predict(frame.time)
         out: list[BodyState | None] = []
-        for tracker in self.trackers:
-            if tracker.status in VALID:
+        for tracker, target in zip(self.trackers, self.targets, strict=True):
+            if target >= 0 and tracker.status in VALID:
                 out.append(BodyState(tracker.position.copy(), tracker.quaternion.copy(),
                                      tracker.velocity.copy(), tracker.angular_velocity_body.copy()))
             else:

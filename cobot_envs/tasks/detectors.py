@@ -13,6 +13,10 @@ rows of every robot and which robots see the load. Two are registered:
 
 Both fill the same rows, so a policy trained on one runs on the other. A detector from
 elsewhere registers with :func:`register_detector` (``"module:Class"`` or the class).
+
+A task with several loads, one per robot (``unload``), needs a :class:`LoadEstimator`
+(:func:`make_estimator`): each robot is given its target load and reads back its own
+world-frame estimate of it (``markers`` is one).
 """
 
 from __future__ import annotations
@@ -54,6 +58,17 @@ class LoadDetector(Protocol):
              ) -> tuple[np.ndarray, np.ndarray]:
         """``(seen (n,) bool, rows (n, LOAD_LAYOUT.size))`` of load 0 at ``frame``
         (``points_box`` / ``normals_box``: each robot's grasp point and face normal)."""
+
+
+@runtime_checkable
+class LoadEstimator(LoadDetector, Protocol):
+    """A load detector whose robots each track a target of their own (several loads)."""
+
+    def set_targets(self, targets: list[int]) -> None:
+        """The load index each robot looks for (-1: none)."""
+
+    def estimates(self, frame: Frame) -> list[BodyState | None]:
+        """Each robot's world-frame estimate of its target at ``frame`` (None: none)."""
 
 
 class AbstractDetector:
@@ -151,4 +166,20 @@ def make_detector(name: str, config: Any) -> LoadDetector:
     if not isinstance(detector, LoadDetector):
         raise ValueError(f"load_detector {name!r} built a {type(detector).__name__}, which is "
                          "not a LoadDetector (needs_markers, reset, attach_markers, rows)")
+    return detector
+
+
+def make_estimator(name: str, config: Any) -> LoadEstimator:
+    """The detector ``name`` (:func:`make_detector`) for a task with one target per robot.
+
+    Raises:
+        ValueError: ``abstract`` or a detector without per-robot targets.
+    """
+    if name == "abstract":
+        raise ValueError("make_estimator: 'abstract' has no per-robot targets; pick a "
+                         f"registered detector, one of {sorted(DETECTORS)}")
+    detector = make_detector(name, config)
+    if not isinstance(detector, LoadEstimator):
+        raise ValueError(f"load_detector {name!r} built a {type(detector).__name__}, which has "
+                         "no per-robot targets (set_targets, estimates): not usable here")
     return detector

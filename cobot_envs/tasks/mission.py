@@ -3,7 +3,8 @@
 Pure bookkeeping of :class:`~cobot_envs.tasks.unload.UnloadTask` (no physics): the
 phases a robot goes through, where robots park, each load's job and its planned
 poses (out of the rack, turn, through the hatch, turn, into the slot), and the
-rule that lets one robot or carried load into the hatch corridor at a time.
+rule that lets one robot or carried load into the hatch corridor at a time; and, with a
+load detector, each robot's own belief of its load (:func:`seen_goals`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cobot_envs.geometry import quat_to_matrices
+from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.state import BodyState
+from cobot_envs.tasks import cargo
+from cobot_envs.tasks.base import Frame
+from cobot_envs.tasks.detectors import LoadEstimator
+from cobot_envs.tasks.load_kernels import carried_rows, face_goal
 from cobot_envs.tasks.phases import HOLD_SECONDS, HoldTimer
 from cobot_envs.tasks.scene import yaw_quaternion
 from cobot_envs.tasks.terms import LOAD_CLEAR_LENGTH
@@ -37,6 +43,7 @@ AISLE_AXIS_TOL, AISLE_NEAR = 0.15, 0.3
 #: Rack offset of the pick-up and storage slots from the module axis (m), and how far
 #: in front of its slot a load lines up before going in (m).
 RACK_OFFSET, SLOT_APPROACH = 0.7, 0.45
+_UP = np.array([0.0, 0.0, 1.0])  # the facing frames' up hint
 
 
 @dataclass
@@ -113,3 +120,92 @@ def next_job(jobs: list[LoadJob], loads: list[BodyState], pipeline: bool) -> int
             and prev.step >= 2 and loads[prev.index].position[0] < prev.pick[0] - 0.5)
         return k if ready else -1
     return -1
+
+
+def pick_offset(rng: np.random.Generator, error: float, side: float) -> np.ndarray:
+    """A load's offset from its rack slot: uniform within ``error`` along the rack (x) and
+    vertically (z), and up to ``error`` towards the aisle (the rack's ``side`` is +-1, y)."""
+    return np.array([rng.uniform(-error, error), -side * rng.uniform(0.0, error),
+                     rng.uniform(-error, error)])
+
+
+def face_pose(load: BodyState, face_point: np.ndarray, face_normal: np.ndarray,
+              offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """The body pose (position, quaternion) facing ``load``'s face (centre ``face_point``,
+    outward normal ``face_normal``, box frame) from ``offset`` along the normal, up = +z
+    (compiled: :func:`~cobot_envs.tasks.load_kernels.face_goal`)."""
+    pose = np.empty(7)
+    face_goal(load.position, load.quaternion, face_point, face_normal, offset, _UP, pose)
+    return pose[:3], pose[3:]
+
+
+def hatch_requests(holder: list[int], jobs: list[LoadJob], loads: list[BodyState],
+                   robot_x: list[float], goal_x: list[float], hatch_x: float) -> list[int]:
+    """The robots asking for the hatch corridor (:func:`requests_hatch`): a carrier for its
+    load (at its plan point's x), any other robot for itself (at its goal's x)."""
+    requesting = []
+    for i, k in enumerate(holder):
+        job = jobs[k] if k >= 0 else None
+        if job is not None and job.attachment >= 0:
+            x = float(loads[k].position[0])
+            target = job.plan[min(job.step, len(job.plan) - 1)][0][0]
+        else:
+            x, target = robot_x[i], goal_x[i]
+        if requests_hatch(x, target, hatch_x):
+            requesting.append(i)
+    return requesting
+
+
+def seen_goals(detector: LoadEstimator, frame: Frame, jobs: list[LoadJob], holder: list[int],
+               believed: list[BodyState], face_points: list[np.ndarray], face_normal: np.ndarray,
+               offsets: tuple[float, float], goal_p: np.ndarray, goal_q: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """``goal_p`` / ``goal_q`` (copies) with each approaching or grasping robot's goal
+    (:func:`face_pose` at ``offsets``: approach, grasp) on its own belief of its load:
+    its detector track when it has one, else the track it had last, else (``believed``
+    starts so) the plan's slot pose. ``believed`` is updated in place; the detector looks
+    only for the loads of those robots."""
+    targets = [k if k >= 0 and jobs[k].stage in (APPROACH, GRASP) else -1 for k in holder]
+    detector.set_targets(targets)
+    estimates = detector.estimates(frame)
+    goal_p, goal_q = goal_p.copy(), goal_q.copy()
+    for i, k in enumerate(targets):
+        if k < 0:
+            continue
+        if estimates[i] is not None:
+            believed[k] = estimates[i]
+        offset = offsets[0] if jobs[k].stage == APPROACH else offsets[1]
+        goal_p[i], goal_q[i] = face_pose(believed[k], face_points[k], face_normal, offset)
+    return goal_p, goal_q
+
+
+def job_rows(frame: Frame, jobs: list[LoadJob], holder: list[int], specs: list[LoadSpec],
+             sizes: list[np.ndarray], noise: tuple[float, float, float, float],
+             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each robot's rows of its job: the carried-load blocks of its load (``(n,
+    CARRY_LAYOUT.size)``; with ``noise`` its noisy estimate, drawn robot after robot from
+    ``rng``), its load's plan point, plan attitude and whether that is the slot (zeros
+    for robots without a job)."""
+    m = frame.measured
+    n = len(holder)
+    carry = np.zeros((n, cargo.CARRY_LAYOUT.size))
+    plan_p, plan_rot, final = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
+    noisy = any(noise)
+    for i in range(n):
+        k = holder[i]
+        if k < 0:
+            continue
+        job, load = jobs[k], frame.loads[k]
+        if noisy:  # the robot's estimate of the load, noise drawn robot after robot
+            carry[i] = cargo.carried_observation(
+                m.one(i), load, specs[k], np.array([job.attachment >= 0]), noise,
+                rng)[0]
+        else:
+            carried_rows(m.position[i:i + 1], load.position, load.quaternion,
+                         load.linear_velocity, load.angular_velocity, sizes[k],
+                         np.array([1.0 if job.attachment >= 0 else 0.0]), cargo.CARRIED_AT,
+                         carry[i:i + 1])
+        s = min(job.step, len(job.plan) - 1)
+        plan_p[i], plan_rot[i] = job.plan[s][0], job.plan_rotations[s]
+        final[i] = 1.0 if job.step >= len(job.plan) - 1 else 0.0
+    return carry, plan_p, plan_rot, final

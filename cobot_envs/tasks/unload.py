@@ -13,14 +13,12 @@ from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, mission, phases, terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import HatchRules, UnloadObsAt, unload_observation, wait_point
+from cobot_envs.tasks.detectors import LoadEstimator, make_estimator
 from cobot_envs.tasks.frame_kernels import pack
-from cobot_envs.tasks.load_kernels import carried_rows, face_goal
 from cobot_envs.tasks.scene import box_distance, yaw_quaternion
 from cobot_envs.tasks.terms import ObsLayout, tail_blocks
 from cobot_envs.validation import check_range
 from cobot_envs.world.sim import ZeroGWorld
-
-_UP = np.array([0.0, 0.0, 1.0])  # the facing frames' up hint
 
 
 @dataclass(frozen=True)
@@ -30,6 +28,8 @@ class UnloadConfig(TaskConfig):
     Attributes:
         n_loads: Loads in the logistics module's racks (1-3, never two facing each other).
         load_kind: CTB preset (mass properties randomised, unobserved).
+        pick_error: Largest offset of a load from its rack slot (m, :func:`mission.pick_offset`);
+            the robots' plan keeps the nominal slot (their prior, with a load detector).
         pipeline: Start the next load's approach once the previous carrier has left its
             pick-up point for the hatch (else when the previous load is stowed).
         d1: Approach standoff (m) before the final grasp move.
@@ -54,10 +54,12 @@ class UnloadConfig(TaskConfig):
 
     n_robots: int = 4
     max_robots = 8
+    uses_load_detector = True
     control_hz: int = 30
     max_seconds: float = 0.0
     n_loads: int = 3
     load_kind: str = "ctb_1.0"
+    pick_error: float = 0.0
     pipeline: bool = True
     d1: float = 0.4
     approach_tolerance: float = phases.REACHED.distance
@@ -104,6 +106,7 @@ class UnloadConfig(TaskConfig):
                   "waypoint_angle", "slot_tolerance", "slot_angle", "release_speed",
                   "release_rate", "clear_distance", "max_impulse", "seconds_per_load"):
             check_range(f"UnloadConfig.{f}", getattr(self, f), 1e-6, 1e4)
+        check_range("UnloadConfig.pick_error", self.pick_error, 0.0, 0.05)
         for f in ("hold_seconds", "progress_clip", "phase_bonus", "waypoint_bonus", "stow_bonus",
                   "collision_penalty", "success_bonus", "failure_penalty"):
             check_range(f"UnloadConfig.{f}", getattr(self, f), 0.0, 1e4)
@@ -164,6 +167,12 @@ class UnloadTask(Task):
     contact impulse above ``max_impulse``. Truncated at ``max_seconds``
     (``seconds_per_load * n_loads``). ``info['loads_stowed']`` counts loads.
 
+    ## Load detector
+    ``load_detector="abstract"`` (default): the approach and grasp goals are on the true
+    load poses. Another (e.g. ``markers``, :func:`cobot_envs.tasks.detectors.make_estimator`):
+    they are on each robot's own estimate of its load (:func:`mission.seen_goals`); the
+    phase checks stay on the truth, and a held load is known through the gripper.
+
     ## Arguments
     :class:`UnloadConfig` fields, e.g. ``n_robots=4, n_loads=3, pipeline=False``.
     """
@@ -171,6 +180,13 @@ class UnloadTask(Task):
     name = "unload"
     config_class = UnloadConfig
     config: UnloadConfig
+
+    def __init__(self, config: UnloadConfig | None = None) -> None:
+        super().__init__(config)
+        #: Per-robot load estimates (None: ``load_detector="abstract"``, the true poses).
+        self.load_detector: LoadEstimator | None = (
+            None if self.config.load_detector == "abstract"
+            else make_estimator(self.config.load_detector, self.config))
 
     def n_loads(self) -> int:
         """Configured loads."""
@@ -204,7 +220,9 @@ class UnloadTask(Task):
                                    store_x[min(2 * k, len(store_x) - 1)], c.hold_seconds)
             spec = random_ctb(rng, c.load_kind)
             self.specs.append(spec)
-            self.load_ids.append(world.add_load(spec, job.pick, job.pick_quaternion))
+            at = job.pick + mission.pick_offset(rng, c.pick_error, job.pick[1] / abs(job.pick[1])) \
+                if c.pick_error > 0 else job.pick
+            self.load_ids.append(world.add_load(spec, at, job.pick_quaternion))
             self.jobs.append(job)
         self.parking = [np.array(mission.PARKING[i], dtype=float) for i in range(self.n)]
         for p in self.parking:
@@ -228,6 +246,10 @@ class UnloadTask(Task):
         self._start_job(0, 0.0)
         self._prev_goal = np.zeros(self.n)
         self._phase_bonus = np.zeros(self.n)
+        if self.load_detector is not None:
+            self.load_detector.reset(world, self.robot_ids, self.load_ids, self.model, rng)
+            self.believed = [BodyState(j.pick.copy(), j.pick_quaternion.copy(), np.zeros(3),
+                                       np.zeros(3)) for j in self.jobs]  # the plan's prior
 
     def _start_job(self, k: int, t: float) -> None:
         """Job ``k``'s robot starts its approach (when it has no other job)."""
@@ -256,12 +278,8 @@ class UnloadTask(Task):
             memo = self._face_goals.get(k)
             if memo is None or memo[0] is not loads[k] or memo[1] != job.stage:
                 d = self.config.d1 if job.stage == mission.APPROACH else 0.0
-                pose = np.empty(7)  # face centre + normal (d + radius), facing it
-                load = loads[k]
-                face_goal(load.position, load.quaternion,
-                          self._face_points[k], self.face_normal, d + self.model.radius,
-                          _UP, pose)
-                memo = self._face_goals[k] = (loads[k], job.stage, (pose[:3], pose[3:]))
+                memo = self._face_goals[k] = (loads[k], job.stage, mission.face_pose(
+                    loads[k], self._face_points[k], self.face_normal, d + self.model.radius))
             return memo[2]  # type: ignore[no-any-return]
         if job.stage == mission.RETREAT and job.retreat_goal is not None:
             return job.retreat_goal, self.hold[i][1]
@@ -300,19 +318,9 @@ class UnloadTask(Task):
         robot requests it when its current route (its load's plan point while carrying,
         else its goal) crosses the bulkhead or runs in the corridor, and what it moves is
         within the request zone."""
-        hx = self.station.config.hatch_x
-        goal_x = self.robot_goals(frame)[0][:, 0].tolist()
-        robot_x = frame.robots.position[:, 0].tolist()
-        requesting = []
-        for i, k in enumerate(self.holder.tolist()):
-            job = self.jobs[k] if k >= 0 else None
-            if job is not None and job.attachment >= 0:
-                x = float(frame.loads[k].position[0])
-                target = job.plan[min(job.step, len(job.plan) - 1)][0][0]
-            else:
-                x, target = robot_x[i], goal_x[i]
-            if mission.requests_hatch(x, target, hx):
-                requesting.append(i)
+        requesting = mission.hatch_requests(
+            self.holder.tolist(), self.jobs, frame.loads, frame.robots.position[:, 0].tolist(),
+            self.robot_goals(frame)[0][:, 0].tolist(), self.station.config.hatch_x)
         self.hatch_owner, self.granted = mission.grant_hatch(self.hatch_owner, requesting, self.n)
 
     # ------------------------------------------------------------- observe
@@ -323,27 +331,14 @@ class UnloadTask(Task):
         c = self.config
         n = self.n
         goal_p, goal_q, stage = self.robot_goals(frame)
-        carry = np.zeros((n, cargo.CARRY_LAYOUT.size))
-        plan_p, plan_rot, final = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
-        noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
-        noisy = any(noise)
-        for i in range(n):
-            k = self.holder[i]
-            if k < 0:
-                continue
-            job, load = self.jobs[k], frame.loads[k]
-            if noisy:  # the robot's estimate of the load, noise drawn robot after robot
-                carry[i] = cargo.carried_observation(
-                    m.one(i), load, self.specs[k], np.array([job.attachment >= 0]), noise,
-                    self.rng)[0]
-            else:
-                carried_rows(m.position[i:i + 1], load.position, load.quaternion,
-                             load.linear_velocity, load.angular_velocity, self._sizes[k],
-                             np.array([1.0 if job.attachment >= 0 else 0.0]), cargo.CARRIED_AT,
-                             carry[i:i + 1])
-            s = min(job.step, len(job.plan) - 1)
-            plan_p[i], plan_rot[i] = job.plan[s][0], job.plan_rotations[s]
-            final[i] = 1.0 if job.step >= len(job.plan) - 1 else 0.0
+        if self.load_detector is not None:  # approach / grasp goals on the robots' estimates
+            goal_p, goal_q = mission.seen_goals(
+                self.load_detector, frame, self.jobs, self.holder.tolist(), self.believed,
+                self._face_points, self.face_normal, (c.d1 + self.model.radius, self.model.radius),
+                goal_p, goal_q)
+        carry, plan_p, plan_rot, final = mission.job_rows(
+            frame, self.jobs, self.holder.tolist(), self.specs, self._sizes,
+            (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise), self.rng)
         wall_vec, wall_dist = m.walls(self.walls)
         rel, dist = m.pairs()
         out = np.zeros((n, self.layout.size))
