@@ -49,14 +49,19 @@ class MarkerLoadDetector:
         rate_hz: Camera rate (Hz); between frames the trackers predict.
         tracker: Tracker noise model and gating.
         keep_frames: Keep the last camera frame of each robot (:attr:`last_frames`, for plots).
+        mount_back: The camera sits this far behind the gripper point, along the gripper
+            axis (m; 0: at the gripper point, the envs' camera). A camera behind the
+            gripper keeps the grasp face in view in the last centimetres of a grasp.
     """
 
     needs_markers = True
 
     def __init__(self, config: Any = None, width: int = 160, height: int = 120, fov: float = 60.0,
                  rate_hz: float = 10.0, tracker: TrackerConfig | None = None,
-                 keep_frames: bool = False) -> None:
+                 keep_frames: bool = False, mount_back: float = 0.0) -> None:
         check_range("MarkerLoadDetector.rate_hz", rate_hz, 0.1, 1000.0)
+        check_range("MarkerLoadDetector.mount_back", mount_back, 0.0, 1.0)
+        self.mount_back = float(mount_back)
         self.intrinsics = Intrinsics(width, height, fov, 0.05, 8.0)
         self.rate_hz = float(rate_hz)
         self.tracker_config = tracker or TrackerConfig()
@@ -112,7 +117,8 @@ class MarkerLoadDetector:
         assert self.world is not None and self.model is not None, "reset() first"
         self.markers = markers
         self.perception = MarkerPerception(markers.manifest, self.intrinsics)
-        mount = CameraMount.gripper(self.model.gripper_point, self.model.gripper_axis)
+        axis = np.asarray(self.model.gripper_axis, dtype=float)
+        mount = CameraMount.gripper(np.asarray(self.model.gripper_point) - self.mount_back * axis, axis)
         self.cameras = [RobotCamera(self.world, wid, self.intrinsics, mount, self.rate_hz,
                                     markers.uid_to_world) for wid in self._robot_ids]
 
@@ -177,7 +183,8 @@ class MarkerLoadDetector:
     def __getstate__(self) -> dict[str, Any]:
         """Pickle the settings only (cameras and markers hold the running world)."""
         return {"intrinsics": self.intrinsics, "rate_hz": self.rate_hz,
-                "tracker_config": self.tracker_config, "keep_frames": self.keep_frames}
+                "tracker_config": self.tracker_config, "keep_frames": self.keep_frames,
+                "mount_back": self.mount_back}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)

@@ -14,9 +14,10 @@ Each scenario (seed ``s``) is two episodes, one robot:
 
 Success = both succeed. The detector is either ``abstract`` (range, field of view, noise
 on the true pose) or ``markers`` (:class:`~agents.perception.detector.MarkerLoadDetector`:
-160x120, 60 deg for the approach; 160x120, 110 deg for the grasp, whose camera is 0.1 m
-from the face, too close for the 60 deg camera to hold the whole marker). The decoys are
-physical bodies: touching one is a robot-load contact, a failure.
+160x120, 60 deg at the gripper point for the approach; 160x120, 110 deg, 0.1 m behind
+the gripper point for the grasp: a camera at the gripper point loses the face's marker
+closer than about 7 cm, one 0.1 m behind it holds the marker down to contact). The
+decoys are physical bodies: touching one is a robot-load contact, a failure.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from cobot_envs.tasks.detectors import register_detector
 from cobot_envs.world.markers_visual import MarkerVisuals
 
 #: The grasp's close-range camera (see the module doc).
-register_detector("markers_close", functools.partial(MarkerLoadDetector, fov=110.0))
+register_detector("markers_close", functools.partial(MarkerLoadDetector, fov=75.0, mount_back=0.2))
 DETECTOR_OF = {("abstract", "approach"): "abstract", ("abstract", "grasp"): "abstract",
                ("markers", "approach"): "markers", ("markers", "grasp"): "markers_close"}
 
