@@ -3,6 +3,8 @@ abstract detector, over seeded scenarios with drifting, tumbling loads and decoy
 
     python -m agents.perception.servo_study --scenarios 20 --json
     python -m agents.perception.servo_study --scenarios 1 --plot docs/fig6_vision.png
+    python -m agents.perception.servo_study --scenarios 50 --seed 50 --rows part2.jsonl
+    python -m agents.perception.servo_study --merge part1.jsonl part2.jsonl
 
 Each scenario (seed ``s``) is two episodes, one robot:
 
@@ -256,12 +258,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--detectors", default="abstract,markers")
     p.add_argument("--plot", help="write the Fig. 6-style plot of the first markers approach")
     p.add_argument("--json", action="store_true", help="print everything (per-scenario rows too)")
+    p.add_argument("--rows", help="append each scenario's row to this JSON-lines file as it ends")
+    p.add_argument("--merge", nargs="+", metavar="FILE",
+                   help="no runs: the summary of the rows in these --rows files")
     a = p.parse_args(argv)
     if a.scenarios < 1:
         p.error("--scenarios must be >= 1")
     out: dict[str, Any] = {"config": vars(a).copy()}
+    merged: dict[str, list[dict[str, Any]]] = {}
+    for path in a.merge or ():
+        with open(path) as f:
+            for line in f:
+                row = json.loads(line)
+                merged.setdefault(row["detector"], []).append(row)
+    if a.merge:
+        a.detectors = ",".join(merged)
     for det in a.detectors.split(","):
-        rows = [scenario(det, a.seed + k, a.tumble, a.decoys) for k in range(a.scenarios)]
+        if a.merge:
+            rows = sorted(merged[det], key=lambda r: r["seed"])
+        else:
+            rows = []
+            for k in range(a.scenarios):
+                rows.append(scenario(det, a.seed + k, a.tumble, a.decoys))
+                if a.rows:
+                    with open(a.rows, "a") as f:
+                        f.write(json.dumps(rows[-1], default=str) + "\n")
         out[det] = summary(rows)
         out[det]["failed_seeds"] = [r["seed"] for r in rows if not r["success"]]
         out[det]["rows"] = rows
