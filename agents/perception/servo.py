@@ -15,7 +15,11 @@ the grasp point's own velocity and no rate: the robot lags behind the turning fa
 few centimetres, about the match tolerance, and may never leave MATCH.
 :meth:`ServoApproachPolicy.track` adds the rigid-body feed-forward of the estimated load
 rate (:func:`turning_with`): the reference's velocity gains ``w x (x_d - x_g)``, its rate
-and angular acceleration are the load's.
+and angular acceleration are the load's. The phase tolerances (match velocity, grasp
+relative speed) are judged the same way, in the frame turning with the load
+(:class:`TurningFaceGuidance`): against eq. 11's reference a robot that turns with the
+load has a velocity error of ``w |x_d - x_g|``, above the 0.02 m/s match tolerance from
+a tumble of 1.8 deg/s at D1.
 """
 
 from __future__ import annotations
@@ -25,7 +29,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from agents.policies.approach import ApproachPolicy
+from agents.control.approach import ApproachStatus
+from agents.policies.approach import ApproachPolicy, FaceGuidance
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import ReferenceSample
@@ -83,6 +88,21 @@ def turning_with(ref: ReferenceSample, load: BodyState, grasp_point: np.ndarray)
                            ref.angular_acceleration)
 
 
+class TurningFaceGuidance(FaceGuidance):
+    """:class:`FaceGuidance` whose tolerances read the robot's motion relative to the
+    rigid motion of the load (see the module doc); the reference is unchanged."""
+
+    def update(self, t: float, robot: BodyState, obj: BodyState) -> ApproachStatus:
+        """:meth:`FaceGuidance.update` on the robot's twist minus the load's rotation about
+        the grasp point (velocity ``v - w x (p - x_g)``, body rate ``w_r - R^T w``)."""
+        w = obj.rotation @ np.asarray(obj.angular_velocity, dtype=float)
+        x_g = obj.position + obj.rotation @ self.grasp_point
+        rel = BodyState(robot.position, robot.quaternion,
+                        robot.linear_velocity - np.cross(w, robot.position - x_g),
+                        robot.angular_velocity - robot.rotation.T @ w)
+        return super().update(t, rel, obj)
+
+
 class ServoApproachPolicy(ApproachPolicy):
     """The scripted approach with the camera pointed at the estimated load (see module doc).
 
@@ -90,7 +110,8 @@ class ServoApproachPolicy(ApproachPolicy):
         env: The environment.
         near, far: Distance gripper point to load centre (m) between which the pointing
             fades in (none at ``near``, full at ``far``).
-        feedforward: Turn the reference with the estimated load rate (:func:`turning_with`).
+        feedforward: Turn the reference with the estimated load rate (:func:`turning_with`)
+            and judge the tolerances in the turning frame (:class:`TurningFaceGuidance`).
         **kwargs: :class:`ApproachPolicy` arguments.
     """
 
@@ -98,6 +119,8 @@ class ServoApproachPolicy(ApproachPolicy):
                  **kwargs: Any) -> None:
         super().__init__(env, **kwargs)
         self.feedforward = feedforward
+        if feedforward:
+            self.guidance_class = TurningFaceGuidance
         if not 0 <= near < far:
             raise ValueError(f"ServoApproachPolicy needs 0 <= near < far, got {near}, {far}")
         self.near, self.far = near, far

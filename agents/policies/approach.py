@@ -43,11 +43,16 @@ class FaceGuidance(ApproachGuidance):
 class ApproachPolicy(ScriptedPolicy):
     """Match at D1, close at constant rate to D2 and hold (the env scores D2).
 
+    Attributes:
+        guidance_class: The guidance built per grasp point (a :class:`FaceGuidance`).
+
     Args:
         env: The environment (slices and config only).
         guidance: Approach settings (distances, rates, tolerances).
         gains: Load filter gains per detection (position, velocity, attitude, rate).
     """
+
+    guidance_class: type[FaceGuidance] = FaceGuidance
 
     def __init__(self, env: Any, guidance: ApproachConfig | None = None,
                  gains: tuple[float, float, float, float] = (0.2, 0.1, 0.2, 0.05)) -> None:
@@ -112,7 +117,7 @@ class ApproachPolicy(ScriptedPolicy):
         load, p_box, normal = est
         guide = mem.get("guide")
         if guide is None or np.linalg.norm(guide.grasp_point - p_box) > 0.05:
-            guide = FaceGuidance(self.model, self.guidance_config, p_box)
+            guide = self.guidance_class(self.model, self.guidance_config, p_box)
             mem["guide"] = guide
         guide.normal = normal
         status = guide.update(mem["t"], own, load)
