@@ -16,10 +16,12 @@ Each scenario (seed ``s``) is two episodes, one robot:
 
 Success = both succeed. The detector is either ``abstract`` (range, field of view, noise
 on the true pose) or ``markers`` (:class:`~agents.perception.detector.MarkerLoadDetector`:
-160x120, 60 deg at the gripper point for the approach; 160x120, 110 deg, 0.1 m behind
-the gripper point for the grasp: a camera at the gripper point loses the face's marker
-closer than about 7 cm, one 0.1 m behind it holds the marker down to contact). The
-decoys are physical bodies: touching one is a robot-load contact, a failure.
+cameras 0.2 m behind the gripper point, 160x120: 60 deg for the approach, 75 deg for the
+grasp. A camera at the gripper point loses a ``ctb_0.5`` face marker closer than about
+0.2 m (60 deg) or 7 cm (110 deg): the approach then coasts through its hold at D2 and the
+track is lost, the grasp closes blind; 0.2 m behind, the marker stays whole in view at D2
+and down to contact). The decoys are physical bodies: touching one is a robot-load
+contact, a failure.
 """
 
 from __future__ import annotations
@@ -42,10 +44,11 @@ from cobot_envs.markers import LoadManifest
 from cobot_envs.tasks.detectors import register_detector
 from cobot_envs.world.markers_visual import MarkerVisuals
 
-#: The grasp's close-range camera (see the module doc).
+#: The approach's and the grasp's cameras, 0.2 m behind the gripper point (see the module doc).
+register_detector("markers_servo", functools.partial(MarkerLoadDetector, mount_back=0.2))
 register_detector("markers_close", functools.partial(MarkerLoadDetector, fov=75.0, mount_back=0.2))
 DETECTOR_OF = {("abstract", "approach"): "abstract", ("abstract", "grasp"): "abstract",
-               ("markers", "approach"): "markers", ("markers", "grasp"): "markers_close"}
+               ("markers", "approach"): "markers_servo", ("markers", "grasp"): "markers_close"}
 
 
 #: Decoy placement: clearance kept from the walls, the target, the other decoys and the robot's
