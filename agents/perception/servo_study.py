@@ -16,12 +16,14 @@ Each scenario (seed ``s``) is two episodes, one robot:
 
 Success = both succeed. The detector is either ``abstract`` (range, field of view, noise
 on the true pose) or ``markers`` (:class:`~agents.perception.detector.MarkerLoadDetector`:
-cameras 0.2 m behind the gripper point, 160x120: 60 deg for the approach, 75 deg for the
-grasp. A camera at the gripper point loses a ``ctb_0.5`` face marker closer than about
-0.2 m (60 deg) or 7 cm (110 deg): the approach then coasts through its hold at D2 and the
-track is lost, the grasp closes blind; 0.2 m behind, the marker stays whole in view at D2
-and down to contact). The decoys are physical bodies: touching one is a robot-load
-contact, a failure.
+160x120; for the approach 60 deg at the gripper point, its track coasting up to 4 s (the
+default 2 s): the camera loses a ``ctb_0.5`` face marker closer than about 0.2 m, and the
+hold at D2 runs on the coasting track; for the grasp 75 deg, 0.2 m behind the gripper
+point, where the marker stays whole in view down to contact; a 110 deg camera at the
+gripper point loses it closer than about 7 cm and the grasp closes blind. The same camera
+0.2 m behind for the approach holds the marker at D2 but its estimate at D1 (0.6 m) is
+noisier and MATCH takes longer: see docs/vision.md). The decoys are physical bodies:
+touching one is a robot-load contact, a failure.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ import numpy as np
 
 from agents.perception.detector import MarkerLoadDetector
 from agents.perception.servo import ServoApproachPolicy
+from agents.perception.tracker import TrackerConfig
 from agents.policies.approach import grasp_policy
 from cobot_envs import registry
 from cobot_envs.loads import LoadSpec
@@ -44,8 +47,10 @@ from cobot_envs.markers import LoadManifest
 from cobot_envs.tasks.detectors import register_detector
 from cobot_envs.world.markers_visual import MarkerVisuals
 
-#: The approach's and the grasp's cameras, 0.2 m behind the gripper point (see the module doc).
-register_detector("markers_servo", functools.partial(MarkerLoadDetector, mount_back=0.2))
+#: The approach's camera (at the gripper point; its track coasts 4 s) and the grasp's (0.2 m
+#: behind the gripper point), see the module doc.
+register_detector("markers_servo", functools.partial(MarkerLoadDetector,
+                                                     tracker=TrackerConfig(max_coast=4.0)))
 register_detector("markers_close", functools.partial(MarkerLoadDetector, fov=75.0, mount_back=0.2))
 DETECTOR_OF = {("abstract", "approach"): "abstract", ("abstract", "grasp"): "abstract",
                ("markers", "approach"): "markers_servo", ("markers", "grasp"): "markers_close"}
