@@ -9,6 +9,11 @@ identified and fed to a per-robot :class:`~agents.perception.tracker.LoadTracker
 tracker's estimate (tracking or coasting) fills the same observation rows as the abstract
 detector, relative to the robot's *measured* state: the camera pose used to place a
 detection in the world is the robot's own estimate, as on a real robot.
+
+By default every robot looks for load 0. A task with several loads (``unload``) names each
+robot's target with :meth:`MarkerLoadDetector.set_targets` (a load index, or -1: that
+robot's camera is off and its tracker idle); a robot whose target changes starts a new
+track.
 """
 
 from __future__ import annotations
@@ -44,14 +49,19 @@ class MarkerLoadDetector:
         rate_hz: Camera rate (Hz); between frames the trackers predict.
         tracker: Tracker noise model and gating.
         keep_frames: Keep the last camera frame of each robot (:attr:`last_frames`, for plots).
+        mount_back: The camera sits this far behind the gripper point, along the gripper
+            axis (m; 0: at the gripper point, the envs' camera). A camera behind the
+            gripper keeps the grasp face in view in the last centimetres of a grasp.
     """
 
     needs_markers = True
 
     def __init__(self, config: Any = None, width: int = 160, height: int = 120, fov: float = 60.0,
                  rate_hz: float = 10.0, tracker: TrackerConfig | None = None,
-                 keep_frames: bool = False) -> None:
+                 keep_frames: bool = False, mount_back: float = 0.0) -> None:
         check_range("MarkerLoadDetector.rate_hz", rate_hz, 0.1, 1000.0)
+        check_range("MarkerLoadDetector.mount_back", mount_back, 0.0, 1.0)
+        self.mount_back = float(mount_back)
         self.intrinsics = Intrinsics(width, height, fov, 0.05, 8.0)
         self.rate_hz = float(rate_hz)
         self.tracker_config = tracker or TrackerConfig()
@@ -67,6 +77,7 @@ class MarkerLoadDetector:
         self.trackers: list[LoadTracker] = []
         self.last_frames: list[CameraFrame | None] = []
         self.last_observations: list[LoadObservation | None] = []
+        self.targets: list[int] = []
         self.frames = 0
         self.measurements = 0
         self._next = 0.0
@@ -80,6 +91,23 @@ class MarkerLoadDetector:
         self.trackers = [LoadTracker(self.tracker_config) for _ in robot_ids]
         self.last_frames = [None] * len(robot_ids)
         self.last_observations = [None] * len(robot_ids)
+        self.targets = [0] * len(robot_ids)
+
+    def set_targets(self, targets: list[int]) -> None:
+        """The load index each robot looks for (-1: none, its camera stays off); a robot
+        whose target changes forgets its track.
+
+        Raises:
+            ValueError: Not one integer >= -1 per robot.
+        """
+        if len(targets) != len(self.trackers) or any(int(t) < -1 for t in targets):
+            raise ValueError(f"MarkerLoadDetector.set_targets needs one load index >= -1 per "
+                             f"robot ({len(self.trackers)}), got {list(targets)}")
+        for i, t in enumerate(targets):
+            if int(t) != self.targets[i]:
+                self.targets[i] = int(t)
+                self.trackers[i].reset()
+                self.last_observations[i] = None
 
     def attach_markers(self, markers: MarkerVisuals | None) -> None:
         """The episode's marker quads: its manifest is what the perception knows."""
@@ -89,7 +117,8 @@ class MarkerLoadDetector:
         assert self.world is not None and self.model is not None, "reset() first"
         self.markers = markers
         self.perception = MarkerPerception(markers.manifest, self.intrinsics)
-        mount = CameraMount.gripper(self.model.gripper_point, self.model.gripper_axis)
+        axis = np.asarray(self.model.gripper_axis, dtype=float)
+        mount = CameraMount.gripper(np.asarray(self.model.gripper_point) - self.mount_back * axis, axis)
         self.cameras = [RobotCamera(self.world, wid, self.intrinsics, mount, self.rate_hz,
                                     markers.uid_to_world) for wid in self._robot_ids]
 
@@ -98,8 +127,10 @@ class MarkerLoadDetector:
         assert self.markers is not None and self.perception is not None
         self.markers.sync()
         m = frame.measured
-        target = load_identity(0)
         for i, (cam, tracker) in enumerate(zip(self.cameras, self.trackers, strict=True)):
+            if self.targets[i] < 0:
+                continue
+            target = load_identity(self.targets[i])
             shot = cam.capture()
             self.frames += 1
             # the camera's pose as the robot believes it: its measured pose times the mount
@@ -119,7 +150,8 @@ class MarkerLoadDetector:
                 tracker.step(frame.time, (obs.position, obs.quaternion, obs.covariance))
 
     def estimates(self, frame: Frame) -> list[BodyState | None]:
-        """Each robot's tracked load state at ``frame`` (None: no valid track)."""
+        """Each robot's tracked state of its target load at ``frame`` (None: no valid track
+        or no target)."""
         if self.perception is None:
             raise RuntimeError("MarkerLoadDetector has no markers: attach_markers() first")
         if frame.time >= self._next - 1e-9:
@@ -129,8 +161,8 @@ class MarkerLoadDetector:
             for tracker in self.trackers:
                 tracker.predict(frame.time)
         out: list[BodyState | None] = []
-        for tracker in self.trackers:
-            if tracker.status in VALID:
+        for tracker, target in zip(self.trackers, self.targets, strict=True):
+            if target >= 0 and tracker.status in VALID:
                 out.append(BodyState(tracker.position.copy(), tracker.quaternion.copy(),
                                      tracker.velocity.copy(), tracker.angular_velocity_body.copy()))
             else:
@@ -151,7 +183,8 @@ class MarkerLoadDetector:
     def __getstate__(self) -> dict[str, Any]:
         """Pickle the settings only (cameras and markers hold the running world)."""
         return {"intrinsics": self.intrinsics, "rate_hz": self.rate_hz,
-                "tracker_config": self.tracker_config, "keep_frames": self.keep_frames}
+                "tracker_config": self.tracker_config, "keep_frames": self.keep_frames,
+                "mount_back": self.mount_back}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)

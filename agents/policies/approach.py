@@ -43,11 +43,16 @@ class FaceGuidance(ApproachGuidance):
 class ApproachPolicy(ScriptedPolicy):
     """Match at D1, close at constant rate to D2 and hold (the env scores D2).
 
+    Attributes:
+        guidance_class: The guidance built per grasp point (a :class:`FaceGuidance`).
+
     Args:
         env: The environment (slices and config only).
         guidance: Approach settings (distances, rates, tolerances).
         gains: Load filter gains per detection (position, velocity, attitude, rate).
     """
+
+    guidance_class: type[FaceGuidance] = FaceGuidance
 
     def __init__(self, env: Any, guidance: ApproachConfig | None = None,
                  gains: tuple[float, float, float, float] = (0.2, 0.1, 0.2, 0.05)) -> None:
@@ -112,7 +117,7 @@ class ApproachPolicy(ScriptedPolicy):
         load, p_box, normal = est
         guide = mem.get("guide")
         if guide is None or np.linalg.norm(guide.grasp_point - p_box) > 0.05:
-            guide = FaceGuidance(self.model, self.guidance_config, p_box)
+            guide = self.guidance_class(self.model, self.guidance_config, p_box)
             mem["guide"] = guide
         guide.normal = normal
         status = guide.update(mem["t"], own, load)
@@ -121,11 +126,18 @@ class ApproachPolicy(ScriptedPolicy):
         return self.track(own, status.reference)
 
 
-def grasp_policy(env: Any) -> ApproachPolicy:
+def grasp_policy(env: Any, policy: type[ApproachPolicy] | None = None, **kwargs: Any) -> ApproachPolicy:
     """Grasp: from D2, close in at a slow constant rate until the env's gripper attaches
-    (the same guidance with D1 = the start standoff and D2 just short of contact)."""
+    (the same guidance with D1 = the start standoff and D2 just short of contact).
+
+    Args:
+        env: The environment.
+        policy: The :class:`ApproachPolicy` (sub)class to build (default ApproachPolicy).
+        **kwargs: Its further arguments.
+    """
     _, config = env_info(env)
     start = float(getattr(config, "d2", 0.1))
-    return ApproachPolicy(env, ApproachConfig(
+    return (policy or ApproachPolicy)(env, guidance=ApproachConfig(
         d1=start, d2=0.005, approach_speed=0.02, approach_accel=0.02, match_hold=0.3,
-        match_position_tol=0.02, match_velocity_tol=0.02, match_attitude_tol=math.radians(4.0)))
+        match_position_tol=0.02, match_velocity_tol=0.02, match_attitude_tol=math.radians(4.0)),
+        **kwargs)
