@@ -22,9 +22,15 @@ import numpy as np
 BC_SEED = 50_000
 
 
+#: Correlation time (s) of the ``noise`` that :func:`collect` adds to the flown actions, and
+#: its duty cycle: on for ``NOISE_ON`` s, then off for ``NOISE_OFF`` s (the scripted policy
+#: recovers and can meet the tolerances and hold times that noise would never let it meet).
+NOISE_TAU, NOISE_ON, NOISE_OFF = 0.5, 1.5, 3.0
+
+
 def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC_SEED,
-            actor: Any = None, variant: str | None = None, bar: Any = None
-            ) -> tuple[np.ndarray, np.ndarray, float]:
+            actor: Any = None, variant: str | None = None, bar: Any = None,
+            noise: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
     """Observations, scripted actions (clipped to [-1, 1]) and the success rate of the
     policy that flew, over ``episodes`` seeded episodes of ``task`` under ``env_config``.
 
@@ -34,7 +40,15 @@ def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC
             visits (DAgger): the data then covers the learner's own mistakes.
         variant: The scripted variant (e.g. ``decentralised`` for transport); None = default.
         bar: A tqdm bar advanced by one per episode (None: no progress shown).
+        noise: Stationary standard deviation of an Ornstein-Uhlenbeck disturbance
+            (correlation time :data:`NOISE_TAU`, one per robot and action component,
+            seeded by the episode, on in bursts: :data:`NOISE_ON`, :data:`NOISE_OFF`)
+            added to the *flown* action, never to the label
+            (DART-style: the scripted policy is recorded correcting off-course states
+            that it would not visit on its own). 0 = off.
     """
+    if noise < 0.0:
+        raise ValueError(f"collect: noise must be >= 0, got {noise}")
     from agents.policies.registry import make_scripted
     from cobot_envs import registry
 
@@ -43,16 +57,28 @@ def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC
     obs_rows: list[np.ndarray] = []
     act_rows: list[np.ndarray] = []
     wins = 0
+    hz = env.task.config.control_hz
+    decay = float(np.exp(-1.0 / (NOISE_TAU * hz)))
+    period, burst = int(round((NOISE_ON + NOISE_OFF) * hz)), int(round(NOISE_ON * hz))
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
         expert.reset()  # per-episode memory (phases, held loads) starts afresh
+        rng = np.random.default_rng(seed + ep)
+        drift = {a: np.zeros(env.action_space(a).shape) for a in env.possible_agents}
         infos: dict[str, Any] = {}
+        step = 0
         while env.agents:
             label, _ = expert.predict(obs)
             for agent in env.agents:
                 obs_rows.append(np.asarray(obs[agent], dtype=np.float64))
                 act_rows.append(np.clip(np.asarray(label[agent], dtype=np.float64), -1.0, 1.0))
             act = label if actor is None else actor.predict(obs)[0]
+            if noise > 0.0 and step % period < burst:
+                for agent in env.agents:
+                    drift[agent] = decay * drift[agent] + noise * np.sqrt(1.0 - decay ** 2) * \
+                        rng.standard_normal(drift[agent].shape)
+                act = {a: np.clip(act[a] + drift[a], -1.0, 1.0) for a in env.agents}
+            step += 1
             obs, _, _, _, step_infos = env.step(act)
             infos.update(step_infos)
         wins += int(any(bool(i.get("success")) for i in infos.values()))
@@ -80,19 +106,23 @@ class ModelActor:
 
 def dagger(model: Any, vec_normalize: Any, task: str, env_config: dict[str, Any],
            episodes: int, iterations: int, epochs: int = 30, seed: int = 0,
-           variant: str | None = None, weighting: str = "uniform") -> dict[str, Any]:
+           variant: str | None = None, weighting: str = "uniform",
+           noise: float = 0.0) -> dict[str, Any]:
     """Behaviour cloning on ``episodes`` scripted episodes, then ``iterations`` DAgger
     rounds of ``episodes`` learner episodes labelled by the scripted policy, refitting
-    on everything gathered after each. ``weighting`` is passed to :func:`clone`.
+    on everything gathered after each. ``weighting`` is passed to :func:`clone`, ``noise``
+    to :func:`collect` for the scripted episodes.
     Returns the record for the manifest. A tqdm bar counts the episodes flown (scripted,
     then learner) and names the phase."""
     from tqdm import tqdm
 
     bar = tqdm(total=episodes * (1 + iterations), desc=f"imitate {task}: scripted demos",
                unit="ep")
-    obs, act, scripted = collect(task, env_config, episodes, variant=variant, bar=bar)
+    obs, act, scripted = collect(task, env_config, episodes, variant=variant, bar=bar,
+                                 noise=noise)
     bar.set_description(f"imitate {task}: fit")
     record: dict[str, Any] = {"episodes": episodes, "variant": variant, "weighting": weighting,
+                              **({"noise": noise} if noise else {}),
                               "scripted_success": scripted, "bc_samples": int(obs.shape[0]),
                               **clone(model, vec_normalize, obs, act, epochs=epochs, seed=seed,
                                       weighting=weighting)}

@@ -71,6 +71,11 @@ class TrainConfig:
             :mod:`baselines.frozen_norm`.
         dagger_iterations: DAgger rounds after the cloning (each flies ``bc_episodes``
             episodes with the learner, labelled by the scripted policy, and refits).
+        bc_noise: Standard deviation of the DART-style disturbance on the actions flown
+            while the scripted demonstrations are recorded (labels stay clean:
+            :func:`baselines.behaviour_cloning.collect`); 0 = off.
+        policy_arch: ``mlp`` (the SB3 actor) or ``phase_experts`` (one MLP per observed
+            phase, imitation + DAgger only: :mod:`baselines.phase_experts`).
         init_from: Start the PPO actor from these exported weights (a ``.safetensors``
             path or a shipped row name such as ``navigation-1``), matching inputs by
             observation slice (:mod:`baselines.warm_start`); ``""`` = random init.
@@ -101,6 +106,8 @@ class TrainConfig:
     bc_weighting: str = "uniform"
     critic_warmup: int = 0
     freeze_obs_norm: bool = False
+    bc_noise: float = 0.0
+    policy_arch: str = "mlp"
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
@@ -141,6 +148,16 @@ class TrainConfig:
         if self.bc_weighting not in WEIGHTINGS:
             raise ValueError(f"TrainConfig.bc_weighting must be one of {WEIGHTINGS}, "
                              f"got {self.bc_weighting!r}")
+        if self.policy_arch not in ("mlp", "phase_experts"):
+            raise ValueError(f"TrainConfig.policy_arch must be 'mlp' or 'phase_experts', "
+                             f"got {self.policy_arch!r}")
+        if self.policy_arch == "phase_experts" and (self.timesteps or not self.bc_episodes
+                                                    or self.backend != "sb3"):
+            raise ValueError("TrainConfig.policy_arch='phase_experts' is imitation only: it "
+                             "needs bc_episodes > 0, timesteps=0 and the default backend")
+        if not 0.0 <= float(self.bc_noise) <= 1.0 or (self.bc_noise and not self.bc_episodes):
+            raise ValueError(f"TrainConfig.bc_noise must be in [0, 1] and needs bc_episodes, "
+                             f"got {self.bc_noise!r}")
         if self.freeze_obs_norm and not (self.bc_episodes or self.init_from):
             raise ValueError("TrainConfig.freeze_obs_norm needs bc_episodes or init_from (the "
                              "statistics to keep)")
@@ -311,7 +328,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
 
             bc = dagger(model, venv, cfg.task, cfg.env_config, cfg.bc_episodes,
                         cfg.dagger_iterations, epochs=cfg.bc_epochs, seed=cfg.seed,
-                        variant=cfg.bc_variant or None, weighting=cfg.bc_weighting)
+                        variant=cfg.bc_variant or None, weighting=cfg.bc_weighting,
+                        noise=cfg.bc_noise)
             pretrain = time.perf_counter() - t_start
             bc["wall_time_s"] = pretrain
             (run / "behaviour_cloning.json").write_text(json.dumps(bc, indent=2))

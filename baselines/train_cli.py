@@ -76,7 +76,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
                       bc_episodes=args.bc_episodes, bc_epochs=args.bc_epochs,
                       dagger_iterations=args.dagger_iterations, bc_variant=args.bc_variant,
                       bc_weighting=args.bc_weighting, critic_warmup=args.critic_warmup,
-                      freeze_obs_norm=args.freeze_obs_norm, **extra)
+                      freeze_obs_norm=args.freeze_obs_norm, bc_noise=args.bc_noise,
+                      policy_arch=args.policy_arch, **extra)
     from cobot_envs import registry
 
     registry.make_task(cfg.task, **cfg.env_config)  # env config errors now, before any work
@@ -113,6 +114,10 @@ def run(args: argparse.Namespace) -> int:
         from baselines.train_rllib import train_rllib
 
         manifest = train_rllib(cfg)
+    elif cfg.policy_arch == "phase_experts":
+        from baselines.phase_experts import train_phase_experts
+
+        manifest = train_phase_experts(cfg, argv=getattr(args, "argv", None))
     else:
         from baselines.train import train_sb3
 
@@ -166,6 +171,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--bc-weighting", choices=list(WEIGHTINGS), default="uniform",
                    help="imitation loss weighting (precision: small corrective actions "
                         "near goals weigh more)")
+    p.add_argument("--bc-noise", type=float, default=0.0, metavar="SIGMA",
+                   help="disturb the flown scripted demonstrations (labels stay clean) by a "
+                        "correlated noise of this std (0-1); 0 = off")
+    p.add_argument("--policy-arch", choices=["mlp", "phase_experts"], default="mlp",
+                   help="phase_experts: one MLP per observed phase (imitation + DAgger only, "
+                        "phased tasks such as unload)")
     p.add_argument("--dagger-iterations", type=non_negative_int, default=0, metavar="K",
                    help="DAgger rounds after the cloning (learner flies, scripted labels)")
     p.add_argument("--critic-warmup", type=non_negative_int, default=0, metavar="STEPS",

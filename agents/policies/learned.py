@@ -10,7 +10,9 @@ learned policy needs neither torch nor stable-baselines3.
 
 Tensor names: ``pi.<k>.weight`` / ``pi.<k>.bias`` for the hidden layers in
 order, ``action.weight`` / ``action.bias`` for the mean head, ``obs_mean``
-and ``obs_var`` for the normaliser (optional). The manifest's ``activation``
+and ``obs_var`` for the normaliser (optional). A phase-conditioned actor
+(manifest ``"arch": "phase_experts"``, see :data:`ARCHS`) stores one such MLP
+per phase under ``expert.<i>.`` and shares the normaliser. The manifest's ``activation``
 (``tanh`` or ``relu``, default ``tanh``) and ``squash`` (``true``: the mean goes
 through ``tanh``, as SAC's does) say how to run them.
 
@@ -37,6 +39,11 @@ from numba import njit
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 
+
+#: Actor architectures a manifest's ``arch`` may name: one MLP (default), or one MLP per
+#: phase (``expert.<i>.`` tensors) picked by the argmax of the observation columns
+#: ``gate.start:gate.stop`` (the phase one-hot): :mod:`baselines.phase_experts`.
+ARCHS = ("mlp", "phase_experts")
 
 #: Hidden-layer activations of the exported actors, as :func:`dense`'s ``activation`` code.
 ACTIVATIONS: dict[str, int] = {"identity": 0, "tanh": 1, "relu": 2}
@@ -102,17 +109,28 @@ class LearnedPolicy:
             raise WeightsError(f"manifest {manifest_path} for weights {self.path} is missing") from None
         except json.JSONDecodeError as exc:
             raise WeightsError(f"manifest {manifest_path} is not valid JSON: {exc}") from None
-        self.layers: list[tuple[np.ndarray, np.ndarray]] = []
-        k = 0
-        while f"pi.{k}.weight" in tensors:
-            self.layers.append((np.ascontiguousarray(tensors[f"pi.{k}.weight"], np.float64),
-                                np.ascontiguousarray(tensors[f"pi.{k}.bias"], np.float64)))
-            k += 1
-        if "action.weight" not in tensors or "action.bias" not in tensors:
-            raise WeightsError(f"weights file {self.path} has no action head "
-                               f"(tensors: {sorted(tensors)})")
-        self.head = (np.ascontiguousarray(tensors["action.weight"], np.float64),
-                     np.ascontiguousarray(tensors["action.bias"], np.float64))
+        arch = self.manifest.get("arch", "mlp")
+        if arch not in ARCHS:
+            raise WeightsError(f"manifest of {self.path}: arch must be one of {list(ARCHS)}, "
+                               f"got {arch!r}")
+        #: ``None`` for one MLP; else the observation columns whose argmax picks the expert
+        self.gate: tuple[int, int] | None = None
+        if arch == "mlp":
+            self.experts = [self._mlp(tensors, "")]
+        else:
+            gate = self.manifest.get("gate", {})
+            try:
+                start, stop = int(gate["start"]), int(gate["stop"])
+            except (KeyError, TypeError, ValueError):
+                raise WeightsError(f"manifest of {self.path}: arch 'phase_experts' needs "
+                                   f"gate.start and gate.stop (the phase one-hot columns), got "
+                                   f"{gate!r}") from None
+            self.experts = [self._mlp(tensors, f"expert.{i}.") for i in range(stop - start)]
+            if stop - start < 1 or f"expert.{stop - start}.action.weight" in tensors:
+                raise WeightsError(f"weights file {self.path}: the gate has {stop - start} "
+                                   f"columns, the file another number of experts")
+            self.gate = (start, stop)
+        self.layers, self.head = self.experts[0]
         self.obs_mean = tensors.get("obs_mean")
         self.obs_var = tensors.get("obs_var")
         self.clip_obs = float(self.manifest.get("clip_obs", 10.0))
@@ -122,17 +140,47 @@ class LearnedPolicy:
                                f"['relu', 'tanh'], got {activation!r}")
         self._act = ACTIVATIONS[activation]
         self.squash = bool(self.manifest.get("squash", False))
-        dims = [w.shape for w, _ in self.layers] + [self.head[0].shape]
-        for (out_a, _), (_, in_b) in zip(dims[:-1], dims[1:]):
-            if out_a != in_b:
-                raise WeightsError(f"weights file {self.path}: layer shapes {dims} do not chain")
-        self.observation_dim = int(dims[0][1])
-        self.action_dim = int(self.head[0].shape[0])
+        shapes = set()
+        for layers, head in self.experts:
+            dims = [w.shape for w, _ in layers] + [head[0].shape]
+            for (out_a, _), (_, in_b) in zip(dims[:-1], dims[1:]):
+                if out_a != in_b:
+                    raise WeightsError(f"weights file {self.path}: layer shapes {dims} do not chain")
+            shapes.add((int(dims[0][1]), int(head[0].shape[0])))
+        if len(shapes) != 1:
+            raise WeightsError(f"weights file {self.path}: the experts' (input, output) sizes "
+                               f"differ: {sorted(shapes)}")
+        self.observation_dim, self.action_dim = shapes.pop()
+        if self.gate is not None and self.gate[1] > self.observation_dim:
+            raise WeightsError(f"weights file {self.path}: gate columns {self.gate} lie outside "
+                               f"the observation (size {self.observation_dim})")
         for name, want, got in (("observation", observation_dim, self.observation_dim),
                                 ("action", action_dim, self.action_dim)):
             if want is not None and want != got:
                 raise WeightsError(f"weights file {self.path} expects {name} size {got}, the "
                                    f"environment has {want} (trained on another task config?)")
+
+    def _mlp(self, tensors: dict[str, np.ndarray], prefix: str
+             ) -> tuple[list[tuple[np.ndarray, np.ndarray]], tuple[np.ndarray, np.ndarray]]:
+        """The hidden layers and action head stored under ``prefix``."""
+        layers: list[tuple[np.ndarray, np.ndarray]] = []
+        k = 0
+        while f"{prefix}pi.{k}.weight" in tensors:
+            layers.append((np.ascontiguousarray(tensors[f"{prefix}pi.{k}.weight"], np.float64),
+                           np.ascontiguousarray(tensors[f"{prefix}pi.{k}.bias"], np.float64)))
+            k += 1
+        if f"{prefix}action.weight" not in tensors or f"{prefix}action.bias" not in tensors:
+            raise WeightsError(f"weights file {self.path} has no action head {prefix}action "
+                               f"(tensors: {sorted(tensors)})")
+        return layers, (np.ascontiguousarray(tensors[f"{prefix}action.weight"], np.float64),
+                        np.ascontiguousarray(tensors[f"{prefix}action.bias"], np.float64))
+
+    def _mean(self, rows: np.ndarray, expert: int) -> np.ndarray:
+        """The action mean of one expert for normalised ``rows`` (n, observation_dim)."""
+        layers, head = self.experts[expert]
+        for w, b in layers:
+            rows = dense(rows, w, b, self._act)
+        return dense(rows, head[0], head[1], ACTIVATIONS["tanh" if self.squash else "identity"])
 
     def _forward(self, obs: np.ndarray) -> np.ndarray:
         x = np.asarray(obs, dtype=np.float64)
@@ -143,10 +191,14 @@ class LearnedPolicy:
             x = np.clip((x - self.obs_mean) / np.sqrt(self.obs_var + 1e-8),
                         -self.clip_obs, self.clip_obs)
         rows = np.ascontiguousarray(x.reshape(-1, self.observation_dim))
-        for w, b in self.layers:
-            rows = dense(rows, w, b, self._act)
-        mean = dense(rows, self.head[0], self.head[1], ACTIVATIONS["tanh" if self.squash
-                                                                   else "identity"])
+        if self.gate is None:
+            mean = self._mean(rows, 0)
+        else:  # each row through the expert its (raw) phase one-hot names
+            raw = np.asarray(obs, dtype=np.float64).reshape(-1, self.observation_dim)
+            pick = np.argmax(raw[:, self.gate[0]:self.gate[1]], axis=1)
+            mean = np.empty((rows.shape[0], self.action_dim))
+            for e in np.unique(pick):
+                mean[pick == e] = self._mean(np.ascontiguousarray(rows[pick == e]), int(e))
         mean = mean.reshape(*x.shape[:-1], self.action_dim)
         return mean if self.squash else np.clip(mean, -1.0, 1.0)
 

@@ -74,3 +74,49 @@ def test_corrupt_and_mismatched_files_name_the_problem(tmp_path) -> None:
     del t["action.weight"]
     with pytest.raises(WeightsError, match="no action head"):
         LearnedPolicy(_write(tmp_path, t))
+
+
+def _experts(rng: np.random.Generator, n: int, obs: int = 6, hid: int = 4, act: int = 3) -> dict:
+    t: dict = {"obs_mean": rng.normal(size=obs), "obs_var": rng.uniform(0.5, 2, size=obs)}
+    for i in range(n):
+        t[f"expert.{i}.pi.0.weight"] = rng.normal(size=(hid, obs)).astype(np.float32)
+        t[f"expert.{i}.pi.0.bias"] = rng.normal(size=hid).astype(np.float32)
+        t[f"expert.{i}.action.weight"] = rng.normal(size=(act, hid)).astype(np.float32)
+        t[f"expert.{i}.action.bias"] = rng.normal(size=act).astype(np.float32)
+    return t
+
+
+def test_phase_experts_route_each_row_through_its_phase_mlp(tmp_path) -> None:
+    """arch phase_experts: the argmax of the raw gate columns (here 3:6) picks the MLP."""
+    rng = np.random.default_rng(3)
+    t = _experts(rng, 3)
+    manifest = {"task": "t", "arch": "phase_experts", "gate": {"start": 3, "stop": 6}}
+    pol = LearnedPolicy(_write(tmp_path, t, manifest), observation_dim=6, action_dim=3)
+    obs = rng.normal(size=(5, 6))
+    obs[:, 3:] = 0.0
+    phases = [2, 0, 1, 2, 0]
+    obs[np.arange(5), 3 + np.array(phases)] = 1.0
+    got, _ = pol.predict(obs)
+    for k, (row, e) in enumerate(zip(obs, phases, strict=True)):
+        x = np.clip((row - t["obs_mean"]) / np.sqrt(t["obs_var"] + 1e-8), -10, 10)
+        h = np.tanh(t[f"expert.{e}.pi.0.weight"].astype(float) @ x + t[f"expert.{e}.pi.0.bias"])
+        want = np.clip(t[f"expert.{e}.action.weight"].astype(float) @ h
+                       + t[f"expert.{e}.action.bias"], -1, 1)
+        np.testing.assert_allclose(got[k], want, rtol=1e-6)
+    # one row alone gives bitwise the same action as inside the batch
+    single, _ = pol.predict(obs[2])
+    assert np.array_equal(single, got[2])
+
+
+def test_phase_experts_manifest_errors_name_the_problem(tmp_path) -> None:
+    rng = np.random.default_rng(4)
+    with pytest.raises(WeightsError, match="arch must be one of"):
+        LearnedPolicy(_write(tmp_path, _tensors(rng), {"task": "t", "arch": "moe"}))
+    with pytest.raises(WeightsError, match="needs gate.start and gate.stop"):
+        LearnedPolicy(_write(tmp_path, _experts(rng, 2), {"task": "t", "arch": "phase_experts"}))
+    with pytest.raises(WeightsError, match="another number of experts"):
+        LearnedPolicy(_write(tmp_path, _experts(rng, 3), {"task": "t", "arch": "phase_experts",
+                                                          "gate": {"start": 4, "stop": 6}}))
+    with pytest.raises(WeightsError, match=r"no action head expert\.2\.action"):
+        LearnedPolicy(_write(tmp_path, _experts(rng, 2), {"task": "t", "arch": "phase_experts",
+                                                          "gate": {"start": 3, "stop": 6}}))

@@ -1,0 +1,215 @@
+"""``cobot train TASK --policy-arch phase_experts``: one small MLP per mission phase.
+
+A phased task (``unload``) shows each robot its phase as a one-hot observation block
+(``phase``). One shared MLP imitating the scripted phase-switched policy has to fit six
+different controllers at once (hold a parking pose, fly to a standoff, close on a
+grasp, carry a load by its PD, ...); on ``unload`` it settled on the at-rest data, did
+not correct the drift of its parked and approaching robots and ended every episode in
+a contact within seconds (docs/learned_unload.md). Here every phase gets its own MLP
+(same layer sizes, tanh, linear head), fitted only to that phase's samples; at run time
+the phase one-hot picks the MLP (:class:`agents.policies.learned.LearnedPolicy` with
+``"arch": "phase_experts"``). All of it is learned: the scripted policy only labels.
+
+Training: behaviour cloning of ``bc_episodes`` scripted episodes, optionally with a
+DART-style disturbance on the flown action (``--bc-noise``:
+:func:`baselines.behaviour_cloning.collect`) so the labels cover recoveries, then
+``dagger_iterations`` DAgger rounds flown by the exported policy itself, each followed
+by a refit on everything gathered (weights carried over). Loss: the per-sample
+weighting of :func:`baselines.behaviour_cloning.sample_weights`. The run directory gets
+``policy.safetensors`` + ``policy.json`` (the manifest: command, config, per-phase
+sample counts and fit errors, DAgger rounds, wall time, platform, success rate).
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.behaviour_cloning import BC_SEED, collect, sample_weights
+
+
+def gate_columns(task: str, env_config: dict[str, Any]) -> tuple[int, int]:
+    """The observation columns of the ``phase`` one-hot of ``task`` (``ValueError`` if none)."""
+    from cobot_envs import registry
+
+    env = registry.parallel_env(task, **env_config)
+    try:
+        slices = dict(env.observation_slices)
+    finally:
+        env.close()
+    if "phase" not in slices:
+        raise ValueError(f"--policy-arch phase_experts: task {task!r} has no 'phase' "
+                         f"observation block (phased tasks only, e.g. unload)")
+    return int(slices["phase"].start), int(slices["phase"].stop)
+
+
+def build_experts(n_experts: int, obs_dim: int, act_dim: int, hidden: list[int],
+                  seed: int) -> Any:
+    """``n_experts`` tanh MLPs ``obs_dim -> hidden -> act_dim`` (torch, seeded init)."""
+    import torch as th
+
+    th.manual_seed(seed)
+    nets = []
+    for _ in range(n_experts):
+        layers: list[Any] = []
+        width = obs_dim
+        for h in hidden:
+            layers += [th.nn.Linear(width, h), th.nn.Tanh()]
+            width = h
+        layers.append(th.nn.Linear(width, act_dim))
+        nets.append(th.nn.Sequential(*layers))
+    return th.nn.ModuleList(nets)
+
+
+def normaliser(observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and variance of the data (what :class:`LearnedPolicy` normalises with)."""
+    return observations.mean(axis=0), observations.var(axis=0)
+
+
+def normalise(observations: np.ndarray, mean: np.ndarray, var: np.ndarray,
+              clip: float = 10.0) -> np.ndarray:
+    """The loader's normalisation (same formula as ``LearnedPolicy._forward``)."""
+    return np.clip((observations - mean) / np.sqrt(var + 1e-8), -clip, clip)
+
+
+def fit_experts(experts: Any, observations: np.ndarray, actions: np.ndarray,
+                pick: np.ndarray, epochs: int, weighting: str = "uniform", seed: int = 0,
+                batch_size: int = 256, learning_rate: float = 1e-3) -> list[dict[str, float]]:
+    """Fit expert ``i`` to the rows with ``pick == i`` (weighted MSE, Adam); ``observations``
+    are already normalised. Returns per expert its sample count and unweighted MSE
+    (of the clipped mean) before and after."""
+    import torch as th
+
+    if not observations.shape[0] == actions.shape[0] == pick.shape[0] or observations.shape[0] == 0:
+        raise ValueError(f"phase experts need matching, non-empty data; got {observations.shape[0]} "
+                         f"observations, {actions.shape[0]} actions, {pick.shape[0]} phases")
+    weights = sample_weights(actions, weighting)
+    gen = th.Generator().manual_seed(seed)
+    out = []
+    for i, net in enumerate(experts):
+        rows = np.flatnonzero(pick == i)
+        if rows.size == 0:
+            out.append({"samples": 0, "mse_before": float("nan"), "mse_after": float("nan")})
+            continue
+        xt = th.as_tensor(observations[rows], dtype=th.float32)
+        yt = th.as_tensor(actions[rows], dtype=th.float32)
+        wt = th.as_tensor(weights[rows], dtype=th.float32)[:, None]
+
+        def mse(net: Any = net, xt: Any = xt, yt: Any = yt) -> float:
+            with th.no_grad():
+                return float(((net(xt).clamp(-1, 1) - yt) ** 2).mean())
+
+        before = mse()
+        opt = th.optim.Adam(net.parameters(), lr=learning_rate)
+        for _ in range(epochs):
+            order = th.randperm(rows.size, generator=gen)
+            for start in range(0, rows.size, batch_size):
+                idx = order[start:start + batch_size]
+                loss = (wt[idx] * (net(xt[idx]) - yt[idx]) ** 2).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+        out.append({"samples": int(rows.size), "mse_before": before, "mse_after": mse()})
+    return out
+
+
+def export_experts(experts: Any, path: Path, manifest: dict[str, Any], mean: np.ndarray,
+                   var: np.ndarray, gate: tuple[int, int], clip: float = 10.0) -> Path:
+    """Write the experts as ``expert.<i>.pi.<k>`` / ``expert.<i>.action`` tensors with the
+    shared normaliser (safetensors) and the manifest (``arch``, ``gate``) beside it."""
+    from safetensors.numpy import save_file
+
+    tensors: dict[str, np.ndarray] = {"obs_mean": mean.astype(np.float64),
+                                      "obs_var": var.astype(np.float64)}
+    for i, net in enumerate(experts):
+        linear = [m for m in net if hasattr(m, "weight")]
+        for k, layer in enumerate(linear):
+            name = f"expert.{i}.action" if k == len(linear) - 1 else f"expert.{i}.pi.{k}"
+            tensors[f"{name}.weight"] = layer.weight.detach().cpu().numpy().astype(np.float32)
+            tensors[f"{name}.bias"] = layer.bias.detach().cpu().numpy().astype(np.float32)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(path))
+    manifest = {**manifest, "arch": "phase_experts", "activation": "tanh", "squash": False,
+                "clip_obs": clip, "gate": {"block": "phase", "start": gate[0], "stop": gate[1]}}
+    path.with_suffix(".json").write_text(json.dumps(manifest, indent=2))
+    return path
+
+
+def hidden_sizes(cfg: Any) -> list[int]:
+    """The experts' hidden layers: ``--ppo policy_kwargs.net_arch`` (its ``pi``) or 64, 64."""
+    arch = cfg.ppo.get("policy_kwargs", {}).get("net_arch", [64, 64])
+    sizes = arch.get("pi", [64, 64]) if isinstance(arch, dict) else arch
+    return [int(h) for h in sizes]
+
+
+def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, Any]:
+    """Imitation + DAgger of one MLP per phase for ``cfg`` (a :class:`baselines.train.TrainConfig`
+    with ``policy_arch='phase_experts'``); returns the manifest written beside the weights."""
+    import torch
+    from tqdm import tqdm
+
+    from agents.policies.learned import LearnedPolicy
+    from baselines.train import evaluate_success
+    from baselines.train_records import append_history, platform_info
+
+    torch.set_num_threads(1)
+    t_start = time.perf_counter()
+    run = cfg.run_dir
+    if (run / "policy.safetensors").exists():
+        raise FileExistsError(f"run directory {run} already holds a policy: choose a new --out")
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
+    gate = gate_columns(cfg.task, cfg.env_config)
+    variant = cfg.bc_variant or None
+    bar = tqdm(total=cfg.bc_episodes * (1 + cfg.dagger_iterations),
+               desc=f"phase experts {cfg.task}: scripted demos", unit="ep")
+    obs, act, scripted = collect(cfg.task, cfg.env_config, cfg.bc_episodes, variant=variant,
+                                 bar=bar, noise=cfg.bc_noise)
+    experts = build_experts(gate[1] - gate[0], obs.shape[1], act.shape[1], hidden_sizes(cfg),
+                            cfg.seed)
+    weights = run / "policy.safetensors"
+    command = "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    base = {"task": cfg.task, "algo": "imitation", "backend": "torch", "command": command,
+            "config": asdict(cfg), "seed": cfg.seed, "timesteps": 0}
+
+    def refit(k: int) -> dict[str, Any]:
+        mean, var = normaliser(obs)
+        pick = np.argmax(obs[:, gate[0]:gate[1]], axis=1)
+        fit = fit_experts(experts, normalise(obs, mean, var), act, pick, cfg.bc_epochs,
+                          cfg.bc_weighting, seed=cfg.seed + k)
+        export_experts(experts, weights, base, mean, var, gate)
+        return {"samples": int(obs.shape[0]), "experts": fit}
+
+    bar.set_description(f"phase experts {cfg.task}: fit")
+    record: dict[str, Any] = {"episodes": cfg.bc_episodes, "variant": variant,
+                              "weighting": cfg.bc_weighting, "noise": cfg.bc_noise,
+                              "scripted_success": scripted, "bc_samples": int(obs.shape[0]),
+                              **refit(0), "dagger": []}
+    for k in range(cfg.dagger_iterations):
+        bar.set_description(f"phase experts {cfg.task}: DAgger {k + 1}/{cfg.dagger_iterations}")
+        o, a, learner = collect(cfg.task, cfg.env_config, cfg.bc_episodes,
+                                seed=BC_SEED + (k + 1) * cfg.bc_episodes,
+                                actor=LearnedPolicy(weights), variant=variant, bar=bar)
+        obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
+        bar.set_description(f"phase experts {cfg.task}: fit {k + 1}/{cfg.dagger_iterations}")
+        record["dagger"].append({"learner_success": learner, **refit(k + 1)})
+    bar.close()
+    record["samples"] = int(obs.shape[0])
+    wall = time.perf_counter() - t_start
+    record["wall_time_s"] = wall
+    manifest: dict[str, Any] = {**base, "wall_time_s": wall, "platform": platform_info(),
+                                "resumed_from": None, "behaviour_cloning": record}
+    mean, var = normaliser(obs)
+    export_experts(experts, weights, manifest, mean, var, gate)
+    manifest["success_rate"] = evaluate_success(cfg, LearnedPolicy(weights), cfg.eval_episodes)
+    manifest["history"] = append_history(run, manifest, 0)
+    manifest["wall_time_total_s"] = wall
+    export_experts(experts, weights, manifest, mean, var, gate)
+    return manifest

@@ -1,0 +1,98 @@
+"""--policy-arch phase_experts: per-phase fits, the exported file runs as the torch experts do,
+the DART noise disturbs the flown actions only, and bad settings are refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from agents.policies.learned import LearnedPolicy  # noqa: E402
+from baselines.behaviour_cloning import collect  # noqa: E402
+from baselines.phase_experts import (  # noqa: E402
+    build_experts,
+    export_experts,
+    fit_experts,
+    gate_columns,
+    normalise,
+    normaliser,
+)
+from baselines.train import TrainConfig  # noqa: E402
+
+
+def _data(rng: np.random.Generator, n: int = 600) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two phases (one-hot in columns 4:6) with different linear targets."""
+    obs = rng.normal(size=(n, 6))
+    pick = rng.integers(0, 2, size=n)
+    obs[:, 4:] = 0.0
+    obs[np.arange(n), 4 + pick] = 1.0
+    act = np.where(pick[:, None] == 0, 0.3 * obs[:, :3], -0.3 * obs[:, 1:4])
+    return obs, act, pick
+
+
+def test_each_expert_fits_its_own_phase_and_the_export_runs_the_same(tmp_path) -> None:
+    import torch as th
+
+    rng = np.random.default_rng(0)
+    obs, act, pick = _data(rng)
+    experts = build_experts(2, 6, 3, [16], seed=0)
+    mean, var = normaliser(obs)
+    x = normalise(obs, mean, var)
+    fit = fit_experts(experts, x, act, pick, epochs=40, seed=0)
+    assert [f["samples"] for f in fit] == [int((pick == 0).sum()), int((pick == 1).sum())]
+    for f in fit:
+        assert f["mse_after"] < 0.2 * f["mse_before"]
+    path = export_experts(experts, tmp_path / "p.safetensors", {"task": "t"}, mean, var, (4, 6))
+    pol = LearnedPolicy(path, observation_dim=6, action_dim=3)
+    got, _ = pol.predict(obs)
+    with th.no_grad():
+        want = np.stack([experts[int(p)](th.as_tensor(r[None], dtype=th.float32))[0].numpy()
+                         for r, p in zip(x, pick, strict=True)])
+    np.testing.assert_allclose(got, np.clip(want, -1, 1), atol=1e-5)
+    # swapping the phase one-hot switches the expert (and so the action)
+    swapped = obs.copy()
+    swapped[:, 4:] = swapped[:, 5:3:-1]
+    assert not np.allclose(pol.predict(swapped)[0], got)
+
+
+def test_an_expert_without_samples_is_left_alone() -> None:
+    rng = np.random.default_rng(1)
+    obs, act, _ = _data(rng, 50)
+    experts = build_experts(3, 6, 3, [8], seed=0)
+    before = [p.detach().clone() for p in experts[2].parameters()]
+    fit = fit_experts(experts, obs, act, np.zeros(50, dtype=int), epochs=2)
+    assert fit[1]["samples"] == fit[2]["samples"] == 0 and np.isnan(fit[2]["mse_after"])
+    assert all(np.array_equal(a.numpy(), b.detach().numpy())
+               for a, b in zip(before, experts[2].parameters(), strict=True))
+    with pytest.raises(ValueError, match="matching, non-empty data"):
+        fit_experts(experts, obs[:0], act[:0], np.zeros(0, dtype=int), epochs=1)
+
+
+def test_noise_disturbs_the_flight_not_the_labels() -> None:
+    env = {"n_robots": 1, "action_mode": "velocity", "control_hz": 10, "tracker_hz": 10,
+           "max_seconds": 4.0}
+    obs0, act0, _ = collect("navigation", env, episodes=1, seed=3)
+    obs1, act1, _ = collect("navigation", env, episodes=1, seed=3, noise=0.3)
+    assert np.array_equal(obs0[0], obs1[0])  # same start
+    n = min(len(obs0), len(obs1))
+    assert not np.allclose(obs0[:n], obs1[:n])  # the flight differs
+    assert np.abs(act1).max() <= 1.0  # labels: clipped scripted actions of the states visited
+    again, _, _ = collect("navigation", env, episodes=1, seed=3, noise=0.3)
+    assert np.array_equal(again, obs1)  # seeded by the episode
+    with pytest.raises(ValueError, match="noise must be >= 0"):
+        collect("navigation", env, episodes=1, noise=-0.1)
+
+
+def test_phase_experts_settings_are_checked() -> None:
+    assert gate_columns("unload", {"n_robots": 2, "n_loads": 1}) == (19, 25)
+    with pytest.raises(ValueError, match="no 'phase' observation block"):
+        gate_columns("navigation", {"n_robots": 1})
+    with pytest.raises(ValueError, match="policy_arch must be"):
+        TrainConfig(task="unload", timesteps=0, bc_episodes=1, policy_arch="rnn")
+    with pytest.raises(ValueError, match="imitation only"):
+        TrainConfig(task="unload", timesteps=10, bc_episodes=1, policy_arch="phase_experts")
+    with pytest.raises(ValueError, match="bc_noise must be in"):
+        TrainConfig(task="unload", timesteps=0, bc_episodes=1, bc_noise=2.0)
+    assert TrainConfig(task="unload", timesteps=0, bc_episodes=1, bc_noise=0.1,
+                       policy_arch="phase_experts").policy_arch == "phase_experts"
