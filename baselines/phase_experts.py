@@ -14,7 +14,9 @@ Training: behaviour cloning of ``bc_episodes`` scripted episodes, optionally wit
 DART-style disturbance on the flown action (``--bc-noise``:
 :func:`baselines.behaviour_cloning.collect`) so the labels cover recoveries, then
 ``dagger_iterations`` DAgger rounds flown by the exported policy itself, each followed
-by a refit on everything gathered (weights carried over). Loss: the per-sample
+by a refit on everything gathered (weights carried over). ``--init-from`` a phase-experts
+file continues it: its weights and its normaliser (kept fixed) are the start, and only
+the new run's data is fitted (an expert whose phase gets no new samples is unchanged). Loss: the per-sample
 weighting of :func:`baselines.behaviour_cloning.sample_weights`. The run directory gets
 ``policy.safetensors`` + ``policy.json`` (the manifest: command, config, per-phase
 sample counts and fit errors, DAgger rounds, wall time, platform, success rate).
@@ -142,6 +144,32 @@ def export_experts(experts: Any, path: Path, manifest: dict[str, Any], mean: np.
     return path
 
 
+def load_experts(experts: Any, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Copy the weights of an exported phase-experts file into ``experts`` (same layer sizes)
+    and return its normaliser, which the continued run keeps (``--init-from``): the experts
+    that get no new samples keep working on the inputs they were fitted to."""
+    import torch as th
+
+    from agents.policies.learned import LearnedPolicy
+
+    src = LearnedPolicy(path)
+    if src.gate is None or len(src.experts) != len(experts) or src.obs_mean is None \
+            or src.obs_var is None:
+        raise ValueError(f"--init-from {path}: not a phase-experts file with {len(experts)} "
+                         f"experts and a normaliser")
+    with th.no_grad():
+        for net, (layers, head) in zip(experts, src.experts, strict=True):
+            linear = [m for m in net if hasattr(m, "weight")]
+            pairs = [*layers, head]
+            if [tuple(m.weight.shape) for m in linear] != [w.shape for w, _ in pairs]:
+                raise ValueError(f"--init-from {path}: layer sizes {[w.shape for w, _ in pairs]} "
+                                 f"differ from the run's {[tuple(m.weight.shape) for m in linear]}")
+            for m, (w, b) in zip(linear, pairs, strict=True):
+                m.weight.copy_(th.as_tensor(w))
+                m.bias.copy_(th.as_tensor(b))
+    return np.asarray(src.obs_mean, np.float64), np.asarray(src.obs_var, np.float64)
+
+
 def hidden_sizes(cfg: Any) -> list[int]:
     """The experts' hidden layers: ``--ppo policy_kwargs.net_arch`` (its ``pi``) or 64, 64."""
     arch = cfg.ppo.get("policy_kwargs", {}).get("net_arch", [64, 64])
@@ -174,13 +202,16 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
                                  bar=bar, noise=cfg.bc_noise)
     experts = build_experts(gate[1] - gate[0], obs.shape[1], act.shape[1], hidden_sizes(cfg),
                             cfg.seed)
+    frozen: tuple[np.ndarray, np.ndarray] | None = None
+    if cfg.init_from:
+        frozen = load_experts(experts, Path(cfg.init_from))
     weights = run / "policy.safetensors"
     command = "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     base = {"task": cfg.task, "algo": "imitation", "backend": "torch", "command": command,
             "config": asdict(cfg), "seed": cfg.seed, "timesteps": 0}
 
     def refit(k: int) -> dict[str, Any]:
-        mean, var = normaliser(obs)
+        mean, var = frozen if frozen is not None else normaliser(obs)
         pick = np.argmax(obs[:, gate[0]:gate[1]], axis=1)
         fit = fit_experts(experts, normalise(obs, mean, var), act, pick, cfg.bc_epochs,
                           cfg.bc_weighting, seed=cfg.seed + k)
@@ -206,7 +237,7 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     record["wall_time_s"] = wall
     manifest: dict[str, Any] = {**base, "wall_time_s": wall, "platform": platform_info(),
                                 "resumed_from": None, "behaviour_cloning": record}
-    mean, var = normaliser(obs)
+    mean, var = frozen if frozen is not None else normaliser(obs)
     export_experts(experts, weights, manifest, mean, var, gate)
     manifest["success_rate"] = evaluate_success(cfg, LearnedPolicy(weights), cfg.eval_episodes)
     manifest["history"] = append_history(run, manifest, 0)

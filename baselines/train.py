@@ -136,7 +136,8 @@ class TrainConfig:
         # the task's single-robot defaults apply unless overridden
         merged = {**dict(registry.TASKS[self.task].single_defaults), **self.env_config}
         object.__setattr__(self, "env_config", merged)
-        if self.init_from and (self.algo != "ppo" or self.backend != "sb3"):
+        if self.init_from and self.policy_arch == "mlp" and \
+                (self.algo != "ppo" or self.backend != "sb3"):
             raise ValueError("TrainConfig.init_from needs algo='ppo' and backend='sb3'")
         if self.dagger_iterations < 0 or (self.dagger_iterations and not self.bc_episodes):
             raise ValueError("TrainConfig.dagger_iterations must be >= 0 and needs bc_episodes")

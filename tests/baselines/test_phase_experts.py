@@ -96,3 +96,25 @@ def test_phase_experts_settings_are_checked() -> None:
         TrainConfig(task="unload", timesteps=0, bc_episodes=1, bc_noise=2.0)
     assert TrainConfig(task="unload", timesteps=0, bc_episodes=1, bc_noise=0.1,
                        policy_arch="phase_experts").policy_arch == "phase_experts"
+
+
+def test_init_from_copies_the_experts_and_keeps_their_normaliser(tmp_path) -> None:
+    from baselines.phase_experts import load_experts
+
+    rng = np.random.default_rng(2)
+    obs, act, pick = _data(rng, 200)
+    src = build_experts(2, 6, 3, [8], seed=0)
+    mean, var = normaliser(obs)
+    fit_experts(src, normalise(obs, mean, var), act, pick, epochs=3)
+    path = export_experts(src, tmp_path / "src.safetensors", {"task": "t"}, mean, var, (4, 6))
+    dst = build_experts(2, 6, 3, [8], seed=1)
+    got_mean, got_var = load_experts(dst, path)
+    np.testing.assert_array_equal(got_mean, mean)
+    np.testing.assert_array_equal(got_var, var)
+    again = export_experts(dst, tmp_path / "dst.safetensors", {"task": "t"}, got_mean, got_var,
+                           (4, 6))
+    assert np.array_equal(LearnedPolicy(again).predict(obs)[0], LearnedPolicy(path).predict(obs)[0])
+    with pytest.raises(ValueError, match="not a phase-experts file with 3 experts"):
+        load_experts(build_experts(3, 6, 3, [8], seed=0), path)
+    with pytest.raises(ValueError, match="layer sizes"):
+        load_experts(build_experts(2, 6, 3, [16], seed=0), path)
