@@ -203,12 +203,19 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     experts = build_experts(gate[1] - gate[0], obs.shape[1], act.shape[1], hidden_sizes(cfg),
                             cfg.seed)
     frozen: tuple[np.ndarray, np.ndarray] | None = None
+    source: dict[str, Any] = {}
     if cfg.init_from:
         frozen = load_experts(experts, Path(cfg.init_from))
+        src = json.loads(Path(cfg.init_from).with_suffix(".json").read_text())
+        # the run it continues, and that run's own source: the whole chain of commands
+        source = {"weights": str(cfg.init_from),
+                  **{k: src[k] for k in ("command", "history", "wall_time_total_s",
+                                         "success_rate", "init_from") if k in src}}
     weights = run / "policy.safetensors"
     command = "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     base = {"task": cfg.task, "algo": "imitation", "backend": "torch", "command": command,
-            "config": asdict(cfg), "seed": cfg.seed, "timesteps": 0}
+            "config": asdict(cfg), "seed": cfg.seed, "timesteps": 0,
+            **({"init_from": source} if source else {})}
 
     def refit(k: int) -> dict[str, Any]:
         mean, var = frozen if frozen is not None else normaliser(obs)
@@ -241,6 +248,7 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     export_experts(experts, weights, manifest, mean, var, gate)
     manifest["success_rate"] = evaluate_success(cfg, LearnedPolicy(weights), cfg.eval_episodes)
     manifest["history"] = append_history(run, manifest, 0)
-    manifest["wall_time_total_s"] = wall
+    # the chain's wall time: this run plus the runs it continues
+    manifest["wall_time_total_s"] = wall + float(source.get("wall_time_total_s", 0.0))
     export_experts(experts, weights, manifest, mean, var, gate)
     return manifest
