@@ -4,7 +4,7 @@ A phased task (``unload``) shows each robot its phase as a one-hot observation b
 (``phase``). One shared MLP imitating the scripted phase-switched policy has to fit six
 different controllers at once (hold a parking pose, fly to a standoff, close on a
 grasp, carry a load by its PD, ...); on ``unload`` it settled on the at-rest data, did
-not correct the drift of its parked and approaching robots and ended every episode in
+not correct the drift of its parked and approaching robots and ended its episodes in
 a contact within seconds (docs/learned_unload.md). Here every phase gets its own MLP
 (same layer sizes, tanh, linear head), fitted only to that phase's samples; at run time
 the phase one-hot picks the MLP (:class:`agents.policies.learned.LearnedPolicy` with
