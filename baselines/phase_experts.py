@@ -15,8 +15,10 @@ DART-style disturbance on the flown action (``--bc-noise``:
 :func:`baselines.behaviour_cloning.collect`) so the labels cover recoveries, then
 ``dagger_iterations`` DAgger rounds flown by the exported policy itself, each followed
 by a refit on everything gathered (weights carried over). ``--init-from`` a phase-experts
-file continues it: its weights and its normaliser (kept fixed) are the start, and only
-the new run's data is fitted (an expert whose phase gets no new samples is unchanged). Loss: the per-sample
+file continues it: its weights and its normaliser (kept fixed) are the start; the
+source run's samples (``dataset.npz`` beside its policy, written by every run) are
+refitted with the new ones, and where that file is missing only the new data is fitted
+(an expert whose phase gets no new samples is then unchanged). Loss: the per-sample
 weighting of :func:`baselines.behaviour_cloning.sample_weights`. The run directory gets
 ``policy.safetensors`` + ``policy.json`` (the manifest: command, config, per-phase
 sample counts and fit errors, DAgger rounds, wall time, platform, success rate).
@@ -170,6 +172,28 @@ def load_experts(experts: Any, path: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(src.obs_mean, np.float64), np.asarray(src.obs_var, np.float64)
 
 
+#: File of a run's imitation data (observations, labels; float32) beside its policy.
+DATASET = "dataset.npz"
+
+
+def save_dataset(run: Path, observations: np.ndarray, actions: np.ndarray) -> Path:
+    """Store the run's samples so that a run continuing it (``--init-from``) refits on them too."""
+    path = run / DATASET
+    np.savez_compressed(path, observations=observations.astype(np.float32),
+                        actions=actions.astype(np.float32))
+    return path
+
+
+def load_dataset(weights: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """The samples stored beside ``weights`` by :func:`save_dataset` (None: none stored)."""
+    path = Path(weights).parent / DATASET
+    if not path.is_file():
+        return None
+    with np.load(path) as data:
+        return (np.asarray(data["observations"], np.float64),
+                np.asarray(data["actions"], np.float64))
+
+
 def hidden_sizes(cfg: Any) -> list[int]:
     """The experts' hidden layers: ``--ppo policy_kwargs.net_arch`` (its ``pi``) or 64, 64."""
     arch = cfg.ppo.get("policy_kwargs", {}).get("net_arch", [64, 64])
@@ -200,6 +224,9 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
                desc=f"phase experts {cfg.task}: scripted demos", unit="ep")
     obs, act, scripted = collect(cfg.task, cfg.env_config, cfg.bc_episodes, variant=variant,
                                  bar=bar, noise=cfg.bc_noise)
+    earlier = load_dataset(Path(cfg.init_from)) if cfg.init_from else None
+    if earlier is not None:  # the continued run's samples are refitted too (no forgetting)
+        obs, act = np.concatenate([earlier[0], obs]), np.concatenate([earlier[1], act])
     experts = build_experts(gate[1] - gate[0], obs.shape[1], act.shape[1], hidden_sizes(cfg),
                             cfg.seed)
     frozen: tuple[np.ndarray, np.ndarray] | None = None
@@ -240,6 +267,8 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
         record["dagger"].append({"learner_success": learner, **refit(k + 1)})
     bar.close()
     record["samples"] = int(obs.shape[0])
+    record["carried_samples"] = 0 if earlier is None else int(earlier[0].shape[0])
+    save_dataset(run, obs, act)
     wall = time.perf_counter() - t_start
     record["wall_time_s"] = wall
     manifest: dict[str, Any] = {**base, "wall_time_s": wall, "platform": platform_info(),

@@ -118,3 +118,16 @@ def test_init_from_copies_the_experts_and_keeps_their_normaliser(tmp_path) -> No
         load_experts(build_experts(3, 6, 3, [8], seed=0), path)
     with pytest.raises(ValueError, match="layer sizes"):
         load_experts(build_experts(2, 6, 3, [16], seed=0), path)
+
+
+def test_the_dataset_is_stored_beside_the_policy_for_a_continued_run(tmp_path) -> None:
+    from baselines.phase_experts import load_dataset, save_dataset
+
+    rng = np.random.default_rng(5)
+    obs, act, _ = _data(rng, 30)
+    save_dataset(tmp_path, obs, act)
+    got = load_dataset(tmp_path / "policy.safetensors")
+    assert got is not None
+    np.testing.assert_array_equal(got[0], obs.astype(np.float32))
+    np.testing.assert_array_equal(got[1], act.astype(np.float32))
+    assert load_dataset(tmp_path / "elsewhere" / "policy.safetensors") is None
