@@ -69,6 +69,10 @@ def warm_start(model: Any, vec_normalize: Any, weights: str | Path,
     import torch
 
     src = LearnedPolicy(weights)
+    if len(src.experts) != 1:
+        raise WeightsError(f"--init-from {src.path}: a {src.manifest.get('arch')!r} file "
+                           f"({len(src.experts)} experts) cannot start one PPO actor; "
+                           "continue it with --policy-arch phase_experts --init-from")
     if src.squash or src.manifest.get("activation", "tanh") != "tanh":
         raise WeightsError(f"--init-from {src.path}: only PPO (tanh, unsquashed) actors can "
                            f"start a PPO run")

@@ -63,3 +63,20 @@ def test_warm_start_rejects_other_hidden_sizes(tmp_path) -> None:
         warm_start(model, None, shipped_weights("navigation-1"), env.observation_slices)
     env.close()
     venv.close()
+
+
+def test_warm_start_refuses_a_phase_experts_file() -> None:
+    """A file of several experts cannot silently become one PPO actor (its first expert)."""
+    from stable_baselines3 import PPO
+
+    from agents.policies.learned import WEIGHTS_DIR
+
+    path = WEIGHTS_DIR / "studies" / "unload-phase-experts" / "policy.safetensors"
+    cfg = TrainConfig(task="navigation", n_envs=1, env_config=ENV)
+    venv = make_vec_env(cfg)
+    model = PPO("MlpPolicy", venv, device="cpu", n_steps=16, batch_size=16)
+    env = registry.parallel_env("navigation", **ENV)
+    with pytest.raises(WeightsError, match="phase_experts.*6 experts"):
+        warm_start(model, None, path, env.observation_slices)
+    env.close()
+    venv.close()
