@@ -1,6 +1,7 @@
 """A/B of two checkouts in one run: env-steps/s of the same rows, interleaved.
 
-``python -m baselines.bench.ab --old PATH --new PATH [--rounds 5] [--steps 2400] [--clock cpu]``
+``python -m baselines.bench.ab --old PATH --new PATH [--rounds 5] [--steps 2400] [--clock cpu]
+[--rows transport-1,unload-4]``
 
 Each checkout gets one long-lived worker process (its own ``cobot_envs`` on
 ``sys.path``, one thread); the driver asks both for the same row in turn
@@ -69,11 +70,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=2400, help="env steps per measurement")
     p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                    help="time each measurement by the wall clock or the worker's CPU time")
+    p.add_argument("--rows", default="",
+                   help="comma-separated TASK-N rows to measure (default: all of ROWS)")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:
         _worker()
         return 0
+    rows = ROWS
+    if args.rows:
+        known = {f"{t}-{n}": (t, n) for t, n in ROWS}
+        bad = [r for r in args.rows.split(",") if r not in known]
+        if bad:
+            p.error(f"--rows: unknown {bad}; choose from {sorted(known)}")
+        rows = tuple(known[r] for r in args.rows.split(","))
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "PYTHONPATH": ""}
     me = Path(__file__).resolve()
     procs = {}
@@ -92,12 +102,12 @@ def main(argv: list[str] | None = None) -> int:
         proc.stdin.flush()
         return float(json.loads(proc.stdout.readline()))
 
-    res: dict[tuple[str, int], dict[str, list[float]]] = {r: {"old": [], "new": []} for r in ROWS}
-    for r in ROWS:  # warm-up: imports and compiled caches
+    res: dict[tuple[str, int], dict[str, list[float]]] = {r: {"old": [], "new": []} for r in rows}
+    for r in rows:  # warm-up: imports and compiled caches
         ask("old", *r, 300, 0, args.clock)
         ask("new", *r, 300, 0, args.clock)
     for k in range(args.rounds):
-        for r in ROWS:
+        for r in rows:
             for side in (("old", "new") if k % 2 == 0 else ("new", "old")):
                 res[r][side].append(ask(side, *r, args.steps, 100 + k, args.clock))
     for proc in procs.values():
@@ -105,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"clock: {args.clock}; {args.rounds} rounds of {args.steps} steps per row and side")
     print("| row | old env-steps/s (median) | new (median) | new/old (median of paired ratios) |")
     print("|---|---:|---:|---:|")
-    for r in ROWS:
+    for r in rows:
         old, new = res[r]["old"], res[r]["new"]
         ratio = statistics.median(b / a for a, b in zip(old, new))
         print(f"| {r[0]}, {r[1]} | {statistics.median(old):,.0f} | {statistics.median(new):,.0f} "
