@@ -186,17 +186,28 @@ def clone(model: Any, vec_normalize: Any, observations: np.ndarray, actions: np.
     policy = model.policy
     params = list(policy.mlp_extractor.policy_net.parameters()) + \
         list(policy.action_net.parameters())
-    opt = th.optim.Adam(params, lr=learning_rate)
-    gen = th.Generator().manual_seed(seed)
 
     def mean_action(batch: th.Tensor) -> th.Tensor:
         return policy.action_net(policy.mlp_extractor.forward_actor(batch))
+
+    before, after = fit_mean(mean_action, params, xt, yt, wt, epochs, batch_size, learning_rate,
+                             th.Generator().manual_seed(seed))
+    return {"mse_before": before, "mse_after": after}
+
+
+def fit_mean(mean_action: Any, params: list[Any], xt: Any, yt: Any, wt: Any, epochs: int,
+             batch_size: int, learning_rate: float, gen: Any) -> tuple[float, float]:
+    """Adam on ``params`` for the per-sample weighted MSE (weights ``wt``, (n, 1)) of
+    ``mean_action(xt)`` to ``yt``, ``epochs`` passes of minibatches shuffled by the torch
+    generator ``gen``; returns the unweighted MSE of the clipped mean before and after."""
+    import torch as th
 
     def mse() -> float:
         with th.no_grad():
             return float(((mean_action(xt).clamp(-1, 1) - yt) ** 2).mean())
 
     before = mse()
+    opt = th.optim.Adam(params, lr=learning_rate)
     n = xt.shape[0]
     for _ in range(epochs):
         order = th.randperm(n, generator=gen)
@@ -206,4 +217,4 @@ def clone(model: Any, vec_normalize: Any, observations: np.ndarray, actions: np.
             opt.zero_grad()
             loss.backward()
             opt.step()
-    return {"mse_before": before, "mse_after": mse()}
+    return before, mse()

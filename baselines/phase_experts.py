@@ -36,7 +36,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.behaviour_cloning import BC_SEED, collect, sample_weights
+from agents.policies.learned import normalise_observations
+from baselines.behaviour_cloning import BC_SEED, collect, fit_mean, sample_weights
 
 
 def gate_columns(task: str, env_config: dict[str, Any]) -> tuple[int, int]:
@@ -77,12 +78,6 @@ def normaliser(observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return observations.mean(axis=0), observations.var(axis=0)
 
 
-def normalise(observations: np.ndarray, mean: np.ndarray, var: np.ndarray,
-              clip: float = 10.0) -> np.ndarray:
-    """The loader's normalisation (same formula as ``LearnedPolicy._forward``)."""
-    return np.clip((observations - mean) / np.sqrt(var + 1e-8), -clip, clip)
-
-
 def fit_experts(experts: Any, observations: np.ndarray, actions: np.ndarray,
                 pick: np.ndarray, epochs: int, weighting: str = "uniform", seed: int = 0,
                 batch_size: int = 256, learning_rate: float = 1e-3) -> list[dict[str, float]]:
@@ -105,22 +100,9 @@ def fit_experts(experts: Any, observations: np.ndarray, actions: np.ndarray,
         xt = th.as_tensor(observations[rows], dtype=th.float32)
         yt = th.as_tensor(actions[rows], dtype=th.float32)
         wt = th.as_tensor(weights[rows], dtype=th.float32)[:, None]
-
-        def mse(net: Any = net, xt: Any = xt, yt: Any = yt) -> float:
-            with th.no_grad():
-                return float(((net(xt).clamp(-1, 1) - yt) ** 2).mean())
-
-        before = mse()
-        opt = th.optim.Adam(net.parameters(), lr=learning_rate)
-        for _ in range(epochs):
-            order = th.randperm(rows.size, generator=gen)
-            for start in range(0, rows.size, batch_size):
-                idx = order[start:start + batch_size]
-                loss = (wt[idx] * (net(xt[idx]) - yt[idx]) ** 2).mean()
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-        out.append({"samples": int(rows.size), "mse_before": before, "mse_after": mse()})
+        before, after = fit_mean(net, list(net.parameters()), xt, yt, wt, epochs, batch_size,
+                                 learning_rate, gen)
+        out.append({"samples": int(rows.size), "mse_before": before, "mse_after": after})
     return out
 
 
@@ -247,7 +229,7 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     def refit(k: int) -> dict[str, Any]:
         mean, var = frozen if frozen is not None else normaliser(obs)
         pick = np.argmax(obs[:, gate[0]:gate[1]], axis=1)
-        fit = fit_experts(experts, normalise(obs, mean, var), act, pick, cfg.bc_epochs,
+        fit = fit_experts(experts, normalise_observations(obs, mean, var, 10.0), act, pick, cfg.bc_epochs,
                           cfg.bc_weighting, seed=cfg.seed + k)
         export_experts(experts, weights, base, mean, var, gate)
         return {"samples": int(obs.shape[0]), "experts": fit}

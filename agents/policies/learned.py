@@ -45,6 +45,13 @@ WEIGHTS_DIR = Path(__file__).parent / "weights"
 #: ``gate.start:gate.stop`` (the phase one-hot): :mod:`baselines.phase_experts`.
 ARCHS = ("mlp", "phase_experts")
 
+def normalise_observations(x: np.ndarray, mean: np.ndarray, var: np.ndarray,
+                           clip: float) -> np.ndarray:
+    """The exported actors' input normalisation (SB3 ``VecNormalize``'s): standardised by
+    the stored mean and variance, clipped to ``[-clip, clip]``."""
+    return np.clip((x - mean) / np.sqrt(var + 1e-8), -clip, clip)
+
+
 #: Hidden-layer activations of the exported actors, as :func:`dense`'s ``activation`` code.
 ACTIVATIONS: dict[str, int] = {"identity": 0, "tanh": 1, "relu": 2}
 
@@ -188,8 +195,7 @@ class LearnedPolicy:
             raise ValueError(f"observation has size {x.shape[-1]}, policy {self.path.name} "
                              f"expects {self.observation_dim}")
         if self.obs_mean is not None and self.obs_var is not None:
-            x = np.clip((x - self.obs_mean) / np.sqrt(self.obs_var + 1e-8),
-                        -self.clip_obs, self.clip_obs)
+            x = normalise_observations(x, self.obs_mean, self.obs_var, self.clip_obs)
         rows = np.ascontiguousarray(x.reshape(-1, self.observation_dim))
         if self.gate is None:
             mean = self._mean(rows, 0)

@@ -8,14 +8,13 @@ import pytest
 
 pytest.importorskip("torch")
 
-from agents.policies.learned import LearnedPolicy  # noqa: E402
+from agents.policies.learned import LearnedPolicy, normalise_observations  # noqa: E402
 from baselines.behaviour_cloning import collect  # noqa: E402
 from baselines.phase_experts import (  # noqa: E402
     build_experts,
     export_experts,
     fit_experts,
     gate_columns,
-    normalise,
     normaliser,
 )
 from baselines.train import TrainConfig  # noqa: E402
@@ -38,7 +37,7 @@ def test_each_expert_fits_its_own_phase_and_the_export_runs_the_same(tmp_path) -
     obs, act, pick = _data(rng)
     experts = build_experts(2, 6, 3, [16], seed=0)
     mean, var = normaliser(obs)
-    x = normalise(obs, mean, var)
+    x = normalise_observations(obs, mean, var, 10.0)
     fit = fit_experts(experts, x, act, pick, epochs=40, seed=0)
     assert [f["samples"] for f in fit] == [int((pick == 0).sum()), int((pick == 1).sum())]
     for f in fit:
@@ -105,7 +104,7 @@ def test_init_from_copies_the_experts_and_keeps_their_normaliser(tmp_path) -> No
     obs, act, pick = _data(rng, 200)
     src = build_experts(2, 6, 3, [8], seed=0)
     mean, var = normaliser(obs)
-    fit_experts(src, normalise(obs, mean, var), act, pick, epochs=3)
+    fit_experts(src, normalise_observations(obs, mean, var, 10.0), act, pick, epochs=3)
     path = export_experts(src, tmp_path / "src.safetensors", {"task": "t"}, mean, var, (4, 6))
     dst = build_experts(2, 6, 3, [8], seed=1)
     got_mean, got_var = load_experts(dst, path)
