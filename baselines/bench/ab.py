@@ -1,7 +1,8 @@
 """A/B of two checkouts in one run: env-steps/s of the same rows, interleaved.
 
 ``python -m baselines.bench.ab --old PATH --new PATH [--rounds 5] [--steps 2400] [--clock cpu]
-[--rows transport-1,unload-4]``
+[--rows transport-1,unload-4]``, or ``--pool FILE [FILE ...]``: the rows of earlier runs' outputs pooled,
+each with the 95 % bootstrap interval of its median paired ratio.
 
 Each checkout gets one long-lived worker process (its own ``cobot_envs`` on
 ``sys.path``, one thread); the driver asks both for the same row in turn
@@ -54,6 +55,28 @@ def rate(task: str, n_robots: int, steps: int, seed: int, clock: str = "wall") -
     return steps / dt
 
 
+def pool(paths: list[Path], resamples: int = 4000, seed: int = 0) -> str:
+    """A markdown table of the paired new/old ratios of the runs whose printed outputs are at
+    ``paths`` (their JSON line of raw rates), pooled by row: count, median and the 95 %
+    percentile-bootstrap interval of the median (``resamples``, seeded)."""
+    import random
+
+    ratios: dict[str, list[float]] = {}
+    for path in paths:
+        lines = [ln for ln in path.read_text().splitlines() if ln.startswith("{")]
+        if not lines:
+            raise ValueError(f"--pool {path}: no JSON line of raw rates (an ab run's output?)")
+        for row, sides in json.loads(lines[-1]).items():
+            ratios.setdefault(row, []).extend(b / a for a, b in zip(sides["old"], sides["new"]))
+    rng = random.Random(seed)
+    out = ["| row | paired ratios | median new/old | 95 % CI |", "|---|---:|---:|---|"]
+    for row, rs in [*ratios.items(), ("all rows", [r for v in ratios.values() for r in v])]:
+        boots = sorted(statistics.median(rng.choices(rs, k=len(rs))) for _ in range(resamples))
+        lo, hi = boots[int(0.025 * resamples)], boots[int(0.975 * resamples) - 1]
+        out.append(f"| {row} | {len(rs)} | {statistics.median(rs):.3f} | [{lo:.3f}, {hi:.3f}] |")
+    return "\n".join(out)
+
+
 def _worker() -> None:
     for line in sys.stdin:
         task, n, steps, seed, clock = json.loads(line)
@@ -64,8 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     """Run the A/B and print a markdown table and the raw rates (JSON)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--old", type=Path, required=True, help="checkout A (e.g. a git worktree)")
-    p.add_argument("--new", type=Path, required=True, help="checkout B")
+    p.add_argument("--old", type=Path, help="checkout A (e.g. a git worktree)")
+    p.add_argument("--new", type=Path, help="checkout B")
+    p.add_argument("--pool", type=Path, nargs="+",
+                   help="pool the outputs of earlier runs instead of measuring")
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--steps", type=int, default=2400, help="env steps per measurement")
     p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
@@ -77,6 +102,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.worker:
         _worker()
         return 0
+    if args.pool:
+        print(pool(args.pool))
+        return 0
+    if args.old is None or args.new is None:
+        p.error("--old and --new are required (or --pool FILE ...)")
     rows = ROWS
     if args.rows:
         known = {f"{t}-{n}": (t, n) for t, n in ROWS}
