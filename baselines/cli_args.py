@@ -9,10 +9,11 @@ status 2. ``--help`` shows every default (:class:`HelpFormatter`).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from collections.abc import Callable
-from typing import NoReturn
+from typing import Any, NoReturn
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -79,3 +80,23 @@ def non_negative_float(text: str) -> float:
     if not math.isfinite(value) or value < 0:
         raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
+
+
+def cli_value(text: str) -> Any:
+    """A command-line value: JSON when it parses (number, bool, null, list, dict), else text."""
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def field_values(items: list[str] | None, flag: str = "--env") -> dict[str, Any]:
+    """``FIELD=VALUE`` items (``--env``) as a dict, values by :func:`cli_value`; a malformed
+    item raises ``ValueError`` naming the flag and the item."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"{flag} {item!r}: expected FIELD=VALUE")
+        out[key] = cli_value(value)
+    return out

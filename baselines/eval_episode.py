@@ -68,6 +68,8 @@ def run_episode(env: Any, policy: Any, seed: int, task: str) -> EpisodeResult:
     while env.agents:
         act, _ = policy.predict(obs, episode_start=start)
         start = False
+        if len(act) != len(env.agents):  # robots that finished alone (per-robot termination)
+            act = {a: act[a] for a in env.agents}
         obs, _, _, _, infos = env.step(act)
         info = next(iter(infos.values()))
         steps += 1

@@ -31,7 +31,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from baselines.cli_args import non_negative_int, positive_int, seed_int
+from baselines.cli_args import field_values, non_negative_int, positive_int, seed_int
 from baselines.eval_episode import EpisodeResult, RandomPolicy, run_episode
 from baselines.eval_plan import (
     LEARNED_TARGETS,
@@ -126,9 +126,19 @@ def command_line(args: argparse.Namespace) -> str:
                                  ("--workers", args.workers, 0), ("--out", args.out, "out/evaluate")):
         if value is not None and value != default:
             parts += [flag, *map(str, value if isinstance(value, list) else [value])]
+    for item in args.env or []:
+        parts += ["--env", item]
     parts += [f for f, on in (("--no-videos", args.no_videos), ("--no-figures", args.no_figures))
               if on]
     return " ".join(shlex.quote(p) for p in parts)
+
+
+def env_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``--env FIELD=VALUE`` items; ``n_robots`` is refused (rows fix it: ``--tasks``)."""
+    out = field_values(items)
+    if "n_robots" in out:
+        raise ValueError("--env n_robots: the rows fix the robot count; pick rows with --tasks")
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -147,6 +157,13 @@ def run(args: argparse.Namespace) -> int:
     policies = list(dict.fromkeys(args.policy or POLICIES))
     episodes = episodes_per_row(rows, args.quick, args.episodes)
     entries = build_plan(rows, policies, episodes, args.seed, weights)
+    overrides = env_overrides(args.env)
+    if overrides:
+        from cobot_envs import registry
+
+        for e in entries:  # --env: the same task change in every cell (interface fields kept)
+            e.config.update(overrides)
+            registry.make_task(e.task, **e.config)  # a bad field: ValueError naming it, now
     workers = args.workers if args.workers and args.workers > 0 else (os.cpu_count() or 1)
     video = None if args.no_videos else (VideoSpec(320, 240, 5.0, 15) if args.quick
                                          else VideoSpec(320, 240, 5.0, 60))
@@ -163,6 +180,7 @@ def run(args: argparse.Namespace) -> int:
               "of the whole episode when it is longer)"),
              "random and scripted act in the default interface; learned in its manifest's",
              *([f"learned: {weights} (--weights)"] if weights else []),
+             *([f"every cell's env config changed by --env {overrides}"] if overrides else []),
              "episodes with collision: share of episodes with a robot-robot or robot-wall "
              "collision onset"] + [f"trace failed: {e}" for e in trace_errors]
     payload = {"command": command_line(args), "seed": args.seed, "quick": bool(args.quick),
@@ -208,6 +226,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "random at most 20)")
     p.add_argument("--seed", type=seed_int, default=0, help="first episode seed")
     p.add_argument("--tasks", nargs="*", default=None, help="rows or tasks (default: all)")
+    p.add_argument("--env", action="append", metavar="FIELD=VALUE",
+                   help="task config change applied to every scored cell (not n_robots), e.g. "
+                        "finish_at_goal=true; recorded in the report")
     p.add_argument("--verbose", action="store_true", help="print every episode")
     p.add_argument("--workers", type=non_negative_int, default=0,
                    help="worker processes (0: one per CPU core)")

@@ -88,7 +88,9 @@ class CobotTorchEnv(EnvBase):
                ) -> None:
         env = self.envs[i]
         if obs:  # an ended episode hands out no observations: keep the last rows
-            self._obs[i] = np.stack([obs[a] for a in self.agents])
+            for j, a in enumerate(self.agents):  # a robot that finished alone keeps its last
+                if a in obs:
+                    self._obs[i, j] = obs[a]
             self._state[i] = np.concatenate([env.state(), self._obs[i].reshape(-1)])
         for k, key in enumerate(INFO_KEYS):
             self._info[k, i] = [infos[a][key] if a in infos else 0.0 for a in self.agents]
@@ -120,10 +122,12 @@ class CobotTorchEnv(EnvBase):
         rew = np.zeros((b, self.n, 1), np.float32)
         term, trunc = np.zeros((b, 1), bool), np.zeros((b, 1), bool)
         for i, env in enumerate(self.envs):
-            obs, r, te, tr, infos = env.step(dict(zip(self.agents, act[i], strict=True)))
-            rew[i, :, 0] = [r[a] for a in self.agents]
-            term[i, 0] = any(te.values())
-            trunc[i, 0] = any(tr.values())
+            live = env.agents  # robots that finished alone (per-robot termination) are parked
+            obs, r, te, tr, infos = env.step({a: act[i, j] for j, a in enumerate(self.agents)
+                                              if a in live})
+            rew[i, :, 0] = [r.get(a, 0.0) for a in self.agents]
+            term[i, 0] = not env.agents and any(te.values())  # the episode's end
+            trunc[i, 0] = not env.agents and any(tr.values())
             self._write(i, obs, infos)
         done = term | trunc
         return self._out({GROUP: {"reward": torch.from_numpy(rew)},

@@ -18,17 +18,9 @@ import json
 from dataclasses import fields
 from typing import Any
 
-from baselines.cli_args import non_negative_int, positive_int, seed_int
+from baselines.cli_args import cli_value, field_values, non_negative_int, positive_int, seed_int
 from baselines.extras import require
 from baselines.train import TrainConfig
-
-
-def _value(text: str) -> Any:
-    """A command-line value: JSON when it parses (number, bool, null, list, dict), else text."""
-    try:
-        return json.loads(text)
-    except ValueError:
-        return text
 
 
 def _override(base: dict[str, Any], items: list[str], flag: str) -> dict[str, Any]:
@@ -45,7 +37,7 @@ def _override(base: dict[str, Any], items: list[str], flag: str) -> dict[str, An
         node = out
         for part in path[:-1]:
             node = node.setdefault(part, {})
-        node[path[-1]] = _value(value)
+        node[path[-1]] = cli_value(value)
     return out
 
 
@@ -56,11 +48,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         env_config["n_robots"] = args.n_robots
     if args.action_mode is not None:
         env_config["action_mode"] = args.action_mode
-    for item in args.env or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--env {item!r}: expected FIELD=VALUE")
-        env_config[key] = _value(value)
+    env_config.update(field_values(args.env))
     extra: dict[str, Any] = {}
     for flag in ("ppo", "sac"):
         items = getattr(args, flag, None) or []

@@ -90,9 +90,10 @@ def _validate_slow(actions: Mapping[str, Any], live: list[str], agents: list[str
     if missing:
         raise ValueError(f"missing actions for agent(s) {missing}; every live agent needs "
                          f"one: {live}")
-    out = np.zeros((len(agents), 6))
+    out = np.zeros((len(agents), 6))  # finished agents' rows: zeros (their robots are parked)
     for i, agent in enumerate(agents):
-        out[i] = np.clip(check_action(agent, actions[agent], 6), -1.0, 1.0)
+        if agent in actions:
+            out[i] = np.clip(check_action(agent, actions[agent], 6), -1.0, 1.0)
     return out
 
 
@@ -223,6 +224,54 @@ class VelocityMode(TrackedMode):
         v = act[:, :3] * c.velocity_scale
         w = act[:, 3:] * c.rate_scale
         return self.moved(v * tau, None if tau == 0.0 else w * tau, v, w)
+
+
+class Parking:
+    """Per-robot termination: the finished robots, each held at the pose it finished in.
+
+    A parked robot's rotor commands come from a :class:`PoseTracker` of its own on a fixed
+    reference (the estimated pose at the step it finished, at rest), at the action mode's
+    interval, replacing the commands the mode computed for its row: station keeping, so a
+    finished robot stays where it stopped (an obstacle the others must still avoid).
+
+    Args:
+        model: The robot model the trackers are built on.
+    """
+
+    def __init__(self, model: CobotModel) -> None:
+        self.model = model
+        self.reset()
+
+    def reset(self) -> None:
+        """No robot parked (a new episode)."""
+        #: Rows (robot indices) of the parked robots, in the order they finished.
+        self.rows: list[int] = []
+        self._trackers: list[PoseTracker] = []
+        self._refs: list[ReferenceSample] = []
+
+    def park(self, i: int, frame: Frame) -> None:
+        """Hold robot ``i`` from now on at its estimated pose in ``frame``."""
+        m = frame.measured
+        self.rows.append(i)
+        self._trackers.append(PoseTracker(self.model))
+        self._refs.append(ReferenceSample(tuple(m.position[i].tolist()),
+                                          quaternion=tuple(m.quaternion[i].tolist())))
+
+    def apply(self, u: np.ndarray, world: ZeroGWorld, ids: list[int]) -> np.ndarray:
+        """``u`` with the parked robots' rows replaced by their trackers' commands."""
+        if self.rows:
+            states = measure_states(world, [ids[i] for i in self.rows])
+            for i, tr, st, ref in zip(self.rows, self._trackers, states, self._refs, strict=True):
+                u[i] = tr.step(st, ref).u
+        return u
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle the model only (:meth:`reset` rebuilds the rest)."""
+        return {"model": self.model}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.model = state["model"]
+        self.reset()
 
 
 #: ``config.action_mode`` -> its plug-in: the one table of action modes.

@@ -25,7 +25,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cobot_envs.envs.actions import ActionMode, make_action_mode, measure_states, validate_actions
+from cobot_envs.envs.actions import ActionMode, Parking, make_action_mode, measure_states, validate_actions
 from cobot_envs.envs.camera_obs import EnvCameras, start_sensors
 from cobot_envs.envs.info_schema import numeric_infos, numeric_reset
 from cobot_envs.envs.render_view import render_frame
@@ -82,6 +82,7 @@ class CobotParallelEnv(ParallelEnv):
         self.metadata = {**type(self).metadata, "name": f"{task.name}_v0",
                          "render_fps": min(60, self.config.control_hz)}
         self.possible_agents: list[str] = task.agents()
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
         self.substeps = self.config.physics_hz // self.config.control_hz
         self.control_dt = 1.0 / self.config.control_hz
@@ -109,6 +110,8 @@ class CobotParallelEnv(ParallelEnv):
         model = task.model
         #: The action-mode plug-in (:mod:`cobot_envs.envs.actions`) of ``config.action_mode``.
         self.action_mode: ActionMode = make_action_mode(self.config, model, task.n)
+        #: Finished robots held at their pose (per-robot termination, :attr:`Outcome.finished`).
+        self.parking = Parking(model)
         # sum_i 2 pi K2 |n_i|^3 with |n_i| = sqrt|u_i| n_max: the model's power at |u_i| = 1
         self._power_coeff = model.rotor_power_proxy(np.ones(6)) / 6.0
         self._init_episode_fields()
@@ -120,6 +123,7 @@ class CobotParallelEnv(ParallelEnv):
         self._failure_plan: tuple[int, int, float] | None = None
         self._failure_active = False
         self._episode_over = False
+        self.parking.reset()
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Space:
@@ -178,7 +182,7 @@ class CobotParallelEnv(ParallelEnv):
         self.action_mode.reset()
         self.agents = list(self.possible_agents)
         self._frame, _ = self._read_frame([], np.zeros(self.task.n))
-        obs = self._observe(self._frame)
+        obs = self._observe(self._frame, self.agents)
         if self.config.info_schema == "numeric":
             return obs, numeric_reset(self.agents, self.task.info_metrics)
         infos = {a: {"time": 0.0, "success": False, "failure": "", "truncation_reason": ""}
@@ -210,7 +214,7 @@ class CobotParallelEnv(ParallelEnv):
         n = self.task.n
         if reason:
             self._episode_over = True
-            obs = self._observe(None)
+            obs = self._observe(None, self.agents)
             infos = {a: {"time": self._step_count * self.control_dt, "success": False,
                          "failure": "", "truncation_reason": reason} for a in self.agents}
             if self.config.info_schema == "numeric":
@@ -224,18 +228,27 @@ class CobotParallelEnv(ParallelEnv):
         outcome = self.task.evaluate(world, frame)
         terminated = outcome.success or outcome.failure is not None
         truncated = not terminated and self._step_count >= self.max_steps
-        obs = self._observe(frame)
-        infos = self._infos(frame, outcome, "time_limit" if truncated else "")
+        stepping = self.agents  # the agents of this step (a new list is made below)
+        obs = self._observe(frame, stepping)
+        infos = self._infos(frame, outcome, "time_limit" if truncated else "", stepping)
         if self.config.info_schema == "numeric":
             infos = numeric_infos(infos, self.task.info_metrics)
-        rewards = dict(zip(self.possible_agents, np.asarray(outcome.rewards, float).tolist(),
-                           strict=True))
-        terms = dict.fromkeys(self.agents, bool(terminated))
-        truncs = dict.fromkeys(self.agents, bool(truncated))
+        index = self._agent_index
+        rewards_all = np.asarray(outcome.rewards, float).tolist()
+        assert len(rewards_all) == n
+        rewards = {a: rewards_all[index[a]] for a in stepping}
+        terms = dict.fromkeys(stepping, bool(terminated))
+        truncs = dict.fromkeys(stepping, bool(truncated))
         if terminated or truncated:
             self._episode_over = True
             self.agents = []
-        assert len(outcome.rewards) == n
+        elif outcome.finished is not None:  # per-robot termination: park the new finishers
+            done = [a for a in stepping if outcome.finished[index[a]]]
+            for a in done:
+                terms[a] = True
+                self.parking.park(index[a], frame)
+            if done:
+                self.agents = [a for a in stepping if a not in done]
         return obs, rewards, terms, truncs, infos
 
     # ----------------------------------------------------------------- physics
@@ -257,7 +270,7 @@ class CobotParallelEnv(ParallelEnv):
         merged: dict[tuple[str, int, int], list[float]] = {}
         energy = np.zeros(self.task.n)
         for k in range(self.substeps // hold):
-            u = mode.commands(k, world, ids)
+            u = self.parking.apply(mode.commands(k, world, ids), world, ids)
             if self._failure_plan is not None:
                 u = self._apply_failure(u, world.time)
             world.set_rotor_commands_many(ids, u)
@@ -299,7 +312,7 @@ class CobotParallelEnv(ParallelEnv):
         return frame, _BLOWUPS[code]
 
     # ------------------------------------------------------------ observation
-    def _observe(self, frame: Frame | None) -> dict[str, np.ndarray]:
+    def _observe(self, frame: Frame | None, agents: list[str]) -> dict[str, np.ndarray]:
         # a new array every step, each agent's observation a row of it; the task's own
         # (never handed out) is kept to repeat the last finite observation after a blow-up
         raw = self._last_obs if frame is None else self.task.observe(frame)
@@ -308,14 +321,14 @@ class CobotParallelEnv(ParallelEnv):
         self._last_obs = raw
         obs = np.empty(raw.shape, np.float32)
         bounded_float32(raw, OBS_BOUND, obs)  # never NaN, whatever a task computed
-        # agents all live until the episode ends, together
-        live = list(enumerate(self.possible_agents)) if self.agents else []
+        live = self._indexed(agents)
         if self.cameras is None:
             return {a: obs[i] for i, a in live}
         images = self.cameras.images(self._step_count, frame is not None) if live else []
         return {a: {"vector": obs[i], **images[i]} for i, a in live}
 
-    def _infos(self, frame: Frame, outcome: Outcome, truncation: str) -> dict[str, dict[str, Any]]:
+    def _infos(self, frame: Frame, outcome: Outcome, truncation: str, agents: list[str]
+               ) -> dict[str, dict[str, Any]]:
         safety = self.task.safety
         shared: dict[str, Any] = {"time": frame.time, "success": bool(outcome.success),
                                   "failure": outcome.failure or "",
@@ -329,7 +342,7 @@ class CobotParallelEnv(ParallelEnv):
                             "cost_clearance": cl[i], "cost": cost[i],
                             "agent_collisions": int(coll[i]), "agent_energy": energy[i],
                             "energy_step": step[i], "rotor_failure": i == failed}
-                    for i, agent in enumerate(self.agents)}
+                    for i, agent in self._indexed(agents)}
         # a task with its own cost components: their sum is the cost
         total = sum(costs.values(), np.zeros(self.task.n)).tolist()
         parts = {name: part.tolist() for name, part in costs.items()}
@@ -339,7 +352,11 @@ class CobotParallelEnv(ParallelEnv):
                         "agent_energy": energy[i], "energy_step": step[i],
                         **{name: part[i] for name, part in parts.items()},
                         "rotor_failure": i == failed}
-                for i, agent in enumerate(self.agents)}
+                for i, agent in self._indexed(agents)}
+
+    def _indexed(self, agents: list[str]) -> list[tuple[int, str]]:
+        """``(robot index, agent)`` of ``agents``."""
+        return [(self._agent_index[a], a) for a in agents]
 
     # ------------------------------------------------------------------ extras
     def state(self) -> np.ndarray:

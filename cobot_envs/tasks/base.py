@@ -268,6 +268,10 @@ class Outcome:
         success: The task is accomplished (-> terminated).
         failure: A reason string when the task failed (-> terminated).
         metrics: Episode-level numbers for ``info`` (JSON-ready floats).
+        finished: Per-robot termination: ``(n,)`` bool, the robots that are done (for good:
+            once set, a robot stays finished). The env terminates each on the step it
+            first appears, removes it from ``agents`` and holds it at its pose from then
+            on; None (the default): the robots finish together, with the episode.
     """
 
     rewards: np.ndarray
@@ -275,6 +279,7 @@ class Outcome:
     success: bool
     failure: str | None
     metrics: dict[str, float]
+    finished: np.ndarray | None = None
 
 
 class Task:

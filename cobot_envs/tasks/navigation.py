@@ -41,10 +41,15 @@ class NavigationConfig(TaskConfig):
         attitude_tolerance: Attitude tolerance at the goal (rad).
         speed_tolerance: Speed below which a robot counts as stopped (m/s).
         terminate_on_collision: End the episode (failure) at the first collision.
+        finish_at_goal: Per-robot termination: a robot that reaches its goal (within the
+            three tolerances) is done: it terminates on that step, leaves ``agents`` and
+            is held at its pose by its own station-keeping tracker (still an obstacle to
+            the others); the team succeeds when every robot has finished (default off:
+            the robots finish together, when all are at their goals at once).
         success_bonus: Team reward when every robot is at its goal.
         goal_bonus: Per-robot reward for each step that robot is at its own goal
             (within the three tolerances): a per-robot success signal for RL
-            (default 0: off).
+            (default 0: off); with ``finish_at_goal`` it is paid once, on arrival.
         collision_penalty: Penalty per collision onset of a robot.
         attitude_weight: Reward per radian of attitude-error progress (position
             progress earns 1 per metre).
@@ -64,6 +69,7 @@ class NavigationConfig(TaskConfig):
     attitude_tolerance: float = math.radians(10.0)
     speed_tolerance: float = 0.05
     terminate_on_collision: bool = False
+    finish_at_goal: bool = False
     success_bonus: float = 10.0
     goal_bonus: float = 0.0
     collision_penalty: float = 5.0
@@ -152,7 +158,8 @@ class NavigationTask(Task):
     nearest robot) and a wall hinge ``wall_weight (1 - gap / (2 wall_clearance))^2``; plus
     ``success_bonus`` to everyone when all robots are at their goals; with
     ``goal_bonus > 0`` (default 0), plus ``goal_bonus`` to each robot for every step
-    it is at its own goal (the per-robot success signal used for MAPPO training).
+    it is at its own goal (the per-robot success signal used for MAPPO training; with
+    ``finish_at_goal``, once: on the step it arrives and finishes).
     ``info['cost']`` counts collisions, separation and clearance violations.
 
     ## Starting State
@@ -162,7 +169,10 @@ class NavigationTask(Task):
     ## Episode End
     Terminated when every robot is within ``goal_tolerance``,
     ``attitude_tolerance`` and ``speed_tolerance`` of its goal (success) or,
-    with ``terminate_on_collision``, at the first collision (failure).
+    with ``terminate_on_collision``, at the first collision (failure). With
+    ``finish_at_goal`` each robot terminates alone when it first meets the three
+    tolerances and is then held there (per-robot termination; a vector env sees agents
+    finish at different times); success when the last one has.
     Truncated at ``max_seconds`` or by the numerical guard.
 
     ## Arguments
@@ -203,6 +213,8 @@ class NavigationTask(Task):
         # last step's goal distance and attitude error (NaN: no step yet)
         self._prev = np.full((self.n, 2), np.nan)
         self.success_time = -1.0
+        #: Robots done for good (``finish_at_goal``).
+        self.finished = np.zeros(self.n, bool)
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
@@ -229,6 +241,11 @@ class NavigationTask(Task):
             self.goal_position, self.goal_quaternion, self._prev, frame.energy,
             costs["cost_collision"], self._weights, scores)
         rewards = scores[:, 0]
+        finished = None
+        if c.finish_at_goal:
+            self.finished |= scores[:, 3] > 0.5
+            success = bool(self.finished.all())
+            finished = self.finished.copy()
         if c.goal_bonus > 0:  # per-robot arrival signal (off by default: rewards unchanged)
             rewards = rewards + c.goal_bonus * scores[:, 3]
         if success:
@@ -240,4 +257,4 @@ class NavigationTask(Task):
         metrics = {"distance_to_goal": sum_d / self.n, "max_distance_to_goal": max_d,
                    "attitude_error": sum_a / self.n, "at_goal": count / self.n,
                    "time_to_goal": float(self.success_time)}
-        return Outcome(rewards, costs, success, failure, metrics)
+        return Outcome(rewards, costs, success, failure, metrics, finished)

@@ -104,3 +104,14 @@ def test_rllib_backend_without_ray_names_the_extra(capsys, monkeypatch, tmp_path
     line = one_line_error(capsys, ["train", "navigation", "--backend", "rllib",
                                    "--out", str(tmp_path / "r")])
     assert "'ray'" in line and ".[rllib]" in line
+
+
+@pytest.mark.parametrize("item, message", [
+    ("bogus=1", "unknown NavigationConfig field(s) ['bogus']"),
+    ("n_robots=2", "--env n_robots: the rows fix the robot count"),
+    ("finish_at_goal", "--env 'finish_at_goal': expected FIELD=VALUE"),
+])
+def test_evaluate_env_override_errors_name_the_field(capsys, tmp_path, item, message) -> None:
+    err = one_line_error(capsys, ["evaluate", "--tasks", "navigation-1", "--policy", "scripted",
+                                  "--episodes", "1", "--env", item, "--out", str(tmp_path)])
+    assert message in err

@@ -113,6 +113,27 @@ def test_batched_adapter_check_env_specs_and_autoreset():
     assert math.isfinite(float(td["next", "robot", "reward"].sum()))
 
 
+@needs_torchrl
+def test_batched_adapter_with_a_robot_finished_alone():
+    """Per-robot termination (``finish_at_goal``): a finished robot gets no action, reward 0
+    and keeps its last observation; the env is done only when its episode ends."""
+    import torch
+
+    from baselines.marl_env import CobotTorchEnv
+
+    env = CobotTorchEnv("navigation", {**NAV, "finish_at_goal": True}, num_envs=1, seed=1)
+    td = env.reset()
+    inner = env.envs[0]
+    inner.agents = inner.agents[1:]  # as if robot_0 had reached its goal and been parked
+    before = td["robot", "observation"][0, 0].clone()
+    td["robot", "action"] = torch.zeros(1, 3, 6)
+    out = env.step(td)["next"]
+    assert out["robot", "reward"][0, 0, 0].item() == 0.0
+    assert out["robot", "reward"][0, 1, 0].item() != 0.0
+    assert torch.equal(out["robot", "observation"][0, 0], before)
+    assert not out["done"].any()
+
+
 @needs_benchmarl
 @pytest.mark.parametrize("algorithm", ["mappo", "ippo", "masac"])
 def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
