@@ -230,7 +230,7 @@ class Parking:
     """Per-robot termination: the finished robots, each held at the pose it finished in.
 
     A parked robot's rotor commands come from a :class:`PoseTracker` of its own on a fixed
-    reference (the estimated pose at the step it finished, at rest), at the action mode's
+    reference (the task's :meth:`~cobot_envs.tasks.base.Task.park_pose`, at rest), at the action mode's
     interval, replacing the commands the mode computed for its row: station keeping, so a
     finished robot stays where it stopped (an obstacle the others must still avoid).
 
@@ -249,13 +249,12 @@ class Parking:
         self._trackers: list[PoseTracker] = []
         self._refs: list[ReferenceSample] = []
 
-    def park(self, i: int, frame: Frame) -> None:
-        """Hold robot ``i`` from now on at its estimated pose in ``frame``."""
-        m = frame.measured
+    def park(self, i: int, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """Hold robot ``i`` from now on at ``position`` (world) and ``quaternion``."""
         self.rows.append(i)
         self._trackers.append(PoseTracker(self.model))
-        self._refs.append(ReferenceSample(tuple(m.position[i].tolist()),
-                                          quaternion=tuple(m.quaternion[i].tolist())))
+        self._refs.append(ReferenceSample(tuple(map(float, position)),
+                                          quaternion=tuple(map(float, quaternion))))
 
     def apply(self, u: np.ndarray, world: ZeroGWorld, ids: list[int]) -> np.ndarray:
         """``u`` with the parked robots' rows replaced by their trackers' commands."""

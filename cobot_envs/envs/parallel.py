@@ -246,7 +246,7 @@ class CobotParallelEnv(ParallelEnv):
             done = [a for a in stepping if outcome.finished[index[a]]]
             for a in done:
                 terms[a] = True
-                self.parking.park(index[a], frame)
+                self.parking.park(index[a], *self.task.park_pose(index[a], frame))
             if done:
                 self.agents = [a for a in stepping if a not in done]
         return obs, rewards, terms, truncs, infos

@@ -331,6 +331,12 @@ class Task:
         self.robot_ids, self.load_ids = [], []
         self.safety = self._new_monitor()
 
+    def park_pose(self, i: int, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        """Where robot ``i`` is held after it finished alone (:attr:`Outcome.finished`):
+        ``(position, quaternion)``; by default its estimated pose in ``frame``."""
+        m = frame.measured
+        return m.position[i].copy(), m.quaternion[i].copy()
+
     def needs_markers(self) -> bool:
         """Whether the task's load detector reads the loads' fiducial markers (then the env
         draws them at reset and hands them over with :meth:`attach_markers`)."""

@@ -43,8 +43,8 @@ class NavigationConfig(TaskConfig):
         terminate_on_collision: End the episode (failure) at the first collision.
         finish_at_goal: Per-robot termination: a robot that reaches its goal (within the
             three tolerances) is done: it terminates on that step, leaves ``agents`` and
-            is held at its pose by its own station-keeping tracker (still an obstacle to
-            the others); the team succeeds when every robot has finished (default off:
+            is held at its goal pose by its own station-keeping tracker (still an obstacle
+            to the others); the team succeeds when every robot has finished (default off:
             the robots finish together, when all are at their goals at once).
         success_bonus: Team reward when every robot is at its goal.
         goal_bonus: Per-robot reward for each step that robot is at its own goal
@@ -215,6 +215,10 @@ class NavigationTask(Task):
         self.success_time = -1.0
         #: Robots done for good (``finish_at_goal``).
         self.finished = np.zeros(self.n, bool)
+
+    def park_pose(self, i: int, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        """A finished robot is held at its assigned goal pose (it is within the tolerances)."""
+        return self.goal_position[i].copy(), self.goal_quaternion[i].copy()
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:

@@ -17,7 +17,7 @@ def _fly(mode: str, seed: int = 3, **extra):
     obs, _ = env.reset(seed=seed)
     policy.reset()
     finished_at: dict[str, int] = {}
-    parked: dict[str, np.ndarray] = {}
+    parked: dict[str, float] = {}
     drift = 0.0
     step = 0
     last_infos: dict = {}
@@ -36,23 +36,29 @@ def _fly(mode: str, seed: int = 3, **extra):
                 finished_at[a] = step
         assert env.agents == [a for a in stepping if not (term[a] or trunc[a])]
         pos = env.world.body_states(env.task.robot_ids)[0]
-        for a, p in parked.items():
-            drift = max(drift, float(np.linalg.norm(pos[env.possible_agents.index(a)] - p)))
+        goals = env.task.goal_position
+        for a in parked:  # distance of each parked robot from its goal, after parking
+            i = env.possible_agents.index(a)
+            parked[a] = float(np.linalg.norm(pos[i] - goals[i]))
+            drift = max(drift, parked[a])
         for a in stepping:
             if term[a] and env.agents:
-                parked[a] = pos[env.possible_agents.index(a)].copy()
+                parked[a] = np.nan
         last_infos = infos
-    return env, finished_at, drift, last_infos, step
+    return env, finished_at, drift, last_infos, step, parked
 
 
 def test_robots_finish_alone_and_stay_parked() -> None:
-    env, finished_at, drift, infos, steps = _fly("velocity")
+    env, finished_at, drift, infos, steps, parked = _fly("velocity")
     assert sorted(finished_at) == env.possible_agents          # every robot finished once
     assert len(set(finished_at.values())) > 1                  # not all on the same step
     assert steps == max(finished_at.values()) < env.max_steps  # the last one ends the episode
     assert all(i["success"] for i in infos.values())
     assert env.task.finished.all()
-    assert drift < 0.03, f"a parked robot drifted {drift:.3f} m"
+    # held at the goal: within the goal tolerance all along, and brought onto it
+    assert drift < env.config.goal_tolerance, f"a parked robot strayed {drift:.3f} m"
+    settled = [a for a in parked if steps - finished_at[a] >= 40]  # parked for 2 s or more
+    assert len(parked) == 3 and settled and max(parked[a] for a in settled) < 0.01, parked
 
 
 def test_parking_holds_in_wrench_mode_too() -> None:
@@ -61,7 +67,7 @@ def test_parking_holds_in_wrench_mode_too() -> None:
     env.reset(seed=0)
     i = 0
     start = env.world.body_states(env.task.robot_ids)[0][i].copy()
-    env.parking.park(i, env._frame)
+    env.parking.park(i, start, env._frame.measured.quaternion[i])
     for _ in range(120):  # 2 s; the parked robot's zero wrench is replaced by its tracker
         env.step({a: np.zeros(6, np.float32) for a in env.agents})
     pos = env.world.body_states(env.task.robot_ids)[0][i]
@@ -87,7 +93,7 @@ def test_actions_for_a_finished_agent_are_refused() -> None:
 def test_pickled_env_keeps_the_option_and_parks_nothing() -> None:
     env = cobot_envs.parallel_env("navigation", n_robots=2, finish_at_goal=True)
     env.reset(seed=0)
-    env.parking.park(0, env._frame)
+    env.parking.park(0, *env.task.park_pose(0, env._frame))
     copy = pickle.loads(pickle.dumps(env))
     assert copy.config.finish_at_goal and copy.parking.rows == []
     copy.reset(seed=0)
