@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.marl_curve import read_progress
+from baselines.marl_curve import read_progress, save_figure
 
 #: ``--metric`` -> the column that holds it in SB3 and in BenchMARL ``progress.csv`` files.
 METRICS: dict[str, tuple[str, str]] = {
@@ -130,11 +130,7 @@ def plot(curves: list[Curve], metric: str, out: Path) -> Path:
         ax.set_ylim(-0.05, 1.05)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import csv
 from pathlib import Path
+from typing import Any
 
 
 def read_progress(run: Path) -> dict[str, list[float]]:
@@ -45,6 +46,13 @@ def plot(runs: list[Path], out: Path) -> Path:
     axes[1].set_ylim(-0.05, 1.05)
     axes[2].set_ylim(-0.05, 1.05)
     axes[0].legend(fontsize=7)
+    return save_figure(fig, out)
+
+
+def save_figure(fig: Any, out: Path) -> Path:
+    """Lay out ``fig``, write it to ``out`` (folders made) and close it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
