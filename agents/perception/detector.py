@@ -52,17 +52,29 @@ class MarkerLoadDetector:
         mount_back: The camera sits this far behind the gripper point, along the gripper
             axis (m; 0: at the gripper point, the envs' camera). A camera behind the
             gripper keeps the grasp face in view in the last centimetres of a grasp.
+        near: A second camera per robot, ``(mount_back, fov)``, drawn only in the frames
+            where the first one does not find the target (None: no second camera). A
+            camera at the gripper point sees a far marker large but loses it close up; one
+            behind the gripper holds it close up: together they hold the marker from the
+            approach's start down to contact at the cost of one camera frame most of the time.
     """
 
     needs_markers = True
 
     def __init__(self, config: Any = None, width: int = 160, height: int = 120, fov: float = 60.0,
                  rate_hz: float = 10.0, tracker: TrackerConfig | None = None,
-                 keep_frames: bool = False, mount_back: float = 0.0) -> None:
+                 keep_frames: bool = False, mount_back: float = 0.0,
+                 near: tuple[float, float] | None = None) -> None:
         check_range("MarkerLoadDetector.rate_hz", rate_hz, 0.1, 1000.0)
         check_range("MarkerLoadDetector.mount_back", mount_back, 0.0, 1.0)
         self.mount_back = float(mount_back)
         self.intrinsics = Intrinsics(width, height, fov, 0.05, 8.0)
+        self.near: tuple[float, Intrinsics] | None = None
+        if near is not None:
+            if len(near) != 2:
+                raise ValueError(f"MarkerLoadDetector.near must be (mount_back, fov), got {near!r}")
+            check_range("MarkerLoadDetector.near mount_back", near[0], 0.0, 1.0)
+            self.near = (float(near[0]), Intrinsics(width, height, float(near[1]), 0.05, 8.0))
         self.rate_hz = float(rate_hz)
         self.tracker_config = tracker or TrackerConfig()
         self.keep_frames = keep_frames
@@ -73,12 +85,15 @@ class MarkerLoadDetector:
         self.model: CobotModel | None = None
         self.markers: MarkerVisuals | None = None
         self.perception: MarkerPerception | None = None
+        self.near_perception: MarkerPerception | None = None
         self.cameras: list[RobotCamera] = []
+        self.near_cameras: list[RobotCamera] = []
         self.trackers: list[LoadTracker] = []
         self.last_frames: list[CameraFrame | None] = []
         self.last_observations: list[LoadObservation | None] = []
         self.targets: list[int] = []
         self.frames = 0
+        self.near_frames = 0
         self.measurements = 0
         self._next = 0.0
 
@@ -117,29 +132,43 @@ class MarkerLoadDetector:
         assert self.world is not None and self.model is not None, "reset() first"
         self.markers = markers
         self.perception = MarkerPerception(markers.manifest, self.intrinsics)
+        self.cameras = self._cameras(self.mount_back, self.intrinsics)
+        if self.near is not None:
+            self.near_perception = MarkerPerception(markers.manifest, self.near[1])
+            self.near_cameras = self._cameras(*self.near)
+
+    def _cameras(self, back: float, intrinsics: Intrinsics) -> list[RobotCamera]:
+        """One camera per robot, ``back`` metres behind the gripper point."""
+        assert self.world is not None and self.model is not None and self.markers is not None
         axis = np.asarray(self.model.gripper_axis, dtype=float)
-        mount = CameraMount.gripper(np.asarray(self.model.gripper_point) - self.mount_back * axis, axis)
-        self.cameras = [RobotCamera(self.world, wid, self.intrinsics, mount, self.rate_hz,
-                                    markers.uid_to_world) for wid in self._robot_ids]
+        mount = CameraMount.gripper(np.asarray(self.model.gripper_point) - back * axis, axis)
+        return [RobotCamera(self.world, wid, intrinsics, mount, self.rate_hz,
+                            self.markers.uid_to_world) for wid in self._robot_ids]
+
+    def _look(self, frame: Frame, i: int, cam: RobotCamera, perception: MarkerPerception
+              ) -> tuple[LoadObservation | None, CameraFrame]:
+        """Robot ``i``'s camera ``cam``: one frame, its target's observation (or None)."""
+        shot = cam.capture()
+        m = frame.measured
+        # the camera's pose as the robot believes it: its measured pose times the mount
+        r_bc = frame.robots.rotation[i].T @ shot.rotation
+        p_bc = frame.robots.rotation[i].T @ (shot.position - frame.robots.position[i])
+        p_wc, r_wc = m.position[i] + m.rotation[i] @ p_bc, m.rotation[i] @ r_bc
+        seen = perception.load_poses(perception.detect(shot.rgb), p_wc, r_wc, frame.time)
+        return perception.identify(seen, load_identity(self.targets[i])), shot
 
     def _measure(self, frame: Frame) -> None:
         """One camera frame per robot: detect, identify the target, update its tracker."""
         assert self.markers is not None and self.perception is not None
         self.markers.sync()
-        m = frame.measured
         for i, (cam, tracker) in enumerate(zip(self.cameras, self.trackers, strict=True)):
             if self.targets[i] < 0:
                 continue
-            target = load_identity(self.targets[i])
-            shot = cam.capture()
+            obs, shot = self._look(frame, i, cam, self.perception)
             self.frames += 1
-            # the camera's pose as the robot believes it: its measured pose times the mount
-            r_bc = frame.robots.rotation[i].T @ shot.rotation
-            p_bc = frame.robots.rotation[i].T @ (shot.position - frame.robots.position[i])
-            p_wc, r_wc = m.position[i] + m.rotation[i] @ p_bc, m.rotation[i] @ r_bc
-            seen = self.perception.load_poses(self.perception.detect(shot.rgb), p_wc, r_wc,
-                                              frame.time)
-            obs = self.perception.identify(seen, target)
+            if obs is None and self.near_perception is not None:
+                obs, shot = self._look(frame, i, self.near_cameras[i], self.near_perception)
+                self.near_frames += 1
             self.last_observations[i] = obs
             if self.keep_frames:
                 self.last_frames[i] = shot
@@ -184,7 +213,7 @@ class MarkerLoadDetector:
         """Pickle the settings only (cameras and markers hold the running world)."""
         return {"intrinsics": self.intrinsics, "rate_hz": self.rate_hz,
                 "tracker_config": self.tracker_config, "keep_frames": self.keep_frames,
-                "mount_back": self.mount_back}
+                "mount_back": self.mount_back, "near": self.near}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)

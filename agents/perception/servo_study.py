@@ -49,7 +49,7 @@ from cobot_envs.world.markers_visual import MarkerVisuals
 
 #: The approach's camera (at the gripper point; its track coasts 4 s) and the grasp's (0.2 m
 #: behind the gripper point), see the module doc.
-register_detector("markers_servo", functools.partial(MarkerLoadDetector,
+register_detector("markers_servo", functools.partial(MarkerLoadDetector, near=(0.2, 75.0),
                                                      tracker=TrackerConfig(max_coast=4.0)))
 register_detector("markers_close", functools.partial(MarkerLoadDetector, fov=75.0, mount_back=0.2))
 DETECTOR_OF = {("abstract", "approach"): "abstract", ("abstract", "grasp"): "abstract",
@@ -174,6 +174,7 @@ def episode(task: str, detector: str, seed: int, tumble: float, decoys: int,
            "failure": info["failure"] or info["truncation_reason"], "time": info["time"],
            "steps": steps, "wall_s": time.perf_counter() - t0,
            "camera_frames": getattr(det, "frames", 0),
+           "near_camera_frames": getattr(det, "near_frames", 0),
            "marker_measurements": getattr(det, "measurements", 0)}
     if task == "grasp":
         out["contact_impulse_before_grasp"] = float(info["contact_impulse_before_grasp"])
