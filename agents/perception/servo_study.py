@@ -49,8 +49,8 @@ from cobot_envs.world.markers_visual import MarkerVisuals
 
 #: The approach's camera (at the gripper point; its track coasts 4 s) and the grasp's (0.2 m
 #: behind the gripper point), see the module doc.
-register_detector("markers_servo", functools.partial(MarkerLoadDetector, near=(0.2, 75.0),
-                                                     tracker=TrackerConfig(max_coast=4.0)))
+register_detector("markers_servo", functools.partial(
+    MarkerLoadDetector, near=(0.2, 75.0), tracker=TrackerConfig(max_coast=4.0, angular_accel_noise=0.002)))
 register_detector("markers_close", functools.partial(MarkerLoadDetector, fov=75.0, mount_back=0.2))
 DETECTOR_OF = {("abstract", "approach"): "abstract", ("abstract", "grasp"): "abstract",
                ("markers", "approach"): "markers_servo", ("markers", "grasp"): "markers_close"}
@@ -204,6 +204,7 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
                 fails[key] = fails.get(key, 0) + 1
     frames = sum(r[p]["camera_frames"] for r in rows for p in ("approach", "grasp"))
     meas = sum(r[p]["marker_measurements"] for r in rows for p in ("approach", "grasp"))
+    near = sum(r[p].get("near_camera_frames", 0) for r in rows for p in ("approach", "grasp"))
     return {"scenarios": n, "success_rate": sum(r["success"] for r in rows) / n,
             "approach_success": sum(r["approach"]["success"] for r in rows) / n,
             "grasp_success": sum(r["grasp"]["success"] for r in rows) / n,
@@ -212,6 +213,7 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
                 float(np.median(impulses)),
             "approach_time_median_s": float(np.median([r["approach"]["time"] for r in rows])),
             "frames_with_target_marker": meas / frames if frames else None,
+            "near_camera_frames_per_frame": near / frames if frames else None,
             "wall_s_per_scenario": float(np.mean([r["approach"]["wall_s"] + r["grasp"]["wall_s"]
                                                   for r in rows]))}
 
