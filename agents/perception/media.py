@@ -1,22 +1,36 @@
 """Images from the perception pipeline: a frame and a robot-camera GIF with detections drawn.
 
 Run: ``python -m agents.perception.media --frame docs/vision_frame.png
---gif docs/vision_approach.gif``. The GIF needs imageio (the ``dev`` extra).
+--gif docs/vision_approach.gif --servo-gif docs/vision_servo.gif``. The GIFs need imageio
+(the ``dev`` extra).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 from collections.abc import Sequence
+from typing import Any
 
 import cv2
 import numpy as np
 
+from agents.control.approach import Phase
+from agents.perception import servo_study
 from agents.perception.markers import MarkerPerception, draw_detections
 from agents.perception.study import FOV, TARGET, build_scene
 from agents.perception.tracker import LoadTracker
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.tasks.detectors import DETECTORS, register_detector
 from cobot_envs.world.camera import CameraMount, Intrinsics, RobotCamera, look_at
+
+
+def _imageio() -> Any:
+    try:
+        import imageio.v2 as imageio  # noqa: PLC0415 - optional (dev extra), only for the GIFs
+    except ImportError as exc:
+        raise ImportError("the GIFs need imageio (pip install 'cobot-envs[dev]')") from exc
+    return imageio
 
 
 def save_frame(path: str, seed: int = 0, resolution: tuple[int, int] = (640, 480)) -> list[int]:
@@ -45,13 +59,10 @@ def save_gif(path: str, seed: int = 0, frames: int = 30, resolution: tuple[int, 
     tumbling target among three decoys, with the detections, the target's track status
     and its position error drawn.
 
-    The robot is moved along a straight scripted path (set each frame), not flown:
-    the visual-servo loop is not part of this module. Returns a summary.
+    The robot is moved along a straight scripted path (set each frame), not flown (the
+    closed loop: :func:`save_servo_gif`). Returns a summary.
     """
-    try:
-        import imageio.v2 as imageio  # noqa: PLC0415 - optional (dev extra), only for the GIF
-    except ImportError as exc:
-        raise ImportError("save_gif needs imageio (pip install 'cobot-envs[dev]')") from exc
+    imageio = _imageio()
     scene = build_scene(3, seed)
     world, target = scene.world, scene.ids["target"]
     world.set_body_state(target, TARGET, (0, 0, 0, 1), (-0.03, 0.01, -0.005), (0.05, 0.1, 0.15))
@@ -90,19 +101,88 @@ def save_gif(path: str, seed: int = 0, frames: int = 30, resolution: tuple[int, 
             "pos_err_mm_median": round(1e3 * float(np.median(done)), 1) if done else None}
 
 
+def save_servo_gif(path: str, seed: int = 0, every: int = 2, scale: int = 2, tumble: float = 2.0,
+                   decoys: int = 2) -> dict[str, Any]:
+    """A GIF from the closed loop: scenario ``seed`` of the servo study
+    (:mod:`agents.perception.servo_study`, approach then grasp) flown by
+    :class:`~agents.perception.servo.ServoApproachPolicy` on the marker tracker. Each GIF
+    frame is the detector's own camera image (every ``every``-th camera frame, upscaled
+    ``scale`` times): the camera at the gripper point, or the one behind it where that one
+    missed the target, with the target's detected markers drawn (decoy markers are not the
+    target's: not outlined), the guidance phase, the track status, the true gripper to
+    grasp point distance and the tracked load centre's error. Returns a summary.
+    """
+    imageio = _imageio()
+    for name in ("markers_servo", "markers_close"):  # the study's detectors, keeping their frames
+        register_detector(f"{name}_frames", functools.partial(DETECTORS[name], keep_frames=True))
+    images: list[np.ndarray] = []
+    seen: dict[str, Any] = {"shots": 0, "near": 0, "errors": [], "task": ""}
+    perceptions: dict[float, MarkerPerception] = {}
+
+    def on_step(env: Any, policy: Any, info: dict[str, Any]) -> None:
+        det, task, world = env.task.load_detector, env.task, env.world
+        shots = det.frames + det.near_frames
+        if shots == seen["shots"]:
+            return
+        seen["shots"] = shots
+        if det.frames % every or det.last_frames[0] is None:
+            return
+        shot = det.last_frames[0]
+        fov = shot.intrinsics.fov
+        if fov not in perceptions:
+            perceptions[fov] = MarkerPerception(det.markers.manifest, shot.intrinsics)
+        img = draw_detections(shot.rgb, perceptions[fov].detect(shot.rgb), shot.intrinsics, 0.05)
+        img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+        load = world.load_state(task.load_ids[0])
+        robot = world.robot_state(task.robot_ids[0])
+        grip = robot.position + robot.rotation @ np.asarray(task.model.gripper_point)
+        distance = float(np.linalg.norm(load.position + load.rotation @ task.scene.points_box[0] - grip))
+        status = policy.memory.get("robot_0", {}).get("status")
+        tracker = det.trackers[0]
+        err = (float(np.linalg.norm(tracker.position - load.position))
+               if tracker.status in ("tracking", "coasting") else None)
+        near = abs(fov - det.intrinsics.fov) > 1e-9
+        seen["near"] += near
+        seen["errors"].append(err)
+        lines = [f"{seen['task']} {info['time']:4.1f} s  "
+                 f"{Phase(status.phase).name if status is not None else 'WAIT'}  track {tracker.status}",
+                 f"camera {'behind gripper 75' if near else 'gripper point 60'} deg",
+                 f"to grasp point {distance:.2f} m" + ("" if err is None else f", error {1e3 * err:.0f} mm")]
+        for k, text in enumerate(lines):
+            cv2.putText(img, text, (5, 14 + 14 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 0), 1)
+        images.append(img)
+
+    out: dict[str, Any] = {"seed": seed}
+    for task in ("approach", "grasp"):
+        seen["task"] = task
+        run = servo_study.episode(task, "markers", seed, tumble, decoys, on_step=on_step,
+                                  load_detector=f"{servo_study.DETECTOR_OF[('markers', task)]}_frames")
+        out[task] = {"success": run["success"], "failure": run["failure"], "time": round(run["time"], 2)}
+        seen["shots"] = 0
+    imageio.mimsave(path, images, duration=0.1, loop=0)
+    done = [e for e in seen["errors"] if e is not None]
+    out.update(frames=len(images), near_camera_frames=seen["near"],
+               pos_err_mm_median=round(1e3 * float(np.median(done)), 1) if done else None)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """CLI: ``python -m agents.perception.media [--frame PNG] [--gif GIF] [--seed S]``."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--frame", metavar="PNG", help="frame of the decoy scene with detections")
     parser.add_argument("--gif", metavar="GIF", help="robot-camera approach with detections")
+    parser.add_argument("--servo-gif", metavar="GIF",
+                        help="robot camera of a closed-loop visual-servo approach and grasp")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    if not (args.frame or args.gif):
-        parser.error("give --frame and/or --gif")
+    if not (args.frame or args.gif or args.servo_gif):
+        parser.error("give --frame, --gif and/or --servo-gif")
     if args.frame:
         print(f"wrote {args.frame}: markers {save_frame(args.frame, args.seed)}")
     if args.gif:
         print(f"wrote {args.gif}: {save_gif(args.gif, args.seed)}")
+    if args.servo_gif:
+        print(f"wrote {args.servo_gif}: {save_servo_gif(args.servo_gif, args.seed)}")
 
 
 if __name__ == "__main__":

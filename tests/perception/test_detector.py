@@ -93,3 +93,36 @@ def test_a_registered_detector_is_used(monkeypatch) -> None:
     sl = env.observation_slices
     assert all(o[sl["detected"]][0] == 0.0 for o in obs.values())
     env.close()
+
+
+def test_the_near_camera_holds_the_marker_where_the_gripper_camera_loses_it() -> None:
+    pytest.importorskip("cv2")
+    import functools
+
+    from agents.perception.detector import MarkerLoadDetector
+    from cobot_envs.tasks import mission
+
+    detectors.register_detector("markers_near_test", functools.partial(MarkerLoadDetector,
+                                                                      near=(0.2, 75.0)))
+    seen = {}
+    for name in ("markers", "markers_near_test"):
+        env = make("approach", n_robots=1, load_detector=name, action_mode="wrench")
+        env.reset(seed=4)
+        task, world = env.task, env.world
+        load = world.load_state(task.load_ids[0])
+        # the robot put at D2 (gripper point 0.1 m from the grasp face, facing it)
+        world.set_body_state(task.robot_ids[0], *mission.face_pose(
+            load, task.scene.points_box[0], task.scene.normals_box[0], task.config.d2 + task.model.radius))
+        det = task.load_detector
+        before = det.measurements
+        for _ in range(60):  # 1 s: 10 camera frames
+            env.step({a: np.zeros(6, np.float32) for a in env.agents})
+        load = world.load_state(task.load_ids[0])
+        seen[name] = (det.measurements - before, det.near_frames,
+                      float(np.linalg.norm(det.trackers[0].position - load.position)))
+        env.close()
+    # at D2 the gripper-point camera (60 deg) no longer holds the face marker: the track coasts
+    assert seen["markers"][0] == 0 and seen["markers"][1] == 0
+    # the second camera, 0.2 m behind (75 deg), is drawn in each of those frames and finds it
+    assert seen["markers_near_test"][0] >= 9 and seen["markers_near_test"][1] >= 9
+    assert seen["markers_near_test"][2] < 0.03
