@@ -10,20 +10,21 @@ Each scenario (seed ``s``) is two episodes, one robot:
 
 1. ``approach`` (start 0.9-1.5 m from the grasp face, the load drifting at 0.03 m/s and
    tumbling at up to ``--tumble`` deg/s, two decoy CTBs with their own markers placed
-   0.6-0.8 m beside it, drifting with it) flown by
+   beside and behind it (:func:`decoy_positions`), drifting with it) flown by
    :class:`~agents.perception.servo.ServoApproachPolicy` (the camera kept on the load);
 2. ``grasp`` from D2 (same seed) by :func:`agents.policies.approach.grasp_policy`.
 
 Success = both succeed. The detector is either ``abstract`` (range, field of view, noise
 on the true pose) or ``markers`` (:class:`~agents.perception.detector.MarkerLoadDetector`:
-160x120; for the approach 60 deg at the gripper point, its track coasting up to 4 s (the
-default 2 s): the camera loses a ``ctb_0.5`` face marker closer than about 0.2 m, and the
-hold at D2 runs on the coasting track; for the grasp 75 deg, 0.2 m behind the gripper
-point, where the marker stays whole in view down to contact; a 110 deg camera at the
-gripper point loses it closer than about 7 cm and the grasp closes blind. The same camera
-0.2 m behind for the approach holds the marker at D2 but its estimate at D1 (0.6 m) is
-noisier and MATCH takes longer: see docs/vision.md). The decoys are physical bodies:
-touching one is a robot-load contact, a failure.
+160x120; for the approach 50 deg at the gripper point, which sees the far marker large
+(at 60 deg a head-on ``ctb_0.5`` face marker 1.5 m away is not found on seeds 74 and 94)
+but loses it closer than about 0.2 m, plus a second camera 0.2 m
+behind the gripper point (75 deg), drawn only in the frames where the first misses the
+target, which holds the marker at D2; the approach's track coasts up to 4 s (the default
+2 s) and models a smaller angular acceleration (0.002 rad/s^2/sqrt(Hz)): a steadier face
+normal, a quicker MATCH; for the grasp 75 deg, 0.2 m behind the gripper point, where the
+marker stays whole in view down to contact: see docs/vision.md). The decoys are physical
+bodies: touching one is a robot-load contact, a failure.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import functools
 import json
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -47,10 +49,11 @@ from cobot_envs.markers import LoadManifest
 from cobot_envs.tasks.detectors import register_detector
 from cobot_envs.world.markers_visual import MarkerVisuals
 
-#: The approach's camera (at the gripper point; its track coasts 4 s) and the grasp's (0.2 m
-#: behind the gripper point), see the module doc.
+#: The approach's cameras (at the gripper point, and 0.2 m behind it where that one misses the
+#: target; the track coasts 4 s) and the grasp's (0.2 m behind the gripper point), see the module doc.
 register_detector("markers_servo", functools.partial(
-    MarkerLoadDetector, near=(0.2, 75.0), tracker=TrackerConfig(max_coast=4.0, angular_accel_noise=0.002)))
+    MarkerLoadDetector, fov=50.0, near=(0.2, 75.0),
+    tracker=TrackerConfig(max_coast=4.0, angular_accel_noise=0.002)))
 register_detector("markers_close", functools.partial(MarkerLoadDetector, fov=75.0, mount_back=0.2))
 DETECTOR_OF = {("abstract", "approach"): "abstract", ("abstract", "grasp"): "abstract",
                ("markers", "approach"): "markers_servo", ("markers", "grasp"): "markers_close"}
@@ -134,11 +137,16 @@ def add_decoys(env: Any, rng: np.random.Generator, n: int = 2) -> MarkerVisuals 
 
 
 def episode(task: str, detector: str, seed: int, tumble: float, decoys: int,
-            record: bool = False, max_seconds: float | None = None) -> dict[str, Any]:
+            record: bool = False, max_seconds: float | None = None,
+            on_step: Callable[[Any, ServoApproachPolicy, dict[str, Any]], None] | None = None,
+            load_detector: str | None = None) -> dict[str, Any]:
     """One seeded episode; ``record``: the per-step trace (Fig. 6 data); ``max_seconds``:
-    another time limit than the task's."""
+    another time limit than the task's; ``on_step(env, policy, info)``: called after every
+    step (e.g. to draw frames); ``load_detector``: a registered detector other than
+    :data:`DETECTOR_OF`'s (the same camera keeping its frames, say)."""
     limit = {} if max_seconds is None else {"max_seconds": max_seconds}
-    env = registry.parallel_env(task, n_robots=1, load_detector=DETECTOR_OF[(detector, task)],
+    name = load_detector or DETECTOR_OF[(detector, task)]
+    env = registry.parallel_env(task, n_robots=1, load_detector=name,
                                 load={"drift_speed": 0.03, "tumble_rate": math.radians(tumble)},
                                 **limit)
     obs, _ = env.reset(seed=seed)
@@ -153,6 +161,8 @@ def episode(task: str, detector: str, seed: int, tumble: float, decoys: int,
         act = {a: policy.act(o, a) for a, o in obs.items()}
         obs, _, _, _, infos = env.step(act)
         info, steps = infos["robot_0"], steps + 1
+        if on_step is not None:
+            on_step(env, policy, info)
         if record:
             f = env.task
             world = env.world
