@@ -102,7 +102,7 @@ def save_gif(path: str, seed: int = 0, frames: int = 30, resolution: tuple[int, 
 
 
 def save_servo_gif(path: str, seed: int = 0, every: int = 2, scale: int = 2, tumble: float = 2.0,
-                   decoys: int = 2) -> dict[str, Any]:
+                   decoys: int = 2, max_seconds: float | None = None) -> dict[str, Any]:
     """A GIF from the closed loop: scenario ``seed`` of the servo study
     (:mod:`agents.perception.servo_study`, approach then grasp) flown by
     :class:`~agents.perception.servo.ServoApproachPolicy` on the marker tracker. Each GIF
@@ -110,7 +110,8 @@ def save_servo_gif(path: str, seed: int = 0, every: int = 2, scale: int = 2, tum
     ``scale`` times): the camera at the gripper point, or the one behind it where that one
     missed the target, with the target's detected markers drawn (decoy markers are not the
     target's: not outlined), the guidance phase, the track status, the true gripper to
-    grasp point distance and the tracked load centre's error. Returns a summary.
+    grasp point distance and the tracked load centre's error; ``max_seconds``: a shorter
+    time limit per episode than the tasks'. Returns a summary.
     """
     imageio = _imageio()
     for name in ("markers_servo", "markers_close"):  # the study's detectors, keeping their frames
@@ -141,12 +142,14 @@ def save_servo_gif(path: str, seed: int = 0, every: int = 2, scale: int = 2, tum
         tracker = det.trackers[0]
         err = (float(np.linalg.norm(tracker.position - load.position))
                if tracker.status in ("tracking", "coasting") else None)
-        near = abs(fov - det.intrinsics.fov) > 1e-9
+        near = det.near is not None and abs(fov - det.intrinsics.fov) > 1e-9
+        back = det.near[0] if near else det.mount_back
         seen["near"] += near
         seen["errors"].append(err)
         lines = [f"{seen['task']} {info['time']:4.1f} s  "
                  f"{Phase(status.phase).name if status is not None else 'WAIT'}  track {tracker.status}",
-                 f"camera {'behind gripper 75' if near else 'gripper point 60'} deg",
+                 f"camera {f'{back:.1f} m behind gripper' if back > 0 else 'at gripper point'}, "
+                 f"{fov:.0f} deg",
                  f"to grasp point {distance:.2f} m" + ("" if err is None else f", error {1e3 * err:.0f} mm")]
         for k, text in enumerate(lines):
             cv2.putText(img, text, (5, 14 + 14 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 0), 1)
@@ -156,6 +159,7 @@ def save_servo_gif(path: str, seed: int = 0, every: int = 2, scale: int = 2, tum
     for task in ("approach", "grasp"):
         seen["task"] = task
         run = servo_study.episode(task, "markers", seed, tumble, decoys, on_step=on_step,
+                                  max_seconds=max_seconds,
                                   load_detector=f"{servo_study.DETECTOR_OF[('markers', task)]}_frames")
         out[task] = {"success": run["success"], "failure": run["failure"], "time": round(run["time"], 2)}
         seen["shots"] = 0

@@ -37,3 +37,13 @@ def test_media_frame_and_gif(tmp_path) -> None:  # noqa: ANN001 - pytest fixture
     out = save_gif(str(tmp_path / "a.gif"), frames=3)
     assert out["frames"] == 3 and (tmp_path / "a.gif").stat().st_size > 1000
     assert out["final_status"] == "tracking"
+
+
+def test_media_closed_loop_servo_gif(tmp_path) -> None:  # noqa: ANN001 - pytest fixture
+    pytest.importorskip("imageio")
+    from agents.perception.media import save_servo_gif
+
+    out = save_servo_gif(str(tmp_path / "s.gif"), max_seconds=1.0)
+    # 1 s per episode at 10 Hz, every 2nd camera frame: 5 frames each, the first shot at reset
+    assert 8 <= out["frames"] <= 12 and (tmp_path / "s.gif").stat().st_size > 1000
+    assert out["pos_err_mm_median"] is not None and out["pos_err_mm_median"] < 80
