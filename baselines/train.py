@@ -245,22 +245,22 @@ def frozen_actor(model: Any) -> Iterator[None]:
 
 
 def evaluate_success(cfg: TrainConfig, policy: Any, episodes: int, seed: int = 10_000) -> float:
-    """Success rate of ``policy`` (``predict`` like SB3) over seeded episodes (per robot)."""
+    """Success rate of ``policy`` (``predict`` like SB3) over seeded episodes: the team's
+    ``success`` at the episode's last step (robots that finished alone, under per-robot
+    termination, count with their team, not as failures)."""
     from cobot_envs import registry
 
-    wins, total = 0, 0
+    wins = 0
     env = registry.parallel_env(cfg.task, **cfg.env_config)
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
-        last: dict[str, dict[str, Any]] = {}
+        infos: dict[str, dict[str, Any]] = {}
         while env.agents:
             act, _ = policy.predict({a: obs[a] for a in env.agents})
-            obs, _, term, trunc, infos = env.step(act)
-            last.update(infos)
-        wins += sum(int(bool(i.get("success"))) for i in last.values())
-        total += len(last)
+            obs, _, term, trunc, infos = env.step({a: act[a] for a in env.agents})
+        wins += int(bool(next(iter(infos.values()), {}).get("success")))
     env.close()
-    return wins / max(total, 1)
+    return wins / max(episodes, 1)
 
 
 def build_model(cfg: TrainConfig, venv: Any, run: Path) -> Any:
