@@ -59,16 +59,16 @@ def diagnose(weights: Path, episodes: int, seed: int, finish_at_goal: bool) -> D
             act, _ = policy.predict(obs)
             obs, _, _, _, infos = env.step({a: act[a] for a in env.agents})
             ids, parked = env.task.robot_ids, set(env.parking.rows)
-            now = {(ids.index(c.a), ids.index(c.b)) for c in env._frame.contacts
+            now = {(ids.index(c.a), ids.index(c.b)) for c in env.frame.contacts
                    if c.a in ids and c.b in ids}
             for i, j in now - touching:
                 if i in parked or j in parked:
                     out.moving_parked += 1
                 else:
                     out.moving_moving += 1
-                out.onset_times.append(float(env._frame.time))
+                out.onset_times.append(float(env.frame.time))
             touching = now
-        frame, task = env._frame, env.task
+        frame, task = env.frame, env.task
         info = next(iter(infos.values()))
         out.episodes.append({
             "seed": seed + k,

@@ -227,12 +227,13 @@ class VelocityMode(TrackedMode):
 
 
 class Parking:
-    """Per-robot termination: the finished robots, each held at the pose it finished in.
+    """Per-robot termination: the finished robots, each held at its park pose.
 
     A parked robot's rotor commands come from a :class:`PoseTracker` of its own on a fixed
     reference (the task's :meth:`~cobot_envs.tasks.base.Task.park_pose`, at rest), at the action mode's
     interval, replacing the commands the mode computed for its row: station keeping, so a
-    finished robot stays where it stopped (an obstacle the others must still avoid).
+    finished robot stays there (an obstacle the others must still avoid). The env resets it
+    with every episode (also after unpickling).
 
     Args:
         model: The robot model the trackers are built on.
@@ -263,14 +264,6 @@ class Parking:
             for i, tr, st, ref in zip(self.rows, self._trackers, states, self._refs, strict=True):
                 u[i] = tr.step(st, ref).u
         return u
-
-    def __getstate__(self) -> dict[str, Any]:
-        """Pickle the model only (:meth:`reset` rebuilds the rest)."""
-        return {"model": self.model}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.model = state["model"]
-        self.reset()
 
 
 #: ``config.action_mode`` -> its plug-in: the one table of action modes.

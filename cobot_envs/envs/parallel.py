@@ -110,7 +110,8 @@ class CobotParallelEnv(ParallelEnv):
         model = task.model
         #: The action-mode plug-in (:mod:`cobot_envs.envs.actions`) of ``config.action_mode``.
         self.action_mode: ActionMode = make_action_mode(self.config, model, task.n)
-        #: Finished robots held at their pose (per-robot termination, :attr:`Outcome.finished`).
+        #: Finished robots held at the task's park pose (per-robot termination,
+        #: :attr:`Outcome.finished`).
         self.parking = Parking(model)
         # sum_i 2 pi K2 |n_i|^3 with |n_i| = sqrt|u_i| n_max: the model's power at |u_i| = 1
         self._power_coeff = model.rotor_power_proxy(np.ones(6)) / 6.0
@@ -139,6 +140,13 @@ class CobotParallelEnv(ParallelEnv):
         if agent not in self._obs_spaces:
             raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
         return agent
+
+    @property
+    def frame(self) -> Frame:
+        """The world as last read (after :meth:`reset`): robots, loads, this step's contacts."""
+        if self._frame is None:
+            raise RuntimeError("the environment has no frame yet: call reset() first")
+        return self._frame
 
     @property
     def world(self) -> ZeroGWorld:
@@ -233,22 +241,21 @@ class CobotParallelEnv(ParallelEnv):
         infos = self._infos(frame, outcome, "time_limit" if truncated else "", stepping)
         if self.config.info_schema == "numeric":
             infos = numeric_infos(infos, self.task.info_metrics)
-        index = self._agent_index
         rewards_all = np.asarray(outcome.rewards, float).tolist()
         assert len(rewards_all) == n
-        rewards = {a: rewards_all[index[a]] for a in stepping}
+        rewards = {a: rewards_all[i] for i, a in self._indexed(stepping)}
         terms = dict.fromkeys(stepping, bool(terminated))
         truncs = dict.fromkeys(stepping, bool(truncated))
         if terminated or truncated:
             self._episode_over = True
             self.agents = []
         elif outcome.finished is not None:  # per-robot termination: park the new finishers
-            done = [a for a in stepping if outcome.finished[index[a]]]
-            for a in done:
+            done = [(i, a) for i, a in self._indexed(stepping) if outcome.finished[i]]
+            for i, a in done:
                 terms[a] = True
-                self.parking.park(index[a], *self.task.park_pose(index[a], frame))
+                self.parking.park(i, *self.task.park_pose(i, frame))
             if done:
-                self.agents = [a for a in stepping if a not in done]
+                self.agents = [a for a in stepping if not terms[a]]
         return obs, rewards, terms, truncs, infos
 
     # ----------------------------------------------------------------- physics

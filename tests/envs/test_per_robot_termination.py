@@ -67,9 +67,10 @@ def test_parking_holds_in_wrench_mode_too() -> None:
     env.reset(seed=0)
     i = 0
     start = env.world.body_states(env.task.robot_ids)[0][i].copy()
-    env.parking.park(i, start, env._frame.measured.quaternion[i])
-    for _ in range(120):  # 2 s; the parked robot's zero wrench is replaced by its tracker
-        env.step({a: np.zeros(6, np.float32) for a in env.agents})
+    env.parking.park(i, start, env.frame.measured.quaternion[i])
+    push = np.array([1.0, 0, 0, 0, 0, 0], np.float32)  # full force: 2 s of it would fly off
+    for _ in range(120):  # 2 s; the parked robot's commanded wrench is replaced by its tracker
+        env.step({a: push for a in env.agents})
     pos = env.world.body_states(env.task.robot_ids)[0][i]
     assert np.linalg.norm(pos - start) < 0.01
 
@@ -77,7 +78,7 @@ def test_parking_holds_in_wrench_mode_too() -> None:
 def test_default_navigation_has_no_per_robot_termination() -> None:
     env = cobot_envs.parallel_env("navigation", n_robots=2)
     env.reset(seed=0)
-    out = env.task.evaluate(env.world, env._frame)
+    out = env.task.evaluate(env.world, env.frame)
     assert out.finished is None
     env.close()
 
@@ -93,7 +94,7 @@ def test_actions_for_a_finished_agent_are_refused() -> None:
 def test_pickled_env_keeps_the_option_and_parks_nothing() -> None:
     env = cobot_envs.parallel_env("navigation", n_robots=2, finish_at_goal=True)
     env.reset(seed=0)
-    env.parking.park(0, *env.task.park_pose(0, env._frame))
+    env.parking.park(0, *env.task.park_pose(0, env.frame))
     copy = pickle.loads(pickle.dumps(env))
     assert copy.config.finish_at_goal and copy.parking.rows == []
     copy.reset(seed=0)
