@@ -8,6 +8,11 @@ steps (the training episodes that ended in it), puts the runs of a group on one 
 (up to the shortest run) and draws their mean with a Student-t 95 % interval over the seeds
 (``mean +- t(0.975, k - 1) s / sqrt(k)``; one run: its line, no interval). It also prints the
 last grid point of each group: steps, mean, interval, seeds.
+
+``--source heldout`` reads each run's ``heldout.csv`` instead (:mod:`baselines.heldout`: every
+checkpoint scored greedily on held-out seeds; metrics ``success``, ``collision_episodes``,
+``time_to_goal``, ``energy``). A checkpoint scored on several seed sets counts as their
+episode-weighted mean; the grid is the checkpoints every run of the group has, unsmoothed.
 """
 
 from __future__ import annotations
@@ -27,6 +32,10 @@ METRICS: dict[str, tuple[str, str]] = {
     "step_reward": ("step_reward", "mean_step_reward"),
     "return": ("return", "return"),
 }
+
+
+#: ``--source heldout`` metrics: columns of ``heldout.csv``.
+HELDOUT_METRICS: tuple[str, ...] = ("success", "collision_episodes", "time_to_goal", "energy")
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,31 @@ def run_series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
     return x[keep], y[keep]
 
 
+def heldout_series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(checkpoint steps, metric)`` from ``run``'s ``heldout.csv``; rows of one checkpoint
+    (several held-out seed sets) merged as their episode-weighted mean."""
+    import csv
+
+    if metric not in HELDOUT_METRICS:
+        raise ValueError(f"--source heldout: --metric must be one of {list(HELDOUT_METRICS)}, "
+                         f"got {metric!r}")
+    path = Path(run) / "heldout.csv"
+    if not path.exists():
+        raise ValueError(f"{path} does not exist: score the run with python -m baselines.heldout")
+    sums: dict[int, list[float]] = {}
+    with path.open(newline="") as f:
+        for r in csv.DictReader(f):
+            if r[metric] == "":
+                continue
+            acc = sums.setdefault(int(r["timesteps"]), [0.0, 0.0])
+            acc[0] += float(r[metric]) * int(r["episodes"])
+            acc[1] += int(r["episodes"])
+    if not sums:
+        raise ValueError(f"{path}: no row with a {metric!r} value")
+    steps = sorted(sums)
+    return np.array(steps, float), np.array([sums[k][0] / sums[k][1] for k in steps])
+
+
 def smoothed(x: np.ndarray, y: np.ndarray, grid: np.ndarray, window: float) -> np.ndarray:
     """The mean of the ``y`` recorded in ``(g - window, g]`` at each grid point ``g`` (the
     last value before it where that window is empty)."""
@@ -87,14 +121,22 @@ def t_quantile_975(dof: int) -> float:
     return float(stats.t.ppf(0.975, dof))
 
 
-def group_curve(label: str, runs: list[Path], metric: str, window: float, points: int = 60
-                ) -> Curve:
+def group_curve(label: str, runs: list[Path], metric: str, window: float, points: int = 60,
+                source: str = "progress") -> Curve:
     """The mean and 95 % interval of ``runs`` (seeds of one configuration)."""
-    series = [run_series(r, metric) for r in runs]
-    end = min(float(x[-1]) for x, _ in series)
-    start = max(float(x[0]) for x, _ in series)
-    grid = np.linspace(start, end, points) if end > start else np.array([end])
-    values = np.array([smoothed(x, y, grid, window) for x, y in series])
+    if source == "heldout":
+        series = [heldout_series(r, metric) for r in runs]
+        common = set.intersection(*({float(v) for v in x} for x, _ in series))
+        if not common:
+            raise ValueError(f"group {label!r}: its runs share no scored checkpoint")
+        grid = np.array(sorted(common))
+        values = np.array([[y[list(x).index(g)] for g in grid] for x, y in series])
+    else:
+        series = [run_series(r, metric) for r in runs]
+        end = min(float(x[-1]) for x, _ in series)
+        start = max(float(x[0]) for x, _ in series)
+        grid = np.linspace(start, end, points) if end > start else np.array([end])
+        values = np.array([smoothed(x, y, grid, window) for x, y in series])
     mean = np.nanmean(values, axis=0)
     k = len(runs)
     if k == 1:
@@ -112,7 +154,7 @@ def parse_group(text: str) -> tuple[str, list[Path]]:
     return label, runs
 
 
-def plot(curves: list[Curve], metric: str, out: Path) -> Path:
+def plot(curves: list[Curve], metric: str, out: Path, source: str = "progress") -> Path:
     """Write the figure of ``curves`` to ``out``."""
     import matplotlib
 
@@ -121,12 +163,14 @@ def plot(curves: list[Curve], metric: str, out: Path) -> Path:
 
     fig, ax = plt.subplots(figsize=(6, 3.6))
     for c in curves:
-        line, = ax.plot(c.steps, c.mean, label=f"{c.label} ({c.seeds} seed{'s' * (c.seeds > 1)})")
+        label = f"{c.label} ({c.seeds} seed{'s' * (c.seeds > 1)})"
+        line, = ax.plot(c.steps, c.mean, marker="o" if source == "heldout" else None, label=label)
         if c.seeds > 1:
             ax.fill_between(c.steps, c.low, c.high, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("steps")
-    ax.set_ylabel(metric + " (training episodes)")
-    if metric == "success":
+    ax.set_ylabel(metric + (" (held-out seeds, greedy)" if source == "heldout"
+                            else " (training episodes)"))
+    if metric in ("success", "collision_episodes"):
         ax.set_ylim(-0.05, 1.05)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -138,12 +182,16 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--group", action="append", required=True, metavar="LABEL=RUN[,RUN...]")
-    p.add_argument("--metric", default="success", choices=sorted(METRICS))
+    p.add_argument("--metric", default="success",
+                   choices=sorted(set(METRICS) | set(HELDOUT_METRICS)))
+    p.add_argument("--source", default="progress", choices=("progress", "heldout"),
+                   help="progress.csv (training episodes) or heldout.csv (baselines.heldout)")
     p.add_argument("--window", type=float, default=50_000.0, help="smoothing window (steps)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
     try:
-        curves = [group_curve(*parse_group(g), args.metric, args.window) for g in args.group]
+        curves = [group_curve(*parse_group(g), args.metric, args.window, source=args.source)
+                  for g in args.group]
     except ValueError as exc:
         p.error(str(exc))
     print(f"| group | seeds | steps | {args.metric} (last point) | 95 % CI |")
@@ -151,7 +199,7 @@ def main(argv: list[str] | None = None) -> None:
     for c in curves:
         ci = f"[{c.low[-1]:.3f}, {c.high[-1]:.3f}]" if c.seeds > 1 else "-"
         print(f"| {c.label} | {c.seeds} | {c.steps[-1]:.0f} | {c.mean[-1]:.3f} | {ci} |")
-    print(plot(curves, args.metric, args.out))
+    print(plot(curves, args.metric, args.out, args.source))
 
 
 if __name__ == "__main__":

@@ -111,7 +111,7 @@ class TrainConfig:
     ppo: dict[str, Any] = field(default_factory=lambda: {
         "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
         "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
-        "policy_kwargs": {"log_std_init": -1.0}})
+        "target_kl": None, "max_grad_norm": 0.5, "policy_kwargs": {"log_std_init": -1.0}})
     sac: dict[str, Any] = field(default_factory=lambda: {
         "learning_rate": 3e-4, "buffer_size": 300_000, "batch_size": 256, "gamma": 0.99,
         "tau": 0.005, "learning_starts": 5_000, "train_freq": 1, "gradient_steps": 1})
