@@ -5,7 +5,9 @@ robot, no neighbours) becomes the starting actor of a harder one (four
 robots with ``k`` neighbours in the observation). Inputs are matched by the
 observation's *named slices* (:attr:`CobotParallelEnv.observation_slices`):
 a slice present in both with the same size keeps its weights and its
-normalisation statistics; a slice that is new (or changed size) gets zero
+normalisation statistics; a slice that grew (the ``neighbors`` block of a
+two-robot source, one neighbour, in a four-robot run with three, nearest
+first) keeps them on its leading columns; a slice that is new (or shrank) gets zero
 input weights, so the warm-started actor at first ignores it and behaves
 exactly like the source policy on the inputs they share. The critic starts
 fresh. Only safetensors (no pickle) are read, through :class:`LearnedPolicy`.
@@ -40,21 +42,26 @@ def source_slices(policy: LearnedPolicy) -> dict[str, slice]:
         env.close()
 
 
-def column_map(target: dict[str, slice], source: dict[str, slice]) -> tuple[np.ndarray, np.ndarray,
-                                                                              list[str]]:
-    """Target and source observation columns of the slices both share (same name, same
-    size), and the names of the target slices that start from zero weights."""
+def column_map(target: dict[str, slice], source: dict[str, slice]
+               ) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
+    """Target and source observation columns of the slices both share (same name; a slice
+    that grew shares its leading ``len(source slice)`` columns), the names of the target
+    slices that start from zero weights, and those that grew."""
     tgt: list[int] = []
     src: list[int] = []
     new: list[str] = []
+    grown: list[str] = []
     for name, sl in target.items():
         other = source.get(name)
-        if other is not None and other.stop - other.start == sl.stop - sl.start:
-            tgt += range(sl.start, sl.stop)
+        size, theirs = sl.stop - sl.start, 0 if other is None else other.stop - other.start
+        if other is not None and 0 < theirs <= size:
+            tgt += range(sl.start, sl.start + theirs)
             src += range(other.start, other.stop)
-        elif sl.stop > sl.start:
+            if theirs < size:
+                grown.append(name)
+        elif size > 0:
             new.append(name)
-    return np.array(tgt, dtype=int), np.array(src, dtype=int), new
+    return np.array(tgt, dtype=int), np.array(src, dtype=int), new, grown
 
 
 def warm_start(model: Any, vec_normalize: Any, weights: str | Path,
@@ -83,7 +90,7 @@ def warm_start(model: Any, vec_normalize: Any, weights: str | Path,
             or any(a != b for a, b in zip(shapes[1:], theirs[1:])):
         raise WeightsError(f"--init-from {src.path}: hidden layers {theirs} do not match the "
                            f"new policy's {shapes}")
-    tgt_cols, src_cols, new = column_map(target_slices, source_slices(src))
+    tgt_cols, src_cols, new, grown = column_map(target_slices, source_slices(src))
     obs_dim = shapes[0][1]
     with torch.no_grad():
         first = np.zeros((shapes[0][0], obs_dim))
@@ -110,4 +117,4 @@ def warm_start(model: Any, vec_normalize: Any, weights: str | Path,
             "wall_time_total_s": src.manifest.get("wall_time_total_s",
                                                   src.manifest.get("wall_time_s")),
             "behaviour_cloning": src.manifest.get("behaviour_cloning"),
-            "copied_inputs": int(len(tgt_cols)), "new_slices": new}
+            "copied_inputs": int(len(tgt_cols)), "new_slices": new, "grown_slices": grown}

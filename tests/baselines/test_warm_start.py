@@ -19,8 +19,21 @@ ENV = {"n_robots": 2, "action_mode": "setpoint", "control_hz": 10, "tracker_hz":
 def test_column_map_matches_by_name_and_size() -> None:
     tgt = {"a": slice(0, 3), "neighbors": slice(3, 10), "t": slice(10, 11)}
     src = {"a": slice(0, 3), "neighbors": slice(3, 3), "t": slice(3, 4)}
-    t, s, new = column_map(tgt, src)
+    t, s, new, grown = column_map(tgt, src)
     assert t.tolist() == [0, 1, 2, 10] and s.tolist() == [0, 1, 2, 3] and new == ["neighbors"]
+    assert grown == []
+
+
+def test_column_map_keeps_the_leading_block_of_a_grown_slice() -> None:
+    # a one-neighbour source (7 columns) in a three-neighbour target (21): nearest first
+    src = {"a": slice(0, 3), "neighbors": slice(3, 10), "t": slice(10, 11)}
+    tgt = {"a": slice(0, 3), "neighbors": slice(3, 24), "t": slice(24, 25)}
+    t, s, new, grown = column_map(tgt, src)
+    assert t.tolist() == [0, 1, 2, *range(3, 10), 24] and s.tolist() == list(range(11))
+    assert new == [] and grown == ["neighbors"]
+    # a slice that shrank starts from zero weights
+    t, s, new, grown = column_map(src, tgt)
+    assert t.tolist() == [0, 1, 2, 10] and new == ["neighbors"] and grown == []
 
 
 def test_warm_start_reproduces_source_actions(tmp_path) -> None:
@@ -80,3 +93,40 @@ def test_warm_start_refuses_a_phase_experts_file() -> None:
         warm_start(model, None, path, env.observation_slices)
     env.close()
     venv.close()
+
+
+def test_warm_start_from_fewer_robots_keeps_the_nearest_neighbour_weights(tmp_path) -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.policies.learned import export_sb3
+
+    def model_of(env_config):
+        cfg = TrainConfig(task="navigation", n_envs=1, env_config=env_config)
+        venv = VecNormalize(make_vec_env(cfg), norm_obs=True, norm_reward=True, clip_obs=10.0)
+        return PPO("MlpPolicy", venv, device="cpu", n_steps=16, batch_size=16, seed=1), venv
+
+    two = {**ENV, "k_neighbors": 3}  # 2 robots: 1 neighbour in the observation
+    three = {**ENV, "n_robots": 3, "k_neighbors": 3}  # 2 neighbours
+    model, venv = model_of(two)
+    src_file = export_sb3(model, tmp_path / "two.safetensors",
+                          {"task": "navigation", "config": {"env_config": two}}, vec_normalize=venv)
+    model3, venv3 = model_of(three)
+    env = registry.parallel_env("navigation", **three)
+    info = warm_start(model3, venv3, src_file, env.observation_slices)
+    assert info["grown_slices"] == ["neighbors"] and info["new_slices"] == []
+    warm = LearnedPolicy(export_sb3(model3, tmp_path / "three.safetensors", {"task": "navigation"},
+                                    vec_normalize=venv3))
+    src = LearnedPolicy(src_file)
+    sl = env.observation_slices["neighbors"]
+    width = (sl.stop - sl.start) // 2
+    obs, _ = env.reset(seed=4)
+    a_warm, _ = warm.predict(obs)
+    # the source sees the nearest neighbour only: the second block removed
+    a_src, _ = src.predict({a: np.delete(o, np.arange(sl.start + width, sl.stop))
+                            for a, o in obs.items()})
+    for agent in obs:
+        np.testing.assert_allclose(a_warm[agent], a_src[agent], atol=1e-5)
+    env.close()
+    venv.close()
+    venv3.close()
