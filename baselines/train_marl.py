@@ -60,6 +60,8 @@ class MarlConfig:
         minibatch_size: Env steps per minibatch.
         minibatch_iters: Minibatch updates per iteration (on-policy) / optimiser steps (off).
         lr: Adam learning rate.
+        gamma: Discount factor (BenchMARL's experiment ``gamma``; at 10 Hz 0.95 looks about
+            2 s ahead).
         hidden: Hidden layer sizes of actor and critic (tanh MLPs).
         checkpoint_every: Env steps between checkpoints (a multiple of ``frames_per_batch``).
     """
@@ -75,6 +77,7 @@ class MarlConfig:
     minibatch_size: int = 800
     minibatch_iters: int = 20
     lr: float = 3e-4
+    gamma: float = 0.99
     hidden: list[int] = field(default_factory=lambda: [256, 256])
     checkpoint_every: int = 40_000
 
@@ -99,6 +102,8 @@ class MarlConfig:
                              f"multiple of frames_per_batch={self.frames_per_batch}")
         if not 0 < self.lr < 1:
             raise ValueError(f"MarlConfig.lr must be in (0, 1), got {self.lr}")
+        if not 0 < self.gamma <= 1:
+            raise ValueError(f"MarlConfig.gamma must be in (0, 1], got {self.gamma}")
         registry.make_task(self.task, **self.env_config)  # env config errors now
 
 
@@ -277,6 +282,7 @@ def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
     exp.save_folder = str(run / "benchmarl")
     exp.max_n_frames = int(cfg.frames)
     exp.lr = float(cfg.lr)
+    exp.gamma = float(cfg.gamma)
     exp.on_policy_collected_frames_per_batch = exp.off_policy_collected_frames_per_batch = \
         int(cfg.frames_per_batch)
     exp.on_policy_n_envs_per_worker = exp.off_policy_n_envs_per_worker = int(cfg.n_envs)

@@ -84,6 +84,8 @@ def test_marl_config_rejects_bad_values():
         MarlConfig(task="navigation", algorithm="qmix")
     with pytest.raises(ValueError, match="frames_per_batch"):
         MarlConfig(task="navigation", n_envs=3, frames_per_batch=100)
+    with pytest.raises(ValueError, match=r"MarlConfig.gamma must be in \(0, 1\], got 1.5"):
+        MarlConfig(task="navigation", gamma=1.5)
 
 
 @needs_torchrl
@@ -146,7 +148,7 @@ def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
 
     cfg = MarlConfig(task="navigation", algorithm=algorithm, env_config=NAV, frames=200,
                      n_envs=2, out=str(tmp_path), frames_per_batch=100, minibatch_size=50,
-                     minibatch_iters=2, hidden=[16, 16], checkpoint_every=100)
+                     minibatch_iters=2, hidden=[16, 16], checkpoint_every=100, gamma=0.95)
     manifest = train_benchmarl(cfg, argv=["train", "navigation"])
     assert newest_checkpoint(tmp_path).name == "checkpoint_200.pt"
     saved = json.loads((tmp_path / "manifest.json").read_text())
@@ -157,6 +159,7 @@ def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
     assert rows[0].startswith("frames,wall_seconds") and len(rows) == 3
     # the exported numpy actor is the torch actor's deterministic action
     exp = build_experiment(cfg, tmp_path / "reload", [], newest_checkpoint(tmp_path))
+    assert exp.config.gamma == 0.95 and saved["config"]["gamma"] == 0.95
     policy = LearnedPolicy(tmp_path / "policy.safetensors")
     obs = torch.randn(5, 3, policy.observation_dim)
     td = TensorDict({"robot": TensorDict({"observation": obs}, [5, 3])}, [5])
