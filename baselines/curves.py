@@ -31,6 +31,7 @@ METRICS: dict[str, tuple[str, str]] = {
     "success": ("success", "success_rate"),
     "step_reward": ("step_reward", "mean_step_reward"),
     "return": ("return", "return"),
+    "arrived": ("arrived", "arrived"),  # SB3 runs: share of robot episodes that reached the goal
 }
 
 

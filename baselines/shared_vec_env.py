@@ -8,7 +8,11 @@ same black-death convention without that bug:
 * slot ``k*N + i`` is robot ``i`` of env ``k``;
 * a robot that finishes before the others reports ``done`` once (with its
   ``terminal_observation``), then, until its env ends, observes zeros and
-  gets reward 0 (SB3 sees short dummy episodes of a standing robot);
+  gets reward 0; on the env's last step that stand-by segment ends too
+  (``done``, info ``standby=True``), so its zero returns do not bleed into the
+  next episode's advantages (logging skips stand-by episodes);
+* every real episode end says in info ``arrived`` whether that robot reached
+  its goal: it finished alone while the others fly on, or the team succeeded;
 * when no robot of an env is left the env resets, seeded from its own
   generator, so a seeded run is reproducible;
 * with ``central_state=True`` each slot observes ``[own observation, env.state()]``
@@ -95,15 +99,22 @@ class SharedPolicyVecEnv(VecEnv):
                 infos[s] = dict(info.get(a, {}))
                 self._obs[s, : self.actor_dim] = obs.get(a, 0.0)
             self._put_state(k, live)
+            over = not env.agents
             for i, a in enumerate(self.agents):
                 s = k * n + i
-                if a not in live:
+                if a not in live:  # stand-by slot: its segment ends with the env
+                    if over:
+                        dones[s] = True
+                        infos[s] = {"standby": True, "terminal_observation": self._obs[s].copy(),
+                                    "TimeLimit.truncated": False}
                     continue
                 if term.get(a, False) or trunc.get(a, False):
                     dones[s] = True
                     infos[s]["terminal_observation"] = self._obs[s].copy()
                     infos[s]["TimeLimit.truncated"] = bool(trunc.get(a)) and not term.get(a)
-            if not env.agents:
+                    infos[s]["arrived"] = bool(term.get(a)) and (
+                        not over or bool(infos[s].get("success", False)))
+            if over:
                 self._reset_env(k)
         return self._obs.copy(), rewards, dones, infos
 

@@ -25,9 +25,12 @@ PACKAGES: tuple[str, ...] = ("numpy", "scipy", "numba", "pybullet", "gymnasium",
 
 #: Columns of ``progress.csv``. The first four are what :mod:`baselines.eval_figures` plots
 #: (mean return, length and success of the episodes that ended since the previous row:
-#: empty when none did); ``step_reward`` is the mean raw reward per env step since then.
+#: empty when none did); ``step_reward`` is the mean raw reward per env step since then;
+#: ``arrived``: the share of those robot episodes whose robot reached its goal (under
+#: per-robot termination ``success``, the team's, is False for a robot that finished first
+#: while another was still flying; single robot: ``success``).
 PROGRESS_COLUMNS: tuple[str, ...] = ("timesteps", "return", "length", "success", "episodes",
-                                     "step_reward", "wall_seconds")
+                                     "step_reward", "wall_seconds", "arrived")
 
 
 def _cpu_model() -> str:
@@ -85,7 +88,7 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
             if fresh:
                 self.writer.writerow(PROGRESS_COLUMNS)
                 self.curve.flush()
-            self.episodes: list[tuple[float, float, int]] = []
+            self.episodes: list[tuple[float, float, int, int]] = []
             self.reward_sum, self.reward_n = 0.0, 0
             self.t0 = time.perf_counter()
 
@@ -100,9 +103,10 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
                 self.reward_n += len(raw)
             for info in self.locals.get("infos", []):
                 ep = info.get("episode")
-                if ep is not None:
-                    self.episodes.append((float(ep["r"]), float(ep["l"]),
-                                          int(bool(info.get("success", False)))))
+                if ep is not None and not info.get("standby"):  # stand-by: no robot episode
+                    success = bool(info.get("success", False))
+                    self.episodes.append((float(ep["r"]), float(ep["l"]), int(success),
+                                          int(bool(info.get("arrived", success)))))
             if self.num_timesteps >= self.next_ckpt:
                 self.next_ckpt += checkpoint_every
                 save(self.model, run)
@@ -112,8 +116,9 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
             n = len(self.episodes)
             means = [f"{sum(e[k] for e in self.episodes) / n:.6g}" if n else "" for k in range(3)]
             step_reward = f"{self.reward_sum / self.reward_n:.6g}" if self.reward_n else ""
+            arrived = f"{sum(e[3] for e in self.episodes) / n:.6g}" if n else ""
             self.writer.writerow([self.num_timesteps, *means, n, step_reward,
-                                  f"{time.perf_counter() - self.t0:.1f}"])
+                                  f"{time.perf_counter() - self.t0:.1f}", arrived])
             self.curve.flush()
             self.episodes, self.reward_sum, self.reward_n = [], 0.0, 0
             self.logged = self.num_timesteps

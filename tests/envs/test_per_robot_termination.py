@@ -113,17 +113,25 @@ def test_shared_policy_vec_env_sees_each_finisher_done_once() -> None:
     obs = vec.reset()
     policy = make_scripted("navigation", vec.envs[0])
     policy.reset()
-    dones = np.zeros(4, int)
+    dones, standby, arrived = np.zeros(4, int), np.zeros(4, int), np.zeros(4, int)
     for _ in range(400):
         env = vec.envs[0]
         live = {a: obs[i] for i, a in enumerate(vec.agents) if a in env.agents}
         act = policy.act_all(live)
         actions = np.stack([act.get(a, np.zeros(6)) for a in vec.agents])
         obs, rew, done, infos = vec.step(actions)
-        dones += done
-        if done.all():
+        for s, info in enumerate(infos):
+            if done[s] and info.get("standby"):
+                standby[s] += 1
+                assert rew[s] == 0.0 and not info["terminal_observation"].any()
+            elif done[s]:
+                dones[s] += 1
+                arrived[s] += info["arrived"]
+        if (dones == 1).all():
             break
-    assert (dones == 1).all(), dones
+    assert (dones == 1).all() and (arrived == 1).all(), (dones, arrived)
+    # the robots that finished first end their stand-by segment with the env, the last none
+    assert standby.sum() >= 1 and standby.max() == 1 and (standby[dones == 1] <= 1).all()
 
 
 def test_the_evaluator_scores_an_episode_with_robots_finishing_alone() -> None:
