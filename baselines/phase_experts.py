@@ -14,7 +14,8 @@ Training: behaviour cloning of ``bc_episodes`` scripted episodes, optionally wit
 DART-style disturbance on the flown action (``--bc-noise``:
 :func:`baselines.behaviour_cloning.collect`) so the labels cover recoveries, then
 ``dagger_iterations`` DAgger rounds flown by the exported policy itself, each followed
-by a refit on everything gathered (weights carried over). ``--init-from`` a phase-experts
+by a refit on everything gathered (weights carried over). Episode seeds start at
+:func:`demo_seed` of ``--seed`` (50000 for seed 0). ``--init-from`` a phase-experts
 file continues it: its weights and its normaliser (kept fixed) are the start; the
 source run's samples (``dataset.npz`` beside its policy, written by every run) are
 refitted with the new ones, and where that file is missing only the new data is fitted
@@ -38,6 +39,15 @@ import numpy as np
 
 from agents.policies.learned import normalise_observations
 from baselines.behaviour_cloning import BC_SEED, collect, fit_mean, sample_weights
+
+#: Seeds of one ``--seed``'s demonstrations and DAgger episodes: ``demo_seed(seed)`` onward.
+SEED_STRIDE = 1000
+
+
+def demo_seed(seed: int) -> int:
+    """First episode seed of a run with ``--seed seed``: a continued run (``--init-from``)
+    with another ``--seed`` flies new episodes instead of repeating its source's."""
+    return BC_SEED + SEED_STRIDE * int(seed)
 
 
 def gate_columns(task: str, env_config: dict[str, Any]) -> tuple[int, int]:
@@ -204,8 +214,9 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     variant = cfg.bc_variant or None
     bar = tqdm(total=cfg.bc_episodes * (1 + cfg.dagger_iterations),
                desc=f"phase experts {cfg.task}: scripted demos", unit="ep")
-    obs, act, scripted = collect(cfg.task, cfg.env_config, cfg.bc_episodes, variant=variant,
-                                 bar=bar, noise=cfg.bc_noise)
+    first = demo_seed(cfg.seed)
+    obs, act, scripted = collect(cfg.task, cfg.env_config, cfg.bc_episodes, seed=first,
+                                 variant=variant, bar=bar, noise=cfg.bc_noise)
     earlier = load_dataset(Path(cfg.init_from)) if cfg.init_from else None
     if earlier is not None:  # the continued run's samples are refitted too (no forgetting)
         obs, act = np.concatenate([earlier[0], obs]), np.concatenate([earlier[1], act])
@@ -242,7 +253,7 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     for k in range(cfg.dagger_iterations):
         bar.set_description(f"phase experts {cfg.task}: DAgger {k + 1}/{cfg.dagger_iterations}")
         o, a, learner = collect(cfg.task, cfg.env_config, cfg.bc_episodes,
-                                seed=BC_SEED + (k + 1) * cfg.bc_episodes,
+                                seed=first + (k + 1) * cfg.bc_episodes,
                                 actor=LearnedPolicy(weights), variant=variant, bar=bar)
         obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
         bar.set_description(f"phase experts {cfg.task}: fit {k + 1}/{cfg.dagger_iterations}")

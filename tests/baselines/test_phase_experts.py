@@ -130,3 +130,26 @@ def test_the_dataset_is_stored_beside_the_policy_for_a_continued_run(tmp_path) -
     np.testing.assert_array_equal(got[0], obs.astype(np.float32))
     np.testing.assert_array_equal(got[1], act.astype(np.float32))
     assert load_dataset(tmp_path / "elsewhere" / "policy.safetensors") is None
+
+
+def test_the_seed_picks_new_demonstration_and_dagger_episodes(tmp_path, monkeypatch) -> None:
+    from baselines import phase_experts
+
+    seen: list[int] = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_collect(task, env_config, episodes, seed=0, **kw):
+        seen.append(seed)
+        raise Stop
+
+    monkeypatch.setattr(phase_experts, "collect", fake_collect)
+    for seed, out in ((0, "a"), (2, "b")):
+        cfg = TrainConfig(task="unload", timesteps=0, bc_episodes=3, policy_arch="phase_experts",
+                          seed=seed, out=str(tmp_path / out),
+                          env_config={"n_robots": 2, "n_loads": 1})
+        with pytest.raises(Stop):
+            phase_experts.train_phase_experts(cfg)
+    assert seen == [50_000, 52_000]
+    assert phase_experts.demo_seed(1) - phase_experts.demo_seed(0) == phase_experts.SEED_STRIDE
