@@ -78,11 +78,25 @@ def marl_config_from_args(args: argparse.Namespace) -> Any:
 
     env_config = config_from_args(argparse.Namespace(**{**vars(args), "backend": "sb3",
                                                         "algo": "ppo"})).env_config
-    extra = _override({"frames_per_batch": 4000, "minibatch_size": 800, "minibatch_iters": 20,
-                       "lr": 3e-4, "hidden": [256, 256]}, args.marl or [], "marl")
+    extra = _override(marl_defaults(), args.marl or [], "marl")
     return MarlConfig(task=args.task, algorithm=args.algorithm, env_config=env_config,
                       frames=args.timesteps, n_envs=args.n_envs, seed=args.seed,
                       out=args.out or "", checkpoint_every=args.checkpoint_every, **extra)
+
+
+#: The MarlConfig fields that ``--marl KEY=VALUE`` may set (their defaults are MarlConfig's).
+MARL_TUNABLE: tuple[str, ...] = ("frames_per_batch", "minibatch_size", "minibatch_iters", "lr",
+                                 "gamma", "hidden")
+
+
+def marl_defaults() -> dict[str, Any]:
+    """MarlConfig's own defaults of :data:`MARL_TUNABLE` (one copy of each value)."""
+    from dataclasses import MISSING, fields
+
+    from baselines.train_marl import MarlConfig
+
+    return {f.name: f.default if f.default is not MISSING else f.default_factory()  # type: ignore[misc]
+            for f in fields(MarlConfig) if f.name in MARL_TUNABLE}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -130,7 +144,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="--backend benchmarl: MAPPO (centralised critic on state()), IPPO, MASAC")
     p.add_argument("--marl", action="append", metavar="KEY=VALUE",
                    help="--backend benchmarl override: frames_per_batch, minibatch_size, "
-                        "minibatch_iters, lr, hidden")
+                        "minibatch_iters, lr, gamma, hidden")
     p.add_argument("--timesteps", type=non_negative_int, default=200_000,
                    help="env steps (summed over robots); 0 with --bc-episodes: imitation only")
     p.add_argument("--iterations", type=positive_int, default=10, help="RLlib training iterations")

@@ -176,3 +176,19 @@ def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
         assert newest_checkpoint(tmp_path).name == "checkpoint_300.pt"
         assert again["commands"] == ["cobot train navigation", "cobot train more"]
         assert again["wall_seconds"] > saved["wall_seconds"]
+
+
+@needs_benchmarl
+def test_marl_overrides_reach_the_config_with_marlconfigs_own_defaults():
+    from baselines.cli import build_parser
+    from baselines.train_cli import marl_config_from_args, marl_defaults
+    from baselines.train_marl import MarlConfig
+
+    args = build_parser().parse_args(["train", "navigation", "--backend", "benchmarl",
+                                      "--n-robots", "2", "--marl", "gamma=0.95",
+                                      "--marl", "hidden=[32,32]"])
+    cfg = marl_config_from_args(args)
+    assert cfg.gamma == 0.95 and cfg.hidden == [32, 32]
+    plain = MarlConfig(task="navigation")
+    assert marl_defaults() == {k: getattr(plain, k) for k in marl_defaults()}
+    assert cfg.minibatch_iters == plain.minibatch_iters
