@@ -185,8 +185,8 @@ def test_marl_overrides_reach_the_config_with_marlconfigs_own_defaults():
     from baselines.train_marl import MarlConfig
 
     args = build_parser().parse_args(["train", "navigation", "--backend", "benchmarl",
-                                      "--n-robots", "2", "--marl", "gamma=0.95",
-                                      "--marl", "hidden=[32,32]"])
+                                      "--n-robots", "2", "--checkpoint-every", "40000",
+                                      "--marl", "gamma=0.95", "--marl", "hidden=[32,32]"])
     cfg = marl_config_from_args(args)
     assert cfg.gamma == 0.95 and cfg.hidden == [32, 32]
     plain = MarlConfig(task="navigation")
