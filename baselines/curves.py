@@ -32,6 +32,7 @@ METRICS: dict[str, tuple[str, str]] = {
     "step_reward": ("step_reward", "mean_step_reward"),
     "return": ("return", "return"),
     "arrived": ("arrived", "arrived"),  # SB3 runs: share of robot episodes that reached the goal
+    "collision_episodes": ("collision_episode_rate",),  # BenchMARL runs
 }
 
 

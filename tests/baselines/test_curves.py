@@ -40,10 +40,12 @@ def test_grid_stops_at_the_shortest_run_and_smooths_over_the_window(tmp_path):
 
 
 def test_benchmarl_columns_are_read_too(tmp_path):
-    run = write_run(tmp_path / "m", [(100 * i, 0.5, -0.2) for i in range(1, 5)],
-                    header="frames,success_rate,mean_step_reward")
+    run = write_run(tmp_path / "m", [(100 * i, 0.5, -0.2, 0.25) for i in range(1, 5)],
+                    header="frames,success_rate,mean_step_reward,collision_episode_rate")
     c = curves.group_curve("mappo", [run], "step_reward", window=100, points=4)
     assert c.seeds == 1 and np.allclose(c.mean, -0.2) and np.array_equal(c.low, c.mean)
+    c = curves.group_curve("mappo", [run], "collision_episodes", window=100, points=4)
+    assert np.allclose(c.mean, 0.25)
 
 
 def test_bad_group_and_metric_name_the_problem(tmp_path):
