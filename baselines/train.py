@@ -23,7 +23,9 @@ from __future__ import annotations
 import contextlib
 import json
 import shlex
+import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
@@ -283,11 +285,40 @@ def build_model(cfg: TrainConfig, venv: Any, run: Path) -> Any:
                     **kwargs)
 
 
+class _Stop:
+    """Whether the block of :func:`stoppable` was interrupted."""
+
+    stopped: bool = False
+
+
+@contextlib.contextmanager
+def stoppable() -> Iterator[_Stop]:
+    """Within the block, Ctrl-C (and SIGTERM, in the main thread) end the block early instead
+    of the process: ``.stopped`` says so, and the caller saves what was learned."""
+    stop = _Stop()
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield stop
+    except KeyboardInterrupt:
+        stop.stopped = True
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
 def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = None) -> dict[str, Any]:
     """Train with SB3 and export the actor; returns the manifest.
 
     ``resume`` continues from the newest checkpoint, read without unpickling
-    (:mod:`baselines.train_checkpoints`)."""
+    (:mod:`baselines.train_checkpoints`). Ctrl-C or SIGTERM during PPO/SAC ends the run
+    early but cleanly: a checkpoint, the export and a ``history`` leg of the steps done,
+    ``"stopped": true`` and no final check (``success_rate`` None); ``--resume`` goes on."""
     require("cobot train", "torch", "stable_baselines3")
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
@@ -345,17 +376,18 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     log_every = int(cfg.ppo.get("n_steps", 256)) * cfg.n_envs * cfg.n_robots
     # the critic warm-up (actor frozen: the critic learns the imitation's values first),
     # then PPO proper; a resumed run skips what it has done already
-    for end, phase in ((min(cfg.critic_warmup, cfg.timesteps), frozen_actor),
-                       (cfg.timesteps, None)):
-        done = int(model.num_timesteps)
-        if end <= done:
-            continue
-        callback = progress_callback(cfg.task, run, cfg.timesteps, done, cfg.checkpoint_every,
-                                     log_every, save_checkpoint)
-        with phase(model) if phase else contextlib.nullcontext():
-            model.learn(end - done, callback=callback, reset_num_timesteps=fresh,
-                        tb_log_name=cfg.algo)
-        fresh = False
+    with stoppable() as stop:
+        for end, phase in ((min(cfg.critic_warmup, cfg.timesteps), frozen_actor),
+                           (cfg.timesteps, None)):
+            done = int(model.num_timesteps)
+            if end <= done:
+                continue
+            callback = progress_callback(cfg.task, run, cfg.timesteps, done, cfg.checkpoint_every,
+                                         log_every, save_checkpoint)
+            with phase(model) if phase else contextlib.nullcontext():
+                model.learn(end - done, callback=callback, reset_num_timesteps=fresh,
+                            tb_log_name=cfg.algo)
+            fresh = False
     if not (run / "progress.csv").exists():  # imitation only: the header, no PPO rows
         from baselines.train_records import PROGRESS_COLUMNS
 
@@ -368,6 +400,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         "config": asdict(cfg), "seed": cfg.seed, "timesteps": int(model.num_timesteps),
         "wall_time_s": wall, "platform": platform_info(),
         "resumed_from": start if latest is not None else None,
+        # Ctrl-C / SIGTERM: the steps so far are checkpointed, exported and recorded as a leg
+        "stopped": stop.stopped,
     }
     for key, name in (("init_from", "init_from.json"), ("behaviour_cloning", "behaviour_cloning.json")):
         if (run / name).exists():
@@ -375,7 +409,9 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     weights = run / "policy.safetensors"
     export_sb3(model, weights, manifest, vec_normalize=venv)
     policy = LearnedPolicy(weights)
-    manifest["success_rate"] = evaluate_success(cfg, policy, cfg.eval_episodes)
+    # a stopped run skips its final check (None): the stop asked for it to end now
+    manifest["success_rate"] = None if stop.stopped else evaluate_success(cfg, policy,
+                                                                          cfg.eval_episodes)
     manifest["history"] = append_history(run, manifest, start)
     manifest["wall_time_total_s"] = sum(leg["wall_time_s"] for leg in manifest["history"])
     export_sb3(model, weights, manifest, vec_normalize=venv)

@@ -184,3 +184,34 @@ def test_freeze_obs_norm_keeps_the_imitation_statistics(tmp_path) -> None:
         assert r1 > r0  # the reward statistics learn in both cases
         means[bool(flag)] = np.abs(m1 - m0).max()
     assert means[True] == 0.0 < means[False]
+
+
+def test_sigterm_stops_cleanly_with_a_checkpoint_an_export_and_a_leg(tmp_path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "baselines.cli", "train", "navigation", "--timesteps", "10000000",
+           "--checkpoint-every", "100000000", "--ppo", "n_steps=64", "--ppo", "batch_size=64",
+           "--out", str(out), *FAST]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    progress = out / "progress.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and (not progress.exists()
+                                      or progress.read_text().count("\n") < 3):
+        time.sleep(0.5)
+    assert progress.exists(), proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err.decode()[-2000:]
+    manifest = json.loads((out / "policy.json").read_text())
+    steps = manifest["timesteps"]
+    assert manifest["stopped"] is True and manifest["success_rate"] is None
+    assert 128 <= steps < 10_000_000
+    legs = json.loads((out / "history.json").read_text())
+    assert [(leg["from_timesteps"], leg["to_timesteps"]) for leg in legs] == [(0, steps)]
+    assert (out / "checkpoints" / f"model_{steps}_steps.zip").exists()
