@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from baselines.heldout import HELDOUT_METRICS
 from baselines.marl_curve import read_progress, save_figure
 
 #: ``--metric`` -> the column that holds it in SB3 and in BenchMARL ``progress.csv`` files.
@@ -36,8 +37,6 @@ METRICS: dict[str, tuple[str, str]] = {
 }
 
 
-#: ``--source heldout`` metrics: columns of ``heldout.csv``.
-HELDOUT_METRICS: tuple[str, ...] = ("success", "collision_episodes", "time_to_goal", "energy")
 
 
 @dataclass(frozen=True)

@@ -27,10 +27,11 @@ from typing import Any
 
 from baselines.cli_args import positive_int, seed_int
 
+#: The per-checkpoint figures of ``heldout.csv`` that a curve can plot.
+HELDOUT_METRICS: tuple[str, ...] = ("success", "collision_episodes", "time_to_goal", "energy")
 #: Columns of ``heldout.csv``.
 HELDOUT_COLUMNS: tuple[str, ...] = ("timesteps", "success", "ci95_low", "ci95_high",
-                                    "collision_episodes", "time_to_goal", "energy", "episodes",
-                                    "seed", "env")
+                                    *HELDOUT_METRICS[1:], "episodes", "seed", "env")
 
 
 def checkpoint_steps(run: Path) -> list[int]:

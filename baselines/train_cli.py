@@ -91,7 +91,7 @@ MARL_TUNABLE: tuple[str, ...] = ("frames_per_batch", "minibatch_size", "minibatc
 
 def marl_defaults() -> dict[str, Any]:
     """MarlConfig's own defaults of :data:`MARL_TUNABLE` (one copy of each value)."""
-    from dataclasses import MISSING, fields
+    from dataclasses import MISSING
 
     from baselines.train_marl import MarlConfig
 

@@ -114,11 +114,11 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
 
         def _row(self) -> None:
             n = len(self.episodes)
-            means = [f"{sum(e[k] for e in self.episodes) / n:.6g}" if n else "" for k in range(3)]
+            # return, length, success, arrived: means over the episodes ended since the last row
+            means = [f"{sum(e[k] for e in self.episodes) / n:.6g}" if n else "" for k in range(4)]
             step_reward = f"{self.reward_sum / self.reward_n:.6g}" if self.reward_n else ""
-            arrived = f"{sum(e[3] for e in self.episodes) / n:.6g}" if n else ""
-            self.writer.writerow([self.num_timesteps, *means, n, step_reward,
-                                  f"{time.perf_counter() - self.t0:.1f}", arrived])
+            self.writer.writerow([self.num_timesteps, *means[:3], n, step_reward,
+                                  f"{time.perf_counter() - self.t0:.1f}", means[3]])
             self.curve.flush()
             self.episodes, self.reward_sum, self.reward_n = [], 0.0, 0
             self.logged = self.num_timesteps
