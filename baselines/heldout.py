@@ -78,7 +78,11 @@ def score(run: Path, row: str, episodes: int, seed: int, env: list[str],
           steps: list[int] | None = None, workers: int = 1) -> list[dict[str, Any]]:
     """Score ``run``'s checkpoints (all, or ``steps``) on ``row``; returns the new CSV rows."""
     from baselines.cli import main as cobot
+    from baselines.eval_plan import eval_rows
 
+    rows_known = [r[0] for r in eval_rows()]
+    if row not in rows_known:
+        raise ValueError(f"--row {row!r} is not an evaluator row; rows are {rows_known}")
     available = checkpoint_steps(run)
     missing = sorted(set(steps or []) - set(available))
     if missing:

@@ -52,6 +52,8 @@ def test_score_writes_one_row_per_checkpoint_and_skips_scored_ones(run):
     assert heldout.score(run, "navigation-1", 2, 20000, ["max_seconds=5"]) == []  # already there
     with pytest.raises(ValueError, match=r"no checkpoint at \[700\]"):
         heldout.score(run, "navigation-1", 2, 20000, [], steps=[700])
+    with pytest.raises(ValueError, match=r"'transport' is not an evaluator row.*'transport-centralised'"):
+        heldout.score(run, "transport", 2, 20000, [])  # a task name, not a row: refused at once
 
 
 def test_heldout_curve_is_the_episode_weighted_mean_over_seed_sets(tmp_path):
