@@ -8,7 +8,8 @@ group ``robot`` (``(num_envs, n_robots, ...)`` tensors, the layout BenchMARL's V
 use), ``state`` is ``env.state()`` (every body's true state) followed by every robot's
 observation, for centralised critics (``state()`` alone holds no goals: a critic could
 not tell how far the team is from done), and
-``("robot", "info")`` carries the numeric info keys :data:`INFO_KEYS`. ``docs/learning.md``
+``("robot", "info")`` carries the numeric info keys :func:`info_keys` (those of
+:data:`INFO_KEYS` that the task's numeric schema has). ``docs/learning.md``
 ("MARL backend") has the measured throughput of the three ways (env alone, wrapper, this).
 """
 
@@ -23,9 +24,17 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 import cobot_envs
+from cobot_envs.envs.info_schema import numeric_keys
 
-#: Numeric-schema info keys copied into ``("robot", "info")`` (one float per agent).
+#: Numeric-schema info keys copied into ``("robot", "info")`` (one float per agent), where the
+#: task has them: ``at_goal`` is a task metric (navigation's), the others are in every task.
 INFO_KEYS: tuple[str, ...] = ("success", "at_goal", "agent_collisions", "robot_collisions")
+
+
+def info_keys(info_metrics: tuple[str, ...]) -> tuple[str, ...]:
+    """The keys of :data:`INFO_KEYS` in the numeric schema of a task with ``info_metrics``."""
+    schema = numeric_keys(info_metrics)
+    return tuple(k for k in INFO_KEYS if k in schema)
 #: The agent group's name.
 GROUP = "robot"
 
@@ -64,8 +73,10 @@ class CobotTorchEnv(EnvBase):
         self._base_seed = int(seed)
         self._seeded = False
         b, n = int(num_envs), self.n
+        #: The info keys carried (:func:`info_keys` of the task).
+        self.info_keys = info_keys(first.task.info_metrics)
         info = Composite({k: Unbounded((b, n), dtype=torch.float32, device=device)
-                          for k in INFO_KEYS}, shape=(b, n), device=device)
+                          for k in self.info_keys}, shape=(b, n), device=device)
         self.observation_spec = Composite({
             GROUP: Composite({"observation": Unbounded((b, n, self.obs_dim), device=device),
                               "info": info}, shape=(b, n), device=device),
@@ -81,7 +92,7 @@ class CobotTorchEnv(EnvBase):
                                    shape=(b,), device=device)
         self._obs = np.zeros((b, n, self.obs_dim), np.float32)
         self._state = np.zeros((b, self.state_dim), np.float32)
-        self._info = np.zeros((len(INFO_KEYS), b, n), np.float32)
+        self._info = np.zeros((len(self.info_keys), b, n), np.float32)
 
     # ------------------------------------------------------------------ helpers
     def _write(self, i: int, obs: dict[str, np.ndarray], infos: dict[str, dict[str, float]]
@@ -92,11 +103,11 @@ class CobotTorchEnv(EnvBase):
                 if a in obs:
                     self._obs[i, j] = obs[a]
             self._state[i] = np.concatenate([env.state(), self._obs[i].reshape(-1)])
-        for k, key in enumerate(INFO_KEYS):
+        for k, key in enumerate(self.info_keys):
             self._info[k, i] = [infos[a][key] if a in infos else 0.0 for a in self.agents]
 
     def _out(self, extra: dict[str, Any]) -> TensorDict:
-        info = {k: torch.from_numpy(self._info[j].copy()) for j, k in enumerate(INFO_KEYS)}
+        info = {k: torch.from_numpy(self._info[j].copy()) for j, k in enumerate(self.info_keys)}
         group = TensorDict({"observation": torch.from_numpy(self._obs.copy()), "info": info,
                             **extra.pop(GROUP, {})}, batch_size=(self.batch_size[0], self.n))
         return TensorDict({GROUP: group, "state": torch.from_numpy(self._state.copy()), **extra},

@@ -150,7 +150,7 @@ class CobotTaskClass(TaskClass):
         return self._group_keys(env, "observation")
 
     def info_spec(self, env: EnvBase) -> Composite | None:
-        """The numeric info keys of :data:`baselines.marl_env.INFO_KEYS`."""
+        """The numeric info keys of :func:`baselines.marl_env.info_keys`."""
         return self._group_keys(env, "info")
 
     def state_spec(self, env: EnvBase) -> Composite | None:

@@ -116,6 +116,25 @@ def test_batched_adapter_check_env_specs_and_autoreset():
 
 
 @needs_torchrl
+@pytest.mark.parametrize("task", ["transport", "placement", "grasp", "approach"])
+def test_batched_adapter_wraps_every_task_not_only_navigation(task):
+    """Only navigation has ``at_goal``; the adapter carries the keys each task has (it raised
+    KeyError 'at_goal' on transport before)."""
+    from torchrl.envs.utils import check_env_specs
+
+    from baselines.marl_env import CobotTorchEnv
+
+    env = CobotTorchEnv(task, {"max_seconds": 0.5, "control_hz": 10}, num_envs=2, seed=1)
+    assert env.info_keys == ("success", "agent_collisions", "robot_collisions")
+    check_env_specs(env, seed=0)
+    td = env.rollout(7, break_when_any_done=False)  # 5-step episodes, reset inside
+    assert td["next", "done"].sum().item() == 2
+    assert set(td["next", "robot", "info"].keys()) == set(env.info_keys)
+    nav = CobotTorchEnv("navigation", NAV, num_envs=1)
+    assert nav.info_keys == ("success", "at_goal", "agent_collisions", "robot_collisions")
+
+
+@needs_torchrl
 def test_batched_adapter_with_a_robot_finished_alone():
     """Per-robot termination (``finish_at_goal``): a finished robot gets no action, reward 0
     and keeps its last observation; the env is done only when its episode ends."""
