@@ -59,10 +59,32 @@ def export_checkpoint(run: Path, steps: int) -> Path:
         load_parameters(model, run / "checkpoints" / f"model_{steps}_steps.zip", steps)
         manifest: dict[str, Any] = {"task": cfg.task, "algo": cfg.algo, "backend": "sb3",
                                     "config": config, "seed": cfg.seed, "timesteps": steps,
-                                    "checkpoint_of": str(run)}
+                                    "checkpoint_of": str(run), **checkpoint_record(run, steps)}
         export_sb3(model, out / "policy.safetensors", manifest, vec_normalize=venv)
     finally:
         venv.close()
+    return out
+
+
+def checkpoint_record(run: Path, steps: int) -> dict[str, Any]:
+    """What ``run`` says of its checkpoint at ``steps``: ``wall_time_s``, the training wall
+    time of the last ``progress.csv`` row at or before ``steps``, and ``command``, the
+    ``history.json`` leg that reached ``steps`` (a finished leg; absent while it runs), so
+    that a run warm-started from the export (``--init-from``) records where it came from."""
+    out: dict[str, Any] = {}
+    progress = run / "progress.csv"
+    if progress.is_file():
+        with open(progress, newline="") as f:
+            walls = [float(r["wall_seconds"]) for r in csv.DictReader(f)
+                     if r.get("wall_seconds") and int(r["timesteps"]) <= steps]
+        if walls:
+            out["wall_time_s"] = walls[-1]
+    history = run / "history.json"
+    if history.is_file():
+        legs = [leg for leg in json.loads(history.read_text())
+                if leg["from_timesteps"] < steps <= leg["to_timesteps"]]
+        if legs:
+            out["command"] = legs[0]["command"]
     return out
 
 

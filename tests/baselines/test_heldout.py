@@ -35,6 +35,12 @@ def test_checkpoint_export_equals_the_runs_own_export(run):
     assert not np.array_equal(early["pi.0.weight"], final["pi.0.weight"])  # PPO moved it
     manifest = json.loads((run / "heldout" / "512" / "policy.json").read_text())
     assert manifest["timesteps"] == 512 and manifest["checkpoint_of"] == str(run)
+    # where it came from: the leg's command and the training wall time at that checkpoint
+    history = json.loads((run / "history.json").read_text())
+    assert manifest["command"] == history[0]["command"]
+    with open(run / "progress.csv", newline="") as f:
+        walls = [float(r["wall_seconds"]) for r in csv.DictReader(f) if int(r["timesteps"]) <= 512]
+    assert manifest["wall_time_s"] == walls[-1] and 0 < walls[-1] < history[0]["wall_time_s"]
 
 
 def test_score_writes_one_row_per_checkpoint_and_skips_scored_ones(run):
