@@ -268,7 +268,8 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
                                 "resumed_from": None, "behaviour_cloning": record}
     mean, var = frozen if frozen is not None else normaliser(obs)
     export_experts(experts, weights, manifest, mean, var, gate)
-    manifest["success_rate"] = evaluate_success(cfg, LearnedPolicy(weights), cfg.eval_episodes)
+    manifest["success_rate"] = evaluate_success(cfg.task, cfg.env_config, LearnedPolicy(weights),
+                                               cfg.eval_episodes)
     manifest["history"] = append_history(run, manifest, 0)
     # the chain's wall time: this run plus the runs it continues
     manifest["wall_time_total_s"] = wall + float(source.get("wall_time_total_s", 0.0))

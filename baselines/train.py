@@ -246,14 +246,15 @@ def frozen_actor(model: Any) -> Iterator[None]:
             p.requires_grad_(flag)
 
 
-def evaluate_success(cfg: TrainConfig, policy: Any, episodes: int, seed: int = 10_000) -> float:
+def evaluate_success(task: str, env_config: dict[str, Any], policy: Any, episodes: int,
+                     seed: int = 10_000) -> float:
     """Success rate of ``policy`` (``predict`` like SB3) over seeded episodes: the team's
     ``success`` at the episode's last step (robots that finished alone, under per-robot
     termination, count with their team, not as failures)."""
     from cobot_envs import registry
 
     wins = 0
-    env = registry.parallel_env(cfg.task, **cfg.env_config)
+    env = registry.parallel_env(task, **env_config)
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
         infos: dict[str, dict[str, Any]] = {}
@@ -410,8 +411,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     export_sb3(model, weights, manifest, vec_normalize=venv)
     policy = LearnedPolicy(weights)
     # a stopped run skips its final check (None): the stop asked for it to end now
-    manifest["success_rate"] = None if stop.stopped else evaluate_success(cfg, policy,
-                                                                          cfg.eval_episodes)
+    manifest["success_rate"] = None if stop.stopped else evaluate_success(
+        cfg.task, cfg.env_config, policy, cfg.eval_episodes)
     manifest["history"] = append_history(run, manifest, start)
     manifest["wall_time_total_s"] = sum(leg["wall_time_s"] for leg in manifest["history"])
     export_sb3(model, weights, manifest, vec_normalize=venv)

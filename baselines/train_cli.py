@@ -81,7 +81,8 @@ def marl_config_from_args(args: argparse.Namespace) -> Any:
     extra = _override(marl_defaults(), args.marl or [], "marl")
     return MarlConfig(task=args.task, algorithm=args.algorithm, env_config=env_config,
                       frames=args.timesteps, n_envs=args.n_envs, seed=args.seed,
-                      out=args.out or "", checkpoint_every=args.checkpoint_every, **extra)
+                      out=args.out or "", checkpoint_every=args.checkpoint_every,
+                      eval_episodes=args.eval_episodes, **extra)
 
 
 #: The MarlConfig fields that ``--marl KEY=VALUE`` may set (their defaults are MarlConfig's).

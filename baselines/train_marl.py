@@ -64,6 +64,8 @@ class MarlConfig:
             2 s ahead).
         hidden: Hidden layer sizes of actor and critic (tanh MLPs).
         checkpoint_every: Env steps between checkpoints (a multiple of ``frames_per_batch``).
+        eval_episodes: Episodes of the final check (greedy actor, seeds 10000+, the team's
+            success, as ``cobot train``'s SB3 runs); 0 = none (``success_rate`` None).
     """
 
     task: str
@@ -80,6 +82,7 @@ class MarlConfig:
     gamma: float = 0.99
     hidden: list[int] = field(default_factory=lambda: [256, 256])
     checkpoint_every: int = 40_000
+    eval_episodes: int = 0
 
     def __post_init__(self) -> None:
         from cobot_envs import registry
@@ -94,6 +97,8 @@ class MarlConfig:
                      "minibatch_iters", "checkpoint_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"MarlConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if int(self.eval_episodes) < 0:
+            raise ValueError(f"MarlConfig.eval_episodes must be >= 0, got {self.eval_episodes}")
         if self.frames_per_batch % self.n_envs:
             raise ValueError(f"MarlConfig.frames_per_batch={self.frames_per_batch} must be a "
                              f"multiple of n_envs={self.n_envs}")
@@ -260,7 +265,10 @@ class RunRecorder(Callback):
 
     def save(self, frames: int) -> None:
         """Export the actor and rewrite the manifest."""
-        self.manifest.update({"frames": frames, "wall_seconds": round(self.wall(), 1)})
+        n_robots = len(self.experiment.group_map[GROUP])
+        # the keys every cobot train manifest has: steps summed over robots, like SB3's
+        self.manifest.update({"frames": frames, "wall_seconds": round(self.wall(), 1),
+                              "timesteps": frames * n_robots, "wall_time_s": round(self.wall(), 1)})
         export_actor(self.experiment, self.run / "policy.safetensors", self.manifest)
         (self.run / "manifest.json").write_text(json.dumps(self.manifest, indent=2, default=str))
 
@@ -317,6 +325,7 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
     manifest: dict[str, Any] = {
         "task": cfg.task, "algo": cfg.algorithm, "backend": "benchmarl",
         "command": command, "commands": previous.get("commands", []) + [command],
+        "seed": cfg.seed, "success_rate": None,
         "config": {**asdict(cfg), "backend": "benchmarl"}, "seeds": {"torch": cfg.seed,
                                                                       "envs": cfg.seed},
         "library_versions": versions(), "platform": platform_info(),
@@ -328,4 +337,12 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
     experiment = build_experiment(cfg, run, [recorder], restore)
     experiment.run()
     recorder.save(int(experiment.total_frames))
+    if cfg.eval_episodes:
+        from agents.policies.learned import LearnedPolicy
+        from baselines.train import evaluate_success
+
+        policy = LearnedPolicy(run / "policy.safetensors")
+        manifest["success_rate"] = evaluate_success(cfg.task, cfg.env_config, policy,
+                                                    cfg.eval_episodes)
+        recorder.save(int(experiment.total_frames))  # the manifests again, with the check
     return manifest

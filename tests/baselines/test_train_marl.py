@@ -86,6 +86,8 @@ def test_marl_config_rejects_bad_values():
         MarlConfig(task="navigation", n_envs=3, frames_per_batch=100)
     with pytest.raises(ValueError, match=r"MarlConfig.gamma must be in \(0, 1\], got 1.5"):
         MarlConfig(task="navigation", gamma=1.5)
+    with pytest.raises(ValueError, match="MarlConfig.eval_episodes must be >= 0, got -1"):
+        MarlConfig(task="navigation", eval_episodes=-1)
 
 
 @needs_torchrl
@@ -167,13 +169,25 @@ def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
 
     cfg = MarlConfig(task="navigation", algorithm=algorithm, env_config=NAV, frames=200,
                      n_envs=2, out=str(tmp_path), frames_per_batch=100, minibatch_size=50,
-                     minibatch_iters=2, hidden=[16, 16], checkpoint_every=100, gamma=0.95)
+                     minibatch_iters=2, hidden=[16, 16], checkpoint_every=100, gamma=0.95,
+                     eval_episodes=2 if algorithm == "ippo" else 0)
     manifest = train_benchmarl(cfg, argv=["train", "navigation"])
     assert newest_checkpoint(tmp_path).name == "checkpoint_200.pt"
     saved = json.loads((tmp_path / "manifest.json").read_text())
     assert saved["algo"] == algorithm and saved["frames"] == 200 == manifest["frames"]
     assert saved["library_versions"]["benchmarl"] == "1.5.2"
     assert saved["command"] == "cobot train navigation" and saved["wall_seconds"] > 0
+    # the keys every cobot train manifest has (robot steps, like SB3's timesteps)
+    assert saved["timesteps"] == 200 * 3 and saved["seed"] == 0
+    assert saved["wall_time_s"] == saved["wall_seconds"]
+    shipped = json.loads((tmp_path / "policy.json").read_text())
+    if algorithm == "ippo":  # the final check: the greedy actor on seeds 10000+
+        from baselines.train import evaluate_success
+
+        again = evaluate_success("navigation", NAV, LearnedPolicy(tmp_path / "policy.safetensors"), 2)
+        assert saved["success_rate"] == shipped["success_rate"] == again
+    else:
+        assert saved["success_rate"] is None and shipped["success_rate"] is None
     rows = (tmp_path / "progress.csv").read_text().splitlines()
     assert rows[0].startswith("frames,wall_seconds") and len(rows) == 3
     # the exported numpy actor is the torch actor's deterministic action

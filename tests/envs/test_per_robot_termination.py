@@ -146,11 +146,11 @@ def test_the_evaluator_scores_an_episode_with_robots_finishing_alone() -> None:
 
 def test_train_final_check_counts_the_team_not_each_finisher() -> None:
     pytest.importorskip("stable_baselines3")
-    from baselines.train import TrainConfig, evaluate_success
+    from baselines.train import evaluate_success
 
-    cfg = TrainConfig(task="navigation", env_config={
-        "n_robots": 4, "finish_at_goal": True, "action_mode": "velocity", "control_hz": 20,
-        "tracker_hz": 20})
-    env = cobot_envs.parallel_env("navigation", **cfg.env_config)
+    env_config = {"n_robots": 4, "finish_at_goal": True, "action_mode": "velocity",
+                  "control_hz": 20, "tracker_hz": 20}
+    env = cobot_envs.parallel_env("navigation", **env_config)
     # the scripted policy wins seed 3 (robots finishing at different steps): 1.0, not 0.25
-    assert evaluate_success(cfg, make_scripted("navigation", env), 1, seed=3) == 1.0
+    assert evaluate_success("navigation", env_config, make_scripted("navigation", env), 1,
+                            seed=3) == 1.0
