@@ -96,8 +96,9 @@ class TransportTask(Task):
     ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
     The scripted policies use ``wrench`` (each robot its share of one load wrench). Each robot's
     tracker in ``setpoint`` / ``velocity`` mode knows only its own mass, so it moves the heavier
-    assembly with softer gains; PPO learns the task from scratch in ``velocity`` mode at 10 Hz
-    (``control_hz=10, tracker_hz=10``: docs/rl_results.md), where an episode is ~150-400 steps.
+    assembly with softer gains. PPO, MAPPO and IPPO learn the task from scratch in ``velocity``
+    mode at 10 Hz (``control_hz=10, tracker_hz=10``: docs/rl_results.md), where an episode is
+    ~130-400 steps.
 
     ## Observation Space
     Own state blocks; the carried-load blocks ``load_position, load_velocity,
