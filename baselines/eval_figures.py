@@ -5,9 +5,9 @@
   and share of episodes with a robot collision; energy on a log axis). Cells
   without a result are labelled (``no weights`` ...).
 * ``learning_curves.png``: success and episode return against training steps
-  from the shipped ``<name>_progress.csv`` files (columns: steps, return, length,
-  success, as written by ``cobot train``), rolling means, and the success rate
-  of the manifest's final evaluation as a marker.
+  from the shipped ``<name>_progress.csv`` files (SB3 or BenchMARL ``cobot train``
+  columns, read by name: :func:`read_progress`), rolling means against robot steps, and
+  the success rate of the manifest's final evaluation as a marker.
 * ``trajectory_<task>.png``: top (x-y) and side (x-z) views of the station with
   the robot paths (one colour per robot; scripted solid, learned dashed), the
   load paths (black / grey) and the goals of one seeded episode.
@@ -124,17 +124,35 @@ def bar_charts(summaries: list[dict[str, Any]], out: Path) -> list[Path]:
     return paths
 
 
-def read_progress(path: Path) -> np.ndarray:
-    """``(steps, return, length, success)`` rows of a progress CSV (non-numeric lines skipped)."""
-    rows = []
+def read_progress(path: Path, robots: int = 1) -> np.ndarray:
+    """``(steps, return, success)`` rows of a shipped progress CSV, read by column name: SB3
+    runs (``timesteps, return, ..., success``: robot steps; files without a header, from
+    before ``progress.csv`` had one: ``steps, return, length, success``) or BenchMARL runs
+    (``frames, ..., success_rate``: env steps, times ``robots`` to robot steps like the
+    manifests' ``timesteps``; no return column: NaN). Rows in which no training episode ended
+    are skipped."""
     with open(path, newline="") as fh:
-        for line in csv.reader(fh):
-            try:
-                rows.append([float(v) for v in line[:4]])
-            except ValueError:
-                continue
-    arr = np.array([r for r in rows if len(r) == 4], float)
-    return arr.reshape(-1, 4)
+        lines = list(csv.reader(fh))
+    if not lines:
+        return np.zeros((0, 3))
+    try:
+        float(lines[0][0])
+        header, body = ["timesteps", "return", "length", "success"], lines  # no header
+    except (ValueError, IndexError):
+        header, body = lines[0], lines[1:]
+    if "frames" in header:  # BenchMARL (baselines.train_marl)
+        steps, ret, success, scale = "frames", None, "success_rate", float(robots)
+    else:
+        steps, ret, success, scale = "timesteps", "return", "success", 1.0
+    out = []
+    for line in body:
+        r = dict(zip(header, line))
+        try:
+            out.append([float(r[steps]) * scale, float(r[ret]) if ret else math.nan,
+                        float(r[success])])
+        except (KeyError, TypeError, ValueError):
+            continue
+    return np.array(out, float).reshape(-1, 3)
 
 
 def _rolling(v: np.ndarray, window: int) -> np.ndarray:
@@ -150,23 +168,29 @@ def learning_curves(weights: list[Path], out: Path) -> Path | None:
     for w in weights:
         csv_path = w.with_name(w.stem + "_progress.csv")
         if csv_path.is_file():
-            data = read_progress(csv_path)
+            try:
+                manifest = json.loads(w.with_suffix(".json").read_text())
+            except (OSError, ValueError):
+                manifest = {}
+            robots = int(manifest.get("config", {}).get("env_config", {}).get("n_robots", 1))
+            data = read_progress(csv_path, robots)
             if len(data):
-                curves.append((w, data))
+                curves.append((w, data, manifest))
     if not curves:
         return None
     fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(10, 3.8))
-    for w, data in curves:
+    for w, data, manifest in curves:
         window = max(20, len(data) // 20)
-        line = ax_s.plot(data[:, 0], _rolling(data[:, 3], window), label=w.stem)[0]
-        ax_r.plot(data[:, 0], _rolling(data[:, 1], window), color=line.get_color(), label=w.stem)
+        line = ax_s.plot(data[:, 0], _rolling(data[:, 2], window), label=w.stem)[0]
+        if not np.isnan(data[:, 1]).all():  # BenchMARL runs log no episode return
+            ax_r.plot(data[:, 0], _rolling(data[:, 1], window), color=line.get_color(),
+                      label=w.stem)
         try:
-            manifest = json.loads(w.with_suffix(".json").read_text())
             ax_s.plot([manifest["timesteps"]], [manifest["success_rate"]], "*", ms=12,
                       color=line.get_color())
-        except (OSError, KeyError, ValueError, TypeError):
+        except (KeyError, ValueError, TypeError):
             pass
-    ax_s.set(xlabel="training steps", ylabel="success (rolling mean; * final evaluation)",
+    ax_s.set(xlabel="training steps (robot steps)", ylabel="success (rolling mean; * final evaluation)",
              ylim=(0, 1.05), title="Success while training")
     ax_r.set(xlabel="training steps", ylabel="episode return (rolling mean)",
              title="Episode return while training")
