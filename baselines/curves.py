@@ -27,6 +27,8 @@ import numpy as np
 from baselines.heldout import HELDOUT_METRICS
 from baselines.marl_curve import read_progress, save_figure
 
+#: The step column of SB3 (robot steps) and of BenchMARL (env steps) ``progress.csv`` files.
+STEP_COLUMNS: tuple[str, str] = ("timesteps", "frames")
 #: ``--metric`` -> the column that holds it in SB3 and in BenchMARL ``progress.csv`` files.
 METRICS: dict[str, tuple[str, str]] = {
     "success": ("success", "success_rate"),
@@ -65,7 +67,7 @@ def run_series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
     if metric not in METRICS:
         raise ValueError(f"--metric must be one of {sorted(METRICS)}, got {metric!r}")
     cols = read_progress(run)
-    x_key = "timesteps" if "timesteps" in cols else "frames"
+    x_key = STEP_COLUMNS[0] if STEP_COLUMNS[0] in cols else STEP_COLUMNS[1]
     y_key = next((k for k in METRICS[metric] if k in cols), None)
     if x_key not in cols or y_key is None:
         raise ValueError(f"{run}/progress.csv has no {metric!r} column ({sorted(cols)})")

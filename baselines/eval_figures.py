@@ -137,13 +137,15 @@ def read_progress(path: Path, robots: int = 1) -> np.ndarray:
         return np.zeros((0, 3))
     try:
         float(lines[0][0])
-        header, body = ["timesteps", "return", "length", "success"], lines  # no header
+        header, body = ["timesteps", "return", "length", "success"], lines  # no header row
     except (ValueError, IndexError):
         header, body = lines[0], lines[1:]
-    if "frames" in header:  # BenchMARL (baselines.train_marl)
-        steps, ret, success, scale = "frames", None, "success_rate", float(robots)
-    else:
-        steps, ret, success, scale = "timesteps", "return", "success", 1.0
+    from baselines.curves import METRICS, STEP_COLUMNS
+
+    sb3 = STEP_COLUMNS[0] in header
+    steps, scale = (STEP_COLUMNS[0], 1.0) if sb3 else (STEP_COLUMNS[1], float(robots))
+    ret = next((k for k in METRICS["return"] if k in header), None)  # BenchMARL: none
+    success = next((k for k in METRICS["success"] if k in header), "success")
     out = []
     for line in body:
         r = dict(zip(header, line))

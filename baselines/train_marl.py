@@ -263,12 +263,14 @@ class RunRecorder(Callback):
             self._next_export = frames + self.cfg.checkpoint_every
             self.save(frames)
 
-    def save(self, frames: int) -> None:
-        """Export the actor and rewrite the manifest."""
+    def save(self, frames: int, wall: float | None = None) -> None:
+        """Export the actor and rewrite the manifest (training wall time ``wall``, default:
+        now)."""
         n_robots = len(self.experiment.group_map[GROUP])
+        wall_s = round(self.wall() if wall is None else wall, 1)
         # the keys every cobot train manifest has: steps summed over robots, like SB3's
-        self.manifest.update({"frames": frames, "wall_seconds": round(self.wall(), 1),
-                              "timesteps": frames * n_robots, "wall_time_s": round(self.wall(), 1)})
+        self.manifest.update({"frames": frames, "wall_seconds": wall_s,
+                              "timesteps": frames * n_robots, "wall_time_s": wall_s})
         export_actor(self.experiment, self.run / "policy.safetensors", self.manifest)
         (self.run / "manifest.json").write_text(json.dumps(self.manifest, indent=2, default=str))
 
@@ -336,7 +338,8 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
                            float(previous.get("wall_seconds", 0.0)))
     experiment = build_experiment(cfg, run, [recorder], restore)
     experiment.run()
-    recorder.save(int(experiment.total_frames))
+    wall = recorder.wall()  # training only: the final check below is not counted
+    recorder.save(int(experiment.total_frames), wall)
     if cfg.eval_episodes:
         from agents.policies.learned import LearnedPolicy
         from baselines.train import evaluate_success
@@ -344,5 +347,5 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
         policy = LearnedPolicy(run / "policy.safetensors")
         manifest["success_rate"] = evaluate_success(cfg.task, cfg.env_config, policy,
                                                     cfg.eval_episodes)
-        recorder.save(int(experiment.total_frames))  # the manifests again, with the check
+        recorder.save(int(experiment.total_frames), wall)  # the manifests again, with it
     return manifest
