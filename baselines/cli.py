@@ -5,7 +5,7 @@ and sets ``func`` to a callable taking the parsed arguments. Modules are
 imported only when the CLI starts, so ``import cobot_envs`` stays light.
 
 A bad argument or config value (``ValueError``), a missing optional package
-(:class:`baselines.extras.MissingExtra`) or a refused run directory ends the
+(:class:`baselines.common.extras.MissingExtra`) or a refused run directory ends the
 command with one line ``cobot COMMAND: error: ...`` and exit status 2; ``cobot
 --debug COMMAND ...`` shows the traceback instead.
 """
@@ -16,17 +16,18 @@ import argparse
 import importlib
 import sys
 
-from baselines.cli_args import Parser
-from baselines.extras import MissingExtra
+from baselines.common.args import Parser
+from baselines.common.extras import MissingExtra
 
 #: Modules that provide sub-commands, in ``cobot --help`` order.
 COMMANDS: tuple[str, ...] = (
-    "baselines.fly",
-    "baselines.approach",
-    "baselines.estimate",
-    "baselines.evaluate",
-    "baselines.train_cli",
-    "baselines.demo",
+    "baselines.paper.fly",
+    "baselines.paper.fig6_approach",
+    "baselines.paper.fig8_estimate",
+    "baselines.evaluate.command",
+    "baselines.train.command",
+    "baselines.paper.demo",
+    "baselines.analysis.command",
     "baselines.bench",
 )
 

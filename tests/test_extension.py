@@ -30,8 +30,8 @@ import pytest
 import cobot_envs
 from agents.policies import registry as policies
 from agents.policies.base import ScriptedPolicy
-from baselines.eval_plan import eval_rows
-from baselines.evaluate import evaluate_policy, scripted_factory
+from baselines.evaluate.command import evaluate_policy, scripted_factory
+from baselines.evaluate.plan import eval_rows
 from cobot_envs import registry
 from cobot_envs.envs import conformance
 from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows

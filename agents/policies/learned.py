@@ -42,7 +42,7 @@ WEIGHTS_DIR = Path(__file__).parent / "weights"
 
 #: Actor architectures a manifest's ``arch`` may name: one MLP (default), or one MLP per
 #: phase (``expert.<i>.`` tensors) picked by the argmax of the observation columns
-#: ``gate.start:gate.stop`` (the phase one-hot): :mod:`baselines.phase_experts`.
+#: ``gate.start:gate.stop`` (the phase one-hot): :mod:`baselines.train.phase_experts`.
 ARCHS = ("mlp", "phase_experts")
 
 def normalise_observations(x: np.ndarray, mean: np.ndarray, var: np.ndarray,
@@ -230,7 +230,7 @@ def export_sb3(model: Any, path: str | Path, manifest: dict[str, Any],
                vec_normalize: Any = None) -> Path:
     """Write an SB3 PPO or SAC actor (and VecNormalize statistics) as safetensors + manifest.
 
-    A centralised-critic policy (:class:`baselines.central_critic.CentralCriticPolicy`)
+    A centralised-critic policy (:class:`baselines.train.central_critic.CentralCriticPolicy`)
     is exported as its decentralised actor: the first ``actor_dim`` inputs only."""
     from safetensors.numpy import save_file
 

@@ -1,7 +1,7 @@
 """Scripted policy per task: ``make_scripted(task, env)`` and the action mode each expects.
 
 A task defined outside the package adds its expert with :func:`register_scripted`; the
-evaluator's rows (:mod:`baselines.eval_plan`) take every task's variants from here.
+evaluator's rows (:mod:`baselines.evaluate.plan`) take every task's variants from here.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ import argparse
 import json
 from typing import Any
 
-from baselines.cli_args import positive_int
+from baselines.common.args import positive_int
 
 
 def _print_table(rows: list[dict[str, Any]]) -> None:

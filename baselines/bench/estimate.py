@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.cli_args import seed_int
+from baselines.common.args import seed_int
 
 
 def bench_estimate(seed: int = 0, repeats: int = 3, timed_cycles: int = 1,

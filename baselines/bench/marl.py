@@ -7,7 +7,7 @@ with uniform random actions, resets included:
 * ``env``: :class:`cobot_envs.envs.parallel.CobotParallelEnv` stepped with dicts;
 * ``pettingzoo_wrapper``: TorchRL's ``PettingZooWrapper`` over the same env
   (``info_schema="numeric"``), ``rollout(steps)``;
-* ``adapter_b{1,8}``: :class:`baselines.marl_env.CobotTorchEnv` with 1 and 8 envs,
+* ``adapter_b{1,8}``: :class:`baselines.marl.env.CobotTorchEnv` with 1 and 8 envs,
   ``rollout`` (env steps counted over the batch).
 
 Prints one JSON object: the best of ``repeats`` for each (robust on a shared machine).
@@ -57,7 +57,7 @@ def wrapper(steps: int) -> float:
 
 def adapter(steps: int, num_envs: int) -> float:
     """Env-steps/s (summed over the batch) of the batched adapter."""
-    from baselines.marl_env import CobotTorchEnv
+    from baselines.marl.env import CobotTorchEnv
 
     env = CobotTorchEnv("navigation", CONFIG, num_envs=num_envs, seed=0)
     per = max(1, steps // num_envs)

@@ -29,7 +29,7 @@ from agents.control.nmpc_sim import (
     nmpc_policy,
     simulate_closed_loop,
 )
-from baselines.cli_args import positive_int
+from baselines.common.args import positive_int
 from cobot_envs.robots.cobot import CobotModel
 
 #: The benchmark load: 5 kg, CoM 0.4 m out on the gripper side, small box inertia.

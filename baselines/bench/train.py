@@ -31,7 +31,7 @@ def _sb3_rate(cfg: Any, subproc: bool, batch: int, iterations: int) -> float:
     """Env steps/s of SB3 PPO over ``iterations`` timed rollout + update cycles."""
     from stable_baselines3 import PPO
 
-    from baselines.train import make_vec_env
+    from baselines.train.sb3 import make_vec_env
 
     venv = make_vec_env(cfg, subproc=subproc)
     n_steps = max(1, batch // cfg.n_envs)
@@ -48,7 +48,7 @@ def _sb3_rate(cfg: Any, subproc: bool, batch: int, iterations: int) -> float:
 
 def _rllib_rate(cfg: Any, runners: int, batch: int, iterations: int) -> float:
     """Env steps/s of RLlib PPO with ``runners`` env runners over ``iterations`` iterations."""
-    from baselines.train_rllib import build_ppo
+    from baselines.train.rllib import build_ppo
 
     algo = build_ppo(replace(cfg, num_env_runners=runners), batch=batch).build_algo()
 
@@ -86,7 +86,7 @@ def bench_training(tasks: list[str] | None = None, batch: int = 1024, iterations
         Rows ``{"task", "sb3-dummy", "sb3-subproc", "rllib-0", ...}`` of floats (env steps/s)
         or the string ``"not installed"``.
     """
-    from baselines.train import TrainConfig
+    from baselines.train.sb3 import TrainConfig
     from cobot_envs import registry
 
     try:
@@ -103,7 +103,7 @@ def bench_training(tasks: list[str] | None = None, batch: int = 1024, iterations
     except ImportError:
         have_ray = False
     if have_ray:  # one local Ray for every row, sized for the most runners
-        from baselines.train_rllib import init_ray
+        from baselines.train.rllib import init_ray
 
         init_ray(TrainConfig(task="navigation", num_env_runners=max(runners, default=0)))
     rows = []

@@ -73,7 +73,7 @@ def test_mp4_without_imageio_fails_before_any_work(capsys, monkeypatch, tmp_path
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name.startswith("imageio") else real(name, *a))
-    import baselines.demo as demo
+    import baselines.paper.demo as demo
 
     monkeypatch.setattr(demo, "record", lambda *a, **k: pytest.fail("simulated before checking"))
     line = one_line_error(capsys, ["demo", "grasp", "--out", str(tmp_path / "x.mp4")])

@@ -16,7 +16,7 @@ import pytest
 
 from agents.control.approach import ApproachConfig, ApproachGuidance, Phase
 from agents.control.approach_study import ApproachScenario, grasp_study, run_approach
-from baselines import approach as approach_cli
+from baselines.paper import fig6_approach as approach_cli
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState

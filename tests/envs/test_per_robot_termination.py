@@ -103,7 +103,7 @@ def test_pickled_env_keeps_the_option_and_parks_nothing() -> None:
 
 def test_shared_policy_vec_env_sees_each_finisher_done_once() -> None:
     pytest.importorskip("stable_baselines3")
-    from baselines.shared_vec_env import SharedPolicyVecEnv
+    from baselines.train.shared_vec_env import SharedPolicyVecEnv
 
     def make():
         return cobot_envs.parallel_env("navigation", n_robots=4, finish_at_goal=True,
@@ -135,7 +135,7 @@ def test_shared_policy_vec_env_sees_each_finisher_done_once() -> None:
 
 
 def test_the_evaluator_scores_an_episode_with_robots_finishing_alone() -> None:
-    from baselines.eval_episode import run_episode
+    from baselines.evaluate.episode import run_episode
 
     env = cobot_envs.parallel_env("navigation", n_robots=4, finish_at_goal=True,
                                   action_mode="velocity", control_hz=20, tracker_hz=20)
@@ -146,7 +146,7 @@ def test_the_evaluator_scores_an_episode_with_robots_finishing_alone() -> None:
 
 def test_train_final_check_counts_the_team_not_each_finisher() -> None:
     pytest.importorskip("stable_baselines3")
-    from baselines.train import evaluate_success
+    from baselines.train.sb3 import evaluate_success
 
     env_config = {"n_robots": 4, "finish_at_goal": True, "action_mode": "velocity",
                   "control_hz": 20, "tracker_hz": 20}

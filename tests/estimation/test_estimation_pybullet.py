@@ -22,7 +22,7 @@ from agents.estimation.loads_paper import combine_robot_and_box, sample_ctb_box
 from agents.estimation.params import InertialParams, parallel_axis
 from agents.estimation.pybullet_study import weak_points_markdown
 from agents.estimation.pybullet_tracking import PybulletTracking
-from baselines.estimate import main
+from baselines.paper.fig8_estimate import main
 from cobot_envs.robots.cobot import CobotModel
 
 MODEL = CobotModel()

@@ -9,7 +9,7 @@ import numpy as np
 
 from agents.estimation.estimator import EstimatorConfig
 from agents.estimation.study import PerfectTracking, run_estimation_study, summarise
-from baselines.estimate import TRACKERS, main
+from baselines.paper.fig8_estimate import TRACKERS, main
 from cobot_envs.robots.cobot import CobotModel
 
 

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from baselines import evaluate
+from baselines.evaluate import command as evaluate
 
 
 def test_wilson_interval_known_values() -> None:
@@ -48,7 +48,7 @@ def test_rows_selection() -> None:
 def test_demo_writes_a_gif(tmp_path) -> None:
     from PIL import Image
 
-    from baselines import demo
+    from baselines.paper import demo
 
     frames, info = demo.record("grasp", seed=0, fps=5, width=48, height=32)
     assert info["success"] and frames[0].shape == (32, 48, 3)

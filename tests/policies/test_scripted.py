@@ -9,7 +9,7 @@ import pytest
 
 import cobot_envs
 from agents.policies.registry import SCRIPTED, SCRIPTED_MODE, make_scripted
-from baselines.evaluate import evaluate_policy, scripted_factory
+from baselines.evaluate.command import evaluate_policy, scripted_factory
 
 #: (task, config, variant, seeds) of the seeded sample.
 SAMPLE = [

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from agents.policies.learned import WEIGHTS_DIR, LearnedPolicy
-from baselines.eval_plan import eval_rows, weights_candidates
+from baselines.evaluate.plan import eval_rows, weights_candidates
 from cobot_envs import registry
 
 SHIPPED = sorted(WEIGHTS_DIR.glob("*.safetensors"))

@@ -1,0 +1,101 @@
+"""Why a navigation policy fails: arrivals, where the robots end, and which collisions.
+
+``python -m baselines.analysis.nav_diagnosis RUN [--episodes N] [--seed S] [--finish-at-goal]`` flies
+the learned policy of ``RUN`` (a ``cobot train`` run directory or ``.safetensors`` file, in its
+manifest's env config) on seeds ``S, S+1, ...`` and prints, per episode, how many robots
+finished (with ``--finish-at-goal``: per-robot termination), each robot's final distance to
+its goal and speed, the episode's robot-robot collisions and its length; then a summary: the
+collision onsets between two moving robots and between a moving and a parked one, and the
+10/50/90 % times of those onsets (s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Diagnosis:
+    """What :func:`diagnose` measured.
+
+    Attributes:
+        episodes: Per episode: ``finished`` (robots done, or None without per-robot
+            termination), ``distance`` and ``speed`` (per robot, at the end, m and m/s),
+            ``robot_collisions`` and ``time`` (s).
+        moving_moving, moving_parked: Robot-robot collision onsets of each kind.
+        onset_times: The times of those onsets (s).
+    """
+
+    episodes: list[dict[str, object]] = field(default_factory=list)
+    moving_moving: int = 0
+    moving_parked: int = 0
+    onset_times: list[float] = field(default_factory=list)
+
+
+def diagnose(weights: Path, episodes: int, seed: int, finish_at_goal: bool) -> Diagnosis:
+    """Fly ``episodes`` seeded episodes of the navigation policy at ``weights``."""
+    import cobot_envs
+    from agents.policies.learned import LearnedPolicy
+    from baselines.evaluate.weights import resolve_weights
+
+    path = resolve_weights(str(weights))
+    manifest = json.loads(path.with_suffix(".json").read_text())
+    if manifest.get("task") != "navigation":
+        raise ValueError(f"{weights}: a {manifest.get('task')!r} policy; this diagnoses navigation")
+    config = {**manifest["config"]["env_config"], "finish_at_goal": finish_at_goal}
+    env = cobot_envs.parallel_env("navigation", **config)
+    policy = LearnedPolicy(path, env.observation_space(env.possible_agents[0]).shape[0], 6)
+    out = Diagnosis()
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        touching: set[tuple[int, int]] = set()
+        infos: dict = {}
+        while env.agents:
+            act, _ = policy.predict(obs)
+            obs, _, _, _, infos = env.step({a: act[a] for a in env.agents})
+            ids, parked = env.task.robot_ids, set(env.parking.rows)
+            now = {(ids.index(c.a), ids.index(c.b)) for c in env.frame.contacts
+                   if c.a in ids and c.b in ids}
+            for i, j in now - touching:
+                if i in parked or j in parked:
+                    out.moving_parked += 1
+                else:
+                    out.moving_moving += 1
+                out.onset_times.append(float(env.frame.time))
+            touching = now
+        frame, task = env.frame, env.task
+        info = next(iter(infos.values()))
+        out.episodes.append({
+            "seed": seed + k,
+            "finished": int(task.finished.sum()) if finish_at_goal else None,
+            "distance": np.linalg.norm(frame.robots.position - task.goal_position, axis=1).round(3).tolist(),
+            "speed": np.linalg.norm(frame.robots.velocity, axis=1).round(3).tolist(),
+            "robot_collisions": float(info["robot_collisions"]), "time": float(info["time"])})
+    env.close()
+    return out
+
+
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    """Command-line entry."""
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("weights", type=Path)
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=20000)
+    p.add_argument("--finish-at-goal", action="store_true", help="per-robot termination")
+    args = p.parse_args(argv)
+    d = diagnose(args.weights, args.episodes, args.seed, args.finish_at_goal)
+    for e in d.episodes:
+        print(json.dumps(e))
+    times = np.percentile(d.onset_times, [10, 50, 90]).round(2).tolist() if d.onset_times else []
+    print(f"robot-robot collision onsets: {d.moving_moving} between moving robots, "
+          f"{d.moving_parked} with a parked one; onset time 10/50/90 %: {times} s")
+
+
+if __name__ == "__main__":
+    main()

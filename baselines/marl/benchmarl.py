@@ -1,0 +1,351 @@
+"""``cobot train --backend benchmarl``: MAPPO, IPPO or MASAC from BenchMARL on a suite task.
+
+The task enters BenchMARL as a custom ``TaskClass`` (:class:`CobotTaskClass`, the shape of
+BenchMARL's VMAS / PettingZoo task families) whose env is
+:class:`baselines.marl.env.CobotTorchEnv`: one agent group ``robot``, the global
+``state()`` for centralised critics. The algorithms are BenchMARL's own:
+
+* ``mappo``: shared actor on each robot's observation, centralised critic on ``state``;
+* ``ippo``: shared actor, critic on each robot's own observation;
+* ``masac``: off-policy, centralised Q critics.
+
+A run directory holds ``benchmarl/`` (BenchMARL's checkpoints and CSV logs),
+``progress.csv`` (frames, wall time, episodes finished, success and collision-episode
+rates of the training episodes), ``policy.safetensors`` + ``policy.json`` (the actor in
+the format of :mod:`agents.policies.learned`, rewritten at every checkpoint, so
+``cobot evaluate --weights RUN`` scores a run while it trains) and ``manifest.json``.
+``--resume`` continues from the newest BenchMARL checkpoint.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shlex
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from benchmarl.environments.common import TaskClass
+from benchmarl.experiment import Experiment, ExperimentConfig
+from benchmarl.experiment.callback import Callback
+from tensordict import TensorDictBase
+from torchrl.data import Composite
+from torchrl.envs import EnvBase
+
+from baselines.marl.env import GROUP, CobotTorchEnv
+from baselines.train.records import platform_info
+
+ALGORITHMS: tuple[str, ...] = ("mappo", "ippo", "masac")
+MARL_PACKAGES: tuple[str, ...] = ("benchmarl", "torchrl", "tensordict", "torch")
+
+
+@dataclass
+class MarlConfig:
+    """A BenchMARL run (validated at construction; a bad value names the field).
+
+    Attributes:
+        task: Registered task name.
+        algorithm: ``mappo``, ``ippo`` or ``masac``.
+        env_config: Task config fields.
+        frames: Env steps to collect (each step moves every robot of one env).
+        n_envs: Envs stepped together by the collector.
+        seed: Seed of BenchMARL (torch) and of the envs.
+        out: Run directory.
+        frames_per_batch: On-policy: env steps per PPO iteration; off-policy: per collection.
+        minibatch_size: Env steps per minibatch.
+        minibatch_iters: Minibatch updates per iteration (on-policy) / optimiser steps (off).
+        lr: Adam learning rate.
+        gamma: Discount factor (BenchMARL's experiment ``gamma``; at 10 Hz 0.95 looks about
+            2 s ahead).
+        hidden: Hidden layer sizes of actor and critic (tanh MLPs).
+        checkpoint_every: Env steps between checkpoints (a multiple of ``frames_per_batch``).
+        eval_episodes: Episodes of the final check (greedy actor, seeds 10000+, the team's
+            success, as ``cobot train``'s SB3 runs); 0 = none (``success_rate`` None).
+    """
+
+    task: str
+    algorithm: str = "mappo"
+    env_config: dict[str, Any] = field(default_factory=dict)
+    frames: int = 200_000
+    n_envs: int = 8
+    seed: int = 0
+    out: str = ""
+    frames_per_batch: int = 4000
+    minibatch_size: int = 800
+    minibatch_iters: int = 20
+    lr: float = 3e-4
+    gamma: float = 0.99
+    hidden: list[int] = field(default_factory=lambda: [256, 256])
+    checkpoint_every: int = 40_000
+    eval_episodes: int = 0
+
+    def __post_init__(self) -> None:
+        from cobot_envs import registry
+
+        if self.task not in registry.TASKS:
+            raise ValueError(f"MarlConfig.task {self.task!r} is not registered; "
+                             f"tasks: {list(registry.TASKS)}")
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(f"MarlConfig.algorithm must be one of {ALGORITHMS}, "
+                             f"got {self.algorithm!r}")
+        for name in ("frames", "n_envs", "frames_per_batch", "minibatch_size",
+                     "minibatch_iters", "checkpoint_every"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"MarlConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if int(self.eval_episodes) < 0:
+            raise ValueError(f"MarlConfig.eval_episodes must be >= 0, got {self.eval_episodes}")
+        if self.frames_per_batch % self.n_envs:
+            raise ValueError(f"MarlConfig.frames_per_batch={self.frames_per_batch} must be a "
+                             f"multiple of n_envs={self.n_envs}")
+        if self.checkpoint_every % self.frames_per_batch:
+            raise ValueError(f"MarlConfig.checkpoint_every={self.checkpoint_every} must be a "
+                             f"multiple of frames_per_batch={self.frames_per_batch}")
+        if not 0 < self.lr < 1:
+            raise ValueError(f"MarlConfig.lr must be in (0, 1), got {self.lr}")
+        if not 0 < self.gamma <= 1:
+            raise ValueError(f"MarlConfig.gamma must be in (0, 1], got {self.gamma}")
+        registry.make_task(self.task, **self.env_config)  # env config errors now
+
+
+class CobotTaskClass(TaskClass):
+    """A suite task as a BenchMARL task (``name``: the task, ``config``: its config fields)."""
+
+    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
+                    device: Any) -> Any:
+        """A factory of a batched :class:`CobotTorchEnv` of ``num_envs`` envs."""
+        name, config = self.name, dict(self.config)
+        return lambda: CobotTorchEnv(name, config, num_envs=num_envs, seed=int(seed or 0),
+                                     device=str(device))
+
+    def supports_continuous_actions(self) -> bool:
+        """Actions are ``Box(-1, 1, (6,))`` per robot."""
+        return True
+
+    def supports_discrete_actions(self) -> bool:
+        """No discrete actions."""
+        return False
+
+    def max_steps(self, env: EnvBase) -> int:
+        """The env's time limit in steps."""
+        return int(env.max_steps)
+
+    def has_render(self, env: EnvBase) -> bool:
+        """Rendering is off in training."""
+        return False
+
+    def group_map(self, env: EnvBase) -> dict[str, list[str]]:
+        """One group of every robot."""
+        return dict(env.group_map)
+
+    def _group_keys(self, env: EnvBase, keep: str) -> Composite:
+        spec = env.full_observation_spec_unbatched.clone()
+        for key in list(spec[GROUP].keys()):
+            if key != keep:
+                del spec[GROUP][key]
+        del spec["state"]
+        return spec
+
+    def observation_spec(self, env: EnvBase) -> Composite:
+        """The robots' observations."""
+        return self._group_keys(env, "observation")
+
+    def info_spec(self, env: EnvBase) -> Composite | None:
+        """The numeric info keys of :func:`baselines.marl.env.info_keys`."""
+        return self._group_keys(env, "info")
+
+    def state_spec(self, env: EnvBase) -> Composite | None:
+        """``state()`` for centralised critics."""
+        return Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
+
+    def action_mask_spec(self, env: EnvBase) -> Composite | None:
+        """No action masks."""
+        return None
+
+    def action_spec(self, env: EnvBase) -> Composite:
+        """The group's actions."""
+        return env.full_action_spec_unbatched
+
+    @staticmethod
+    def env_name() -> str:
+        """BenchMARL's name of this environment family."""
+        return "cobot"
+
+
+def algorithm_config(name: str) -> Any:
+    """BenchMARL's config of ``name`` (its shipped YAML defaults; IPPO and MAPPO differ
+    only in the critic's input)."""
+    from benchmarl.algorithms import IppoConfig, MappoConfig, MasacConfig
+
+    return {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}[name].get_from_yaml()
+
+
+def actor_layers(experiment: Any) -> list[torch.nn.Linear]:
+    """The shared actor's linear layers, input to output (the last one gives loc and scale)."""
+    from torchrl.modules import MultiAgentMLP
+
+    policy = experiment.algorithm.get_policy_for_loss(GROUP)
+    nets = [m for m in policy.modules() if isinstance(m, MultiAgentMLP)]
+    if len(nets) != 1 or not nets[0].share_params:
+        raise RuntimeError("expected one shared-parameter MultiAgentMLP in the BenchMARL actor")
+    net = nets[0].get_stateful_net(copy=True)
+    return [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+
+
+def export_actor(experiment: Any, path: Path, manifest: dict[str, Any]) -> Path:
+    """The BenchMARL actor as :class:`agents.policies.learned.LearnedPolicy` weights: tanh
+    hidden layers, the ``loc`` half of the last layer as the mean head, ``tanh`` squashing
+    (BenchMARL's ``TanhNormal`` with bounds [-1, 1]; its deterministic action)."""
+    from safetensors.numpy import save_file
+
+    layers = actor_layers(experiment)
+    tensors: dict[str, np.ndarray] = {}
+    for k, layer in enumerate(layers[:-1]):
+        tensors[f"pi.{k}.weight"] = layer.weight.detach().cpu().numpy().astype(np.float32)
+        tensors[f"pi.{k}.bias"] = layer.bias.detach().cpu().numpy().astype(np.float32)
+    head = layers[-1]
+    half = head.weight.shape[0] // 2  # NormalParamExtractor: [loc, scale]
+    tensors["action.weight"] = head.weight.detach().cpu().numpy()[:half].astype(np.float32)
+    tensors["action.bias"] = head.bias.detach().cpu().numpy()[:half].astype(np.float32)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(path))
+    full = {**manifest, "activation": "tanh", "squash": True}
+    path.with_suffix(".json").write_text(json.dumps(full, indent=2, default=str))
+    return path
+
+
+def versions() -> dict[str, str]:
+    """Installed versions of the MARL stack."""
+    from importlib import metadata
+
+    return {name: metadata.version(name) for name in MARL_PACKAGES}
+
+
+class RunRecorder(Callback):
+    """Training-episode statistics to ``progress.csv``; actor and manifest at checkpoints."""
+
+    def __init__(self, cfg: MarlConfig, run: Path, manifest: dict[str, Any], start: float,
+                 wall_before: float) -> None:
+        super().__init__()
+        self.cfg, self.run, self.manifest = cfg, run, manifest
+        self.start, self.wall_before = start, wall_before
+        self.progress = run / "progress.csv"
+        self._next_export = 0
+
+    def wall(self) -> float:
+        """Training wall time so far (s), earlier sessions of a resumed run included."""
+        return self.wall_before + time.perf_counter() - self.start
+
+    def on_batch_collected(self, batch: TensorDictBase) -> None:
+        """One row of ``progress.csv`` per collected batch."""
+        done = batch.get(("next", "done")).reshape(-1).numpy()
+        info = batch.get(("next", GROUP, "info"))
+        success = info.get("success")[..., 0].reshape(-1).numpy()[done]
+        coll = info.get("robot_collisions")[..., 0].reshape(-1).numpy()[done]
+        reward = float(batch.get(("next", GROUP, "reward")).mean())
+        frames = int(self.experiment.total_frames)  # already counts this batch
+        row = {"frames": frames, "wall_seconds": round(self.wall(), 1),
+               "episodes": int(done.sum()),
+               "success_rate": float(success.mean()) if done.any() else "",
+               "collision_episode_rate": float((coll > 0).mean()) if done.any() else "",
+               "mean_step_reward": reward}
+        new = not self.progress.is_file()
+        with self.progress.open("a", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(row))
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        if frames >= self._next_export:
+            self._next_export = frames + self.cfg.checkpoint_every
+            self.save(frames)
+
+    def save(self, frames: int, wall: float | None = None) -> None:
+        """Export the actor and rewrite the manifest (training wall time ``wall``, default:
+        now)."""
+        n_robots = len(self.experiment.group_map[GROUP])
+        wall_s = round(self.wall() if wall is None else wall, 1)
+        # the keys every cobot train manifest has: steps summed over robots, like SB3's
+        self.manifest.update({"frames": frames, "wall_seconds": wall_s,
+                              "timesteps": frames * n_robots, "wall_time_s": wall_s})
+        export_actor(self.experiment, self.run / "policy.safetensors", self.manifest)
+        (self.run / "manifest.json").write_text(json.dumps(self.manifest, indent=2, default=str))
+
+
+def newest_checkpoint(run: Path) -> Path | None:
+    """The newest BenchMARL checkpoint of a run (``None`` when there is none)."""
+    found = sorted(run.glob("benchmarl/*/checkpoints/checkpoint_*.pt"),
+                   key=lambda p: int(p.stem.split("_")[-1]))
+    return found[-1] if found else None
+
+
+def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
+                     restore: Path | None = None) -> Experiment:
+    """BenchMARL's ``Experiment`` for ``cfg`` (CSV logging only, no rendering)."""
+    from benchmarl.models.mlp import MlpConfig
+
+    exp = ExperimentConfig.get_from_yaml()
+    exp.loggers, exp.render, exp.create_json = ["csv"], False, True
+    exp.save_folder = str(run / "benchmarl")
+    exp.max_n_frames = int(cfg.frames)
+    exp.lr = float(cfg.lr)
+    exp.gamma = float(cfg.gamma)
+    exp.on_policy_collected_frames_per_batch = exp.off_policy_collected_frames_per_batch = \
+        int(cfg.frames_per_batch)
+    exp.on_policy_n_envs_per_worker = exp.off_policy_n_envs_per_worker = int(cfg.n_envs)
+    exp.on_policy_minibatch_size = exp.off_policy_train_batch_size = int(cfg.minibatch_size)
+    exp.on_policy_n_minibatch_iters = exp.off_policy_n_optimizer_steps = int(cfg.minibatch_iters)
+    exp.checkpoint_interval = int(cfg.checkpoint_every)
+    exp.keep_checkpoints_num = 2
+    exp.evaluation = False
+    exp.restore_file = str(restore) if restore is not None else None
+    model = MlpConfig.get_from_yaml()
+    model.num_cells = list(cfg.hidden)
+    critic = MlpConfig.get_from_yaml()
+    critic.num_cells = list(cfg.hidden)
+    (run / "benchmarl").mkdir(parents=True, exist_ok=True)
+    return Experiment(task=CobotTaskClass(cfg.task, dict(cfg.env_config)),
+                      algorithm_config=algorithm_config(cfg.algorithm), model_config=model,
+                      critic_model_config=critic, seed=int(cfg.seed), config=exp,
+                      callbacks=callbacks)
+
+
+def train_benchmarl(cfg: MarlConfig, resume: bool = False,
+                    argv: list[str] | None = None) -> dict[str, Any]:
+    """Train ``cfg`` with BenchMARL; returns the manifest (also in ``RUN/manifest.json``)."""
+    run = Path(cfg.out or f"runs/{cfg.task}_{cfg.algorithm}_s{cfg.seed}")
+    run.mkdir(parents=True, exist_ok=True)
+    restore = newest_checkpoint(run) if resume else None
+    if resume and restore is None:
+        raise ValueError(f"--resume: {run} holds no BenchMARL checkpoint")
+    previous = json.loads((run / "manifest.json").read_text()) if resume and \
+        (run / "manifest.json").is_file() else {}
+    command = "cobot " + shlex.join(argv if argv is not None else sys.argv[1:])
+    manifest: dict[str, Any] = {
+        "task": cfg.task, "algo": cfg.algorithm, "backend": "benchmarl",
+        "command": command, "commands": previous.get("commands", []) + [command],
+        "seed": cfg.seed, "success_rate": None,
+        "config": {**asdict(cfg), "backend": "benchmarl"}, "seeds": {"torch": cfg.seed,
+                                                                      "envs": cfg.seed},
+        "library_versions": versions(), "platform": platform_info(),
+        "critic": {"mappo": "centralised on state()", "ippo": "own observation",
+                   "masac": "centralised Q on state()"}[cfg.algorithm]}
+    torch.manual_seed(cfg.seed)
+    recorder = RunRecorder(cfg, run, manifest, time.perf_counter(),
+                           float(previous.get("wall_seconds", 0.0)))
+    experiment = build_experiment(cfg, run, [recorder], restore)
+    experiment.run()
+    wall = recorder.wall()  # training only: the final check below is not counted
+    recorder.save(int(experiment.total_frames), wall)
+    if cfg.eval_episodes:
+        from agents.policies.learned import LearnedPolicy
+        from baselines.train.sb3 import evaluate_success
+
+        policy = LearnedPolicy(run / "policy.safetensors")
+        manifest["success_rate"] = evaluate_success(cfg.task, cfg.env_config, policy,
+                                                    cfg.eval_episodes)
+        recorder.save(int(experiment.total_frames), wall)  # the manifests again, with it
+    return manifest
