@@ -61,6 +61,7 @@ def test_body_frames_convert_the_inertial_frame(seed: int) -> None:
     assert G.body_frames(raw, arm, turn, moved)[-1] == 3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", SEEDS)
 def test_pairs_neighbours_and_separation(seed: int) -> None:
     rng = np.random.default_rng(seed)

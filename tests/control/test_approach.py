@@ -66,6 +66,7 @@ def test_config_is_validated() -> None:
         ApproachConfig(approach_speed=0.0)
 
 
+@pytest.mark.slow
 def test_fig6_plateaus_and_grasp_from_the_cli_json(tmp_path: Path) -> None:
     parser = argparse.ArgumentParser()
     approach_cli.add_parser(parser.add_subparsers())
@@ -93,12 +94,14 @@ def test_fig6_plateaus_and_grasp_from_the_cli_json(tmp_path: Path) -> None:
     assert abs(data["plateau_d1"] - 0.4) < 0.02 and abs(data["plateau_d2"] - 0.1) < 0.01
 
 
+@pytest.mark.slow
 def test_zero_velocity_object_is_grasped() -> None:
     res = run_approach(ApproachScenario(object_position=(0.8, -1.2, 0.4),
                                         object_velocity=(0.0, 0.0, 0.0)))
     assert res.success and res.grasp_conditions["distance"] == pytest.approx(0.1, abs=0.01)
 
 
+@pytest.mark.slow
 def test_tumbling_object_off_centre_grasp_point() -> None:
     axis = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
     sc = ApproachScenario(object_position=(1.5, 0.5, -0.3), object_velocity=(0.02, -0.03, 0.01),
@@ -112,6 +115,7 @@ def test_tumbling_object_off_centre_grasp_point() -> None:
     assert c["attitude_error_deg"] < 2.0
 
 
+@pytest.mark.slow
 def test_grasp_success_over_seeded_scenarios() -> None:
     res = grasp_study(n=8, seed=1)
     assert res["success_rate"] >= 0.95
@@ -121,6 +125,7 @@ def test_grasp_success_over_seeded_scenarios() -> None:
     assert max(speeds) <= 0.1 and all(1.0 <= c["distance0"] <= 3.0 for c in res["cases"])
 
 
+@pytest.mark.slow
 def test_noisy_measurements_need_tolerances_above_the_noise() -> None:
     """Raw 5 mm / 0.5 deg noise on robot and object: with 3 cm / 4 deg tolerances the
     grasp happens and the true distance is still D2 to 1 mm (default 1-2 cm tolerances

@@ -161,6 +161,7 @@ def test_commands_stay_within_bounds_and_saturate_when_far() -> None:
     assert max(peaks) == pytest.approx(1.0, abs=1e-9)  # the bounds are active, not just loose
 
 
+@pytest.mark.slow
 def test_setpoint_convergence_on_eq6_plant() -> None:
     """From 1.2 m, 120 deg and 30 deg/s off, on the scipy DOP853 integration of eq. 6."""
     ctl = NmpcController(ROBOT)
@@ -180,6 +181,7 @@ def test_setpoint_convergence_on_eq6_plant() -> None:
     assert np.max(np.linalg.norm(rollout.states[:, 10:13], axis=1)) < 1.05 * ROBOT.max_rate
 
 
+@pytest.mark.slow
 def test_far_setpoint_reached_without_overshoot() -> None:
     ctl = NmpcController(ROBOT)
     goal_p = np.array([3.0, 0.0, 0.0])
@@ -202,6 +204,7 @@ def _loaded_rollout(model: NmpcModel, duration: float = 8.0):
                                 duration, ctl.dt)
 
 
+@pytest.mark.slow
 def test_known_load_model_tracks_better_than_robot_only() -> None:
     """5 kg load with its CoM 0.4 m out: eq. 14-15 model vs the robot-only model."""
     known = _loaded_rollout(bench_model(ROBOT))
@@ -213,6 +216,7 @@ def test_known_load_model_tracks_better_than_robot_only() -> None:
     assert robot_only.rms_position(settle) > 2e-3  # the robot-only model really is off
 
 
+@pytest.mark.slow
 def test_imperfect_load_estimate_still_beats_robot_only() -> None:
     truth = bench_model(ROBOT)
     estimate = NmpcModel.from_estimate(
@@ -224,6 +228,7 @@ def test_imperfect_load_estimate_still_beats_robot_only() -> None:
     assert est.rms_attitude(2.0) < 0.5 * robot_only.rms_attitude(2.0)
 
 
+@pytest.mark.slow
 def test_warm_start_reduces_sqp_iterations() -> None:
     traj = lissajous_trajectory()
     p, q, v, w = traj(np.array([0.0]))
@@ -364,6 +369,7 @@ def test_osqp_backend_agrees_with_hpipm() -> None:
     assert i_h["cost"] == pytest.approx(i_o["cost"], rel=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="jit needs a C compiler")
 def test_jit_gives_the_same_commands() -> None:
     x = _state([0.4, 0.1, -0.2], Rotation.from_euler("z", 30, degrees=True).as_quat())

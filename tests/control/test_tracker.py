@@ -49,6 +49,7 @@ def test_step_is_law_then_allocation_and_zero_at_the_reference() -> None:
     assert np.allclose(tracker.step(at_ref, ref).u, 0.0, atol=1e-15)
 
 
+@pytest.mark.slow
 def test_convergence_from_random_initial_conditions() -> None:
     res = convergence_study(n=6, seed=0, duration=20.0)
     assert res["all_converged"]
@@ -62,6 +63,7 @@ def test_convergence_from_random_initial_conditions() -> None:
     assert max(angles) > 120.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("control_hz", [50.0, 240.0])
 def test_170_degree_error_with_30_deg_s_rate_converges(control_hz: float) -> None:
     from agents.control.studies import convergence_case
@@ -75,6 +77,7 @@ def test_170_degree_error_with_30_deg_s_rate_converges(control_hz: float) -> Non
     assert case["final_position_error"] < 1e-5 and case["final_attitude_error_deg"] < 1e-4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains", [TrackerGains(),
                                    TrackerGains(speed_limit=math.inf, rate_limit=math.inf)],
                          ids=["limited", "plain-eq9-10"])
@@ -97,6 +100,7 @@ def test_saturation_is_reported() -> None:
     assert tracker.saturation_fraction == 1.0
 
 
+@pytest.mark.slow
 def test_pose_noise_steady_state() -> None:
     res = noise_study(duration=20.0, settle=8.0)
     # 5 mm / 0.5 deg measurement noise -> sub-millimetre, ~0.1 deg true error

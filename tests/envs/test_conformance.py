@@ -80,6 +80,7 @@ def test_gymnasium_check_env(task: str) -> None:
     conformance.check_gymnasium(task, render_width=32, render_height=24)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ACTION_MODES)
 @pytest.mark.parametrize("task", TASKS)
 def test_every_action_mode_runs(task: str, mode: str) -> None:
@@ -208,6 +209,7 @@ def test_camera_observations(camera: str) -> None:
     env.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", conformance.CAMERA_CONFIGS,
                          ids=lambda c: f"{c['camera']}-{c.get('load_detector', 'abstract')}")
 def test_camera_configs_pass_the_conformance_suite(config: dict) -> None:

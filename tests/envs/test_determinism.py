@@ -43,6 +43,7 @@ CASES = [("navigation", {"n_robots": 4, "position_noise": 0.01, "actuator_noise"
          ("unload", {"n_loads": 1, "action_mode": "setpoint"})]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("task", "config"), CASES)
 def test_two_seeded_rollouts_are_bitwise_equal(task: str, config: dict) -> None:
     a, ta = rollout_digest(task, 7, 40, **config)
@@ -52,6 +53,7 @@ def test_two_seeded_rollouts_are_bitwise_equal(task: str, config: dict) -> None:
     assert c != a  # and the seed matters
 
 
+@pytest.mark.slow
 def test_rollouts_are_bitwise_equal_across_processes() -> None:
     code = (f"import json, sys; sys.path.insert(0, {str(ROOT)!r}); "
             "from tests.envs.test_determinism import rollout_digest, CASES; "

@@ -99,6 +99,7 @@ def finite_outputs(obs: dict, rewards: dict) -> None:
         assert math.isfinite(r), a
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", TASKS)
 @SETTINGS
 @given(data=st.data())
@@ -160,6 +161,7 @@ def valid_action(action: Any) -> bool:
             and bool(np.all(np.isfinite(arr))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", TASKS)
 @SETTINGS
 @given(data=st.data())

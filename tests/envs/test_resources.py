@@ -17,6 +17,7 @@ def _rss_mb() -> float:
         return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
+@pytest.mark.slow
 def test_create_close_cycles_leave_no_client_connected() -> None:
     clients = set()
     for k in range(200):
@@ -41,6 +42,7 @@ def test_reset_reuses_no_stale_client() -> None:
     env.close()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="needs /proc")
 def test_memory_is_flat_over_steps_and_resets() -> None:
     steps, resets = (100_000, 1_000) if SLOW else (6_000, 120)

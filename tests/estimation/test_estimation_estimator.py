@@ -65,6 +65,7 @@ def test_impossible_estimate_is_flagged(trajectory, inertia, reason) -> None:  #
     assert any(reason in issue for issue in res.consistency_issues)
 
 
+@pytest.mark.slow
 def test_linearised_floor_matches_monte_carlo(traj_factory, load) -> None:  # noqa: ANN001
     trajectory = traj_factory(1, scale=0.05)
     cfg = EstimatorConfig(n_ref=3, n_end=3, pose_noise_std=PAPER_NOISE)

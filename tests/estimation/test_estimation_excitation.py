@@ -43,6 +43,7 @@ def test_bounds_follow_the_model() -> None:
         ExcitationBounds(velocity=(1.0,) * 6, acceleration=(1.0,) * 6, pose=(0.1,) * 5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("objective", ["j1", "a_optimal"])
 def test_design_satisfies_rest_to_rest_and_bounds(objective: str) -> None:
     design = design_excitation(_small(objective), BOUNDS)
@@ -58,6 +59,7 @@ def test_design_satisfies_rest_to_rest_and_bounds(objective: str) -> None:
         trajectory_cond(traj, samples=30), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_covariance_objective_beats_j1_on_its_own_criterion() -> None:
     nominal = default_nominal_load()
     traces = {}

@@ -17,6 +17,7 @@ from agents.estimation.loads_paper import (
 from cobot_envs.robots.cobot import CobotModel
 
 
+@pytest.mark.slow
 def test_paper_sampler_acceptance_rate_matches_products_reading() -> None:
     sampler = PaperLoadSampler(rng=np.random.default_rng(0))
     loads = [sampler.sample() for _ in range(1500)]

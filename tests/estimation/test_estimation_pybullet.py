@@ -90,6 +90,7 @@ def test_unrealisable_draws_are_detected_and_substituted() -> None:
     assert 0.0 < info["acceptance_rate"] < 1.0
 
 
+@pytest.mark.slow
 def test_noise_free_pd_run_meets_must_show_3(excitation, ctb_load) -> None:  # noqa: ANN001
     track = PybulletTracking("pd", cycles=3, sample_hz=50.0, pose_noise_std=NOISE_FREE)
     res, (t, pose, wrench, sat) = _errors(track, excitation, ctb_load)
@@ -107,6 +108,7 @@ def test_noise_free_pd_run_meets_must_show_3(excitation, ctb_load) -> None:  # n
     assert ref_res.errors is None or ref_res.errors["inertia_pct"] > 10 * e["inertia_pct"]
 
 
+@pytest.mark.slow
 def test_noise_free_nmpc_run_meets_must_show_3(excitation, ctb_load) -> None:  # noqa: ANN001
     track = PybulletTracking("nmpc", cycles=3, pose_noise_std=NOISE_FREE)
     res, _ = _errors(track, excitation, ctb_load)
@@ -117,6 +119,7 @@ def test_noise_free_nmpc_run_meets_must_show_3(excitation, ctb_load) -> None:  #
     assert track.last_info["fallbacks"] == 0
 
 
+@pytest.mark.slow
 def test_wrench_timing_matters(excitation, ctb_load) -> None:  # noqa: ANN001
     good, _ = _errors(PybulletTracking("pd", cycles=3, sample_hz=50.0, pose_noise_std=NOISE_FREE),
                       excitation, ctb_load)
@@ -130,6 +133,7 @@ def test_wrench_timing_matters(excitation, ctb_load) -> None:  # noqa: ANN001
     assert i["com_offset_pct"] > 5 * g["com_offset_pct"]
 
 
+@pytest.mark.slow
 def test_noise_is_added_and_seeded(excitation, ctb_load) -> None:  # noqa: ANN001
     clean = PybulletTracking("pd", cycles=1, pose_noise_std=NOISE_FREE)(excitation, MODEL,
                                                                           ctb_load, 3)
@@ -173,6 +177,7 @@ def test_weak_points_markdown() -> None:
     assert "no estimate" in text.splitlines()[-1]
 
 
+@pytest.mark.slow
 def test_refine_pass_flies_with_the_estimate(excitation, ctb_load) -> None:  # noqa: ANN001
     plain = PybulletTracking("pd", cycles=2, sample_hz=50.0, pose_noise_std=NOISE_FREE)
     plain(excitation, MODEL, ctb_load, 0)
@@ -185,6 +190,7 @@ def test_refine_pass_flies_with_the_estimate(excitation, ctb_load) -> None:  # n
     assert t.shape == (2000,) and pose.shape == wrench.shape == (2000, 6)
 
 
+@pytest.mark.slow
 def test_bench_estimate_rows() -> None:
     from baselines.bench.estimate import bench_estimate
 

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from agents.estimation.estimator import EstimatorConfig
 from agents.estimation.study import PerfectTracking, run_estimation_study, summarise
@@ -38,6 +39,7 @@ def test_noise_free_study_recovers_every_load(trajectory, load) -> None:  # noqa
     assert s["with_numbers"] == 2 and s["median"]["com_offset_pct"] < 1e-6
 
 
+@pytest.mark.slow
 def test_cli_writes_results_and_figure(tmp_path: Path) -> None:
     assert TRACKERS == ("perfect", "pd", "nmpc")
     out = tmp_path / "fig8"

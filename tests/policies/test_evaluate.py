@@ -17,6 +17,7 @@ def test_wilson_interval_known_values() -> None:
     assert evaluate.wilson_interval(0, 0) == (0.0, 1.0)
 
 
+@pytest.mark.slow
 def test_cli_writes_json_markdown_csv(tmp_path, capsys) -> None:
     parser = argparse.ArgumentParser()
     evaluate.add_parser(parser.add_subparsers())

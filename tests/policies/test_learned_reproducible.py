@@ -64,6 +64,7 @@ x86 = pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
                          reason="OPENBLAS_CORETYPE names x86-64 kernels")
 
 
+@pytest.mark.slow
 @x86
 def test_actor_outputs_are_bitwise_equal_across_blas_settings() -> None:
     results = [run(ACTOR, **c) for c in CONFIGS]
@@ -72,6 +73,7 @@ def test_actor_outputs_are_bitwise_equal_across_blas_settings() -> None:
     assert results[0][1] != results[2][1], "OPENBLAS_CORETYPE had no effect on matmul"
 
 
+@pytest.mark.slow
 def test_learned_rollout_is_bitwise_equal_across_blas_thread_counts() -> None:
     one, two = (run(ROLLOUT, OPENBLAS_NUM_THREADS=n) for n in ("1", "2"))
     assert one == two

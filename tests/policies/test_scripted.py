@@ -25,6 +25,7 @@ SAMPLE = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("task", "config", "variant", "seeds"), SAMPLE)
 def test_scripted_policy_succeeds_on_seeded_episodes(task, config, variant, seeds) -> None:
     res = evaluate_policy(task, scripted_factory(task, variant), episodes=seeds, seed=100,

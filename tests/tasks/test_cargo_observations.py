@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 import cobot_envs
@@ -185,6 +186,7 @@ def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
                            neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
 
 
+@pytest.mark.slow
 def test_unload_observation_matches_the_numpy_formulas_through_the_phases() -> None:
     env = cobot_envs.parallel_env("unload", n_robots=3, n_loads=2)
     policy = make_scripted("unload", env)

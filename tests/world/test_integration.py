@@ -63,6 +63,7 @@ def _tumble_drift(hz: int, rate: float, duration: float = 20.0,
     return worst_h, worst_e
 
 
+@pytest.mark.slow
 def test_torque_free_tumble_conserves_momentum_and_energy() -> None:
     """At 240 Hz with the exact free-flight step; pybullet alone drifts as documented."""
     dh, de = _tumble_drift(240, 0.2, exact=True)

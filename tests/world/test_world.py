@@ -192,6 +192,7 @@ def _connected_clients() -> int:
     return sum(pb.isConnected(physicsClientId=i) for i in range(2048))
 
 
+@pytest.mark.slow
 def test_create_step_close_cycles_leak_nothing() -> None:
     before_clients = _connected_clients()
     for _ in range(20):  # warm-up allocations

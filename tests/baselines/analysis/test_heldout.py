@@ -22,6 +22,7 @@ def run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_checkpoint_export_equals_the_runs_own_export(run):
     from safetensors.numpy import load_file
 

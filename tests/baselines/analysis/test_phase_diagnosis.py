@@ -25,6 +25,7 @@ def _zero_policy(tmp_path, obs_dim: int = 73, act_dim: int = 6):
     return path
 
 
+@pytest.mark.slow
 def test_a_zero_policy_errs_by_the_label_and_the_phases_are_counted(tmp_path) -> None:
     rep = phase_errors("unload", CFG, str(_zero_policy(tmp_path)), seed=1, max_steps=60,
                        fly="scripted")

@@ -7,6 +7,7 @@ pytest.importorskip("casadi")
 from baselines.bench.control import compare_nmpc_pd  # noqa: E402
 
 
+@pytest.mark.slow
 def test_nmpc_with_known_load_beats_pd_so3() -> None:
     res = compare_nmpc_pd(duration=6.0, settle=2.0)
     pd, known = res["pd_so3_robot_model_60hz"], res["nmpc_known_load_20hz"]

@@ -7,6 +7,7 @@ import pytest
 from baselines.bench.envs import COLUMNS, bench_envs, format_rows
 
 
+@pytest.mark.slow
 def test_bench_envs_reports_env_and_floor_rates() -> None:
     rows = bench_envs(["navigation", "approach"], counts=(1, 4), steps=20, repeats=1, runs=3,
                       sustained_steps=30)

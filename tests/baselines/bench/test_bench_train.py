@@ -11,6 +11,7 @@ pytest.importorskip("stable_baselines3")
 from baselines.bench.train import bench_training  # noqa: E402
 
 
+@pytest.mark.slow
 def test_bench_training_reports_every_backend() -> None:
     rows = bench_training(tasks=["grasp"], batch=64, iterations=1, n_envs=2, runners=(0,))
     assert [r["task"] for r in rows] == ["grasp"] and rows[0]["robots"] == 1

@@ -25,6 +25,7 @@ def _cells(data: dict) -> dict:
     return {(r["summary"]["row"], r["summary"]["policy"]): r for r in data["results"]}
 
 
+@pytest.mark.slow
 def test_quick_run_writes_table_files_figures_and_videos(tmp_path, capsys, monkeypatch) -> None:
     # only the navigation-1 weights are "shipped" here, so grasp shows the no-weights path
     weights = tmp_path / "weights"

@@ -157,6 +157,7 @@ def test_batched_adapter_with_a_robot_finished_alone():
     assert not out["done"].any()
 
 
+@pytest.mark.slow
 @needs_benchmarl
 @pytest.mark.parametrize("algorithm", ["mappo", "ippo", "masac"])
 def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from baselines.cli import build_parser, main
 
 
@@ -11,6 +13,7 @@ def test_cli_lists_subcommands() -> None:
         assert name in text
 
 
+@pytest.mark.slow
 def test_fly_tour_reaches_every_waypoint(tmp_path) -> None:
     assert main(["fly", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())

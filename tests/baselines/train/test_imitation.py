@@ -31,6 +31,7 @@ def test_collect_records_scripted_actions_of_every_step() -> None:
     assert 0.0 <= success <= 1.0
 
 
+@pytest.mark.slow
 def test_cloned_actor_is_close_to_the_scripted_one(tmp_path) -> None:
     out = tmp_path / "bc"
     env_args = [a for k, v in ENV.items() for a in ("--env", f"{k}={v}")]
@@ -54,6 +55,7 @@ def test_cloned_actor_is_close_to_the_scripted_one(tmp_path) -> None:
     assert err < 0.5 * float(np.mean(act ** 2))  # it generalises, from 10 episodes
 
 
+@pytest.mark.slow
 def test_the_expert_starts_every_episode_afresh() -> None:
     """Placement's scripted policy keeps per-episode memory (phase, release): collected
     demonstrations must succeed as often as the evaluator's scripted row does (100 %)."""

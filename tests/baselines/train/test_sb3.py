@@ -13,6 +13,7 @@ from baselines.cli import main  # noqa: E402
 FAST = ["--n-envs", "2", "--eval-episodes", "1", "--env", "control_hz=10", "--env", "max_seconds=5"]
 
 
+@pytest.mark.slow
 def test_train_exports_actor_equal_to_sb3(tmp_path) -> None:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -65,6 +66,7 @@ def test_sac_export_equals_sb3s_deterministic_actor(tmp_path) -> None:
     env.close()
 
 
+@pytest.mark.slow
 def test_resume_continues_from_checkpoint(tmp_path, capsys) -> None:
     out = tmp_path / "run"
     args = ["train", "navigation", "--out", str(out), "--checkpoint-every", "512", *FAST]
@@ -94,6 +96,7 @@ def test_multi_robot_parameter_sharing_smoke(tmp_path) -> None:
     assert manifest["timesteps"] >= 1024
 
 
+@pytest.mark.slow
 def test_central_critic_and_warm_start_from_the_cli(tmp_path) -> None:
     from agents.policies.learned import LearnedPolicy
     from cobot_envs import registry
@@ -128,6 +131,7 @@ def test_hyperparameter_overrides_are_checked_and_saved(tmp_path, capsys) -> Non
     assert "unknown key" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_critic_warmup_keeps_the_actor_and_trains_the_critic(tmp_path) -> None:
     """Rollouts of 512 steps (2 envs x 256); checkpoints every 512 steps are written at the
     end of each rollout, before its update: 512 = the initial model, 1024 = after one
@@ -160,6 +164,7 @@ def test_critic_warmup_keeps_the_actor_and_trains_the_critic(tmp_path) -> None:
     assert leg["from_timesteps"] == 0 and leg["to_timesteps"] == 1536
 
 
+@pytest.mark.slow
 def test_freeze_obs_norm_keeps_the_imitation_statistics(tmp_path) -> None:
     """After behaviour cloning, PPO's VecNormalize keeps the demonstrations' observation
     statistics with --freeze-obs-norm (reward statistics still update); without it they
@@ -186,6 +191,7 @@ def test_freeze_obs_norm_keeps_the_imitation_statistics(tmp_path) -> None:
     assert means[True] == 0.0 < means[False]
 
 
+@pytest.mark.slow
 def test_sigterm_stops_cleanly_with_a_checkpoint_an_export_and_a_leg(tmp_path) -> None:
     import os
     import signal
