@@ -125,12 +125,14 @@ _ENV_CLASSES: dict[str, type] = {}
 
 
 def env_class(task: str) -> type:
-    """The one-level subclass of CobotParallelEnv carrying the task's docstring."""
+    """The one-level subclass of CobotParallelEnv carrying the task's docstring, its space
+    sections generated (:func:`cobot_envs.envs.docs.env_docstring`)."""
     spec = _lookup(task)
     if task not in _ENV_CLASSES:
+        from cobot_envs.envs.docs import env_docstring
         from cobot_envs.envs.parallel import CobotParallelEnv
 
-        doc = task_class(task).__doc__
+        doc = env_docstring(task_class(task))
         cls = type(spec.class_name, (CobotParallelEnv,),
                    {"__doc__": doc, "__module__": __name__, "task_name": task})
         _ENV_CLASSES[task] = cls

@@ -72,13 +72,8 @@ class HoverConfig(TaskConfig):
 class HoverTask(Task):
     """Hover: each robot flies to and holds a goal pose near its start.
 
-    ## Action Space
-    ``Box(-1, 1, (6,))`` per robot, meaning set by ``action_mode`` (``rotor``, ``wrench``,
-    ``setpoint``, ``velocity``: :mod:`cobot_envs.envs.actions`).
-
-    ## Observation Space
-    Own state (:data:`cobot_envs.tasks.terms.OWN_STATE_BLOCKS`), goal position minus own
-    position (world, m), rotation vector to the goal attitude (body, rad).
+    The env class adds the ``## Action Space`` and ``## Observation Space`` sections
+    (generated from the action modes and :meth:`observation_layout`).
 
     ## Rewards
     ``distance_weight`` per metre of progress, ``success_bonus`` at success.

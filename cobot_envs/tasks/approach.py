@@ -120,17 +120,6 @@ class ApproachTask(Task):
     visual-servoing constraint). The load is observed through a detector
     with noise, range and field of view; outside it the load blocks read 0.
 
-    ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
-
-    ## Observation Space
-    Own state (``position, velocity, attitude, angular_velocity, wall``), the
-    detector blocks ``detected, load_position, load_attitude, load_velocity,
-    load_angular_velocity, grasp_point, grasp_normal`` (body frame, see
-    :data:`cobot_envs.tasks.cargo.LOAD_BLOCKS`), ``unseen_time`` (s since the
-    load was last seen, capped at 10), ``standoff`` (the target D2),
-    ``neighbors`` and ``time_left``.
-
     ## Rewards
     Progress of the distance to the D2 point (1 per metre) and of the
     gripper-axis angle (``angle_weight``, 0.2 per radian), ``view_reward`` (0.01)

@@ -98,13 +98,6 @@ class GraspTask(Task):
     face's inward normal. Touching the load first is allowed, but a contact
     impulse above ``max_contact_impulse`` pushes the load away: failure.
 
-    ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
-
-    ## Observation Space
-    The ``approach`` blocks (own state, detector, ``unseen_time``,
-    ``standoff`` = 0 here, ``neighbors``, ``time_left``) and ``attached``.
-
     ## Rewards
     Progress of the gripper-to-grasp-point distance (1 per metre), ``attach_bonus``
     (1) when a robot attaches, minus energy and contact-impulse penalties

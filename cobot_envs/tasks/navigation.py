@@ -135,21 +135,6 @@ class NavigationTask(Task):
     separation (default 0.6 m centre to centre) from each other and a
     clearance to the walls. Collisions are counted (contact onsets).
 
-    ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot; meaning set by ``action_mode``
-    (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``, see :mod:`cobot_envs.envs.actions`).
-
-    ## Observation Space
-    ``Box(-1e3, 1e3, (19 + 11 + 7 k + 1,), float32)`` per robot (entries clipped),
-    named slices in ``env.observation_slices``: ``position, velocity, attitude (6),
-    angular_velocity, wall (4)`` (own state estimate), ``goal_position``
-    (goal minus position, world), ``goal_attitude`` (rotation vector to the
-    goal attitude, body frame), ``waypoint`` (next route point minus
-    position: the hatch when the goal is across it), ``goal_speed`` (speed
-    and distance), ``neighbors`` (``k = min(k_neighbors, n - 1)`` nearest
-    robots: relative position, relative velocity, valid flag),
-    ``time_left`` (fraction of the episode left).
-
     ## Rewards
     Per robot: ``progress`` of the goal distance (1 per metre) and of the
     attitude error (``attitude_weight``, 0.2 per radian), minus ``energy_weight`` per joule,

@@ -109,15 +109,6 @@ class PlacementTask(Task):
     robot's bounding sphere is ``clear_distance`` from the box, without
     touching it, while the load stays within ``stow_tolerance`` of the slot.
 
-    ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
-
-    ## Observation Space
-    The ``transport`` blocks (own state, carried load with ``attached``,
-    ``target_position``/``target_attitude`` of the slot, ``waypoint`` = the
-    slot, ``neighbors``, ``time_left``) plus ``load_clearance`` (own bounding
-    sphere to the box surface, m).
-
     ## Rewards
     Before the release: progress of the slot distance (1 per metre) and
     attitude (``attitude_weight``, 0.5 per radian), ``release_bonus`` (2) at the

@@ -93,21 +93,10 @@ class TransportTask(Task):
     load's mass properties are never observed; its geometry is.
 
     ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
     The scripted policies use ``wrench`` (each robot its share of one load wrench). Each robot's
     tracker in ``setpoint`` / ``velocity`` mode knows only its own mass, so it moves the heavier
-    assembly with softer gains. PPO, MAPPO and IPPO learn the task from scratch in ``velocity``
-    mode at 10 Hz (``control_hz=10, tracker_hz=10``: docs/rl_results.md), where an episode is
-    ~130-400 steps.
-
-    ## Observation Space
-    Own state blocks; the carried-load blocks ``load_position, load_velocity,
-    load_attitude, load_angular_velocity, load_size, grasp_offset, attached,
-    attached_count`` (:data:`cobot_envs.tasks.cargo.CARRY_BLOCKS`);
-    ``target_position`` (target minus load position, world),
-    ``target_attitude`` (rotation vector load -> target, box frame),
-    ``waypoint`` (next route point for the load centre minus its position),
-    ``neighbors`` and ``time_left``.
+    assembly with softer gains. The learned policies act in ``velocity`` mode at 10 Hz
+    (``control_hz=10, tracker_hz=10``); their training and results are in docs/rl_results.md.
 
     ## Rewards
     Progress of the route distance (load to waypoint plus waypoint to target,

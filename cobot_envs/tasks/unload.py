@@ -138,19 +138,6 @@ class UnloadTask(Task):
     left its pick-up point for the hatch. A robot whose route crosses the hatch waits for
     ``hatch_granted`` (one body in the corridor at a time).
 
-    ## Action Space
-    ``Box(-1, 1, (6,), float32)`` per robot (``rotor`` / ``wrench`` / ``setpoint`` / ``velocity``).
-
-    ## Observation Space
-    Own state blocks; ``phase`` (one-hot, :data:`cobot_envs.tasks.mission.PHASES`); ``goal_position``,
-    ``goal_attitude`` (own goal pose in approach, grasp, retreat, parked);
-    ``robot_waypoint`` (own route point: along the module axis, clear of the
-    racks, and through the hatch when granted); the carried-load
-    blocks of the assigned load (:data:`cobot_envs.tasks.cargo.CARRY_BLOCKS`);
-    ``load_waypoint``, ``load_waypoint_attitude``, ``load_waypoint_final``
-    (the load's next plan pose; final = the slot); ``hatch_granted``;
-    ``neighbors``; ``time_left``.
-
     ## Rewards
     Progress towards the current goal (robot or load, 1 per metre, clipped to
     ``progress_clip``), ``phase_bonus`` (1) per phase completed, ``waypoint_bonus``
