@@ -16,7 +16,7 @@ import numpy as np
 from cobot_envs.robots.cobot import check_inertia
 from cobot_envs.validation import check_positive, check_vector
 
-#: CTB sizes (m) and nominal masses (kg) from DESIGN.md.
+#: CTB sizes (m) and nominal masses (kg): docs/architecture.md#physical-defaults-and-their-sources.
 CTB_PRESETS: dict[str, tuple[tuple[float, float, float], float]] = {
     "ctb_0.5": ((0.425, 0.248, 0.235), 7.3),
     "ctb_1.0": ((0.502, 0.425, 0.248), 15.4),

@@ -15,7 +15,7 @@ per unit ``tau``):
 
 * speed ``1.875 D / T <= max_speed`` and rate ``1.875 theta / T <= max_rate``
   (defaults: the model's ``max_speed`` 0.5 m/s and ``max_rate`` 45 deg/s,
-  Astrobee's flight limits in DESIGN.md);
+  Astrobee's flight limits, docs/architecture.md#physical-defaults-and-their-sources);
 * acceleration ``5.774 D / T^2 <= max_acceleration`` and the same for the
   angular acceleration (defaults: half of the force ball over the mass and
   half of the torque ball over the largest principal inertia, which leaves the

@@ -7,9 +7,9 @@ Each pose coordinate ``X_i`` (``X = [x, y, z, phi, theta, psi]``) is
     X_i_ddot(t) =        sum_k -a_ik w_f k sin(w_f k t) + b_ik w_f k cos(w_f k t)
 
 with ``w_f = 2 pi / T_f`` and ``k = 1..n``: ``a_ik, b_ik`` are *velocity*
-coefficients (DESIGN.md). Rest-to-rest at both ends of the period (eq. 27) is
-``X(0) = 0, X_dot(0) = 0, X_ddot(0) = 0``, the same conditions holding at
-``t = T_f`` by periodicity.
+coefficients (docs/architecture.md#notes-on-the-papers-equations). Rest-to-rest at
+both ends of the period (eq. 27) is ``X(0) = 0, X_dot(0) = 0, X_ddot(0) = 0``, the
+same conditions holding at ``t = T_f`` by periodicity.
 """
 
 from __future__ import annotations

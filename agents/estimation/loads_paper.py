@@ -31,7 +31,8 @@ from cobot_envs.loads import CTB_PRESETS
 from cobot_envs.robots.cobot import CobotModel
 
 #: Cargo Transfer Bag sizes (m) and nominal full masses (kg), keyed "0.5", "1.0", "2.0";
-#: the same table as :data:`cobot_envs.loads.CTB_PRESETS` (DESIGN.md), not a copy.
+#: the same table as :data:`cobot_envs.loads.CTB_PRESETS`, not a copy
+#: (docs/architecture.md#physical-defaults-and-their-sources).
 CTB_TYPES: dict[str, tuple[tuple[float, float, float], float]] = {
     kind.removeprefix("ctb_"): spec for kind, spec in CTB_PRESETS.items()}
 

@@ -2,7 +2,7 @@
 
 With ``a = R^T p_c_ddot`` the body-frame acceleration of the robot CoM ``P_c``
 (the paper's eq. 18 prints a velocity ``R^-1 p_c_dot`` in the first column;
-it is a typo, see DESIGN.md), eq. 14-16 read
+it is a typo: docs/architecture.md#notes-on-the-papers-equations), eq. 14-16 read
 
     F = m a + (S(w_dot) + S(w) S(w)) (m p_off)
     M = -S(a) (m p_off) + L(w_dot) j + S(w) L(w) j

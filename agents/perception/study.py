@@ -53,7 +53,7 @@ RANGES = (0.3, 0.5, 1.0, 1.5, 2.0, 3.0)
 ANGLES = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0)
 RESOLUTIONS = ((320, 240), (640, 480))
 #: Camera pose noise (position std m, attitude std rad): none, a good localiser, the
-#: paper's measurement noise (DESIGN.md: 0.05 m, 0.03 rad).
+#: paper's measurement noise (0.05 m, 0.03 rad: docs/architecture.md#physical-defaults-and-their-sources).
 POSE_NOISE = ((0.0, 0.0), (0.01, 0.01), (0.05, 0.03))
 FOV = 60.0
 

@@ -1,6 +1,6 @@
 """The Space CoBot hexarotor: one frozen description shared by simulator and controllers.
 
-Everything numeric about the robot lives here, once (DESIGN.md convention 1):
+Everything numeric about the robot lives here, once (docs/architecture.md#conventions, 1):
 the simulator applies ``A @ u`` as the net body wrench, and the controllers,
 the allocation and the estimator use the very same ``A``.
 

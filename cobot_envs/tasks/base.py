@@ -5,7 +5,7 @@ turns a :class:`Frame` (the world read once per control step) into
 observations, and scores it (rewards, costs, success, failure, metrics).
 The environment adapters (:mod:`cobot_envs.envs`) own the world, the rates,
 the action modes, validation and the episode bookkeeping. Each task
-subclasses :class:`Task` once (DESIGN.md: at most one level of inheritance)
+subclasses :class:`Task` once (at most one level of inheritance: docs/architecture.md#conventions)
 and its config subclasses :class:`TaskConfig`.
 """
 
