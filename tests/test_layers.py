@@ -183,10 +183,6 @@ def long_files() -> list[str]:
     return sorted(out)
 
 
-# Checks that fail only on files other helpers of issue 15 rewrite on their own branches
-# (named in each reason); the lead removes the marks once everything is merged.
-
-
 def test_the_parser_sees_function_level_imports() -> None:
     # registry's env_class imports the parallel env inside a function
     assert "cobot_envs.envs.parallel.CobotParallelEnv" in [n for n, _ in imports("cobot_envs.registry")]

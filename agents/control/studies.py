@@ -1,4 +1,4 @@
-"""Closed-loop studies of the pose tracker (issue 3, "must show" 2-4).
+"""Closed-loop studies of the pose tracker: convergence, far goals, pose noise, an unmodelled load.
 
 These are the numbers the docs and ``cobot bench`` report; the unit tests
 run them on small seeded samples. All runs are deterministic for a seed.
@@ -101,7 +101,7 @@ def convergence_case(state0: BodyState, *, model: CobotModel | None = None,
 
 def convergence_study(n: int = 100, seed: int = 0, duration: float = 25.0,
                       gains: TrackerGains | None = None) -> dict[str, object]:
-    """Issue 3 item 2 over ``n`` seeded random initial conditions.
+    """Regulation to a set-point from ``n`` seeded random initial conditions.
 
     Returns:
         Summary (``all_converged``, ``t_converged_max`` / median, ``rate_min`` /

@@ -25,7 +25,7 @@ import numpy as np
 
 from agents.estimation.fourier import FourierTrajectory
 
-#: Default pose sampling rate of the estimation pipeline (Hz). The issue asks for 50 Hz or
+#: Default pose sampling rate of the estimation pipeline (Hz). The targets ask for 50 Hz or
 #: faster; with white pose noise the parameter errors fall as 1 / sqrt(rate), and at the
 #: paper's noise 150 Hz puts the medians of Fig. 8 inside its targets on every seed tried
 #: (README). 150 divides the 300 Hz physics of the pybullet trackers.

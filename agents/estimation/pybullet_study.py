@@ -1,4 +1,4 @@
-"""Studies that fly the loaded robot in pybullet (issue 4, must-show 7 and 8).
+"""Studies that fly the loaded robot in pybullet: model-based control with the estimate, weak points.
 
 * :func:`model_based_control`: tracking RMS of the loaded robot with the
   robot-only model, with the model estimated by Algorithm 1 (NMPC tracking,
@@ -53,7 +53,7 @@ def _map(fn, tasks: Sequence, workers: int) -> list:  # noqa: ANN001
         return list(pool.map(fn, tasks))
 
 
-# ------------------------------------------------------------ must-show 7
+# ------------------------------------------------- model-based control with the estimate
 def model_based_control(
     load: InertialParams | None = None,
     excitation: FourierTrajectory | None = None,
@@ -151,7 +151,7 @@ def model_based_control_markdown(result: dict[str, object]) -> str:
     return "\n".join(lines)
 
 
-# ------------------------------------------------------------ must-show 8
+# ------------------------------------------------------------ the paper's weak points
 def _summarise_estimates(recs: list, label: str, n_cyc: int, level: float
                          ) -> dict[str, object]:
     ok = [(r, s) for r, s in recs if r.errors is not None]
@@ -302,7 +302,8 @@ def weak_points_markdown(rows: Sequence[dict[str, object]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """CLI: ``control`` (must-show 7) or ``weak-points`` (must-show 8); prints JSON + Markdown."""
+    """CLI: ``control`` (:func:`model_based_control`) or ``weak-points`` (:func:`weak_points`);
+    prints JSON + Markdown."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("control")

@@ -88,7 +88,7 @@ def _interface(env: Any, steps: int) -> float:
     (:func:`cobot_envs.robots.actuation.clip_rows`) and scaled into the body wrench (wrench mode,
     no allocation), the floor's substeps and state reads, the states stacked into an
     array, float32 observation rows of the env's size, and the five output dicts (infos
-    with the metrics the issue names: time, success, cost, minimum separation, contact
+    with the env's metrics: time, success, cost, minimum separation, contact
     impulse and energy). Its ratio to the floor bounds every env with this interface on
     this machine: what is left below it is the task's own work."""
     cid, robots, bodies = _bodies(env)

@@ -5,7 +5,7 @@ SO(3) law (:meth:`PoseTracker.wrench`, pure Python floats), (b) the
 allocation (:func:`cobot_envs.robots.allocation.allocate`) and (c) the whole
 :meth:`PoseTracker.step` (law + allocation + output record), each call timed
 on its own with ``perf_counter_ns`` over varied states and references.
-Target of issue 3: (c) under 50 us.
+Target: (c) under 50 us per robot and control step.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """``cobot fly``: one CoBot flies a tour of poses through the station with PD + SO(3).
 
-The README's main job until the evaluator lands. Writes ``trajectory.png``
+The README's quick look at the simulator and the tracker. Writes ``trajectory.png``
 (top and side views inside the module, with the reference) and
 ``summary.json`` (per-waypoint arrival errors, RMS tracking error, peak
 rotor command, saturation fraction, wall time).

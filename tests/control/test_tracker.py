@@ -1,4 +1,5 @@
-"""6-DoF pose tracker (issue 3 "must show" 2-4) on eq. 6 (RK4) and in the pybullet world.
+"""6-DoF pose tracker: convergence, far goals, pose noise and an unmodelled load, on eq. 6 (RK4)
+and in the pybullet world.
 
 The 100-case numbers come from ``agents.control.studies.convergence_study(100)``;
 here a seeded sample of 6 keeps the file fast.

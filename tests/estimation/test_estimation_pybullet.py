@@ -1,4 +1,5 @@
-"""Pybullet tracking callback: load realisation, noise-free accuracy (must-show 3), CLI."""
+"""Pybullet tracking callback: load realisation, noise-free accuracy (mass < 0.5 %, inertia and
+CoM offset < 2 %), CLI."""
 
 from __future__ import annotations
 
@@ -90,7 +91,7 @@ def test_unrealisable_draws_are_detected_and_substituted() -> None:
     assert 0.0 < info["acceptance_rate"] < 1.0
 
 
-def test_noise_free_pd_run_meets_must_show_3(excitation, ctb_load) -> None:  # noqa: ANN001
+def test_noise_free_pd_run_meets_the_accuracy_targets(excitation, ctb_load) -> None:  # noqa: ANN001
     track = PybulletTracking("pd", cycles=3, sample_hz=50.0, pose_noise_std=NOISE_FREE)
     res, (t, pose, wrench, sat) = _errors(track, excitation, ctb_load)
     assert t.shape == (3000,) and pose.shape == (3000, 6) and wrench.shape == (3000, 6)
@@ -107,7 +108,7 @@ def test_noise_free_pd_run_meets_must_show_3(excitation, ctb_load) -> None:  # n
     assert ref_res.errors is None or ref_res.errors["inertia_pct"] > 10 * e["inertia_pct"]
 
 
-def test_noise_free_nmpc_run_meets_must_show_3(excitation, ctb_load) -> None:  # noqa: ANN001
+def test_noise_free_nmpc_run_meets_the_accuracy_targets(excitation, ctb_load) -> None:  # noqa: ANN001
     track = PybulletTracking("nmpc", cycles=3, pose_noise_std=NOISE_FREE)
     res, _ = _errors(track, excitation, ctb_load)
     e = res.errors
@@ -194,4 +195,4 @@ def test_bench_estimate_rows() -> None:
                      "full_reproduction_25_pd", "full_reproduction_25_pd_2_workers"]
     assert all(r["wall_s"] > 0 for r in rows)
     assert [r["kind"] for r in rows].count("extrapolated") == 2
-    assert rows[1]["wall_s"] < 5.0  # processing only, well under the issue's 1 s on a free core
+    assert rows[1]["wall_s"] < 5.0  # processing only, well under the 1 s target on a free core

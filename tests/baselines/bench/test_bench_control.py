@@ -1,4 +1,4 @@
-"""Issue 3 point 6: NMPC knowing the load tracks better than PD + SO(3); bench rows exist."""
+"""NMPC knowing the load tracks better than PD + SO(3); the bench rows exist."""
 
 import pytest
 

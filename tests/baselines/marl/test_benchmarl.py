@@ -120,8 +120,8 @@ def test_batched_adapter_check_env_specs_and_autoreset():
 @needs_torchrl
 @pytest.mark.parametrize("task", ["transport", "placement", "grasp", "approach"])
 def test_batched_adapter_wraps_every_task_not_only_navigation(task):
-    """Only navigation has ``at_goal``; the adapter carries the keys each task has (it raised
-    KeyError 'at_goal' on transport before)."""
+    """Only navigation has ``at_goal``; the adapter carries the keys each task has (no
+    KeyError on a task without it)."""
     from torchrl.envs.utils import check_env_specs
 
     from baselines.marl.env import CobotTorchEnv
