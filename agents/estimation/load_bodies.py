@@ -13,9 +13,8 @@ body axes), of cube size matching ``tr(J_l)`` (collision geometry only; the
 robot-load pair does not collide once attached and there are no walls).
 
 With the paper's distribution this almost never holds for the 6 kg
-Space CoBot: of 4000 physical draws (seed 0) only 0.075 % are realisable
-(91 % have ``J_l`` not positive definite, 8.5 % ``m < m_r``), because
-``J_s`` (diagonal 0.15 kg m^2) is smaller than what the robot alone
+Space CoBot (the shares and their reasons: docs/estimation.md#load-distributions),
+mostly because ``J_s`` (diagonal 0.15 kg m^2) is smaller than what the robot alone
 contributes about ``P_s`` once ``p_off`` is about 0.1 m (``m_r |p_off|^2`` plus
 the load's own parallel-axis term ``m_r^2 |p_off|^2 / m_l``). The pybullet
 study therefore replaces each unrealisable draw by a CTB-like box of random

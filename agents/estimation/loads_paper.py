@@ -5,12 +5,12 @@ Paper distribution
 The paper draws the *combined* (robot + load) parameters: mass N(8.8, 2) kg,
 CoM offset N(0, 0.08) m per axis, inertia diagonal N(0.15, 0.05) kg m^2 and
 "off-diagonal values" N(0.06, 0.01) kg m^2. Taken as tensor entries of +0.06,
-even the mean tensor breaks the triangle inequality and about 99.7 % of draws
-are unphysical; we read the 0.06 as *products of inertia*, i.e. tensor entries
+even the mean tensor breaks the triangle inequality and nearly every draw is
+unphysical; we read the 0.06 as *products of inertia*, i.e. tensor entries
 ``-0.06`` (``off_diagonal="products"``, the default), and redraw until the
 tensor ``J_s`` (about the combined CoM) is positive definite and
-triangle-consistent. About 76 % of draws are rejected; the sampler records
-its acceptance rate.
+triangle-consistent; the sampler records its acceptance rate (both readings'
+shares: docs/estimation.md#load-distributions).
 
 CTB-like distribution
 ---------------------

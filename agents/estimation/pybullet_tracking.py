@@ -38,12 +38,11 @@ Measurements
   ``wrench_shift_substeps`` (default half a substep): pybullet's
   semi-implicit Euler makes the second difference of the positions at substep
   ``n`` equal to the force of substep ``n``, i.e. the pose stamped ``t_n``
-  pairs with the force centred at ``t_n + dt/2``. Measured on a noise-free
-  PD run (4 cycles, 300 Hz): errors 0.02 / 0.11 / 0.27 % (mass / inertia /
-  CoM offset) without the shift, 0.002 / 0.007 / 0.004 % with it. Sampling the
+  pairs with the force centred at ``t_n + dt/2``. Sampling the
   zero-order-held command at the control instants instead
   (``wrench_window=False``) time-shifts the wrench by half a control period
-  (25 ms at 20 Hz) with respect to the pose, which biases the estimate.
+  (25 ms at 20 Hz) with respect to the pose, which biases the estimate. The
+  errors of the three choices: docs/estimation.md#wrench-timing-and-the-harmonic-cut.
 * Saturated fraction: control steps whose command touches the bounds
   (``max |u_i| >= 1 - 1e-6``) or whose wrench the PD allocation had to scale.
 
@@ -53,16 +52,14 @@ the logged pose is noisy.
 Imperfect tracking and the harmonic cut. With the robot-only model the
 executed motion is not band-limited like the reference: the unmodelled load
 (mass, CoM offset coupling rotation and translation) leaves tracking errors at
-harmonics above the design's ``n`` (mm and tenths of a degree for NMPC).
-Noise-free, Algorithm 1 then selects a high ``n`` and the estimate is exact
-(0.002 %), but at the paper's noise the least residual is reached at
-``n = 3`` and the cut-off harmonics bias the estimate: small for the J1
-designs (inertia 2.4 % vs 1.6 % with perfect tracking), about 10 % for the
-A-optimal designs, which move little along some axes so that mm of tracking
-error there is a large relative error (noise-free at ``n = 3``: 9.9 / 9.8 /
-14 % for mass / inertia / CoM offset). ``refine_cycles`` flies a first pass,
-estimates, and flies the measured cycles with the estimated model, which cuts
-the tracking error (and that bias) by an order of magnitude each pass.
+harmonics above the design's ``n``. Noise-free, Algorithm 1 then selects a high
+``n`` and the estimate is exact, but at the paper's noise the least residual is
+reached at a low ``n`` and the cut-off harmonics bias the estimate, most for
+designs that move little along some axes (the A-optimal ones), where mm of
+tracking error are a large relative error. ``refine_cycles`` flies a first
+pass, estimates, and flies the measured cycles with the estimated model, which
+cuts the tracking error (and that bias). Figures:
+docs/estimation.md#wrench-timing-and-the-harmonic-cut.
 
 Optional ``start_offset`` starts the robot off the reference (position in m,
 attitude in rad) to create transient cycles.

@@ -17,13 +17,13 @@ Each scenario (seed ``s``) is two episodes, one robot:
 Success = both succeed. The detector is either ``abstract`` (range, field of view, noise
 on the true pose) or ``markers`` (:class:`~agents.perception.detector.MarkerLoadDetector`:
 160x120; for the approach 50 deg at the gripper point, which sees the far marker large
-(at 60 deg a head-on ``ctb_0.5`` face marker 1.5 m away is not found on seeds 74 and 94)
 but loses it closer than about 0.2 m, plus a second camera 0.2 m
 behind the gripper point (75 deg), drawn only in the frames where the first misses the
 target, which holds the marker at D2; the approach's track coasts up to 4 s (the default
 2 s) and models a smaller angular acceleration (0.002 rad/s^2/sqrt(Hz)): a steadier face
 normal, a quicker MATCH; for the grasp 75 deg, 0.2 m behind the gripper point, where the
-marker stays whole in view down to contact: see docs/vision.md). The decoys are physical
+marker stays whole in view down to contact; why these cameras, with the measurements:
+docs/vision.md#load-detector-load_detectormarkers). The decoys are physical
 bodies: touching one is a robot-load contact, a failure.
 """
 

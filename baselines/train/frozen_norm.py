@@ -3,9 +3,8 @@
 ``VecNormalize`` keeps updating its observation mean and variance while PPO
 trains. After ``--bc-episodes`` (statistics set from the demonstrations) or
 ``--init-from`` (statistics copied from the source), that drift changes the
-input of the very actor PPO is meant to fine-tune: the shipped 4-robot
-navigation imitation, unchanged but read through drifted statistics, fell from
-88 % to 56 % success within the first 200k steps of a critic warm-up. With
+input of the very actor PPO is meant to fine-tune (what that costs a 4-robot
+navigation imitation: docs/learning.md#shipped-weights). With
 :func:`freeze_observation_statistics` the statistics stay as they were; the
 return statistics that scale the reward keep updating.
 """

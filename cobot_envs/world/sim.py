@@ -12,17 +12,11 @@ docking) and ``free_flight`` (the exact free-flight substep, whose maths is
 :func:`cobot_envs.robots.dynamics.free_flight_step`). Only ``cobot_envs.world``
 imports pybullet.
 
-Integrator accuracy (measured by ``tests/world/test_integration.py`` and
-``cobot bench drift``). pybullet's integrator is first order. At 240 Hz a
-constant-wrench flight of 5 s (1 m, 70 deg) stays within 0.9 mm / 0.03 deg of
-a DOP853 integration of eq. 6, and the error halves when the rate doubles.
-For a torque-free tumble pybullet's explicit gyroscopic term drifts: over
-20 s at 240 Hz, 3e-4 (momentum) and 4e-4 (energy) at 0.2 rad/s, 5e-3 and
-1.3e-2 at 1.2 rad/s, halving with each doubling of ``physics_hz``. With
-``exact_free_flight=True`` every free body (no contact, no attachment) is
-advanced by RK4 of eq. 6 instead, and the drift falls below 1e-11 at 240 Hz
-for both rates. Rates that keep the drift under 1e-3 without it: any rate at
-0.2 rad/s; ``physics_hz >= 3840`` at 1.2 rad/s.
+Integrator. pybullet's step is first order, with an explicit gyroscopic term that lets
+the momentum and energy of a fast tumble drift; with ``exact_free_flight=True`` every free
+body (no contact, no attachment) is advanced by RK4 of eq. 6 instead. The accuracy and the
+drift against the physics rate (``tests/world/test_integration.py``, ``cobot bench drift``)
+are in docs/environments.md#integrator-accuracy-and-drift.
 """
 
 from __future__ import annotations
