@@ -6,7 +6,9 @@ observations, and scores it (rewards, costs, success, failure, metrics).
 The environment adapters (:mod:`cobot_envs.envs`) own the world, the rates,
 the action modes, validation and the episode bookkeeping. Each task
 subclasses :class:`Task` once (at most one level of inheritance: docs/architecture.md#conventions)
-and its config subclasses :class:`TaskConfig`.
+and its config subclasses :class:`TaskConfig`. A task's class docstring (Gymnasium's sections)
+becomes its env class's docstring, whose Action Space and Observation Space sections
+:mod:`cobot_envs.envs.docs` generates from the code.
 """
 
 from __future__ import annotations
