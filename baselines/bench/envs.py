@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from cobot_envs.envs.actions import wrench_scale
-from cobot_envs.robots.actuation import clip_rows
+from cobot_envs.robots.rotor_kernels import clip_rows
 from cobot_envs.world.bench_floor import body_uids, floor_rate, floor_substep, read_states
 
 #: Robot counts of the benchmark.
@@ -85,7 +85,7 @@ def _interface(env: Any, steps: int) -> float:
     """Env-steps per second of the floor wrapped in the least a ParallelEnv step must do
     (the *interface floor*; a task-free loop, not an env): the action dict read into an
     (n, 6) array, checked finite and clipped in one compiled pass
-    (:func:`cobot_envs.robots.actuation.clip_rows`) and scaled into the body wrench (wrench mode,
+    (:func:`cobot_envs.robots.rotor_kernels.clip_rows`) and scaled into the body wrench (wrench mode,
     no allocation), the floor's substeps and state reads, the states stacked into an
     array, float32 observation rows of the env's size, and the five output dicts (infos
     with the metrics the issue names: time, success, cost, minimum separation, contact

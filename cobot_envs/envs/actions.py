@@ -34,9 +34,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
-from cobot_envs.robots.actuation import clip_rows
 from cobot_envs.robots.allocation import allocate_scaled
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.robots.rotor_kernels import clip_rows
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample
 from cobot_envs.tasks.base import Frame, TaskConfig

@@ -29,7 +29,7 @@ from cobot_envs.envs.actions import ActionMode, Parking, make_action_mode, measu
 from cobot_envs.envs.camera_obs import EnvCameras, start_sensors
 from cobot_envs.envs.info_schema import numeric_infos, numeric_reset
 from cobot_envs.envs.render_view import render_frame
-from cobot_envs.robots.actuation import add_rotor_energy, bounded_float32
+from cobot_envs.robots.rotor_kernels import add_rotor_energy, bounded_float32
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import Frame, Outcome, Task
 from cobot_envs.tasks.frame_kernels import frame_geometry

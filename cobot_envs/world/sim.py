@@ -6,7 +6,7 @@ Connection is lazy: a world that has not been started pickles (its config
 only), so environments survive being copied into vector-env workers.
 
 Its parts, one concern each, beside this module: ``bodies`` (registration,
-pybullet bodies, body frames and state reads), ``actuation`` (rotor commands
+pybullet bodies, body frames and state reads), ``rotor_commands`` (rotor commands
 and the wrenches they apply), ``contacts`` (contact impulses, attachments,
 docking) and ``free_flight`` (the exact free-flight substep, whose maths is
 :func:`cobot_envs.robots.dynamics.free_flight_step`). Only ``cobot_envs.world``
@@ -35,10 +35,10 @@ import pybullet as pb
 
 from cobot_envs.robots.state import BodyState
 from cobot_envs.validation import check_range
-from cobot_envs.world.actuation import WorldActuation
 from cobot_envs.world.bodies import ORIGIN, Body, WorldBodies
 from cobot_envs.world.contacts import Contact, WorldContacts
 from cobot_envs.world.free_flight import WorldFreeFlight
+from cobot_envs.world.rotor_commands import WorldActuation
 from cobot_envs.world.sensors import ImuReading, SensorNoise, imu_reading, noisy_state
 from cobot_envs.world.station import Station, StationConfig
 
@@ -89,7 +89,7 @@ class ZeroGWorld(WorldBodies, WorldActuation, WorldContacts, WorldFreeFlight):
     """A zero-g pybullet world holding a station, CoBots and cargo loads.
 
     Its parts, one concern each: :class:`~cobot_envs.world.bodies.WorldBodies`
-    (adding, moving and reading bodies), :class:`~cobot_envs.world.actuation.WorldActuation`
+    (adding, moving and reading bodies), :class:`~cobot_envs.world.rotor_commands.WorldActuation`
     (rotor commands and wrenches), :class:`~cobot_envs.world.contacts.WorldContacts`
     (contacts, attachments) and :class:`~cobot_envs.world.free_flight.WorldFreeFlight`
     (the exact free-flight substep). This class holds the fields they share, the

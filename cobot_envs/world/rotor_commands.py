@@ -1,4 +1,4 @@
-"""Actuation: rotor commands held on each robot and the body wrenches they apply.
+"""Rotor commands held on each robot and the body wrenches they apply.
 
 Each robot holds rotor commands ``u``; at every physics substep the world turns
 them into the body wrench ``A @ u`` (the model's actuation matrix) and applies it
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
-from cobot_envs.robots.actuation import clip_rows, held_wrenches, rotor_wrenches
+from cobot_envs.robots.rotor_kernels import clip_rows, held_wrenches, rotor_wrenches
 from cobot_envs.world.bodies import Body
 
 
