@@ -71,11 +71,11 @@ def test_matrix_to_quaternion_forms_equal_scipy(seed: int) -> None:
     q[q[:, 3] < 0] *= -1.0
     m = Rotation.from_quat(q).as_matrix()
     out = np.empty((30, 4))
-    g.matrix_quaternions(m, out)
+    g.matrices_to_quaternions_into(m, out)
     assert np.allclose(out, q, atol=1e-12)
     assert np.all(out[:, 3] >= 0.0)
     for i in range(30):
-        assert np.allclose(g.matrix_to_quat(m[i]), q[i], atol=1e-12)
+        assert np.allclose(g.matrix_to_quaternion_floats(m[i]), q[i], atol=1e-12)
         assert np.array_equal(g.matrix_to_quaternion(m[i]), out[i])
     rv = np.empty((30, 3))
     g.matrix_rotvecs(m, rv)

@@ -219,7 +219,7 @@ def test_matrix_quaternions_match_scipy() -> None:
 
     rot = Rotation.random(100, random_state=6)
     out = np.empty((100, 4))
-    G.matrix_quaternions(rot.as_matrix(), out)
+    G.matrices_to_quaternions_into(rot.as_matrix(), out)
     want = rot.as_quat()
     want[want[:, 3] < 0] *= -1
     np.testing.assert_allclose(out, want, atol=1e-14)

@@ -65,7 +65,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from cobot_envs.geometry import matrix_to_quat
+from cobot_envs.geometry import matrix_to_quaternion_floats
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.laws import attitude_angle
 from cobot_envs.robots.state import BodyState
@@ -270,7 +270,7 @@ class ApproachGuidance:
         x_d = x_g + d * u_hat - rot_d @ self._g_b
         v_d = v_g + d_rate * u_hat
         a_d = a_g + d_acc * u_hat
-        q_d = matrix_to_quat(rot_d)
+        q_d = matrix_to_quaternion_floats(rot_d)
         rot = robot.rotation
         grip = robot.position + rot @ self._g_b
         grip_v = robot.linear_velocity + rot @ np.cross(robot.angular_velocity, self._g_b)

@@ -102,9 +102,9 @@ class ApproachPolicy(ScriptedPolicy):
                 f["n_box"] = f["n_box"] + kp * (meas["n_box"] - f["n_box"])
         if f is None:
             return None
-        from cobot_envs.geometry import matrix_to_quat
+        from cobot_envs.geometry import matrix_to_quaternion_floats
 
-        load = BodyState(f["p"], np.array(matrix_to_quat(f["R"])), f["v"], f["R"].T @ f["w"])
+        load = BodyState(f["p"], np.array(matrix_to_quaternion_floats(f["R"])), f["v"], f["R"].T @ f["w"])
         return load, f["p_box"], f["R"] @ (f["n_box"] / np.linalg.norm(f["n_box"]))
 
     def act(self, obs: np.ndarray, key: Any) -> np.ndarray:

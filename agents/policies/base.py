@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cobot_envs.envs.actions import wrench_scale
-from cobot_envs.geometry import cross, matrix_to_quat
+from cobot_envs.geometry import cross, matrix_to_quaternion_floats
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, TrackerGains
@@ -109,7 +109,7 @@ class ScriptedPolicy:
         att = self.get(obs, "attitude")
         c1, c2 = att[:3], att[3:]
         rot = np.column_stack([c1, c2, cross(c1, c2)])
-        return BodyState(self.get(obs, "position").copy(), np.array(matrix_to_quat(rot)),
+        return BodyState(self.get(obs, "position").copy(), np.array(matrix_to_quaternion_floats(rot)),
                          self.get(obs, "velocity").copy(), self.get(obs, "angular_velocity").copy())
 
     def track(self, state: BodyState, ref: ReferenceSample) -> np.ndarray:

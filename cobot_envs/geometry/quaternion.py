@@ -10,9 +10,10 @@ numpy and compiled forms below call it, so they agree bitwise:
 - quaternion rate: :func:`quat_rate_terms`; :func:`quat_rate`.
 - rotation matrix: :func:`quat_matrix_terms`; :func:`quat_to_matrix`, :func:`quat_to_matrices`;
   compiled :func:`quat_matrix_into`.
-- matrix -> quaternion (Shepperd, branching): compiled :func:`matrix_quat_into` (and
-  :func:`matrix_to_quaternion`, :func:`matrix_quaternions`); the float variant
-  :func:`matrix_to_quat` of the scripted policies (see its note).
+- matrix -> quaternion (Shepperd, branching): compiled, one matrix in place
+  :func:`matrix_to_quaternion_into`; numpy, one matrix :func:`matrix_to_quaternion`; compiled,
+  a batch :func:`matrices_to_quaternions_into`; the Python-float variant
+  :func:`matrix_to_quaternion_floats` of the scripted policies (other arithmetic, see its note).
 - rotation vectors: :func:`quat_from_rotvec` (exp); compiled :func:`log_into`,
   :func:`rotvec_into`, :func:`rotvecs_between`, :func:`attitude_error`, :func:`matrix_rotvecs`.
 
@@ -175,16 +176,16 @@ def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quaternion(rot: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
-    """Unit quaternion (4, w >= 0) of one rotation matrix (:func:`matrix_quat_into`)."""
+    """Unit quaternion (4, w >= 0) of one rotation matrix (:func:`matrix_to_quaternion_into`)."""
     q = np.empty(4)
-    matrix_quat_into(np.ascontiguousarray(rot, dtype=float), q)
+    matrix_to_quaternion_into(np.ascontiguousarray(rot, dtype=float), q)
     return q
 
 
-def matrix_to_quat(rot: np.ndarray | Sequence[Sequence[float]]) -> Quat:
+def matrix_to_quaternion_floats(rot: np.ndarray | Sequence[Sequence[float]]) -> Quat:
     """Unit quaternion (x, y, z, w, with w >= 0) of a rotation matrix on Python floats
     (Shepperd's method, the ``sqrt`` / divide variant the scripted policies' rollouts use;
-    :func:`matrix_quat_into`, the compiled form, normalises instead and differs in the
+    :func:`matrix_to_quaternion_into`, the compiled form, normalises instead and differs in the
     last bits, so the two are not interchangeable without new golden digests)."""
     (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = (
         (float(r[0]), float(r[1]), float(r[2])) for r in rot)
@@ -285,7 +286,7 @@ def rotvecs_between(q: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def matrix_quat_into(a: np.ndarray, q: np.ndarray) -> None:
+def matrix_to_quaternion_into(a: np.ndarray, q: np.ndarray) -> None:
     """Unit quaternion (x y z w, ``w >= 0``) of rotation matrix ``a`` into ``q``:
     Shepperd's method (the largest of trace and diagonal picks the stable formula)."""
     tr = a[0, 0] + a[1, 1] + a[2, 2]
@@ -310,19 +311,19 @@ def matrix_quat_into(a: np.ndarray, q: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def matrix_quaternions(m: np.ndarray, out: np.ndarray) -> None:
+def matrices_to_quaternions_into(m: np.ndarray, out: np.ndarray) -> None:
     """Unit quaternions (n, 4, x y z w, ``w >= 0``) of rotation matrices (n, 3, 3)
     into ``out`` (scipy's ``from_matrix(...).as_quat()`` to round-off, sign fixed)."""
     for i in range(m.shape[0]):
-        matrix_quat_into(m[i], out[i])
+        matrix_to_quaternion_into(m[i], out[i])
 
 
 @njit(cache=True)
 def matrix_rotvecs(m: np.ndarray, out: np.ndarray) -> None:
     """Rotation vectors (n, 3) of rotation matrices (n, 3, 3) into ``out``: the
-    quaternion of :func:`matrix_quaternions`, then :func:`log_into`
+    quaternion of :func:`matrices_to_quaternions_into`, then :func:`log_into`
     (scipy's ``as_rotvec`` of ``from_matrix`` to round-off)."""
     q = np.empty(4)
     for i in range(m.shape[0]):
-        matrix_quat_into(m[i], q)
+        matrix_to_quaternion_into(m[i], q)
         log_into(q, out[i])

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.geometry import matrix_quaternions, quat_from_rotvec, quat_to_matrix
+from cobot_envs.geometry import matrix_to_quaternion, quat_from_rotvec, quat_to_matrix
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
@@ -124,14 +124,6 @@ def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None)
 
 
 _UP = np.array([0.0, 0.0, 1.0])
-
-
-def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (compiled:
-    :func:`cobot_envs.geometry.matrix_quaternions`)."""
-    out = np.empty((1, 4))
-    matrix_quaternions(np.ascontiguousarray(rot, dtype=float).reshape(1, 3, 3), out)
-    return out[0]
 
 
 def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
@@ -243,7 +235,7 @@ def attach_formation(world: Any, model: CobotModel, load_id: int, spec: LoadSpec
         hint = rot_l @ (np.array([0.0, 1.0, 0.0]) if face[1] == "x" else np.array([1.0, 0, 0]))
         rot = facing_rotation(n, hint)
         centre = position + rot_l @ p_box + n * (model.radius + gap)
-        rid = world.add_robot(model, centre, matrix_quaternion(rot))
+        rid = world.add_robot(model, centre, matrix_to_quaternion(rot))
         robots.append(rid)
         attachments.append(world.attach(rid, load_id, robot_point=model.gripper_point,
                                         load_point=p_box))

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from cobot_envs.geometry import frame_from_columns_into, log_into, matrix_quat_into, rotvec_into
+from cobot_envs.geometry import frame_from_columns_into, log_into, matrix_to_quaternion_into, rotvec_into
 from cobot_envs.tasks.frame_kernels import (
     NEIGHBOUR_SIZE,
     OwnStateAt,
@@ -176,7 +176,7 @@ def _load_target_into(c: np.ndarray, ca: np.ndarray, target_rot: np.ndarray, rot
         for s in range(3):
             rel_rot[r, s] = (rot_l[0, r] * target_rot[0, s] + rot_l[1, r] * target_rot[1, s]
                              + rot_l[2, r] * target_rot[2, s])
-    matrix_quat_into(rel_rot, q)
+    matrix_to_quaternion_into(rel_rot, q)
     log_into(q, out)
 
 

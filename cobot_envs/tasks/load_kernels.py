@@ -21,7 +21,7 @@ from cobot_envs.geometry import (
     cross_into,
     dist3,
     mat_vec,
-    matrix_quat_into,
+    matrix_to_quaternion_into,
     norm3,
     quat_matrix_into,
     rotvec_into,
@@ -272,7 +272,7 @@ def face_goal(load_pos: np.ndarray, load_quat: np.ndarray, point_box: np.ndarray
         goal[a] = load_pos[a] + arm[a] + n[a] * offset
     face = np.empty((3, 3))
     facing_frame(n, up, face)
-    matrix_quat_into(face, goal[3:7])
+    matrix_to_quaternion_into(face, goal[3:7])
 
 
 @njit(cache=True)

@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from agents.control.attitude import attitude_error, attitude_error_matrix, so3_moment
-from cobot_envs.geometry import error_quaternion, matrix_to_quat, rotate
+from cobot_envs.geometry import error_quaternion, matrix_to_quaternion_floats, rotate
 from cobot_envs.geometry import quat_product as quat_multiply
 from cobot_envs.robots.cobot import CobotModel, skew
 from cobot_envs.robots.laws import attitude_angle
@@ -27,13 +27,13 @@ def test_quaternion_helpers_match_scipy() -> None:
         assert np.allclose(rotate(a, v), Rotation.from_quat(a).apply(v), atol=1e-14)
         re = Rotation.from_quat(b).as_matrix().T @ Rotation.from_quat(a).as_matrix()
         assert np.allclose(Rotation.from_quat(error_quaternion(a, b)).as_matrix(), re, atol=1e-13)
-        q = matrix_to_quat(Rotation.from_quat(a).as_matrix())
+        q = matrix_to_quaternion_floats(Rotation.from_quat(a).as_matrix())
         assert q[3] >= 0 and np.allclose(Rotation.from_quat(q).as_matrix(),
                                          Rotation.from_quat(a).as_matrix(), atol=1e-13)
     # Shepperd branches: rotations of ~180 deg about each axis
     for axis in np.eye(3):
         rot = Rotation.from_rotvec(axis * 3.1).as_matrix()
-        assert np.allclose(Rotation.from_quat(matrix_to_quat(rot)).as_matrix(), rot, atol=1e-12)
+        assert np.allclose(Rotation.from_quat(matrix_to_quaternion_floats(rot)).as_matrix(), rot, atol=1e-12)
 
 
 def test_error_equals_paper_matrix_formula_and_grows_as_sin_half_angle() -> None:

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 import cobot_envs
 from agents.policies.registry import make_scripted
-from cobot_envs.geometry import cross, quat_to_matrices, quat_to_matrix
+from cobot_envs.geometry import cross, matrix_to_quaternion, quat_to_matrices, quat_to_matrix
 from cobot_envs.loads import random_ctb
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, mission, terms, unload
@@ -80,7 +80,7 @@ def test_face_goal_matches_the_numpy_formula() -> None:
         rot = quat_to_matrix(q)
         n = rot @ normal
         want_p = pos + rot @ point + n * 0.55
-        want_q = cargo.matrix_quaternion(_facing_reference(n, np.array([0.0, 0.0, 1.0])))
+        want_q = matrix_to_quaternion(_facing_reference(n, np.array([0.0, 0.0, 1.0])))
         got = np.empty(7)
         face_goal(pos, q, point, normal, 0.55, np.array([0.0, 0.0, 1.0]), got)
         np.testing.assert_allclose(got[:3], want_p, rtol=0, atol=1e-14)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import cobot_envs
+from cobot_envs.geometry import matrix_to_quaternion
 from cobot_envs.tasks import cargo
 
 
@@ -107,7 +108,7 @@ def _contact_pose(env, gap: float) -> None:
         v = load.linear_velocity + np.cross(load.rotation @ load.angular_velocity, arm)
         n = load.rotation @ t.scene.normals_box[i]
         rot = cargo.facing_rotation(n)
-        w.set_body_state(rid, point + n * (gap + t.model.radius), cargo.matrix_quaternion(rot), v)
+        w.set_body_state(rid, point + n * (gap + t.model.radius), matrix_to_quaternion(rot), v)
 
 
 def test_grasp_attaches_within_tolerance() -> None:
