@@ -3,7 +3,8 @@
 This module is the three pieces a new task needs, and nothing else of the package changes:
 
 1. the task module: :class:`HoverConfig` and :class:`HoverTask` (hold a goal pose), built
-   from the shared terms of :mod:`cobot_envs.tasks.terms` and the base of
+   from the shared modules (:mod:`cobot_envs.tasks.layout`, :mod:`cobot_envs.tasks.sampling`,
+   :mod:`cobot_envs.tasks.frame_geometry`) and the base of
    :mod:`cobot_envs.tasks.base`;
 2. its registry entry: :func:`cobot_envs.registry.register_task`;
 3. its scripted policy: :class:`HoverPolicy` and
@@ -36,7 +37,7 @@ from cobot_envs import registry
 from cobot_envs.envs import conformance
 from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 from cobot_envs.robots.tracker import ReferenceSample
-from cobot_envs.tasks import terms
+from cobot_envs.tasks import frame_geometry, layout, sampling
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.validation import check_positive
 from cobot_envs.world.sim import ZeroGWorld
@@ -77,7 +78,7 @@ class HoverTask(Task):
     ``setpoint``, ``velocity``: :mod:`cobot_envs.envs.actions`).
 
     ## Observation Space
-    Own state (:data:`cobot_envs.tasks.terms.OWN_STATE_BLOCKS`), goal position minus own
+    Own state (:data:`cobot_envs.tasks.layout.OWN_STATE_BLOCKS`), goal position minus own
     position (world, m), rotation vector to the goal attitude (body, rad).
 
     ## Rewards
@@ -97,19 +98,19 @@ class HoverTask(Task):
     config_class = HoverConfig
     config: HoverConfig
 
-    def observation_layout(self) -> terms.ObsLayout:
+    def observation_layout(self) -> layout.ObsLayout:
         """Own state, goal position, goal attitude."""
-        return terms.ObsLayout(list(terms.OWN_STATE_BLOCKS) + [
+        return layout.ObsLayout(list(layout.OWN_STATE_BLOCKS) + [
             ("goal_position", 3, "goal minus own position, world frame (m)"),
             ("goal_attitude", 3, "rotation vector from own to goal attitude, body frame (rad)")])
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """Separated starts, goals a random offset away, random goal attitudes."""
         c = self.config
-        starts = terms.sample_separated(rng, self.n, np.array([3.0, -0.5, -0.5]),
+        starts = sampling.sample_separated(rng, self.n, np.array([3.0, -0.5, -0.5]),
                                         np.array([5.0, 0.5, 0.5]), 1.0)
         self.goal_position = starts + rng.uniform(-c.goal_offset, c.goal_offset, starts.shape)
-        self.goal_quaternion = np.array([terms.random_quaternion(rng, 0.3) for _ in starts])
+        self.goal_quaternion = np.array([sampling.random_quaternion(rng, 0.3) for _ in starts])
         for p in starts:
             self.robot_ids.append(world.add_robot(self.model, p))
         self.prev_distance: np.ndarray | None = None
@@ -117,15 +118,15 @@ class HoverTask(Task):
     def observe(self, frame: Frame) -> np.ndarray:
         """Own state and the goal, from the robots' estimates."""
         m = frame.measured
-        return np.hstack([terms.own_state(m, self.walls), self.goal_position - m.position,
-                          terms.rotvec_between(m.quaternion, self.goal_quaternion)])
+        return np.hstack([layout.own_state(m, self.walls), self.goal_position - m.position,
+                          frame_geometry.rotvec_between(m.quaternion, self.goal_quaternion)])
 
     def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Progress reward, the safety monitor's costs, team success."""
         c, r = self.config, frame.robots
         costs = self.safety_costs(frame)
-        dist = terms.norms(self.goal_position - r.position)
-        angle = terms.norms(terms.rotvec_between(r.quaternion, self.goal_quaternion))
+        dist = frame_geometry.norms(self.goal_position - r.position)
+        angle = frame_geometry.norms(frame_geometry.rotvec_between(r.quaternion, self.goal_quaternion))
         prev = dist if self.prev_distance is None else self.prev_distance
         rewards = c.distance_weight * (prev - dist)  # progress
         self.prev_distance = dist

@@ -9,7 +9,7 @@ from cobot_envs import geometry as G
 from cobot_envs.geometry import compose
 from cobot_envs.robots import allocation as AL
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.tasks import frame_kernels as FK
+from cobot_envs.tasks import frame_geometry, layout, packs, routes, safety
 from cobot_envs.tasks import load_kernels as LK
 
 SEEDS = range(4)
@@ -73,13 +73,13 @@ def test_pairs_neighbours_and_separation(seed: int) -> None:
     np.fill_diagonal(want, np.inf)
     np.testing.assert_allclose(dist, want, atol=1e-15)
     np.testing.assert_allclose(rel, pos[None] - pos[:, None], atol=1e-15)
-    out = FK.nearest_neighbours(rel, dist, vel, k)
+    out = layout.nearest_neighbours(rel, dist, vel, k)
     for i in range(n):
         order = np.argsort(want[i], kind="stable")[:k]
         block = np.concatenate([pos[order] - pos[i], vel[order] - vel[i], np.ones((k, 1))],
                                axis=1).reshape(-1)
         np.testing.assert_allclose(out[i], block, atol=1e-15)
-    assert np.array_equal(FK.nearest_neighbours(rel[:2, :2], dist[:2, :2], vel[:2], 3)[:, 7:],
+    assert np.array_equal(layout.nearest_neighbours(rel[:2, :2], dist[:2, :2], vel[:2], 3)[:, 7:],
                           np.zeros((2, 14)))  # padded when fewer than k others
     exempt = np.zeros((n, n), dtype=bool)
     exempt[0, 1] = exempt[1, 0] = True
@@ -91,7 +91,7 @@ def test_pairs_neighbours_and_separation(seed: int) -> None:
     table[0, 2] = 1.0  # a collision onset of robot 2
     total, step, hits = rng.uniform(0, 5, n), rng.uniform(0, 1, n), np.arange(n)
     before = total.copy()
-    smin, gmin, energy = FK.safety_step(dist, exempt, walls, 0.2, safe, clear, total, step, hits,
+    smin, gmin, energy = safety.safety_step(dist, exempt, walls, 0.2, safe, clear, total, step, hits,
                                        table)
     assert (smin, gmin) == (sep.min(), gap.min())
     assert energy == sum((before + step).tolist())
@@ -148,7 +148,7 @@ def test_blowup_code_and_route_points() -> None:
     lo, hi = np.full(3, -10.0), np.full(3, 10.0)
 
     def code(p: np.ndarray, v: np.ndarray, w: np.ndarray) -> int:
-        return int(FK.blowup_code(p, v, w, 5.0, 6.0, lo, hi))
+        return int(frame_geometry.blowup_code(p, v, w, 5.0, 6.0, lo, hi))
 
     assert code(pos, vel, rate) == 0
     fast, spun, out = vel.copy(), rate.copy(), pos.copy()
@@ -163,7 +163,7 @@ def test_blowup_code_and_route_points() -> None:
                   [3.5, 0.0, 0.05],   # in line within the margin: straight through
                   [4.1, 0.2, 0.1],    # just across, in the opening: straight on
                   [5.0, 0.0, 0.0]])   # clear: the goal
-    out = FK.route_points(p, goals, FK.pack(FK.RouteParams(4.0, 1.0, 1.0, 0.7, 0.3, 0.08)))
+    out = routes.route_points(p, goals, packs.pack(routes.RouteParams(4.0, 1.0, 1.0, 0.7, 0.3, 0.08)))
     np.testing.assert_allclose(out, [[3.45, 0, 0], [4.55, 0, 0], [4.55, 0.2, 0.1],
                                      [6.0, 0.5, 0.2]])
 
@@ -227,7 +227,7 @@ def test_matrix_quaternions_match_scipy() -> None:
 
 
 def test_frame_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
-    from cobot_envs.tasks.terms import WallGeometry
+    from cobot_envs.tasks.frame_geometry import WallGeometry
     from cobot_envs.world.station import Station
 
     walls = WallGeometry(Station())
@@ -245,9 +245,9 @@ def test_frame_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
                 vel[-1, 0] = 0.0
             rel, dist = np.zeros((n_robots, n_robots, 3)), np.empty((n_robots, n_robots))
             vec, gap = np.empty((n_robots, 3)), np.empty(n_robots)
-            code = FK.frame_geometry(pos, vel, rate, n_robots, 20.0, 60.0, lo, hi, walls.centers,
+            code = frame_geometry.frame_geometry(pos, vel, rate, n_robots, 20.0, 60.0, lo, hi, walls.centers,
                                     walls.half, walls.lo, walls.hi, rel, dist, vec, gap)
-            assert code == FK.blowup_code(pos, vel, rate, 20.0, 60.0, lo, hi) == (0, 2, 4)[case]
+            assert code == frame_geometry.blowup_code(pos, vel, rate, 20.0, 60.0, lo, hi) == (0, 2, 4)[case]
             want_rel, want_dist = G.pair_geometry(pos[:n_robots])
             want_vec, want_gap = walls.nearest(pos[:n_robots])
             for got, want in ((rel, want_rel), (dist, want_dist), (vec, want_vec), (gap, want_gap)):

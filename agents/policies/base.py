@@ -134,7 +134,7 @@ class ScriptedPolicy:
         desired velocity ``v_d`` becomes the offset ``e = x_d - p + v_d k_v / k_x``."""
         g = self.tracker.gains
         e = np.asarray(ref.position) - state.position + np.asarray(ref.velocity) * g.k_v / g.k_x
-        from cobot_envs.tasks.terms import rotvec_between
+        from cobot_envs.tasks.frame_geometry import rotvec_between
 
         rv = rotvec_between(state.quaternion, np.asarray(ref.quaternion))[0]
         c = self.config
@@ -146,7 +146,7 @@ class ScriptedPolicy:
         """Velocity-mode action: the tracker's own velocity and rate demands, ``v_d +
         (k_x / k_v)(x_d - p)`` and ``w_d + (k_R / k_w) r`` (``r``: rotation vector to
         ``q_d``, body frame), each clamped like the tracker clamps them."""
-        from cobot_envs.tasks.terms import rotvec_between
+        from cobot_envs.tasks.frame_geometry import rotvec_between
 
         tr, g = self.tracker, self.tracker.gains
         e = saturate((np.asarray(ref.position) - state.position) * (g.k_x / g.k_v),

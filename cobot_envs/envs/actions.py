@@ -40,7 +40,7 @@ from cobot_envs.robots.rotor_kernels import clip_rows
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample
 from cobot_envs.tasks.base import Frame, TaskConfig
-from cobot_envs.tasks.terms import RobotArrays
+from cobot_envs.tasks.frame_geometry import RobotArrays
 from cobot_envs.validation import check_action
 from cobot_envs.world.sensors import noisy_state
 from cobot_envs.world.sim import ZeroGWorld

@@ -11,8 +11,9 @@ all Python floats, at reset (zeros, ``time`` 0) and at every step:
 * ``failure``: 0 none, 1 the task's failure (the reason string is in the default schema);
 * ``truncation``: the index in :data:`TRUNCATION_CODES` (0 none, 1 ``time_limit``,
   2 ``numerical_blowup``);
-* the safety monitor's episode summary (:data:`SAFETY_KEYS`) and the robot's own
-  ``cost``, ``agent_collisions``, ``agent_energy``, ``energy_step``;
+* the safety monitor's episode summary (:data:`SAFETY_KEYS`) and the robot's own safety
+  columns but the cost components (``cost``, ``agent_collisions``, ``agent_energy``,
+  ``energy_step``; :class:`~cobot_envs.tasks.safety.SafetyColumns`);
 * the task's ``Task.info_metrics`` (e.g. navigation's ``at_goal``, ``distance_to_goal``).
 """
 
@@ -20,14 +21,18 @@ from __future__ import annotations
 
 from typing import Any
 
+from cobot_envs.tasks.safety import COST_COMPONENTS, INFO_COLUMNS
+
 #: ``info["truncation"]`` codes of the numeric schema (the default schema's reasons).
 TRUNCATION_CODES: tuple[str, ...] = ("", "time_limit", "numerical_blowup")
 #: The safety monitor's summary keys carried by the numeric schema.
 SAFETY_KEYS: tuple[str, ...] = ("min_separation", "min_wall_gap", "energy", "collisions",
                                 "robot_collisions")
-#: Per-agent keys of the numeric schema, before the task's metrics.
+#: Per-agent keys of the numeric schema, before the task's metrics: the safety columns
+#: (:data:`~cobot_envs.tasks.safety.INFO_COLUMNS`) less the cost components (a task may
+#: replace those with its own), then the monitor's summary.
 BASE_KEYS: tuple[str, ...] = ("time", "success", "failure", "truncation", "rotor_failure",
-                              "cost", "agent_collisions", "agent_energy", "energy_step",
+                              *(k for k in INFO_COLUMNS if k not in COST_COMPONENTS),
                               *SAFETY_KEYS)
 
 

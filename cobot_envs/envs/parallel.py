@@ -32,8 +32,8 @@ from cobot_envs.envs.render_view import render_frame
 from cobot_envs.robots.rotor_kernels import add_rotor_energy, bounded_float32
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import Frame, Outcome, Task
-from cobot_envs.tasks.frame_kernels import frame_geometry
-from cobot_envs.tasks.terms import RobotArrays
+from cobot_envs.tasks.frame_geometry import RobotArrays, frame_geometry
+from cobot_envs.tasks.safety import COST_COMPONENTS
 from cobot_envs.validation import check_seed
 from cobot_envs.world.sim import Contact, ZeroGWorld
 
@@ -51,7 +51,7 @@ MAX_RATE = 60.0
 MAX_ESCAPE = 1.0
 #: Observation bound: every entry is clipped to [-OBS_BOUND, OBS_BOUND].
 OBS_BOUND = 1e3
-#: The guard's verdicts, indexed by :func:`cobot_envs.tasks.frame_kernels.blowup_code`.
+#: The guard's verdicts, indexed by :func:`cobot_envs.tasks.frame_geometry.blowup_code`.
 _BLOWUPS = ("", "numerical_blowup: non-finite state",
             f"numerical_blowup: speed above {MAX_SPEED} m/s",
             f"numerical_blowup: body rate above {MAX_RATE} rad/s",
@@ -343,20 +343,17 @@ class CobotParallelEnv(ParallelEnv):
                                   **outcome.metrics}
         costs = outcome.costs
         failed = self._failure_plan[0] if (self._failure_active and self._failure_plan) else -1
+        columns = safety.columns()  # this step's per-robot columns (SafetyColumns)
         if costs is safety.costs:  # the monitor's own components: its columns, ready
-            cc, cs, cl, cost, coll, energy, step = safety.table.tolist()  # INFO_COLUMNS
-            return {agent: {**shared, "cost_collision": cc[i], "cost_separation": cs[i],
-                            "cost_clearance": cl[i], "cost": cost[i],
-                            "agent_collisions": int(coll[i]), "agent_energy": energy[i],
-                            "energy_step": step[i], "rotor_failure": i == failed}
+            return {agent: {**shared, **columns[i], "rotor_failure": i == failed}
                     for i, agent in self._indexed(agents)}
-        # a task with its own cost components: their sum is the cost
+        # a task with its own cost components: those replace the monitor's, their sum is the cost
         total = sum(costs.values(), np.zeros(self.task.n)).tolist()
         parts = {name: part.tolist() for name, part in costs.items()}
-        coll, energy, step = (safety.agent_collisions.tolist(), safety.energy.tolist(),
-                              frame.energy.tolist())
-        return {agent: {**shared, "cost": total[i], "agent_collisions": int(coll[i]),
-                        "agent_energy": energy[i], "energy_step": step[i],
+        for row in columns:
+            for name in COST_COMPONENTS:
+                del row[name]
+        return {agent: {**shared, **columns[i], "cost": total[i],
                         **{name: part[i] for name, part in parts.items()},
                         "rotor_failure": i == failed}
                 for i, agent in self._indexed(agents)}

@@ -8,11 +8,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, terms
+from cobot_envs.tasks import cargo, frame_geometry
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import ApproachWeights, approach_scores
 from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
-from cobot_envs.tasks.frame_kernels import pack
+from cobot_envs.tasks.layout import ObsLayout
+from cobot_envs.tasks.packs import pack
 from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, terminal_reward
 from cobot_envs.tasks.scene import (
     check_floating_types,
@@ -20,7 +21,6 @@ from cobot_envs.tasks.scene import (
     detector_rows,
     spawn_floating,
 )
-from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -186,9 +186,9 @@ class ApproachTask(Task):
         self.hold = HoldTimer(c.hold_seconds)
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
         self._weights = c.weights()
-        self._seen_memo = terms.FrameMemo()
+        self._seen_memo = frame_geometry.FrameMemo()
 
-    def _seen(self, r: terms.RobotArrays, load: BodyState) -> np.ndarray:
+    def _seen(self, r: frame_geometry.RobotArrays, load: BodyState) -> np.ndarray:
         """Which robots see the load (once per frame: evaluate and observe ask)."""
         return self._seen_memo.get(  # type: ignore[no-any-return]
             r, lambda: cargo.visible(r, self.model, load.position, self.detector))

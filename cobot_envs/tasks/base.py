@@ -18,8 +18,9 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.tasks.frame_geometry import RobotArrays, WallGeometry
+from cobot_envs.tasks.layout import ObsLayout
 from cobot_envs.tasks.safety import SafetyMonitor
-from cobot_envs.tasks.terms import ObsLayout, RobotArrays, WallGeometry
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sensors import SensorNoise
 from cobot_envs.world.sim import WorldConfig, ZeroGWorld

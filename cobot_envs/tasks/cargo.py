@@ -26,7 +26,8 @@ from cobot_envs.geometry import matrix_to_quaternion, quat_from_rotvec, quat_to_
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.frame_kernels import pack
+from cobot_envs.tasks.frame_geometry import RobotArrays
+from cobot_envs.tasks.layout import ObsLayout
 from cobot_envs.tasks.load_kernels import (
     CarriedAt,
     DetectionAt,
@@ -37,7 +38,7 @@ from cobot_envs.tasks.load_kernels import (
     grasp_geometry,
     load_detections,
 )
-from cobot_envs.tasks.terms import ObsLayout, RobotArrays
+from cobot_envs.tasks.packs import pack
 from cobot_envs.validation import check_range
 
 #: Outward face normals of a box, box frame, in the order robots are assigned to them.

@@ -2,13 +2,14 @@
 placement, unload).
 
 Like :mod:`cobot_envs.tasks.navigation_kernels`, compositions of the shared row
-kernels (:mod:`cobot_envs.tasks.frame_kernels`, :mod:`cobot_envs.tasks.load_kernels`),
+kernels (:mod:`cobot_envs.tasks.layout`, :mod:`cobot_envs.tasks.routes`,
+:mod:`cobot_envs.tasks.load_kernels`),
 so that a cargo task's per-frame observation is one compiled pass instead of dozens of
 small numpy operations. Every observation writer takes the starts of its blocks from
-the task's :class:`~cobot_envs.tasks.terms.ObsLayout` (a pack of one of the
+the task's :class:`~cobot_envs.tasks.layout.ObsLayout` (a pack of one of the
 NamedTuples below, :meth:`ObsLayout.offsets`; an optional block absent from a layout
 reads -1), and every score kernel its weights as the pack of a NamedTuple built from
-the config (packs: :mod:`cobot_envs.tasks.frame_kernels`).
+the config (packs: :mod:`cobot_envs.tasks.packs`).
 ``tests/tasks/test_cargo_kernels.py`` and ``tests/tasks/test_cargo_observations.py``
 check each against numpy references written in the tests.
 """
@@ -22,16 +23,11 @@ import numpy as np
 from numba import njit
 
 from cobot_envs.geometry import frame_from_columns_into, log_into, matrix_to_quaternion_into, rotvec_into
-from cobot_envs.tasks.frame_kernels import (
-    NEIGHBOUR_SIZE,
-    OwnStateAt,
-    indices,
-    neighbours_into,
-    own_state_rows,
-    route_into,
-)
+from cobot_envs.tasks.layout import NEIGHBOUR_SIZE, OwnStateAt, neighbours_into, own_state_rows
 from cobot_envs.tasks.load_kernels import CA
+from cobot_envs.tasks.packs import indices
 from cobot_envs.tasks.phases import Tolerance, within_jit
+from cobot_envs.tasks.routes import route_into
 
 
 class DetectorObsAt(NamedTuple):

@@ -30,7 +30,7 @@ from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo
 from cobot_envs.tasks.base import Frame
-from cobot_envs.tasks.terms import RobotArrays
+from cobot_envs.tasks.frame_geometry import RobotArrays
 from cobot_envs.world.sim import ZeroGWorld
 
 if TYPE_CHECKING:

@@ -11,7 +11,8 @@ from cobot_envs.tasks import cargo
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import GraspWeights, grasp_scores
 from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
-from cobot_envs.tasks.frame_kernels import pack
+from cobot_envs.tasks.layout import ObsLayout
+from cobot_envs.tasks.packs import pack
 from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
 from cobot_envs.tasks.scene import (
     check_floating_types,
@@ -19,7 +20,6 @@ from cobot_envs.tasks.scene import (
     detector_rows,
     spawn_floating,
 )
-from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 

@@ -1,7 +1,8 @@
 """Compiled geometry of one load (numba ``njit``): grasp errors, the camera detector, box
 distances, the facing frame and face goal, the carried-load rows and a load's errors.
 
-Like :mod:`cobot_envs.tasks.frame_kernels`, the single implementation of each rule;
+Like the shared kernels (:mod:`cobot_envs.tasks.layout`, :mod:`cobot_envs.tasks.routes`), the
+single implementation of each rule;
 ``tests/tasks/test_cargo_kernels.py`` and ``tests/tasks/test_cargo_observations.py``
 compare them with numpy references written in the tests. Rows follow the block
 layouts of :mod:`cobot_envs.tasks.cargo` (:data:`~cobot_envs.tasks.cargo.LOAD_BLOCKS`,
@@ -26,7 +27,8 @@ from cobot_envs.geometry import (
     quat_matrix_into,
     rotvec_into,
 )
-from cobot_envs.tasks.frame_kernels import indices, route_into
+from cobot_envs.tasks.packs import indices
+from cobot_envs.tasks.routes import route_into
 
 
 class DetectionAt(NamedTuple):
@@ -312,7 +314,7 @@ def load_errors(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray, rate: np.nda
                 route: np.ndarray) -> tuple[float, float, float, float, float]:
     """A load's errors to its target pose: distance, attitude error (rad), speed,
     body-rate norm and the length of the way through its next waypoint
-    (:func:`~cobot_envs.tasks.frame_kernels.route_into` of the route pack ``route`` when
+    (:func:`~cobot_envs.tasks.routes.route_into` of the route pack ``route`` when
     ``via_hatch``;
     else straight: the distance)."""
     dist = dist3(target_p, pos)

@@ -22,8 +22,8 @@ from cobot_envs.tasks.base import Frame
 from cobot_envs.tasks.detectors import LoadEstimator
 from cobot_envs.tasks.load_kernels import carried_rows, face_goal
 from cobot_envs.tasks.phases import HOLD_SECONDS, HoldTimer
+from cobot_envs.tasks.routes import LOAD_CLEAR_LENGTH
 from cobot_envs.tasks.scene import yaw_quaternion
-from cobot_envs.tasks.terms import LOAD_CLEAR_LENGTH
 
 #: Robot phases (one-hot ``phase`` block), in mission order.
 PHASES = ("parked", "approach", "grasp", "carry", "place", "retreat")

@@ -7,16 +7,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs.tasks import terms
+from cobot_envs.tasks import layout, routes, sampling
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.frame_kernels import pack
+from cobot_envs.tasks.layout import ObsLayout, tail_blocks
 from cobot_envs.tasks.navigation_kernels import (
     NavigationObsAt,
     NavigationWeights,
     navigation_observation,
     navigation_scores,
 )
-from cobot_envs.tasks.terms import ObsLayout, tail_blocks
+from cobot_envs.tasks.packs import pack
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 from cobot_envs.world.station import Station
@@ -93,7 +93,7 @@ class NavigationConfig(TaskConfig):
         station = Station()
         for kind in ("start", "goal"):
             lo, hi = spawn_box(station, self.region, kind, 0.225 + self.margin)
-            cap = terms.grid_capacity(lo, hi, self.spacing)
+            cap = sampling.grid_capacity(lo, hi, self.spacing)
             if self.n_robots > cap:
                 raise ValueError(f"NavigationConfig.n_robots={self.n_robots} is more than the "
                                  f"{self.region!r} region holds at spacing {self.spacing} m "
@@ -188,7 +188,7 @@ class NavigationTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Own state, goal, route, neighbours, time."""
-        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + [
+        return ObsLayout(list(layout.OWN_STATE_BLOCKS) + [
             ("goal_position", 3, "goal minus own position, world frame (m)"),
             ("goal_attitude", 3, "rotation vector from own to goal attitude, body frame (rad)"),
             ("waypoint", 3, "next route waypoint minus own position, world frame (m)"),
@@ -200,16 +200,16 @@ class NavigationTask(Task):
         c = self.config
         inset = self.model.radius + c.margin
         lo, hi = spawn_box(self.station, c.region, "start", inset)
-        starts = terms.sample_separated(rng, self.n, lo, hi, c.spacing)
+        starts = sampling.sample_separated(rng, self.n, lo, hi, c.spacing)
         lo, hi = spawn_box(self.station, c.region, "goal", inset)
-        self.goal_position = terms.sample_separated(rng, self.n, lo, hi, c.spacing)
-        self.goal_quaternion = np.array([terms.random_quaternion(rng, c.max_attitude_angle)
+        self.goal_position = sampling.sample_separated(rng, self.n, lo, hi, c.spacing)
+        self.goal_quaternion = np.array([sampling.random_quaternion(rng, c.max_attitude_angle)
                                          for _ in range(self.n)])
         for p in starts:
-            q = terms.random_quaternion(rng, c.max_attitude_angle)
+            q = sampling.random_quaternion(rng, c.max_attitude_angle)
             self.robot_ids.append(world.add_robot(self.model, p, q))
         self._weights = c.weights(self.model.radius)
-        self._route = pack(terms.route_params(self.station))
+        self._route = pack(routes.route_params(self.station))
         # last step's goal distance and attitude error (NaN: no step yet)
         self._prev = np.full((self.n, 2), np.nan)
         self.success_time = -1.0

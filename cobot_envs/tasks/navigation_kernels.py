@@ -3,13 +3,14 @@
 The navigation step is the suite's throughput benchmark (``cobot bench envs``),
 so its per-frame terms are computed in two compiled passes instead of a few
 dozen small numpy operations. They are compositions of the shared row kernels
-of :mod:`cobot_envs.tasks.frame_kernels` (own state, route, neighbours) and take
+of :mod:`cobot_envs.tasks.layout` (own state, neighbours) and
+:mod:`cobot_envs.tasks.routes` (the route) and take
 the frame's geometry (wall distances, pairwise distances of
-:class:`~cobot_envs.tasks.terms.RobotArrays`) as inputs, so nothing is computed
+:class:`~cobot_envs.tasks.frame_geometry.RobotArrays`) as inputs, so nothing is computed
 twice. The observation takes its block starts from the task's layout
 (:class:`NavigationObsAt`), the scores their weights from the config
 (:class:`NavigationWeights`), both packed in arrays
-(:mod:`cobot_envs.tasks.frame_kernels`); ``tests/tasks/test_navigation_kernels.py``
+(:mod:`cobot_envs.tasks.packs`); ``tests/tasks/test_navigation_kernels.py``
 checks both passes against numpy references written in the test.
 """
 
@@ -21,15 +22,10 @@ import numpy as np
 from numba import njit
 
 from cobot_envs.geometry import norm3, rotvec_into
-from cobot_envs.tasks.frame_kernels import (
-    NEIGHBOUR_SIZE,
-    OwnStateAt,
-    indices,
-    neighbours_into,
-    own_state_rows,
-    route_into,
-)
+from cobot_envs.tasks.layout import NEIGHBOUR_SIZE, OwnStateAt, neighbours_into, own_state_rows
+from cobot_envs.tasks.packs import indices
 from cobot_envs.tasks.phases import Tolerance, within_jit
+from cobot_envs.tasks.routes import route_into
 
 
 class NavigationObsAt(NamedTuple):

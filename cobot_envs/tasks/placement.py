@@ -6,11 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs import geometry
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import terms
+from cobot_envs.tasks import frame_geometry
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.frame_kernels import RouteParams
+from cobot_envs.tasks.layout import ObsLayout
 from cobot_envs.tasks.load_kernels import load_errors
 from cobot_envs.tasks.phases import (
     HOLD_SECONDS,
@@ -21,6 +22,7 @@ from cobot_envs.tasks.phases import (
     terminal_reward,
     within,
 )
+from cobot_envs.tasks.routes import RouteParams
 from cobot_envs.tasks.scene import (
     box_distance,
     carrier_layout,
@@ -28,7 +30,6 @@ from cobot_envs.tasks.scene import (
     spawn_carried,
     yaw_quaternion,
 )
-from cobot_envs.tasks.terms import ObsLayout
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -162,7 +163,7 @@ class PlacementTask(Task):
         self.slot = slot
         self.target_position = np.asarray(slot.position, dtype=float)
         self.target_quaternion = np.asarray(slot.quaternion, dtype=float)
-        self._target_rotation = terms.quat_to_matrices(self.target_quaternion[None])[0]
+        self._target_rotation = geometry.quat_to_matrices(self.target_quaternion[None])[0]
         inward = -np.sign(self.target_position[1])
         start = self.target_position + np.array([
             rng.uniform(-0.1, 0.1), inward * rng.uniform(c.start_distance_min,
@@ -175,9 +176,9 @@ class PlacementTask(Task):
         self.released_at = -1.0
         self._prev: tuple[float, float, np.ndarray] | None = None
         self._placed = c.placed()
-        self._clear_memo = terms.FrameMemo()
+        self._clear_memo = frame_geometry.FrameMemo()
 
-    def _clearance(self, r: terms.RobotArrays, load: BodyState) -> np.ndarray:
+    def _clearance(self, r: frame_geometry.RobotArrays, load: BodyState) -> np.ndarray:
         """Each robot's bounding sphere to the load box surface (m), computed once per
         frame (evaluate and observe ask; the same arrays when the robots' estimates are
         exact)."""

@@ -1,16 +1,52 @@
-"""The fleet's safety and effort bookkeeping (collisions, separation, clearance, energy)."""
+"""The fleet's safety and effort bookkeeping (collisions, separation, clearance, energy).
+
+The per-robot columns of a step (its ``info`` keys, :class:`SafetyColumns`) are declared
+once here: the compiled :func:`safety_step` writes its rows at the indices :data:`ROW`
+of that declaration, :class:`SafetyMonitor` hands them out by name
+(:meth:`SafetyMonitor.columns`), and the environment's ``info`` and its numeric schema
+(:mod:`cobot_envs.envs.info_schema`) take their keys from :data:`INFO_COLUMNS`.
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple, get_type_hints
 
 import numpy as np
+from numba import njit
 
-from cobot_envs.tasks.frame_kernels import COLLISION, SAFETY_ROWS, safety_step
-from cobot_envs.tasks.terms import RobotArrays, WallGeometry
+from cobot_envs.tasks.frame_geometry import RobotArrays, WallGeometry
+from cobot_envs.tasks.packs import indices
+
+
+class SafetyColumns(NamedTuple):
+    """The per-robot columns of one step's safety table, in row order: each field's name
+    is its ``info`` key, its annotation the type of the ``info`` value."""
+
+    cost_collision: float  # 1 on a contact onset of the robot
+    cost_separation: float  # 1 closer than safe_separation to another robot
+    cost_clearance: float  # 1 nearer than wall_clearance to a wall
+    cost: float  # the sum of the cost components above
+    agent_collisions: int  # the robot's contact onsets so far
+    agent_energy: float  # the robot's energy so far (J)
+    energy_step: float  # the robot's energy over the step (J)
+
+
+#: The column names in row order (the per-robot ``info`` keys of a step).
+INFO_COLUMNS: tuple[str, ...] = SafetyColumns._fields
+#: Each column's row in the table (``ROW.cost`` ...), as the compiled step reads them.
+ROW = indices(SafetyColumns)
+#: Each column's name by field (``KEY.agent_collisions == "agent_collisions"``).
+KEY = SafetyColumns(*INFO_COLUMNS)
+#: Rows of the table.
+SAFETY_ROWS = len(INFO_COLUMNS)
+#: The cost components (the columns before ``cost``, which is their sum).
+COST_COMPONENTS: tuple[str, ...] = INFO_COLUMNS[:ROW.cost]
+#: The columns whose ``info`` value is an int.
+INT_COLUMNS: tuple[str, ...] = tuple(k for k, t in get_type_hints(SafetyColumns).items() if t is int)
+_INT_ROWS = tuple(INFO_COLUMNS.index(k) for k in INT_COLUMNS)
 
 
 @dataclass
@@ -71,8 +107,8 @@ class SafetyMonitor:
             robot_index: World robot id -> agent index.
             energy: Energy used by each robot over the step (J).
         """
-        table = np.zeros((SAFETY_ROWS, self.n))  # the rows of frame_kernels.safety_step
-        collision = table[COLLISION]
+        table = np.zeros((SAFETY_ROWS, self.n))  # the rows of safety_step
+        collision = table[ROW.cost_collision]
         if contacts:
             touching: set[tuple[int, int]] = set()
             for c in contacts:
@@ -99,11 +135,18 @@ class SafetyMonitor:
             self.min_separation = smin
         if gmin < self.min_wall_gap:
             self.min_wall_gap = gmin
-        #: This step's per-robot columns (:data:`INFO_COLUMNS` order) and cost dict.
+        #: This step's per-robot columns (rows in :data:`INFO_COLUMNS` order) and cost dict.
         self.table = table
-        self.costs = {"cost_collision": collision, "cost_separation": table[1],
-                      "cost_clearance": table[2]}
+        self.costs = {k: table[r] for r, k in enumerate(COST_COMPONENTS)}
         return self.costs
+
+    def columns(self) -> list[dict[str, Any]]:
+        """The last step's columns of each robot, keyed by :data:`INFO_COLUMNS` (the
+        :data:`INT_COLUMNS` as ints, the others as floats)."""
+        rows = self.table.tolist()
+        for r in _INT_ROWS:
+            rows[r] = [int(v) for v in rows[r]]
+        return [dict(zip(INFO_COLUMNS, values)) for values in zip(*rows)]
 
     @property
     def robot_collisions(self) -> int:
@@ -138,3 +181,40 @@ _IMPULSE_KEYS = tuple((k, f"impulse_{k.replace('-', '_')}", f"peak_impulse_{k.re
 
 
 _CAP = 1e3  # what an infinite distance (no neighbour) reads as in info
+
+
+@njit(cache=True)
+def safety_step(dist: np.ndarray, exempt: np.ndarray, wall_distance: np.ndarray,
+                radius: float, safe_separation: float, wall_clearance: float,
+                energy_total: np.ndarray, energy_step: np.ndarray,
+                agent_collisions: np.ndarray, table: np.ndarray) -> tuple[float, float, float]:
+    """One control step of the safety bookkeeping, per robot, into the rows of ``table``
+    (:class:`SafetyColumns`, n; rows named by :data:`ROW`): ``cost_collision`` onsets
+    (filled by the caller, read here), ``cost_separation`` and ``cost_clearance``
+    violations as 0/1 (``sep < safe_separation``, ``gap < wall_clearance``), ``cost``
+    their sum, ``agent_collisions`` (``agent_collisions``), ``agent_energy``
+    (``energy_total`` after adding ``energy_step`` to it in place), ``energy_step``.
+
+    ``sep`` is the distance to the nearest robot not ``exempt`` from the pair (inf when
+    none), ``gap`` the bounding sphere's gap to the nearest wall. Returns the fleet's
+    smallest ``sep`` and ``gap`` and its total energy (summed in robot order).
+    """
+    n = dist.shape[0]
+    smin, gmin, energy = np.inf, np.inf, 0.0
+    for i in range(n):
+        d = np.inf
+        for j in range(n):
+            if j != i and not exempt[i, j] and dist[i, j] < d:
+                d = dist[i, j]
+        gap = wall_distance[i] - radius
+        smin, gmin = min(smin, d), min(gmin, gap)
+        table[ROW.cost_separation, i] = 1.0 if d < safe_separation else 0.0
+        table[ROW.cost_clearance, i] = 1.0 if gap < wall_clearance else 0.0
+        table[ROW.cost, i] = (table[ROW.cost_collision, i] + table[ROW.cost_separation, i]
+                              + table[ROW.cost_clearance, i])
+        table[ROW.agent_collisions, i] = agent_collisions[i]
+        energy_total[i] += energy_step[i]
+        table[ROW.agent_energy, i] = energy_total[i]
+        table[ROW.energy_step, i] = energy_step[i]
+        energy += energy_total[i]
+    return smin, gmin, energy

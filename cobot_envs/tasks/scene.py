@@ -14,10 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs import geometry
 from cobot_envs.geometry import cross, matrix_to_quaternion, quat_multiply_rows
 from cobot_envs.loads import LoadSpec, random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, terms
+from cobot_envs.tasks import cargo, frame_geometry, layout, sampling
 from cobot_envs.tasks.base import Frame, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import (
     CarrierObsAt,
@@ -25,8 +26,8 @@ from cobot_envs.tasks.cargo_kernels import (
     carrier_observation,
     detector_observation,
 )
+from cobot_envs.tasks.layout import ObsLayout, tail_blocks
 from cobot_envs.tasks.load_kernels import box_surface_distance
-from cobot_envs.tasks.terms import ObsLayout, tail_blocks
 from cobot_envs.world.sim import ZeroGWorld
 
 
@@ -67,21 +68,21 @@ def spawn_floating(task: Task, world: ZeroGWorld, rng: np.random.Generator,
     ``+x`` / ``-x`` at a gripper-to-grasp distance drawn from ``distance``, up to
     ``lateral`` off the normal and ``angle`` off facing it, moving with the load."""
     spec = random_ctb(rng, load.kind)
-    q_load = terms.random_quaternion(rng, math.radians(15.0))
+    q_load = sampling.random_quaternion(rng, math.radians(15.0))
     pos = np.array([rng.uniform(3.5, 4.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)])
-    drift = terms.unit(rng.normal(size=3) * np.array([1.0, 0.3, 0.3])) * load.drift_speed
-    tumble = terms.unit(rng.normal(size=3)) * rng.uniform(0.0, load.tumble_rate)
+    drift = frame_geometry.unit(rng.normal(size=3) * np.array([1.0, 0.3, 0.3])) * load.drift_speed
+    tumble = frame_geometry.unit(rng.normal(size=3)) * rng.uniform(0.0, load.tumble_rate)
     task.load_ids.append(world.add_load(spec, pos, q_load, drift, tumble))
     pts = [cargo.grasp_point(spec, f) for f in ["+x", "-x"][: task.n]]
     scene = FloatingLoadScene(spec, np.array([p for p, _ in pts]), np.array([n for _, n in pts]))
-    rot_l = terms.quat_to_matrices(q_load[None])[0]
+    rot_l = geometry.quat_to_matrices(q_load[None])[0]
     for p_box, n_box in pts:
         n = rot_l @ n_box
-        side = terms.unit(cross(n, rng.normal(size=3)))
+        side = frame_geometry.unit(cross(n, rng.normal(size=3)))
         grip = pos + rot_l @ p_box + n * rng.uniform(*distance) + side * rng.uniform(0, lateral)
         rot = cargo.facing_rotation(n)
-        q = quat_multiply_rows(matrix_to_quaternion(rot), terms.random_quaternion(rng, angle))[0]
-        centre = grip - terms.quat_to_matrices(q[None])[0] @ task.model.gripper_point
+        q = quat_multiply_rows(matrix_to_quaternion(rot), sampling.random_quaternion(rng, angle))[0]
+        centre = grip - geometry.quat_to_matrices(q[None])[0] @ task.model.gripper_point
         task.robot_ids.append(world.add_robot(task.model, centre, q, drift))
     return scene
 
@@ -90,7 +91,7 @@ def detector_layout(k: int, standoff: str, attached: bool) -> ObsLayout:
     """The observation blocks of robots seeing a load through the detector (approach,
     grasp): own state, the detector's, the time unseen, the ``standoff`` target (what it
     is), the attached flag when asked, ``k`` neighbours and the time left."""
-    return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.LOAD_BLOCKS) + [
+    return ObsLayout(list(layout.OWN_STATE_BLOCKS) + list(cargo.LOAD_BLOCKS) + [
         ("unseen_time", 1, "seconds since the load was last seen (capped at 10)"),
         ("standoff", 1, standoff),
     ] + ([("attached", 1, "1 once this robot's gripper holds the load")] if attached else [])
@@ -166,7 +167,7 @@ def carrier_layout(k: int, target: str, waypoint: str, clearance: bool) -> ObsLa
     state, the carried load, the target's position and attitude (``target``: what it
     is), the next ``waypoint``, then the clearance to the load when asked, ``k``
     neighbours and the time left."""
-    return ObsLayout(list(terms.OWN_STATE_BLOCKS) + list(cargo.CARRY_BLOCKS) + [
+    return ObsLayout(list(layout.OWN_STATE_BLOCKS) + list(cargo.CARRY_BLOCKS) + [
         ("target_position", 3, f"{target} minus load position, world frame (m)"),
         ("target_attitude", 3, f"rotation vector from load to {target} attitude, box frame"),
         ("waypoint", 3, waypoint),

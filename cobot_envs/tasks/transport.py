@@ -7,14 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs import geometry
 from cobot_envs.loads import CTB_PRESETS, random_ctb
-from cobot_envs.tasks import terms
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.frame_kernels import pack
+from cobot_envs.tasks.layout import ObsLayout
 from cobot_envs.tasks.load_kernels import load_errors
+from cobot_envs.tasks.packs import pack
 from cobot_envs.tasks.phases import HOLD_SECONDS, HoldTimer, Tolerance, terminal_reward, within
+from cobot_envs.tasks.routes import load_route
 from cobot_envs.tasks.scene import carrier_layout, carrier_rows, spawn_carried, yaw_quaternion
-from cobot_envs.tasks.terms import ObsLayout, load_route
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -154,7 +155,7 @@ class TransportTask(Task):
         q0 = yaw_quaternion(rng.uniform(-0.08, 0.08))
         self.target_position = np.array([rng.uniform(4.5, 6.0), *rng.uniform(-0.15, 0.15, 2)])
         self.target_quaternion = yaw_quaternion(rng.uniform(-c.max_goal_yaw, c.max_goal_yaw))
-        self._target_rotation = terms.quat_to_matrices(self.target_quaternion[None])[0]
+        self._target_rotation = geometry.quat_to_matrices(self.target_quaternion[None])[0]
         self.scene = spawn_carried(self, world, spec, start, q0)
         self.rng = rng
         self.hold = HoldTimer(c.hold_seconds)

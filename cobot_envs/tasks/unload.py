@@ -7,16 +7,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs import geometry
 from cobot_envs.geometry import attitude_error, dist3, norm3
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, mission, phases, terms
+from cobot_envs.tasks import cargo, layout, mission, phases, routes
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
 from cobot_envs.tasks.cargo_kernels import HatchRules, UnloadObsAt, unload_observation, wait_point
 from cobot_envs.tasks.detectors import LoadEstimator, make_estimator
-from cobot_envs.tasks.frame_kernels import pack
+from cobot_envs.tasks.layout import ObsLayout, tail_blocks
+from cobot_envs.tasks.packs import pack
 from cobot_envs.tasks.scene import box_distance, yaw_quaternion
-from cobot_envs.tasks.terms import ObsLayout, tail_blocks
 from cobot_envs.validation import check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -194,7 +195,7 @@ class UnloadTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Own state, phase, goals, load, plan, hatch, neighbours, time."""
-        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + [
+        return ObsLayout(list(layout.OWN_STATE_BLOCKS) + [
             ("phase", len(mission.PHASES), "one-hot robot phase: " + ", ".join(mission.PHASES)),
             ("goal_position", 3, "own goal position minus own position, world (m)"),
             ("goal_attitude", 3, "rotation vector to own goal attitude, body frame"),
@@ -233,8 +234,8 @@ class UnloadTask(Task):
         self._face_points = [cargo.grasp_point(spec, "-y")[0] for spec in self.specs]
         self._sizes = [np.asarray(spec.size, dtype=float) for spec in self.specs]
         self._goal_memo: tuple[object, ...] | None = None
-        self._robot_route = pack(terms.route_params(self.station))
-        self._load_route = pack(terms.load_route(self.station))
+        self._robot_route = pack(routes.route_params(self.station))
+        self._load_route = pack(routes.load_route(self.station))
         self._hatch = pack(HatchRules(float(self.station.config.hatch_x), mission.CORRIDOR,
                                       mission.REQUEST_ZONE, mission.AISLE_AXIS_TOL,
                                       mission.AISLE_NEAR))
@@ -262,7 +263,7 @@ class UnloadTask(Task):
     # --------------------------------------------------------------- goals
     def _face_normal(self, load: BodyState) -> np.ndarray:
         """The outward normal of a load's grasp face, world frame."""
-        rot = terms.quat_to_matrices(load.quaternion[None])[0]
+        rot = geometry.quat_to_matrices(load.quaternion[None])[0]
         return rot @ self.face_normal  # type: ignore[no-any-return]
 
     def robot_goal(self, i: int, loads: list[BodyState]) -> tuple[np.ndarray, np.ndarray]:
@@ -308,7 +309,7 @@ class UnloadTask(Task):
         """The load's next plan pose (hatch-aware, waiting for the grant) and whether it is
         the slot."""
         pos, quat = job.plan[min(job.step, len(job.plan) - 1)]
-        way = terms.route_waypoint(load_pos, pos, self._load_route)
+        way = routes.route_waypoint(load_pos, pos, self._load_route)
         if not self.granted[job.robot]:  # hold outside the corridor (in place: a new array)
             wait_point(np.asarray(load_pos, dtype=float), way, self._hatch)
         return way, quat, job.step >= len(job.plan) - 1

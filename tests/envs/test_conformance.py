@@ -307,7 +307,7 @@ def test_infos_carry_a_task_s_own_cost_components() -> None:
 def test_infos_carry_the_safety_monitor_s_columns() -> None:
     """The monitor's own cost components: each agent's info holds its column of the
     monitor's table under the names of ``INFO_COLUMNS`` (the adapter unpacks it)."""
-    from cobot_envs.tasks.terms import INFO_COLUMNS
+    from cobot_envs.tasks.safety import INFO_COLUMNS
 
     env = make("navigation", n_robots=3, wall_clearance=0.9)  # clearance costs on
     env.reset(seed=5)

@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 
-from cobot_envs.tasks import terms
+from cobot_envs.tasks import frame_geometry, routes
 
 
-def own_state(m: terms.RobotArrays, walls: terms.WallGeometry) -> np.ndarray:
+def own_state(m: frame_geometry.RobotArrays, walls: frame_geometry.WallGeometry) -> np.ndarray:
     """The own-state blocks: position, velocity, R[:, 0], R[:, 1], rates, wall vector and
     distance."""
     vec, wd = walls.nearest(m.position)
@@ -19,8 +19,8 @@ def own_state(m: terms.RobotArrays, walls: terms.WallGeometry) -> np.ndarray:
                           axis=1)
 
 
-def route(p: np.ndarray, g: np.ndarray, r: terms.RouteParams) -> np.ndarray:
-    """The hatch route rule (the docstring of ``frame_kernels.route_into``)."""
+def route(p: np.ndarray, g: np.ndarray, r: routes.RouteParams) -> np.ndarray:
+    """The hatch route rule (the docstring of ``routes.route_into``)."""
     through, side = r.clear_length + 0.25, 1.0 if g[0] > r.hatch_x else -1.0
     gap = (p[0] - r.hatch_x) * side
     if gap >= 0.0:
@@ -33,7 +33,7 @@ def route(p: np.ndarray, g: np.ndarray, r: terms.RouteParams) -> np.ndarray:
     return np.array([r.hatch_x - side * (r.margin - 0.15), 0.0, 0.0])
 
 
-def neighbours(m: terms.RobotArrays, k: int) -> np.ndarray:
+def neighbours(m: frame_geometry.RobotArrays, k: int) -> np.ndarray:
     """``k`` nearest others of each robot (stable by index): rel. position, rel. velocity,
     1; zero-padded."""
     out = np.zeros((m.n, 7 * k))

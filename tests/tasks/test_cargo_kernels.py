@@ -7,10 +7,10 @@ import numpy as np
 from cobot_envs.geometry import quat_from_rotvec, quat_to_matrices, quat_to_matrix
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, terms
+from cobot_envs.tasks import cargo, frame_geometry
 
 
-def _reference(r: terms.RobotArrays, model: CobotModel, load: BodyState, points: np.ndarray,
+def _reference(r: frame_geometry.RobotArrays, model: CobotModel, load: BodyState, points: np.ndarray,
                normals: np.ndarray, standoff: float) -> np.ndarray:
     """The pre-kernel numpy implementation of ``cargo.grasp_errors``."""
     g = np.asarray(model.gripper_point)
@@ -30,11 +30,11 @@ def _reference(r: terms.RobotArrays, model: CobotModel, load: BodyState, points:
     return np.stack([err, dist, speed, angle], axis=1)
 
 
-def _scene(rng: np.random.Generator, n: int) -> tuple[terms.RobotArrays, BodyState]:
+def _scene(rng: np.random.Generator, n: int) -> tuple[frame_geometry.RobotArrays, BodyState]:
     """``n`` robots and a load in random states near the origin."""
     quat = rng.normal(size=(n, 4))
     quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-    r = terms.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
+    r = frame_geometry.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
                           rng.normal(0, 0.3, (n, 3)), rng.normal(0, 0.5, (n, 3)))
     lq = rng.normal(size=4)
     load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq), rng.normal(0, 0.1, 3),
@@ -59,14 +59,14 @@ def test_grasp_errors_match_the_numpy_formulas() -> None:
     normal = -np.asarray(model.gripper_axis)  # identity attitude: gripper axis = -normal
     point = -np.asarray(model.gripper_point)  # robot at the origin offset by the gripper
     q = np.array([[0.0, 0.0, 0.0, 1.0]])
-    r = terms.RobotArrays(np.zeros((1, 3)), q, quat_to_matrices(q), np.zeros((1, 3)),
+    r = frame_geometry.RobotArrays(np.zeros((1, 3)), q, quat_to_matrices(q), np.zeros((1, 3)),
                           np.zeros((1, 3)))
     r.position[0] = point - np.asarray(model.gripper_point)
     got = cargo.grasp_errors(r, model, load, point[None], normal[None], 0.0)
     np.testing.assert_allclose(np.concatenate(got), 0.0, atol=1e-7)
 
 
-def _reference_detections(r: terms.RobotArrays, model: CobotModel, load: BodyState,
+def _reference_detections(r: frame_geometry.RobotArrays, model: CobotModel, load: BodyState,
                           points: np.ndarray, normals: np.ndarray, seen: np.ndarray,
                           det: cargo.DetectorConfig | None, rng: np.random.Generator
                           ) -> np.ndarray:

@@ -13,15 +13,15 @@ from agents.policies.registry import make_scripted
 from cobot_envs.geometry import cross, matrix_to_quaternion, quat_to_matrices, quat_to_matrix
 from cobot_envs.loads import random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, mission, terms, unload
+from cobot_envs.tasks import cargo, frame_geometry, mission, routes, unload
 from cobot_envs.tasks.cargo_kernels import (
     ApproachWeights,
     GraspWeights,
     approach_scores,
     grasp_scores,
 )
-from cobot_envs.tasks.frame_kernels import pack
 from cobot_envs.tasks.load_kernels import carried_rows, face_goal, facing_frame, load_errors
+from cobot_envs.tasks.packs import pack
 from cobot_envs.tasks.scene import box_distance
 from tests.tasks.references import neighbours, own_state, route
 
@@ -94,7 +94,7 @@ def test_carried_rows_match_the_numpy_observation() -> None:
     for n in (1, 2, 4):
         quat = rng.normal(size=(n, 4))
         quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-        r = terms.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
+        r = frame_geometry.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
                               rng.normal(size=(n, 3)), rng.normal(size=(n, 3)))
         lq = rng.normal(size=4)
         load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq), rng.normal(size=3),
@@ -117,7 +117,7 @@ def test_carried_rows_match_the_numpy_observation() -> None:
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
 
 
-def _carried(r: terms.RobotArrays, load: BodyState, spec: object,
+def _carried(r: frame_geometry.RobotArrays, load: BodyState, spec: object,
              attached: np.ndarray) -> np.ndarray:
     out = np.empty((r.n, 23))
     carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
@@ -165,14 +165,14 @@ def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
                                              (0.0, 0.0, 0.0, 0.0), task.rng)[0]
         pos, rot = carried_pose(carry[i:i + 1])
         plan_p, quat = job.plan[min(job.step, len(job.plan) - 1)]  # the pre-kernel load_goal
-        way = route(pos[0], plan_p, terms.route_params(task.station, 1.3, 0.85, 0.06))
+        way = route(pos[0], plan_p, routes.route_params(task.station, 1.3, 0.85, 0.06))
         if not task.granted[job.robot]:
             way = _wait_reference(task, pos[0], way)
         fin = job.step >= len(job.plan) - 1
         load_way[i] = way - pos[0]
         load_rv[i] = matrix_rotvec(rot[0].T @ quat_to_matrix(quat))[0]
         final[i] = float(fin)
-    robot_way = np.array([route(p, g, terms.route_params(task.station))
+    robot_way = np.array([route(p, g, routes.route_params(task.station))
                           for p, g in zip(m.position, goal_p)])
     for i in range(n):
         robot_way[i] = _aisle_reference(m.position[i], robot_way[i])
@@ -180,7 +180,7 @@ def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
             robot_way[i] = _wait_reference(task, m.position[i], robot_way[i])
     left = np.full((n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
     return np.concatenate([own_state(m, task.walls), phase, goal_p - m.position,
-                           terms.rotvec_between(m.quaternion, goal_q), robot_way - m.position,
+                           frame_geometry.rotvec_between(m.quaternion, goal_q), robot_way - m.position,
                            carry, load_way, load_rv, final, task.granted.astype(float)[:, None],
                            neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
 
@@ -229,7 +229,7 @@ def _carrier_reference(task: object, frame: object) -> np.ndarray:
     blocks = [own_state(m, task.walls), carry, target,  # type: ignore[attr-defined]
               matrix_rotvec(rel)]
     if task.name == "transport":  # type: ignore[attr-defined]
-        r = terms.route_params(task.station, 1.3, 0.85, 0.06)  # type: ignore[attr-defined]
+        r = routes.route_params(task.station, 1.3, 0.85, 0.06)  # type: ignore[attr-defined]
         blocks.append(np.array([route(p, task.target_position, r)  # type: ignore
                                 for p in pos]) - pos)
     else:
@@ -341,7 +341,7 @@ def test_load_errors_match_the_numpy_formulas() -> None:
 
     rng = np.random.default_rng(9)
     station = Station()
-    params = terms.load_route(station)
+    params = routes.load_route(station)
     for k in range(40):
         q, g = rng.normal(size=4), rng.normal(size=4)
         q, g = q / np.linalg.norm(q), g / np.linalg.norm(g)
@@ -351,7 +351,7 @@ def test_load_errors_match_the_numpy_formulas() -> None:
         straight = k % 2 == 1
         got = load_errors(pos, q, vel, rate, target, g, not straight, pack(params))
         way = target if straight else route(pos, target, params)
-        want = [np.linalg.norm(target - pos), np.linalg.norm(terms.rotvec_between(q, g)),
+        want = [np.linalg.norm(target - pos), np.linalg.norm(frame_geometry.rotvec_between(q, g)),
                 np.linalg.norm(vel), np.linalg.norm(rate),
                 np.linalg.norm(way - pos) + np.linalg.norm(target - way)]
         np.testing.assert_allclose(got, want, rtol=1e-15, atol=1e-15)

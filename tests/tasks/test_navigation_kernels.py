@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from cobot_envs.geometry import quat_to_matrices
-from cobot_envs.tasks import terms
-from cobot_envs.tasks.frame_kernels import pack
+from cobot_envs.tasks import frame_geometry, routes, sampling
 from cobot_envs.tasks.navigation import NavigationConfig, NavigationTask
 from cobot_envs.tasks.navigation_kernels import (
     NavigationObsAt,
@@ -14,10 +13,11 @@ from cobot_envs.tasks.navigation_kernels import (
     navigation_observation,
     navigation_scores,
 )
+from cobot_envs.tasks.packs import pack
 from tests.tasks.references import neighbours, own_state, route
 
 
-def _frame(rng: np.random.Generator, n: int) -> terms.RobotArrays:
+def _frame(rng: np.random.Generator, n: int) -> frame_geometry.RobotArrays:
     pos = rng.uniform([0.3, -0.9, -0.9], [11.7, 0.9, 0.9], (n, 3))
     if n > 1:  # a pair closer than the safe separation, one robot near the hatch axis
         pos[1] = pos[0] + [0.2, 0.1, 0.0]
@@ -25,20 +25,20 @@ def _frame(rng: np.random.Generator, n: int) -> terms.RobotArrays:
     quat = rng.normal(size=(n, 4))
     quat /= np.linalg.norm(quat, axis=1, keepdims=True)
     quat[quat[:, 3] < 0] *= -1
-    return terms.RobotArrays(pos, quat, quat_to_matrices(quat), rng.normal(0, 0.2, (n, 3)),
+    return frame_geometry.RobotArrays(pos, quat, quat_to_matrices(quat), rng.normal(0, 0.2, (n, 3)),
                              rng.normal(0, 0.5, (n, 3)))
 
 
-def _numpy_observation(task: NavigationTask, m: terms.RobotArrays, time_left: float
+def _numpy_observation(task: NavigationTask, m: frame_geometry.RobotArrays, time_left: float
                        ) -> np.ndarray:
     """The observation assembled in numpy (the task's Observation Space)."""
     rel = task.goal_position - m.position
-    r = terms.route_params(task.station)
+    r = routes.route_params(task.station)
     way = np.array([route(p, g, r) for p, g in zip(m.position, task.goal_position)])
     return np.concatenate([own_state(m, task.walls), rel,
-                           terms.rotvec_between(m.quaternion, task.goal_quaternion),
-                           way - m.position, terms.norms(m.velocity)[:, None],
-                           terms.norms(rel)[:, None], neighbours(m, task.k),
+                           frame_geometry.rotvec_between(m.quaternion, task.goal_quaternion),
+                           way - m.position, frame_geometry.norms(m.velocity)[:, None],
+                           frame_geometry.norms(rel)[:, None], neighbours(m, task.k),
                            np.full((m.n, 1), time_left)], axis=1)
 
 
@@ -47,7 +47,7 @@ def test_observation_matches_numpy_terms(n: int) -> None:
     rng = np.random.default_rng(n)
     task = NavigationTask(NavigationConfig(n_robots=n, region="both"))
     task.goal_position = rng.uniform([6.5, -0.8, -0.8], [11.5, 0.8, 0.8], (n, 3))
-    task.goal_quaternion = np.array([terms.random_quaternion(rng, 1.5) for _ in range(n)])
+    task.goal_quaternion = np.array([sampling.random_quaternion(rng, 1.5) for _ in range(n)])
     for _ in range(20):
         m = _frame(rng, n)
         wall_vec, wall_dist = m.walls(task.walls)
@@ -55,7 +55,7 @@ def test_observation_matches_numpy_terms(n: int) -> None:
         navigation_observation(m.position, m.quaternion, m.rotation, m.velocity,
                                m.angular_velocity, wall_vec, wall_dist, *m.pairs(),
                                task.goal_position, task.goal_quaternion,
-                               pack(terms.route_params(task.station)), task.k, 0.25,
+                               pack(routes.route_params(task.station)), task.k, 0.25,
                                task.layout.offsets(NavigationObsAt), got)
         want = _numpy_observation(task, m, 0.25)
         assert got.shape == (n, task.layout.size)
@@ -68,13 +68,13 @@ def test_scores_match_numpy_terms(n: int) -> None:
     c = NavigationConfig(n_robots=n)
     task = NavigationTask(c)
     goal_p = rng.uniform([6.5, -0.8, -0.8], [11.5, 0.8, 0.8], (n, 3))
-    goal_q = np.array([terms.random_quaternion(rng, 1.5) for _ in range(n)])
+    goal_q = np.array([sampling.random_quaternion(rng, 1.5) for _ in range(n)])
     prev = np.full((n, 2), np.nan)
     for step in range(20):
         r = _frame(rng, n)
         if step == 5:  # robot 0 at its goal, still
             r.position[0], r.quaternion[0], r.velocity[0] = goal_p[0], goal_q[0], 0.0
-            r = terms.RobotArrays(r.position, r.quaternion, quat_to_matrices(r.quaternion),
+            r = frame_geometry.RobotArrays(r.position, r.quaternion, quat_to_matrices(r.quaternion),
                                   r.velocity, r.angular_velocity)
         energy, collision = rng.uniform(0, 0.01, n), (rng.uniform(size=n) < 0.3) * 1.0
         wall = r.walls(task.walls)[1]
@@ -83,8 +83,8 @@ def test_scores_match_numpy_terms(n: int) -> None:
         team = navigation_scores(r.position, r.quaternion, r.velocity, wall, r.distances(),
                                  goal_p, goal_q, prev, energy, collision,
                                  c.weights(task.model.radius), got)
-        dist = terms.norms(goal_p - r.position)
-        angle = terms.norms(terms.rotvec_between(r.quaternion, goal_q))
+        dist = frame_geometry.norms(goal_p - r.position)
+        angle = frame_geometry.norms(frame_geometry.rotvec_between(r.quaternion, goal_q))
         if np.isnan(p0[0]):
             p0, p1 = dist, angle
         nearest = r.distances().min(axis=1)
@@ -95,7 +95,7 @@ def test_scores_match_numpy_terms(n: int) -> None:
                 - c.wall_weight * np.square(np.maximum(
                     0.0, 1.0 - (wall - task.model.radius) / (2 * c.wall_clearance))))
         at_goal = (dist < c.goal_tolerance) & (angle < c.attitude_tolerance) & \
-            (terms.norms(r.velocity) < c.speed_tolerance)
+            (frame_geometry.norms(r.velocity) < c.speed_tolerance)
         np.testing.assert_array_equal(got[:, 0], want)
         np.testing.assert_array_equal(got[:, 1], dist)
         np.testing.assert_array_equal(got[:, 2], angle)

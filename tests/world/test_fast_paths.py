@@ -13,7 +13,7 @@ import pytest
 
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.tasks.terms import random_quaternion
+from cobot_envs.tasks.sampling import random_quaternion
 from cobot_envs.world.sim import WorldConfig, ZeroGWorld
 
 MODEL = CobotModel()

@@ -1,4 +1,4 @@
-"""Shared task terms: geometry, observation pieces, routes, safety bookkeeping."""
+"""The modules every task shares: frame geometry, layouts, routes, sampling, phases, safety."""
 
 import math
 from types import SimpleNamespace
@@ -8,26 +8,29 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from cobot_envs import geometry
 from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import phases, terms
-from cobot_envs.tasks.frame_kernels import indices, nearest_neighbours, pack, route_points
+from cobot_envs.tasks import frame_geometry, layout, phases, routes, sampling
+from cobot_envs.tasks.layout import nearest_neighbours
+from cobot_envs.tasks.packs import indices, pack
+from cobot_envs.tasks.routes import route_points
 from cobot_envs.tasks.safety import SafetyMonitor
 from cobot_envs.world.station import Station
 
 STATION = Station()
 
 
-def arrays(positions, velocities=None) -> terms.RobotArrays:
+def arrays(positions, velocities=None) -> frame_geometry.RobotArrays:
     p = np.asarray(positions, dtype=float)
     v = np.zeros_like(p) if velocities is None else np.asarray(velocities, dtype=float)
     states = [BodyState(pi, np.array([0, 0, 0, 1.0]), vi, np.zeros(3)) for pi, vi in zip(p, v)]
-    return terms.RobotArrays.stack(states)
+    return frame_geometry.RobotArrays.stack(states)
 
 
 def test_quaternion_helpers_match_scipy() -> None:
     a, b = Rotation.random(6, random_state=1), Rotation.random(6, random_state=2)
-    np.testing.assert_allclose(terms.rotvec_between(a.as_quat(), b.as_quat()),
+    np.testing.assert_allclose(frame_geometry.rotvec_between(a.as_quat(), b.as_quat()),
                                (a.inv() * b).as_rotvec(), atol=1e-12)
     prod = quat_multiply_rows(a.as_quat(), b.as_quat())
     np.testing.assert_allclose(Rotation.from_quat(prod).as_matrix(), (a * b).as_matrix(),
@@ -35,15 +38,15 @@ def test_quaternion_helpers_match_scipy() -> None:
     v = np.random.default_rng(0).normal(size=(5, 3))
     np.testing.assert_allclose(Rotation.from_quat(quat_from_rotvec(v)).as_rotvec(), v,
                                atol=1e-12)
-    np.testing.assert_allclose(terms.quat_to_matrices(a.as_quat()), a.as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(geometry.quat_to_matrices(a.as_quat()), a.as_matrix(), atol=1e-12)
     # the short way round: 350 deg about z is -10 deg
     q = Rotation.from_euler("z", 350, degrees=True).as_quat()
-    np.testing.assert_allclose(terms.rotvec_between(np.array([0, 0, 0, 1.0]), q),
+    np.testing.assert_allclose(frame_geometry.rotvec_between(np.array([0, 0, 0, 1.0]), q),
                                [[0, 0, -math.radians(10)]], atol=1e-12)
 
 
 def test_wall_geometry_matches_the_station() -> None:
-    walls = terms.WallGeometry(STATION)
+    walls = frame_geometry.WallGeometry(STATION)
     pts = np.random.default_rng(3).uniform([0, -1, -1], [12, 1, 1], (50, 3))
     vec, dist = walls.nearest(pts)
     expect = [STATION.wall_clearance(p) for p in pts]
@@ -56,32 +59,32 @@ def test_wall_geometry_matches_the_station() -> None:
 
 
 def _route(margin: float = 0.7, clear_length: float = 0.3) -> np.ndarray:
-    return pack(terms.route_params(STATION, margin=margin, clear_length=clear_length))
+    return pack(routes.route_params(STATION, margin=margin, clear_length=clear_length))
 
 
 def test_route_goes_through_the_hatch_and_clears_it() -> None:
     goal = np.array([3.0, 0.5, 0.0])
     # far on the wrong side: the entry point, just inside the margin, on the axis
-    np.testing.assert_allclose(terms.route_waypoint([11, 0.5, 0.3], goal, _route(1.0)),
+    np.testing.assert_allclose(routes.route_waypoint([11, 0.5, 0.3], goal, _route(1.0)),
                                [8.85, 0, 0])
     # inside the margin but off the axis: line up at the entry point first
-    np.testing.assert_allclose(terms.route_waypoint([8.9, 0.3, 0], goal, _route(1.0)),
+    np.testing.assert_allclose(routes.route_waypoint([8.9, 0.3, 0], goal, _route(1.0)),
                                [8.85, 0, 0])
     # inside the margin and on the axis: straight through, past the clearance line
     np.testing.assert_allclose(
-        terms.route_waypoint([8.9, 0.01, 0], goal, _route(1.0, clear_length=0.5)), [7.25, 0, 0])
+        routes.route_waypoint([8.9, 0.01, 0], goal, _route(1.0, clear_length=0.5)), [7.25, 0, 0])
     # through but not yet clear: keep straight on; clear: the goal
     np.testing.assert_allclose(
-        terms.route_waypoint([7.8, 0.02, 0], goal, _route(clear_length=0.5)), [7.25, 0.02, 0])
-    np.testing.assert_allclose(terms.route_waypoint([7.0, 0, 0], goal, _route()), goal)
+        routes.route_waypoint([7.8, 0.02, 0], goal, _route(clear_length=0.5)), [7.25, 0.02, 0])
+    np.testing.assert_allclose(routes.route_waypoint([7.0, 0, 0], goal, _route()), goal)
     # same side: the goal, also next to the bulkhead outside the opening
-    np.testing.assert_allclose(terms.route_waypoint([7.9, 0.6, 0], goal, _route()), goal)
+    np.testing.assert_allclose(routes.route_waypoint([7.9, 0.6, 0], goal, _route()), goal)
     out = route_points(np.array([[11, 0, 0], [2, 0, 0]], dtype=float), np.array([goal, goal]),
                        _route())
     np.testing.assert_allclose(out[1], goal)
-    np.testing.assert_array_equal(out[0], terms.route_waypoint([11, 0, 0], goal, _route()))
+    np.testing.assert_array_equal(out[0], routes.route_waypoint([11, 0, 0], goal, _route()))
     # the robot and load routes: the station's hatch with their own margins
-    assert terms.route_params(STATION).margin == 0.7 and terms.load_route(STATION).margin == 1.3
+    assert routes.route_params(STATION).margin == 0.7 and routes.load_route(STATION).margin == 1.3
 
 
 def test_neighbours_are_sorted_padded_and_relative() -> None:
@@ -95,7 +98,7 @@ def test_neighbours_are_sorted_padded_and_relative() -> None:
 
 
 def test_robot_arrays_geometry_is_computed_on_demand_or_handed_over() -> None:
-    walls = terms.WallGeometry(STATION)
+    walls = frame_geometry.WallGeometry(STATION)
     r = arrays([[4, 0, 0], [4.5, 0.2, 0], [6, 0, 0.3]])
     rel, dist = r.pairs()  # computed from the positions on first use, then kept
     assert r.pairs()[1] is dist and r.distances() is dist
@@ -103,7 +106,7 @@ def test_robot_arrays_geometry_is_computed_on_demand_or_handed_over() -> None:
     assert dist[0, 0] == np.inf and dist[0, 2] == pytest.approx(math.hypot(2, 0.3))
     vec, wd = r.walls(walls)
     np.testing.assert_array_equal(wd, walls.nearest(r.position)[1])
-    other = terms.WallGeometry(STATION)  # another geometry: not the kept one
+    other = frame_geometry.WallGeometry(STATION)  # another geometry: not the kept one
     assert r.walls(other)[1] is not wd
     s = arrays([[4, 0, 0], [4.5, 0.2, 0], [6, 0, 0.3]])
     s.set_geometry(rel, dist, walls, vec, wd)
@@ -115,7 +118,7 @@ def test_robot_arrays_geometry_is_computed_on_demand_or_handed_over() -> None:
 
 
 def test_frame_memo_computes_once_per_robot_arrays() -> None:
-    memo, calls = terms.FrameMemo(), []
+    memo, calls = frame_geometry.FrameMemo(), []
     a, b = arrays([[1, 0, 0]]), arrays([[1, 0, 0]])
     for r in (a, a, b, b, a):
         memo.get(r, lambda: calls.append(1) or len(calls))
@@ -150,7 +153,7 @@ def test_phase_checks_hold_timer_and_terminal_reward() -> None:
 
 def test_safety_monitor_counts_contact_onsets_once() -> None:
     mon = SafetyMonitor(2, 0.6, 0.05, 0.225)
-    walls = terms.WallGeometry(STATION)
+    walls = frame_geometry.WallGeometry(STATION)
     r = arrays([[4, 0, 0], [4.5, 0, 0]])
     touch = [SimpleNamespace(kind="robot-robot", a=0, b=1, impulse=0.2)]
     c1 = mon.update(r, walls, touch, {0: 0, 1: 1}, np.array([1.0, 2.0]))
@@ -170,22 +173,22 @@ def test_sampling_keeps_spacing_and_falls_back_to_the_lattice() -> None:
     rng = np.random.default_rng(0)
     lo, hi = np.array([0, 0, 0.0]), np.array([3, 1, 1.0])
     for n in (4, 16):  # 16 is the full lattice of pitch 1 (4 x 2 x 2)
-        pts = terms.sample_separated(rng, n, lo, hi, 1.0)
+        pts = sampling.sample_separated(rng, n, lo, hi, 1.0)
         d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(n) * 9
         assert len(pts) == n and d.min() >= 1.0 - 1e-9
         assert np.all(pts >= lo - 1e-9) and np.all(pts <= hi + 1e-9)
-    assert terms.grid_capacity(lo, hi, 1.0) == 16
+    assert sampling.grid_capacity(lo, hi, 1.0) == 16
     with pytest.raises(ValueError, match="could not place 17"):
-        terms.sample_separated(rng, 17, lo, hi, 1.0)
+        sampling.sample_separated(rng, 17, lo, hi, 1.0)
 
 
 def test_obs_layout_slices_and_table() -> None:
-    lay = terms.ObsLayout([("a", 3, "first"), ("b", 0, "empty"), ("c", 2, "last")])
+    lay = layout.ObsLayout([("a", 3, "first"), ("b", 0, "empty"), ("c", 2, "last")])
     assert lay.size == 5 and lay.slices["c"] == slice(3, 5)
     assert lay.split(np.arange(5.0))["a"].tolist() == [0, 1, 2]
     assert "| 3:5 | c | 2 | last |" in lay.table()
     with pytest.raises(ValueError, match="duplicate"):
-        terms.ObsLayout([("a", 1, ""), ("a", 2, "")])
+        layout.ObsLayout([("a", 1, ""), ("a", 2, "")])
 
 
 class _At(NamedTuple):
@@ -195,9 +198,9 @@ class _At(NamedTuple):
 
 
 def test_obs_layout_offsets_feed_the_kernels() -> None:
-    lay = terms.ObsLayout([("a", 3, "first"), ("b", 0, "empty"), ("c", 2, "last")])
+    lay = layout.ObsLayout([("a", 3, "first"), ("b", 0, "empty"), ("c", 2, "last")])
     at = lay.offsets(_At)
     assert at.tolist() == [3, 0, -1] and lay.offsets(_At) is at  # computed once
     assert at[indices(_At).c] == 3 and indices(_At) == _At(0, 1, 2)
     with pytest.raises(ValueError, match="needs the observation block 'c'"):
-        terms.ObsLayout([("a", 1, "")]).offsets(_At)
+        layout.ObsLayout([("a", 1, "")]).offsets(_At)
