@@ -10,7 +10,7 @@ from cobot_envs.geometry import compose
 from cobot_envs.robots import allocation as AL
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.tasks import frame_geometry, layout, packs, routes, safety
-from cobot_envs.tasks import load_kernels as LK
+from cobot_envs.tasks.cargo import load_kernels as LK
 
 SEEDS = range(4)
 MODEL = CobotModel()

@@ -8,19 +8,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, frame_geometry
+from cobot_envs.tasks import frame_geometry
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import ApproachWeights, approach_scores
-from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
-from cobot_envs.tasks.layout import ObsLayout
-from cobot_envs.tasks.packs import pack
-from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, terminal_reward
-from cobot_envs.tasks.scene import (
+from cobot_envs.tasks.cargo import load_geometry, scenes
+from cobot_envs.tasks.cargo.scenes import (
     check_floating_types,
     detector_layout,
     detector_rows,
     spawn_floating,
 )
+from cobot_envs.tasks.cargo.score_kernels import ApproachWeights, approach_scores
+from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
+from cobot_envs.tasks.layout import ObsLayout
+from cobot_envs.tasks.packs import pack
+from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, terminal_reward
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -31,7 +32,7 @@ class ApproachConfig(TaskConfig):
 
     Attributes:
         load: The floating load (CTB kind, drift speed, tumble rate); a dict of
-            :class:`cargo.FloatingLoad` fields is accepted by ``parallel_env``.
+            :class:`scenes.FloatingLoad` fields is accepted by ``parallel_env``.
         detector: Camera detector (range, field of view, noise); dict accepted.
         start_distance_min, start_distance_max: Gripper-to-grasp-point distance at start (m).
         start_lateral: Largest lateral offset of the start from the face normal (m).
@@ -58,8 +59,8 @@ class ApproachConfig(TaskConfig):
     max_robots = 2
     uses_load_detector = True
     max_seconds: float = 60.0
-    load: cargo.FloatingLoad = field(default_factory=cargo.FloatingLoad)
-    detector: cargo.DetectorConfig = field(default_factory=cargo.DetectorConfig)
+    load: scenes.FloatingLoad = field(default_factory=scenes.FloatingLoad)
+    detector: load_geometry.DetectorConfig = field(default_factory=load_geometry.DetectorConfig)
     start_distance_min: float = 0.9
     start_distance_max: float = 1.5
     start_lateral: float = 0.2
@@ -127,7 +128,7 @@ class ApproachTask(Task):
     Own state (``position, velocity, attitude, angular_velocity, wall``), the
     detector blocks ``detected, load_position, load_attitude, load_velocity,
     load_angular_velocity, grasp_point, grasp_normal`` (body frame, see
-    :data:`cobot_envs.tasks.cargo.LOAD_BLOCKS`), ``unseen_time`` (s since the
+    :data:`cobot_envs.tasks.cargo.load_geometry.DETECTION_BLOCKS`), ``unseen_time`` (s since the
     load was last seen, capped at 10), ``standoff`` (the target D2),
     ``neighbors`` and ``time_left``.
 
@@ -191,11 +192,11 @@ class ApproachTask(Task):
     def _seen(self, r: frame_geometry.RobotArrays, load: BodyState) -> np.ndarray:
         """Which robots see the load (once per frame: evaluate and observe ask)."""
         return self._seen_memo.get(  # type: ignore[no-any-return]
-            r, lambda: cargo.visible(r, self.model, load.position, self.detector))
+            r, lambda: load_geometry.visible(r, self.model, load.position, self.detector))
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
-        :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
+        :func:`~cobot_envs.tasks.cargo.observation_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
         sc = self.scene
         if isinstance(self.load_detector, AbstractDetector):
@@ -212,7 +213,7 @@ class ApproachTask(Task):
         c = self.config
         costs = self.safety_costs(frame)
         load = frame.loads[0]
-        err, _, speed, angle = cargo.grasp_errors(frame.robots, self.model, load,
+        err, _, speed, angle = load_geometry.grasp_errors(frame.robots, self.model, load,
                                                   self.scene.points_box, self.scene.normals_box,
                                                   c.d2)
         seen = self._seen(frame.robots, load)

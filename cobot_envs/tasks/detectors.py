@@ -1,11 +1,12 @@
 """Load detectors: where the cargo tasks' load observation comes from (``config.load_detector``).
 
-A :class:`LoadDetector` turns a :class:`Frame` into the :data:`cobot_envs.tasks.cargo.LOAD_BLOCKS`
-rows of every robot and which robots see the load. Two are registered:
+A :class:`LoadDetector` turns a :class:`Frame` into the
+:data:`cobot_envs.tasks.cargo.load_geometry.DETECTION_BLOCKS` rows of every robot and which
+robots see the load. Two are registered:
 
 * ``abstract`` (:class:`AbstractDetector`, the default): the true relative pose inside
   the detector's range and field of view, with Gaussian noise
-  (:class:`cobot_envs.tasks.cargo.DetectorConfig`);
+  (:class:`cobot_envs.tasks.cargo.load_geometry.DetectorConfig`);
 * ``markers``: ``agents.perception.detector:MarkerLoadDetector``, a camera per robot,
   ArUco detection, PnP, identification and a Kalman tracker (needs OpenCV, the
   ``vision`` extra). It is named here as a string and imported only when selected, so
@@ -28,8 +29,8 @@ import numpy as np
 
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo
 from cobot_envs.tasks.base import Frame
+from cobot_envs.tasks.cargo import load_geometry
 from cobot_envs.tasks.frame_geometry import RobotArrays
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -56,7 +57,7 @@ class LoadDetector(Protocol):
 
     def rows(self, frame: Frame, points_box: np.ndarray, normals_box: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:
-        """``(seen (n,) bool, rows (n, LOAD_LAYOUT.size))`` of load 0 at ``frame``
+        """``(seen (n,) bool, rows (n, DETECTION_LAYOUT.size))`` of load 0 at ``frame``
         (``points_box`` / ``normals_box``: each robot's grasp point and face normal)."""
 
 
@@ -80,7 +81,7 @@ class AbstractDetector:
 
     needs_markers = False
 
-    def __init__(self, config: cargo.DetectorConfig) -> None:
+    def __init__(self, config: load_geometry.DetectorConfig) -> None:
         self.config = config
         self.model: CobotModel | None = None
         self.rng: np.random.Generator | None = None
@@ -94,9 +95,9 @@ class AbstractDetector:
         """Markers are not read."""
 
     def visible(self, r: RobotArrays, load: BodyState) -> np.ndarray:
-        """Which robots see the load's centre (:func:`cobot_envs.tasks.cargo.visible`)."""
+        """Which robots see the load's centre (:func:`cobot_envs.tasks.cargo.load_geometry.visible`)."""
         assert self.model is not None, "reset() first"
-        return cargo.visible(r, self.model, load.position, self.config)
+        return load_geometry.visible(r, self.model, load.position, self.config)
 
     def rows(self, frame: Frame, points_box: np.ndarray, normals_box: np.ndarray,
              seen: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -105,7 +106,7 @@ class AbstractDetector:
         m, load = frame.measured, frame.loads[0]
         if seen is None:
             seen = self.visible(m, load)
-        return seen, cargo.load_observation(m, self.model, load, points_box, normals_box, seen,
+        return seen, load_geometry.load_observation(m, self.model, load, points_box, normals_box, seen,
                                             self.config, self.rng)
 
 
@@ -114,14 +115,14 @@ def estimate_rows(frame: Frame, model: CobotModel, estimates: list[BodyState | N
     """The rows of robots that each hold their own load estimate (world frame; None: no
     estimate, the rows read 0), relative to their measured state, without added noise."""
     m = frame.measured
-    out = np.zeros((m.n, cargo.LOAD_LAYOUT.size))
+    out = np.zeros((m.n, load_geometry.DETECTION_LAYOUT.size))
     seen = np.array([e is not None for e in estimates], dtype=np.bool_)
     for i, est in enumerate(estimates):
         if est is None:
             continue
         one = RobotArrays(m.position[i:i + 1], m.quaternion[i:i + 1], m.rotation[i:i + 1],
                           m.velocity[i:i + 1], m.angular_velocity[i:i + 1])
-        out[i] = cargo.load_observation(one, model, est, points_box[i:i + 1],
+        out[i] = load_geometry.load_observation(one, model, est, points_box[i:i + 1],
                                         normals_box[i:i + 1], seen[i:i + 1], None,
                                         np.random.default_rng(0))[0]
     return seen, out

@@ -7,19 +7,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cobot_envs.tasks import cargo
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import GraspWeights, grasp_scores
-from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
-from cobot_envs.tasks.layout import ObsLayout
-from cobot_envs.tasks.packs import pack
-from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
-from cobot_envs.tasks.scene import (
+from cobot_envs.tasks.cargo import load_geometry, scenes
+from cobot_envs.tasks.cargo.scenes import (
     check_floating_types,
     detector_layout,
     detector_rows,
     spawn_floating,
 )
+from cobot_envs.tasks.cargo.score_kernels import GraspWeights, grasp_scores
+from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
+from cobot_envs.tasks.layout import ObsLayout
+from cobot_envs.tasks.packs import pack
+from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -48,8 +48,8 @@ class GraspConfig(TaskConfig):
     max_robots = 2
     uses_load_detector = True
     max_seconds: float = 20.0
-    load: cargo.FloatingLoad = field(default_factory=cargo.FloatingLoad)
-    detector: cargo.DetectorConfig = field(default_factory=cargo.DetectorConfig)
+    load: scenes.FloatingLoad = field(default_factory=scenes.FloatingLoad)
+    detector: load_geometry.DetectorConfig = field(default_factory=load_geometry.DetectorConfig)
     d2: float = 0.1
     start_error: float = 0.01
     start_angle: float = math.radians(3.0)
@@ -160,7 +160,7 @@ class GraspTask(Task):
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
-        :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
+        :func:`~cobot_envs.tasks.cargo.observation_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
         sc = self.scene
         if isinstance(self.load_detector, AbstractDetector):
@@ -177,7 +177,7 @@ class GraspTask(Task):
         costs = self.safety_costs(frame)
         load = frame.loads[0]
         sc = self.scene
-        _, dist, speed, angle = cargo.grasp_errors(frame.robots, self.model, load,
+        _, dist, speed, angle = load_geometry.grasp_errors(frame.robots, self.model, load,
                                                    sc.points_box, sc.normals_box, 0.0)
         step_impulse = np.zeros(self.n)
         if frame.contacts:

@@ -17,13 +17,13 @@ import numpy as np
 from cobot_envs.geometry import quat_to_matrices
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo
 from cobot_envs.tasks.base import Frame
+from cobot_envs.tasks.cargo import load_geometry
+from cobot_envs.tasks.cargo.load_kernels import carried_rows, face_goal
+from cobot_envs.tasks.cargo.scenes import yaw_quaternion
 from cobot_envs.tasks.detectors import LoadEstimator
-from cobot_envs.tasks.load_kernels import carried_rows, face_goal
 from cobot_envs.tasks.phases import HOLD_SECONDS, HoldTimer
 from cobot_envs.tasks.routes import LOAD_CLEAR_LENGTH
-from cobot_envs.tasks.scene import yaw_quaternion
 
 #: Robot phases (one-hot ``phase`` block), in mission order.
 PHASES = ("parked", "approach", "grasp", "carry", "place", "retreat")
@@ -133,7 +133,7 @@ def face_pose(load: BodyState, face_point: np.ndarray, face_normal: np.ndarray,
               offset: float) -> tuple[np.ndarray, np.ndarray]:
     """The body pose (position, quaternion) facing ``load``'s face (centre ``face_point``,
     outward normal ``face_normal``, box frame) from ``offset`` along the normal, up = +z
-    (compiled: :func:`~cobot_envs.tasks.load_kernels.face_goal`)."""
+    (compiled: :func:`~cobot_envs.tasks.cargo.load_kernels.face_goal`)."""
     pose = np.empty(7)
     face_goal(load.position, load.quaternion, face_point, face_normal, offset, _UP, pose)
     return pose[:3], pose[3:]
@@ -188,7 +188,7 @@ def job_rows(frame: Frame, jobs: list[LoadJob], holder: list[int], specs: list[L
     for robots without a job)."""
     m = frame.measured
     n = len(holder)
-    carry = np.zeros((n, cargo.CARRY_LAYOUT.size))
+    carry = np.zeros((n, load_geometry.CARRY_LAYOUT.size))
     plan_p, plan_rot, final = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
     noisy = any(noise)
     for i in range(n):
@@ -197,13 +197,13 @@ def job_rows(frame: Frame, jobs: list[LoadJob], holder: list[int], specs: list[L
             continue
         job, load = jobs[k], frame.loads[k]
         if noisy:  # the robot's estimate of the load, noise drawn robot after robot
-            carry[i] = cargo.carried_observation(
+            carry[i] = load_geometry.carried_observation(
                 m.one(i), load, specs[k], np.array([job.attachment >= 0]), noise,
                 rng)[0]
         else:
             carried_rows(m.position[i:i + 1], load.position, load.quaternion,
                          load.linear_velocity, load.angular_velocity, sizes[k],
-                         np.array([1.0 if job.attachment >= 0 else 0.0]), cargo.CARRIED_AT,
+                         np.array([1.0 if job.attachment >= 0 else 0.0]), load_geometry.CARRIED_AT,
                          carry[i:i + 1])
         s = min(job.step, len(job.plan) - 1)
         plan_p[i], plan_rot[i] = job.plan[s][0], job.plan_rotations[s]

@@ -11,8 +11,15 @@ from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import frame_geometry
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.cargo.load_kernels import load_errors
+from cobot_envs.tasks.cargo.scenes import (
+    box_distance,
+    carrier_layout,
+    carrier_rows,
+    spawn_carried,
+    yaw_quaternion,
+)
 from cobot_envs.tasks.layout import ObsLayout
-from cobot_envs.tasks.load_kernels import load_errors
 from cobot_envs.tasks.phases import (
     HOLD_SECONDS,
     PLACED,
@@ -23,13 +30,6 @@ from cobot_envs.tasks.phases import (
     within,
 )
 from cobot_envs.tasks.routes import RouteParams
-from cobot_envs.tasks.scene import (
-    box_distance,
-    carrier_layout,
-    carrier_rows,
-    spawn_carried,
-    yaw_quaternion,
-)
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -187,7 +187,7 @@ class PlacementTask(Task):
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space
-        (:func:`~cobot_envs.tasks.scene.carrier_rows`)."""
+        (:func:`~cobot_envs.tasks.cargo.scenes.carrier_rows`)."""
         return carrier_rows(self, frame, self.scene, self.rng, self.target_position,
                             self._target_rotation, False, _NO_ROUTE,
                             self._clearance(frame.measured, frame.loads[0]))

@@ -10,12 +10,12 @@ import numpy as np
 from cobot_envs import geometry
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
+from cobot_envs.tasks.cargo.load_kernels import load_errors
+from cobot_envs.tasks.cargo.scenes import carrier_layout, carrier_rows, spawn_carried, yaw_quaternion
 from cobot_envs.tasks.layout import ObsLayout
-from cobot_envs.tasks.load_kernels import load_errors
 from cobot_envs.tasks.packs import pack
 from cobot_envs.tasks.phases import HOLD_SECONDS, HoldTimer, Tolerance, terminal_reward, within
 from cobot_envs.tasks.routes import load_route
-from cobot_envs.tasks.scene import carrier_layout, carrier_rows, spawn_carried, yaw_quaternion
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -104,7 +104,7 @@ class TransportTask(Task):
     ## Observation Space
     Own state blocks; the carried-load blocks ``load_position, load_velocity,
     load_attitude, load_angular_velocity, load_size, grasp_offset, attached,
-    attached_count`` (:data:`cobot_envs.tasks.cargo.CARRY_BLOCKS`);
+    attached_count`` (:data:`cobot_envs.tasks.cargo.load_geometry.CARRY_BLOCKS`);
     ``target_position`` (target minus load position, world),
     ``target_attitude`` (rotation vector load -> target, box frame),
     ``waypoint`` (next route point for the load centre minus its position),
@@ -165,7 +165,7 @@ class TransportTask(Task):
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space
-        (:func:`~cobot_envs.tasks.scene.carrier_rows`)."""
+        (:func:`~cobot_envs.tasks.cargo.scenes.carrier_rows`)."""
         return carrier_rows(self, frame, self.scene, self.rng, self.target_position,
                             self._target_rotation, True, self._route, _NO_CLEARANCE)
 

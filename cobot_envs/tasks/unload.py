@@ -11,13 +11,14 @@ from cobot_envs import geometry
 from cobot_envs.geometry import attitude_error, dist3, norm3
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, layout, mission, phases, routes
+from cobot_envs.tasks import layout, mission, phases, routes
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import HatchRules, UnloadObsAt, unload_observation, wait_point
+from cobot_envs.tasks.cargo import load_geometry
+from cobot_envs.tasks.cargo.observation_kernels import HatchRules, UnloadObsAt, unload_observation, wait_point
+from cobot_envs.tasks.cargo.scenes import box_distance, yaw_quaternion
 from cobot_envs.tasks.detectors import LoadEstimator, make_estimator
 from cobot_envs.tasks.layout import ObsLayout, tail_blocks
 from cobot_envs.tasks.packs import pack
-from cobot_envs.tasks.scene import box_distance, yaw_quaternion
 from cobot_envs.validation import check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -147,7 +148,7 @@ class UnloadTask(Task):
     ``goal_attitude`` (own goal pose in approach, grasp, retreat, parked);
     ``robot_waypoint`` (own route point: along the module axis, clear of the
     racks, and through the hatch when granted); the carried-load
-    blocks of the assigned load (:data:`cobot_envs.tasks.cargo.CARRY_BLOCKS`);
+    blocks of the assigned load (:data:`cobot_envs.tasks.cargo.load_geometry.CARRY_BLOCKS`);
     ``load_waypoint``, ``load_waypoint_attitude``, ``load_waypoint_final``
     (the load's next plan pose; final = the slot); ``hatch_granted``;
     ``neighbors``; ``time_left``.
@@ -200,7 +201,7 @@ class UnloadTask(Task):
             ("goal_position", 3, "own goal position minus own position, world (m)"),
             ("goal_attitude", 3, "rotation vector to own goal attitude, body frame"),
             ("robot_waypoint", 3, "own next route point (hatch-aware) minus position (m)"),
-        ] + list(cargo.CARRY_BLOCKS) + [
+        ] + list(load_geometry.CARRY_BLOCKS) + [
             ("load_waypoint", 3, "load's next plan point (hatch-aware) minus load position"),
             ("load_waypoint_attitude", 3, "rotation vector load -> plan attitude, box frame"),
             ("load_waypoint_final", 1, "1 when the plan point is the storage slot"),
@@ -230,8 +231,8 @@ class UnloadTask(Task):
             self.robot_ids.append(world.add_robot(self.model, p, yaw_quaternion(math.pi / 2)))
         self.hold = [(p.copy(), yaw_quaternion(math.pi / 2)) for p in self.parking]
         self._face_goals: dict[int, tuple[object, int, tuple[np.ndarray, np.ndarray]]] = {}
-        self.face_normal = cargo.grasp_point(self.specs[0], "-y")[1]  # the same for every load
-        self._face_points = [cargo.grasp_point(spec, "-y")[0] for spec in self.specs]
+        self.face_normal = load_geometry.grasp_point(self.specs[0], "-y")[1]  # the same for every load
+        self._face_points = [load_geometry.grasp_point(spec, "-y")[0] for spec in self.specs]
         self._sizes = [np.asarray(spec.size, dtype=float) for spec in self.specs]
         self._goal_memo: tuple[object, ...] | None = None
         self._robot_route = pack(routes.route_params(self.station))
@@ -327,7 +328,7 @@ class UnloadTask(Task):
     # ------------------------------------------------------------- observe
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
-        :func:`~cobot_envs.tasks.cargo_kernels.unload_observation`)."""
+        :func:`~cobot_envs.tasks.cargo.observation_kernels.unload_observation`)."""
         m = frame.measured
         c = self.config
         n = self.n
@@ -345,7 +346,7 @@ class UnloadTask(Task):
         out = np.zeros((n, self.layout.size))
         unload_observation(m.position, m.quaternion, m.rotation, m.velocity, m.angular_velocity,
                            wall_vec, wall_dist, rel, dist, stage, goal_p, goal_q, carry,
-                           cargo.CARRIED_AT, plan_p, plan_rot, final, self.granted,
+                           load_geometry.CARRIED_AT, plan_p, plan_rot, final, self.granted,
                            self._robot_route, self._load_route, self._hatch, self.k,
                            self.time_left(frame), self.layout.offsets(UnloadObsAt), out)
         return out
@@ -404,7 +405,7 @@ class UnloadTask(Task):
                 self._phase_bonus[i] += c.phase_bonus
         elif job.stage == mission.GRASP:
             p_box = self._face_points[job.index]
-            _, dist, speed, angle = cargo.grasp_errors(r.one(i), self.model, load,
+            _, dist, speed, angle = load_geometry.grasp_errors(r.one(i), self.model, load,
                                                        p_box[None], self.face_normal[None], 0.0)
             if phases.within(dist[0], angle[0], speed[0], 0.0, ready):
                 job.attachment = world.attach(frame.robot_ids[i], self.load_ids[job.index],

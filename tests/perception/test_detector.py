@@ -81,9 +81,9 @@ class _Blind:
         assert markers is None
 
     def rows(self, frame, points_box, normals_box):
-        from cobot_envs.tasks.cargo import LOAD_LAYOUT
+        from cobot_envs.tasks.cargo.load_geometry import DETECTION_LAYOUT
 
-        return np.zeros(self.n, bool), np.zeros((self.n, LOAD_LAYOUT.size))
+        return np.zeros(self.n, bool), np.zeros((self.n, DETECTION_LAYOUT.size))
 
 
 def test_a_registered_detector_is_used(monkeypatch) -> None:

@@ -7,12 +7,13 @@ import numpy as np
 from cobot_envs.geometry import quat_from_rotvec, quat_to_matrices, quat_to_matrix
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, frame_geometry
+from cobot_envs.tasks import frame_geometry
+from cobot_envs.tasks.cargo import load_geometry
 
 
 def _reference(r: frame_geometry.RobotArrays, model: CobotModel, load: BodyState, points: np.ndarray,
                normals: np.ndarray, standoff: float) -> np.ndarray:
-    """The pre-kernel numpy implementation of ``cargo.grasp_errors``."""
+    """The pre-kernel numpy implementation of ``load_geometry.grasp_errors``."""
     g = np.asarray(model.gripper_point)
     grip = r.position + r.rotation @ g
     w_world = np.einsum("nij,nj->ni", r.rotation, r.angular_velocity)
@@ -51,7 +52,7 @@ def test_grasp_errors_match_the_numpy_formulas() -> None:
             points = rng.uniform(-0.3, 0.3, (4, 3))  # more rows than robots, as tasks pass
             normals = rng.normal(size=(4, 3))
             normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-            got = np.stack(cargo.grasp_errors(r, model, load, points, normals, 0.05), axis=1)
+            got = np.stack(load_geometry.grasp_errors(r, model, load, points, normals, 0.05), axis=1)
             np.testing.assert_allclose(got, _reference(r, model, load, points, normals, 0.05),
                                        rtol=1e-12, atol=1e-12)
     # aligned gripper on the grasp point, moving with the load: all four errors vanish
@@ -62,15 +63,15 @@ def test_grasp_errors_match_the_numpy_formulas() -> None:
     r = frame_geometry.RobotArrays(np.zeros((1, 3)), q, quat_to_matrices(q), np.zeros((1, 3)),
                           np.zeros((1, 3)))
     r.position[0] = point - np.asarray(model.gripper_point)
-    got = cargo.grasp_errors(r, model, load, point[None], normal[None], 0.0)
+    got = load_geometry.grasp_errors(r, model, load, point[None], normal[None], 0.0)
     np.testing.assert_allclose(np.concatenate(got), 0.0, atol=1e-7)
 
 
 def _reference_detections(r: frame_geometry.RobotArrays, model: CobotModel, load: BodyState,
                           points: np.ndarray, normals: np.ndarray, seen: np.ndarray,
-                          det: cargo.DetectorConfig | None, rng: np.random.Generator
+                          det: load_geometry.DetectorConfig | None, rng: np.random.Generator
                           ) -> np.ndarray:
-    """The pre-kernel numpy implementation of ``cargo.load_observation``."""
+    """The pre-kernel numpy implementation of ``load_geometry.load_observation``."""
     out = np.zeros((r.n, 22))
     rot_l = quat_to_matrix(load.quaternion)
     w_l = rot_l @ load.angular_velocity
@@ -95,24 +96,24 @@ def _reference_detections(r: frame_geometry.RobotArrays, model: CobotModel, load
 def test_detections_and_visibility_match_the_numpy_formulas() -> None:
     rng = np.random.default_rng(11)
     model = CobotModel()
-    dets = [None, cargo.DetectorConfig(), cargo.DetectorConfig(attitude_noise=0.0)]
+    dets = [None, load_geometry.DetectorConfig(), load_geometry.DetectorConfig(attitude_noise=0.0)]
     n = 3
     for trial in range(12):
         r, load = _scene(rng, n)
         points, normals = rng.uniform(-0.3, 0.3, (n, 3)), rng.normal(size=(n, 3))
         seen = rng.uniform(size=n) < 0.6
         det = dets[trial % 3]
-        got = cargo.load_observation(r, model, load, points, normals, seen, det,
+        got = load_geometry.load_observation(r, model, load, points, normals, seen, det,
                                      np.random.default_rng(trial))
         want = _reference_detections(r, model, load, points, normals, seen, det,
                                      np.random.default_rng(trial))
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
         assert np.array_equal(got[:, 0], seen.astype(float))
         # visibility: range and half-angle of the camera at the gripper point
-        cfg = cargo.DetectorConfig(camera_range=1.5)
+        cfg = load_geometry.DetectorConfig(camera_range=1.5)
         axis = r.rotation @ np.asarray(model.gripper_axis)
         cam = r.position + r.rotation @ np.asarray(model.gripper_point)
         rel = load.position - cam
         dist = np.linalg.norm(rel, axis=1)
         want_seen = (dist <= 1.5) & (np.sum(rel * axis, axis=1) / dist >= np.cos(cfg.camera_fov))
-        assert np.array_equal(cargo.visible(r, model, load.position, cfg), want_seen)
+        assert np.array_equal(load_geometry.visible(r, model, load.position, cfg), want_seen)

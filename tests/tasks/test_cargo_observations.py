@@ -13,16 +13,12 @@ from agents.policies.registry import make_scripted
 from cobot_envs.geometry import cross, matrix_to_quaternion, quat_to_matrices, quat_to_matrix
 from cobot_envs.loads import random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, frame_geometry, mission, routes, unload
-from cobot_envs.tasks.cargo_kernels import (
-    ApproachWeights,
-    GraspWeights,
-    approach_scores,
-    grasp_scores,
-)
-from cobot_envs.tasks.load_kernels import carried_rows, face_goal, facing_frame, load_errors
+from cobot_envs.tasks import frame_geometry, mission, routes, unload
+from cobot_envs.tasks.cargo import load_geometry
+from cobot_envs.tasks.cargo.load_kernels import carried_rows, face_goal, facing_frame, load_errors
+from cobot_envs.tasks.cargo.scenes import box_distance
+from cobot_envs.tasks.cargo.score_kernels import ApproachWeights, GraspWeights, approach_scores, grasp_scores
 from cobot_envs.tasks.packs import pack
-from cobot_envs.tasks.scene import box_distance
 from tests.tasks.references import neighbours, own_state, route
 
 
@@ -38,7 +34,7 @@ def matrix_rotvec(m: np.ndarray) -> np.ndarray:
 
 
 def _facing_reference(normal: np.ndarray, hint: np.ndarray) -> np.ndarray:
-    """The pre-kernel numpy ``cargo.facing_rotation``."""
+    """The pre-kernel numpy ``load_geometry.facing_rotation``."""
     y = normal / np.linalg.norm(normal)
     if abs(float(hint @ y)) > 0.9:
         hint = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -60,7 +56,7 @@ def test_facing_frame_matches_the_numpy_formula_and_is_a_rotation() -> None:
         np.testing.assert_allclose(got @ got.T, np.eye(3), atol=1e-14)
         assert np.linalg.det(got) > 0.999
         np.testing.assert_allclose(got[:, 1], n / np.linalg.norm(n), atol=1e-15)
-    assert np.array_equal(cargo.facing_rotation(normals[0]), _facing_rotation_via_kernel(
+    assert np.array_equal(load_geometry.facing_rotation(normals[0]), _facing_rotation_via_kernel(
         normals[0]))
 
 
@@ -107,13 +103,13 @@ def test_carried_rows_match_the_numpy_observation() -> None:
         want[:, 12:15], want[:, 15:18] = rot_l @ load.angular_velocity, spec.size
         want[:, 18:21] = np.matmul(rot_l.T, (r.position - load.position)[:, :, None])[:, :, 0]
         want[:, 21], want[:, 22] = attached, float(attached.sum())
-        np.testing.assert_array_equal(cargo.carried_observation(
+        np.testing.assert_array_equal(load_geometry.carried_observation(
             r, load, spec, attached, (0.0, 0.0, 0.0, 0.0), np.random.default_rng(0)),
             _carried(r, load, spec, attached))
         got = np.empty((n, 23))
         carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
                      load.angular_velocity, np.asarray(spec.size, dtype=float),
-                     attached.astype(float), cargo.CARRIED_AT, got)
+                     attached.astype(float), load_geometry.CARRIED_AT, got)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
 
 
@@ -122,7 +118,7 @@ def _carried(r: frame_geometry.RobotArrays, load: BodyState, spec: object,
     out = np.empty((r.n, 23))
     carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
                  load.angular_velocity, np.asarray(spec.size, dtype=float),  # type: ignore
-                 attached.astype(float), cargo.CARRIED_AT, out)
+                 attached.astype(float), load_geometry.CARRIED_AT, out)
     return out
 
 
@@ -160,7 +156,7 @@ def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
         goal_p[i], goal_q[i] = task.robot_goal(i, frame.loads)  # type: ignore[attr-defined]
         if job is None:
             continue
-        carry[i] = cargo.carried_observation(m.one(i), frame.loads[k], task.specs[k],  # type: ignore
+        carry[i] = load_geometry.carried_observation(m.one(i), frame.loads[k], task.specs[k],  # type: ignore
                                              np.array([job.attachment >= 0]),
                                              (0.0, 0.0, 0.0, 0.0), task.rng)[0]
         pos, rot = carried_pose(carry[i:i + 1])
@@ -221,7 +217,7 @@ def _carrier_reference(task: object, frame: object) -> np.ndarray:
     m, load = frame.measured, frame.loads[0]  # type: ignore[attr-defined]
     c = task.config  # type: ignore[attr-defined]
     sc = task.scene  # type: ignore[attr-defined]
-    carry = cargo.carried_observation(m, load, sc.spec, sc.attached, (0.0, 0.0, 0.0, 0.0),
+    carry = load_geometry.carried_observation(m, load, sc.spec, sc.attached, (0.0, 0.0, 0.0, 0.0),
                                       np.random.default_rng(0))
     pos, rot = carried_pose(carry)
     target = task.target_position - pos  # type: ignore[attr-defined]
@@ -264,10 +260,10 @@ def _detector_reference(task: object, frame: object, grasp: bool) -> np.ndarray:
     task's own detector rows, which ``test_cargo_kernels`` checks)."""
     m, load = frame.measured, frame.loads[0]  # type: ignore[attr-defined]
     c, n = task.config, task.n  # type: ignore[attr-defined]
-    seen = cargo.visible(m, task.model, load.position, task.detector)  # type: ignore
+    seen = load_geometry.visible(m, task.model, load.position, task.detector)  # type: ignore
     if grasp:
         seen = seen | task.attached  # type: ignore[attr-defined]
-    det = cargo.load_observation(m, task.model, load, task.scene.points_box,  # type: ignore
+    det = load_geometry.load_observation(m, task.model, load, task.scene.points_box,  # type: ignore
                                  task.scene.normals_box, seen, task.detector,  # type: ignore
                                  np.random.default_rng(0))
     if grasp:

@@ -7,7 +7,7 @@ import pytest
 
 import cobot_envs
 from cobot_envs.geometry import matrix_to_quaternion
-from cobot_envs.tasks import cargo
+from cobot_envs.tasks.cargo import load_geometry
 
 
 def zeros(env) -> dict:
@@ -107,7 +107,7 @@ def _contact_pose(env, gap: float) -> None:
         point = load.position + arm
         v = load.linear_velocity + np.cross(load.rotation @ load.angular_velocity, arm)
         n = load.rotation @ t.scene.normals_box[i]
-        rot = cargo.facing_rotation(n)
+        rot = load_geometry.facing_rotation(n)
         w.set_body_state(rid, point + n * (gap + t.model.radius), matrix_to_quaternion(rot), v)
 
 
@@ -222,9 +222,9 @@ def test_reward_weights_shape_the_reward_exactly() -> None:
     env = cobot_envs.parallel_env("approach")
     env.reset(seed=4)
     task = env.task
-    errs = [cargo.grasp_errors(f.robots, task.model, f.loads[0], task.scene.points_box,
+    errs = [load_geometry.grasp_errors(f.robots, task.model, f.loads[0], task.scene.points_box,
                                task.scene.normals_box, 0.1)[0][0] for f in frames]
-    seen = np.array([cargo.visible(f.robots, task.model, f.loads[0].position,
+    seen = np.array([load_geometry.visible(f.robots, task.model, f.loads[0].position,
                                    task.detector)[0] for f in frames], dtype=float)
     env.close()
     pot = 2.0 * np.exp(-np.array(errs) / 0.5)

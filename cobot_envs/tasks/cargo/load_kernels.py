@@ -5,8 +5,8 @@ Like the shared kernels (:mod:`cobot_envs.tasks.layout`, :mod:`cobot_envs.tasks.
 single implementation of each rule;
 ``tests/tasks/test_cargo_kernels.py`` and ``tests/tasks/test_cargo_observations.py``
 compare them with numpy references written in the tests. Rows follow the block
-layouts of :mod:`cobot_envs.tasks.cargo` (:data:`~cobot_envs.tasks.cargo.LOAD_BLOCKS`,
-:data:`~cobot_envs.tasks.cargo.CARRY_BLOCKS`), their starts passed as packs of
+layouts of :mod:`cobot_envs.tasks.cargo` (:data:`~cobot_envs.tasks.cargo.load_geometry.DETECTION_BLOCKS`,
+:data:`~cobot_envs.tasks.cargo.load_geometry.CARRY_BLOCKS`), their starts passed as packs of
 :class:`DetectionAt` / :class:`CarriedAt` built from those layouts.
 """
 
@@ -32,7 +32,7 @@ from cobot_envs.tasks.routes import route_into
 
 
 class DetectionAt(NamedTuple):
-    """Starts of the detector blocks in a detection row (``cargo.LOAD_BLOCKS``)."""
+    """Starts of the detector blocks in a detection row (``load_geometry.DETECTION_BLOCKS``)."""
 
     detected: int
     load_position: int
@@ -54,7 +54,7 @@ class DetectorNoise(NamedTuple):
 
 
 class CarriedAt(NamedTuple):
-    """Starts of the carried-load blocks in a carried row (``cargo.CARRY_BLOCKS``)."""
+    """Starts of the carried-load blocks in a carried row (``load_geometry.CARRY_BLOCKS``)."""
 
     load_position: int
     load_velocity: int
@@ -230,7 +230,7 @@ def _dot3(a: np.ndarray, b: np.ndarray) -> float:
 def facing_frame(normal: np.ndarray, hint: np.ndarray, out: np.ndarray) -> None:
     """Rotation (world <- body) with body +Y along ``normal`` into ``out`` (3, 3): body Z
     is ``hint`` made orthogonal to Y (another axis when ``hint`` is within 0.9 of
-    ``normal``), X = Y x Z (:func:`cobot_envs.tasks.cargo.facing_rotation`)."""
+    ``normal``), X = Y x Z (:func:`cobot_envs.tasks.cargo.load_geometry.facing_rotation`)."""
     ny = math.sqrt(_dot3(normal, normal))
     y = np.empty(3)
     for a in range(3):
@@ -281,7 +281,7 @@ def face_goal(load_pos: np.ndarray, load_quat: np.ndarray, point_box: np.ndarray
 def carried_rows(robot_pos: np.ndarray, load_pos: np.ndarray, load_quat: np.ndarray,
                  load_vel: np.ndarray, load_rate: np.ndarray, size: np.ndarray,
                  attached: np.ndarray, at: np.ndarray, out: np.ndarray) -> None:
-    """The exact (noise-free) :data:`cobot_envs.tasks.cargo.CARRY_BLOCKS` of each robot
+    """The exact (noise-free) :data:`cobot_envs.tasks.cargo.load_geometry.CARRY_BLOCKS` of each robot
     into ``out`` (n, 23): load position, velocity, first two rotation columns, world
     angular velocity, size, own position in the box frame, attached, attached count."""
     rot = np.empty((3, 3))

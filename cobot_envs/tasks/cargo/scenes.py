@@ -14,26 +14,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cobot_envs import geometry
-from cobot_envs.geometry import cross, matrix_to_quaternion, quat_multiply_rows
-from cobot_envs.loads import LoadSpec, random_ctb
+from cobot_envs.geometry import cross, matrix_to_quaternion, quat_multiply_rows, quat_to_matrices
+from cobot_envs.loads import CTB_PRESETS, LoadSpec, random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, frame_geometry, layout, sampling
+from cobot_envs.tasks import frame_geometry, layout, sampling
 from cobot_envs.tasks.base import Frame, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import (
+from cobot_envs.tasks.cargo import load_geometry
+from cobot_envs.tasks.cargo.load_kernels import box_surface_distance
+from cobot_envs.tasks.cargo.observation_kernels import (
     CarrierObsAt,
     DetectorObsAt,
     carrier_observation,
     detector_observation,
 )
 from cobot_envs.tasks.layout import ObsLayout, tail_blocks
-from cobot_envs.tasks.load_kernels import box_surface_distance
+from cobot_envs.validation import check_range
 from cobot_envs.world.sim import ZeroGWorld
 
 
 def yaw_quaternion(yaw: float) -> np.ndarray:
     """Rotation about world Z."""
     return np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+
+
+@dataclass(frozen=True)
+class FloatingLoad:
+    """A free-floating cargo box: size class, drift and tumble.
+
+    Attributes:
+        kind: CTB preset (mass and CoM are randomised around it, :func:`random_ctb`).
+        drift_speed: Drift speed (m/s); the paper's 0.03.
+        tumble_rate: Largest body rate (rad/s), uniform in [0, tumble_rate].
+    """
+
+    kind: str = "ctb_0.5"
+    drift_speed: float = 0.03
+    tumble_rate: float = math.radians(1.0)
+
+    def __post_init__(self) -> None:
+        if self.kind not in CTB_PRESETS:
+            raise ValueError(f"FloatingLoad.kind must be one of {sorted(CTB_PRESETS)}, "
+                             f"got {self.kind!r}")
+        check_range("FloatingLoad.drift_speed", self.drift_speed, 0.0, 0.2)
+        check_range("FloatingLoad.tumble_rate", self.tumble_rate, 0.0, 0.5)
 
 
 # ============================================================ a floating load
@@ -55,14 +78,14 @@ class FloatingLoadScene:
 def check_floating_types(config: TaskConfig) -> None:
     """The nested ``load`` / ``detector`` fields have the right types."""
     name = type(config).__name__
-    for f, cls in (("load", cargo.FloatingLoad), ("detector", cargo.DetectorConfig)):
+    for f, cls in (("load", FloatingLoad), ("detector", load_geometry.DetectorConfig)):
         if not isinstance(getattr(config, f), cls):
             raise ValueError(f"{name}.{f} must be a {cls.__name__} (or a dict of its fields), "
                              f"got {getattr(config, f)!r}")
 
 
 def spawn_floating(task: Task, world: ZeroGWorld, rng: np.random.Generator,
-                   load: cargo.FloatingLoad, distance: tuple[float, float], lateral: float,
+                   load: FloatingLoad, distance: tuple[float, float], lateral: float,
                    angle: float) -> FloatingLoadScene:
     """A drifting, tumbling CTB in the station module, robot ``i`` in front of face
     ``+x`` / ``-x`` at a gripper-to-grasp distance drawn from ``distance``, up to
@@ -73,16 +96,16 @@ def spawn_floating(task: Task, world: ZeroGWorld, rng: np.random.Generator,
     drift = frame_geometry.unit(rng.normal(size=3) * np.array([1.0, 0.3, 0.3])) * load.drift_speed
     tumble = frame_geometry.unit(rng.normal(size=3)) * rng.uniform(0.0, load.tumble_rate)
     task.load_ids.append(world.add_load(spec, pos, q_load, drift, tumble))
-    pts = [cargo.grasp_point(spec, f) for f in ["+x", "-x"][: task.n]]
+    pts = [load_geometry.grasp_point(spec, f) for f in ["+x", "-x"][: task.n]]
     scene = FloatingLoadScene(spec, np.array([p for p, _ in pts]), np.array([n for _, n in pts]))
-    rot_l = geometry.quat_to_matrices(q_load[None])[0]
+    rot_l = quat_to_matrices(q_load[None])[0]
     for p_box, n_box in pts:
         n = rot_l @ n_box
         side = frame_geometry.unit(cross(n, rng.normal(size=3)))
         grip = pos + rot_l @ p_box + n * rng.uniform(*distance) + side * rng.uniform(0, lateral)
-        rot = cargo.facing_rotation(n)
+        rot = load_geometry.facing_rotation(n)
         q = quat_multiply_rows(matrix_to_quaternion(rot), sampling.random_quaternion(rng, angle))[0]
-        centre = grip - geometry.quat_to_matrices(q[None])[0] @ task.model.gripper_point
+        centre = grip - quat_to_matrices(q[None])[0] @ task.model.gripper_point
         task.robot_ids.append(world.add_robot(task.model, centre, q, drift))
     return scene
 
@@ -91,7 +114,7 @@ def detector_layout(k: int, standoff: str, attached: bool) -> ObsLayout:
     """The observation blocks of robots seeing a load through the detector (approach,
     grasp): own state, the detector's, the time unseen, the ``standoff`` target (what it
     is), the attached flag when asked, ``k`` neighbours and the time left."""
-    return ObsLayout(list(layout.OWN_STATE_BLOCKS) + list(cargo.LOAD_BLOCKS) + [
+    return ObsLayout(list(layout.OWN_STATE_BLOCKS) + list(load_geometry.DETECTION_BLOCKS) + [
         ("unseen_time", 1, "seconds since the load was last seen (capped at 10)"),
         ("standoff", 1, standoff),
     ] + ([("attached", 1, "1 once this robot's gripper holds the load")] if attached else [])
@@ -101,7 +124,7 @@ def detector_layout(k: int, standoff: str, attached: bool) -> ObsLayout:
 def detector_rows(task: Task, frame: Frame, det: np.ndarray, unseen: np.ndarray,
                   standoff: float, attached: np.ndarray) -> np.ndarray:
     """The :func:`detector_layout` observation of ``task`` from its detector rows ``det``
-    (one compiled pass: :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`;
+    (one compiled pass: :func:`~cobot_envs.tasks.cargo.observation_kernels.detector_observation`;
     ``attached`` is read only when the layout has the block)."""
     m = frame.measured
     wall_vec, wall_dist = m.walls(task.walls)
@@ -139,7 +162,7 @@ class CarriedLoadScene:
 
 def box_distance(points: np.ndarray, box: BodyState, spec: LoadSpec) -> np.ndarray:
     """Distance from world points to the surface of a load's box (0 inside; compiled:
-    :func:`~cobot_envs.tasks.load_kernels.box_surface_distance`)."""
+    :func:`~cobot_envs.tasks.cargo.load_kernels.box_surface_distance`)."""
     p = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
     out = np.empty(p.shape[0])
     box_surface_distance(p, np.asarray(box.position, dtype=float),
@@ -151,12 +174,12 @@ def box_distance(points: np.ndarray, box: BodyState, spec: LoadSpec) -> np.ndarr
 def spawn_carried(task: Task, world: ZeroGWorld, spec: LoadSpec, position: np.ndarray,
                   quaternion: np.ndarray) -> CarriedLoadScene:
     """``spec`` at the given pose with the task's robots attached in formation
-    (:func:`cobot_envs.tasks.cargo.attach_formation`); their pairs exempt from the
+    (:func:`cobot_envs.tasks.cargo.load_geometry.attach_formation`); their pairs exempt from the
     separation check."""
     task.load_ids.append(world.add_load(spec, position, quaternion))
-    ids, attachments, points_box = cargo.attach_formation(
+    ids, attachments, points_box = load_geometry.attach_formation(
         world, task.model, task.load_ids[0], spec, position, quaternion,
-        cargo.FORMATION_FACES[: task.n])
+        load_geometry.FORMATION_FACES[: task.n])
     task.robot_ids.extend(ids)
     task.safety.exempt_group(range(task.n))
     return CarriedLoadScene(spec, attachments, points_box, np.ones(task.n, dtype=bool))
@@ -167,7 +190,7 @@ def carrier_layout(k: int, target: str, waypoint: str, clearance: bool) -> ObsLa
     state, the carried load, the target's position and attitude (``target``: what it
     is), the next ``waypoint``, then the clearance to the load when asked, ``k``
     neighbours and the time left."""
-    return ObsLayout(list(layout.OWN_STATE_BLOCKS) + list(cargo.CARRY_BLOCKS) + [
+    return ObsLayout(list(layout.OWN_STATE_BLOCKS) + list(load_geometry.CARRY_BLOCKS) + [
         ("target_position", 3, f"{target} minus load position, world frame (m)"),
         ("target_attitude", 3, f"rotation vector from load to {target} attitude, box frame"),
         ("waypoint", 3, waypoint),
@@ -179,18 +202,18 @@ def carrier_rows(task: Task, frame: Frame, scene: CarriedLoadScene, rng: np.rand
                  target_position: np.ndarray, target_rotation: np.ndarray, via_hatch: bool,
                  route: np.ndarray, clearance: np.ndarray) -> np.ndarray:
     """The :func:`carrier_layout` observation (one compiled pass:
-    :func:`~cobot_envs.tasks.cargo_kernels.carrier_observation`): the load's next waypoint
+    :func:`~cobot_envs.tasks.cargo.observation_kernels.carrier_observation`): the load's next waypoint
     by the route pack ``route`` when ``via_hatch`` (else the target), each robot's ``clearance`` (read
     only when the layout has the block)."""
     m = frame.measured
     c = task.config
     noise = (c.position_noise, c.attitude_noise, c.velocity_noise, c.rate_noise)
-    carry = cargo.carried_observation(m, frame.loads[0], scene.spec, scene.attached, noise, rng)
+    carry = load_geometry.carried_observation(m, frame.loads[0], scene.spec, scene.attached, noise, rng)
     wall_vec, wall_dist = m.walls(task.walls)
     rel, dist = m.pairs()
     out = np.zeros((task.n, task.layout.size))
     carrier_observation(m.position, m.velocity, m.rotation, m.angular_velocity, wall_vec,
-                        wall_dist, rel, dist, carry, cargo.CARRIED_AT, target_position,
+                        wall_dist, rel, dist, carry, load_geometry.CARRIED_AT, target_position,
                         target_rotation, via_hatch, route, clearance, task.k,
                         task.time_left(frame), task.layout.offsets(CarrierObsAt), out)
     return out

@@ -1,17 +1,16 @@
-"""Compiled observations and scores of the cargo tasks (approach, grasp, transport,
-placement, unload).
+"""Compiled observations of the cargo tasks (approach, grasp, transport, placement, unload).
 
 Like :mod:`cobot_envs.tasks.navigation_kernels`, compositions of the shared row
 kernels (:mod:`cobot_envs.tasks.layout`, :mod:`cobot_envs.tasks.routes`,
-:mod:`cobot_envs.tasks.load_kernels`),
-so that a cargo task's per-frame observation is one compiled pass instead of dozens of
-small numpy operations. Every observation writer takes the starts of its blocks from
-the task's :class:`~cobot_envs.tasks.layout.ObsLayout` (a pack of one of the
-NamedTuples below, :meth:`ObsLayout.offsets`; an optional block absent from a layout
-reads -1), and every score kernel its weights as the pack of a NamedTuple built from
-the config (packs: :mod:`cobot_envs.tasks.packs`).
-``tests/tasks/test_cargo_kernels.py`` and ``tests/tasks/test_cargo_observations.py``
-check each against numpy references written in the tests.
+:mod:`cobot_envs.tasks.cargo.load_kernels`), so that a cargo task's per-frame
+observation is one compiled pass instead of dozens of small numpy operations. Every
+observation writer takes the starts of its blocks from the task's
+:class:`~cobot_envs.tasks.layout.ObsLayout` (a pack of one of the NamedTuples below,
+:meth:`ObsLayout.offsets`; an optional block absent from a layout reads -1; packs:
+:mod:`cobot_envs.tasks.packs`). The scores are in
+:mod:`cobot_envs.tasks.cargo.score_kernels`. ``tests/tasks/test_cargo_kernels.py`` and
+``tests/tasks/test_cargo_observations.py`` check each against numpy references
+written in the tests.
 """
 
 from __future__ import annotations
@@ -23,22 +22,21 @@ import numpy as np
 from numba import njit
 
 from cobot_envs.geometry import frame_from_columns_into, log_into, matrix_to_quaternion_into, rotvec_into
+from cobot_envs.tasks.cargo.load_kernels import CA
 from cobot_envs.tasks.layout import NEIGHBOUR_SIZE, OwnStateAt, neighbours_into, own_state_rows
-from cobot_envs.tasks.load_kernels import CA
 from cobot_envs.tasks.packs import indices
-from cobot_envs.tasks.phases import Tolerance, within_jit
 from cobot_envs.tasks.routes import route_into
 
 
 class DetectorObsAt(NamedTuple):
-    """Block starts of the approach / grasp observation (``scene.detector_layout``)."""
+    """Block starts of the approach / grasp observation (``scenes.detector_layout``)."""
 
     position: int
     velocity: int
     attitude: int
     angular_velocity: int
     wall: int
-    detected: int  # the detection row (``cargo.LOAD_BLOCKS``) is copied from here
+    detected: int  # the detection row (``load_geometry.DETECTION_BLOCKS``) is copied from here
     unseen_time: int
     standoff: int
     neighbors: int
@@ -47,14 +45,14 @@ class DetectorObsAt(NamedTuple):
 
 
 class CarrierObsAt(NamedTuple):
-    """Block starts of the transport / placement observation (``scene.carrier_layout``)."""
+    """Block starts of the transport / placement observation (``scenes.carrier_layout``)."""
 
     position: int
     velocity: int
     attitude: int
     angular_velocity: int
     wall: int
-    load_position: int  # the carried row (``cargo.CARRY_BLOCKS``) is copied from here
+    load_position: int  # the carried row (``load_geometry.CARRY_BLOCKS``) is copied from here
     target_position: int
     target_attitude: int
     waypoint: int
@@ -75,7 +73,7 @@ class UnloadObsAt(NamedTuple):
     goal_position: int
     goal_attitude: int
     robot_waypoint: int
-    load_position: int  # the carried row (``cargo.CARRY_BLOCKS``) is copied from here
+    load_position: int  # the carried row (``load_geometry.CARRY_BLOCKS``) is copied from here
     load_waypoint: int
     load_waypoint_attitude: int
     load_waypoint_final: int
@@ -96,32 +94,9 @@ class HatchRules(NamedTuple):
     aisle_near: float
 
 
-class ApproachWeights(NamedTuple):
-    """The approach score's success tolerance and reward weights (``ApproachConfig``)."""
-
-    success_tolerance: float
-    success_angle: float
-    success_speed: float
-    angle_weight: float
-    view_reward: float
-    energy_weight: float
-    collision_penalty: float
-    precision_weight: float
-    precision_scale: float
-
-
-class GraspWeights(NamedTuple):
-    """The grasp score's reach and reward weights (``GraspConfig``)."""
-
-    reach: float
-    attach_bonus: float
-    impulse_weight: float
-    energy_weight: float
-
-
 #: Entry names of the packs the kernels here read.
 DOBS, COBS, UOBS = indices(DetectorObsAt), indices(CarrierObsAt), indices(UnloadObsAt)
-HATCH, AW, GW = indices(HatchRules), indices(ApproachWeights), indices(GraspWeights)
+HATCH = indices(HatchRules)
 for _at in (DetectorObsAt, CarrierObsAt, UnloadObsAt):  # own_state_rows reads these packs
     assert _at._fields[:5] == OwnStateAt._fields
 
@@ -270,10 +245,10 @@ def detector_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate
                          out: np.ndarray) -> None:
     """Observations of robots seeing a load through the detector into ``out`` (n, layout
     size, zeroed) at the block starts ``at``, the layout of the approach and grasp
-    tasks: own state, the detector rows ``det`` (:data:`cobot_envs.tasks.cargo.LOAD_BLOCKS`),
-    the time ``unseen`` since the load was seen, the ``standoff`` target, then the
-    ``attached`` flag (when the layout has the block), ``k`` neighbours and the time
-    left."""
+    tasks: own state, the detector rows ``det``
+    (:data:`cobot_envs.tasks.cargo.load_geometry.DETECTION_BLOCKS`), the time ``unseen``
+    since the load was seen, the ``standoff`` target, then the ``attached`` flag (when the
+    layout has the block), ``k`` neighbours and the time left."""
     own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, at, out)
     for i in range(pos.shape[0]):
         row = out[i]
@@ -284,65 +259,3 @@ def detector_observation(pos: np.ndarray, vel: np.ndarray, rot: np.ndarray, rate
         if at[DOBS.attached] >= 0:
             row[at[DOBS.attached]] = 1.0 if attached[i] else 0.0
         _tail_into(rel, dist, vel, k, i, time_left, row, at[DOBS.neighbors], at[DOBS.time_left])
-
-
-@njit(cache=True)
-def approach_scores(err: np.ndarray, speed: np.ndarray, angle: np.ndarray, seen: np.ndarray,
-                    prev_err: np.ndarray, prev_angle: np.ndarray, energy: np.ndarray,
-                    collision: np.ndarray, w: np.ndarray, rewards: np.ndarray
-                    ) -> tuple[bool, float, float, float, float]:
-    """The approach task's per-robot rewards without the terminal bonus into ``rewards``
-    (its Rewards section), from the D2 errors, speeds, gripper angles, views, last
-    step's errors and angles, energies and collision costs.
-
-    Returns:
-        Whether every robot is within the success tolerance (:func:`within`) with the
-        load in view, and the largest error, speed and angle and the share of robots
-        seeing the load.
-    """
-    success = Tolerance(w[AW.success_tolerance], w[AW.success_angle], w[AW.success_speed],
-                        np.inf)
-    ok = True
-    e_max, s_max, a_max, seen_sum = -np.inf, -np.inf, -np.inf, 0.0
-    for i in range(err.shape[0]):
-        v = 1.0 if seen[i] else 0.0
-        r = ((prev_err[i] - err[i]) + w[AW.angle_weight] * (prev_angle[i] - angle[i])
-             + w[AW.view_reward] * v - w[AW.energy_weight] * energy[i]
-             - w[AW.collision_penalty] * collision[i])
-        if w[AW.precision_weight]:
-            kk = 1.0 / w[AW.precision_scale]
-            r = r + w[AW.precision_weight] * (math.exp(-kk * err[i]) - math.exp(-kk * prev_err[i]))
-        rewards[i] = r
-        ok = ok and within_jit(err[i], angle[i], speed[i], 0.0, success) and seen[i]
-        e_max, s_max, a_max = max(e_max, err[i]), max(s_max, speed[i]), max(a_max, angle[i])
-        seen_sum += v
-    return ok, e_max, s_max, a_max, seen_sum / err.shape[0]
-
-
-@njit(cache=True)
-def grasp_scores(dist: np.ndarray, speed: np.ndarray, angle: np.ndarray,
-                 attached: np.ndarray, newly: np.ndarray, step_impulse: np.ndarray,
-                 impulse_before: np.ndarray, prev: np.ndarray, energy: np.ndarray,
-                 w: np.ndarray, rewards: np.ndarray
-                 ) -> tuple[bool, float, float, float, float, float]:
-    """The grasp task's per-robot rewards without the terminal bonus into ``rewards``
-    (its Rewards section): progress of the gripper distances ``dist`` from ``prev``
-    while not ``attached``, ``attach_bonus`` where ``newly`` attached, minus
-    ``impulse_weight`` per N s of this step's contact impulse and the energy.
-
-    Returns:
-        Whether an unattached gripper is farther than ``reach``, and the largest
-        distance, speed, angle, the share attached and the largest contact impulse
-        before the grasp (``impulse_before``).
-    """
-    far = False
-    d_max, s_max, a_max, i_max, share = -np.inf, -np.inf, -np.inf, -np.inf, 0.0
-    for i in range(dist.shape[0]):
-        free = 0.0 if attached[i] else 1.0
-        rewards[i] = (((prev[i] - dist[i]) * free + w[GW.attach_bonus] * newly[i])
-                      - w[GW.impulse_weight] * step_impulse[i] - w[GW.energy_weight] * energy[i])
-        far = far or (not attached[i] and dist[i] > w[GW.reach])
-        d_max, s_max, a_max = max(d_max, dist[i]), max(s_max, speed[i]), max(a_max, angle[i])
-        i_max = max(i_max, impulse_before[i])
-        share += 1.0 - free
-    return far, d_max, s_max, a_max, share / dist.shape[0], i_max

@@ -1,4 +1,4 @@
-"""Shared terms of the tasks with cargo: grasp geometry, the load detector, load observations.
+"""The load as the robots see and hold it: grasp faces and errors, the detector, load rows.
 
 Grasp points sit at the centre of a box face; a robot grasps with its
 gripper point (``model.gripper_point``, body -Y) on the face, its gripper
@@ -23,12 +23,10 @@ from typing import Any
 import numpy as np
 
 from cobot_envs.geometry import matrix_to_quaternion, quat_from_rotvec, quat_to_matrix
-from cobot_envs.loads import CTB_PRESETS, LoadSpec
+from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.frame_geometry import RobotArrays
-from cobot_envs.tasks.layout import ObsLayout
-from cobot_envs.tasks.load_kernels import (
+from cobot_envs.tasks.cargo.load_kernels import (
     CarriedAt,
     DetectionAt,
     DetectorNoise,
@@ -38,6 +36,8 @@ from cobot_envs.tasks.load_kernels import (
     grasp_geometry,
     load_detections,
 )
+from cobot_envs.tasks.frame_geometry import RobotArrays
+from cobot_envs.tasks.layout import ObsLayout
 from cobot_envs.tasks.packs import pack
 from cobot_envs.validation import check_range
 
@@ -47,7 +47,7 @@ FACES: dict[str, tuple[float, float, float]] = {
     "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
 
 #: Blocks added by :func:`load_observation` (name, size, meaning).
-LOAD_BLOCKS: tuple[tuple[str, int, str], ...] = (
+DETECTION_BLOCKS: tuple[tuple[str, int, str], ...] = (
     ("detected", 1, "1 when the load is seen (or attached), else 0 and the load blocks are 0"),
     ("load_position", 3, "load box centre minus own position, body frame (m)"),
     ("load_attitude", 6, "first two columns of R^T R_load (load attitude in the body frame)"),
@@ -56,9 +56,9 @@ LOAD_BLOCKS: tuple[tuple[str, int, str], ...] = (
     ("grasp_point", 3, "own grasp point minus own gripper point, body frame (m)"),
     ("grasp_normal", 3, "outward normal of own grasp face, body frame"),
 )
-#: :data:`LOAD_BLOCKS` as a layout, and its starts for the compiled detector.
-LOAD_LAYOUT = ObsLayout(LOAD_BLOCKS)
-DETECTION_AT = LOAD_LAYOUT.offsets(DetectionAt)
+#: :data:`DETECTION_BLOCKS` as a layout, and its starts for the compiled detector.
+DETECTION_LAYOUT = ObsLayout(DETECTION_BLOCKS)
+DETECTION_AT = DETECTION_LAYOUT.offsets(DetectionAt)
 
 
 @dataclass(frozen=True)
@@ -86,28 +86,6 @@ class DetectorConfig:
             check_range(f"DetectorConfig.{f}", getattr(self, f), 0.0, 10.0)
 
 
-@dataclass(frozen=True)
-class FloatingLoad:
-    """A free-floating cargo box: size class, drift and tumble.
-
-    Attributes:
-        kind: CTB preset (mass and CoM are randomised around it, :func:`random_ctb`).
-        drift_speed: Drift speed (m/s); the paper's 0.03.
-        tumble_rate: Largest body rate (rad/s), uniform in [0, tumble_rate].
-    """
-
-    kind: str = "ctb_0.5"
-    drift_speed: float = 0.03
-    tumble_rate: float = math.radians(1.0)
-
-    def __post_init__(self) -> None:
-        if self.kind not in CTB_PRESETS:
-            raise ValueError(f"FloatingLoad.kind must be one of {sorted(CTB_PRESETS)}, "
-                             f"got {self.kind!r}")
-        check_range("FloatingLoad.drift_speed", self.drift_speed, 0.0, 0.2)
-        check_range("FloatingLoad.tumble_rate", self.tumble_rate, 0.0, 0.5)
-
-
 def grasp_point(spec: LoadSpec, face: str) -> tuple[np.ndarray, np.ndarray]:
     """Grasp point (face centre) and outward normal of ``face``, box frame."""
     n = np.asarray(FACES[face])
@@ -117,7 +95,7 @@ def grasp_point(spec: LoadSpec, face: str) -> tuple[np.ndarray, np.ndarray]:
 def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None) -> np.ndarray:
     """Rotation (world <- body) with body +Y along ``normal_world`` (gripper facing the face),
     body Z towards ``up_hint`` (default world +Z; compiled:
-    :func:`cobot_envs.tasks.cargo_kernels.facing_frame`)."""
+    :func:`cobot_envs.tasks.cargo.observation_kernels.facing_frame`)."""
     out = np.empty((3, 3))
     facing_frame(np.asarray(normal_world, dtype=float),
                  _UP if up_hint is None else np.asarray(up_hint, dtype=float), out)
@@ -134,7 +112,7 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
     distance, relative speed of the two points, angle between gripper axis and -n.
 
     Robot ``i`` uses ``points_box[i]`` / ``normals_box[i]``; one compiled pass
-    (:func:`cobot_envs.tasks.load_kernels.grasp_geometry`).
+    (:func:`cobot_envs.tasks.cargo.load_kernels.grasp_geometry`).
     """
     out = np.empty((r.n, 4))
     grasp_geometry(r.position, r.rotation, r.velocity, r.angular_velocity,
@@ -151,7 +129,7 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
 def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
             det: DetectorConfig) -> np.ndarray:
     """Which robots' cameras see the load centre (range and field of view; compiled:
-    :func:`cobot_envs.tasks.load_kernels.camera_sees`)."""
+    :func:`cobot_envs.tasks.cargo.load_kernels.camera_sees`)."""
     out = np.empty(r.n, dtype=np.bool_)
     camera_sees(r.position, r.rotation, np.asarray(model.gripper_point, dtype=float),
                 np.asarray(model.gripper_axis, dtype=float),
@@ -163,13 +141,14 @@ def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
 def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
                      normals_box: np.ndarray, seen: np.ndarray, det: DetectorConfig | None,
                      rng: np.random.Generator) -> np.ndarray:
-    """The :data:`LOAD_BLOCKS` of every robot, shape (n, LOAD_LAYOUT.size); noise from ``det`` (None: exact).
+    """The :data:`DETECTION_BLOCKS` of every robot, shape (n, DETECTION_LAYOUT.size); noise from
+    ``det`` (None: exact).
 
     The detector's noise is drawn robot after robot (position, attitude when its std
     is positive, velocity, rate); the rows are computed in one compiled pass
-    (:func:`cobot_envs.tasks.load_kernels.load_detections`).
+    (:func:`cobot_envs.tasks.cargo.load_kernels.load_detections`).
     """
-    out = np.zeros((r.n, LOAD_LAYOUT.size))
+    out = np.zeros((r.n, DETECTION_LAYOUT.size))
     seen = np.asarray(seen, dtype=np.bool_)
     count = int(np.count_nonzero(seen))
     if det is None or count == 0:
