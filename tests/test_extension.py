@@ -121,7 +121,7 @@ class HoverTask(Task):
         return np.hstack([layout.own_state(m, self.walls), self.goal_position - m.position,
                           frame_geometry.rotvec_between(m.quaternion, self.goal_quaternion)])
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Progress reward, the safety monitor's costs, team success."""
         c, r = self.config, frame.robots
         costs = self.safety_costs(frame)

@@ -233,7 +233,7 @@ class CobotParallelEnv(ParallelEnv):
             self.agents = []
             return out
         self._frame = frame
-        outcome = self.task.evaluate(world, frame)
+        outcome = self.task.score_step(world, frame)
         terminated = outcome.success or outcome.failure is not None
         truncated = not terminated and self._step_count >= self.max_steps
         stepping = self.agents  # the agents of this step (a new list is made below)

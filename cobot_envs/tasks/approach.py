@@ -190,7 +190,7 @@ class ApproachTask(Task):
         self._seen_memo = frame_geometry.FrameMemo()
 
     def _seen(self, r: frame_geometry.RobotArrays, load: BodyState) -> np.ndarray:
-        """Which robots see the load (once per frame: evaluate and observe ask)."""
+        """Which robots see the load (once per frame: score_step and observe ask)."""
         return self._seen_memo.get(  # type: ignore[no-any-return]
             r, lambda: load_geometry.visible(r, self.model, load.position, self.detector))
 
@@ -208,7 +208,7 @@ class ApproachTask(Task):
         return detector_rows(self, frame, det, np.minimum(frame.time - self.last_seen, 10.0),
                              self.config.d2, _NO_FLAGS)
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Approach progress, visibility, contacts, success / failure."""
         c = self.config
         costs = self.safety_costs(frame)

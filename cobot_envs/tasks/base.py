@@ -261,7 +261,7 @@ class Frame:
 
 @dataclass
 class Outcome:
-    """What :meth:`Task.evaluate` returns for one control step.
+    """What :meth:`Task.score_step` returns for one control step.
 
     Attributes:
         rewards: One reward per robot.
@@ -290,7 +290,7 @@ class Task:
 
         task.reset(world, rng)          # spawn bodies, draw goals (task)
         obs = task.observe(frame)       # (n, layout.size) (task)
-        outcome = task.evaluate(frame)  # after each control step (task)
+        outcome = task.score_step(world, frame)  # after each control step (task)
     """
 
     name: ClassVar[str] = "task"
@@ -387,6 +387,6 @@ class Task:
         """Observations of all robots, shape (n, layout.size) (*task*)."""
         raise NotImplementedError
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Score the step; may act on the world (attach, detach) (*task*)."""
         raise NotImplementedError

@@ -114,7 +114,7 @@ class RobotArrays:
 
 class FrameMemo:
     """One value per :class:`RobotArrays` object (a pure function of it that a task asks
-    for in both ``observe`` and ``evaluate``): computed once, kept while the same
+    for in both ``observe`` and ``score_step``): computed once, kept while the same
     object is asked about."""
 
     def __init__(self) -> None:

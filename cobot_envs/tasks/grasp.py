@@ -171,7 +171,7 @@ class GraspTask(Task):
             seen = seen | self.attached
         return detector_rows(self, frame, det, np.where(seen, 0.0, 10.0), 0.0, self.attached)
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Attach when within tolerances; detect pushes."""
         c = self.config
         costs = self.safety_costs(frame)

@@ -233,7 +233,7 @@ class NavigationTask(Task):
             self.time_left(frame), self.layout.offsets(NavigationObsAt), out)
         return out
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Progress rewards, safety penalties, team success (the Rewards section; one
         compiled pass: :func:`~cobot_envs.tasks.navigation_kernels.navigation_scores`)."""
         c = self.config

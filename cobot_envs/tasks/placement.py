@@ -180,7 +180,7 @@ class PlacementTask(Task):
 
     def _clearance(self, r: frame_geometry.RobotArrays, load: BodyState) -> np.ndarray:
         """Each robot's bounding sphere to the load box surface (m), computed once per
-        frame (evaluate and observe ask; the same arrays when the robots' estimates are
+        frame (score_step and observe ask; the same arrays when the robots' estimates are
         exact)."""
         return self._clear_memo.get(  # type: ignore[no-any-return]
             r, lambda: box_distance(r.position, load, self.scene.spec) - self.model.radius)
@@ -192,7 +192,7 @@ class PlacementTask(Task):
                             self._target_rotation, False, _NO_ROUTE,
                             self._clearance(frame.measured, frame.loads[0]))
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Slot approach, release, retreat."""
         c = self.config
         costs = self.safety_costs(frame)

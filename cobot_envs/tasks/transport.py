@@ -169,7 +169,7 @@ class TransportTask(Task):
         return carrier_rows(self, frame, self.scene, self.rng, self.target_position,
                             self._target_rotation, True, self._route, _NO_CLEARANCE)
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Route progress, wall contacts, target reached."""
         c = self.config
         costs = self.safety_costs(frame)

@@ -351,8 +351,8 @@ class UnloadTask(Task):
                            self.time_left(frame), self.layout.offsets(UnloadObsAt), out)
         return out
 
-    # ------------------------------------------------------------ evaluate
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    # ---------------------------------------------------------- score_step
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Advance every job's phase; score progress, stowage and contacts."""
         c = self.config
         costs = self.safety_costs(frame)

@@ -284,14 +284,14 @@ def test_infos_carry_a_task_s_own_cost_components() -> None:
     ready columns)."""
     env = make("navigation", n_robots=2)
     env.reset(seed=4)
-    evaluate = env.task.evaluate
+    score_step = env.task.score_step
 
     def with_extra(world, frame):  # noqa: ANN001, ANN202 - a test double
-        out = evaluate(world, frame)
+        out = score_step(world, frame)
         out.costs = {**out.costs, "cost_extra": np.array([0.25, 0.5])}
         return out
 
-    env.task.evaluate = with_extra
+    env.task.score_step = with_extra
     _, _, _, _, infos = env.step({a: np.zeros(6) for a in env.agents})
     for i, agent in enumerate(env.possible_agents):
         info = infos[agent]

@@ -78,7 +78,7 @@ def test_parking_holds_in_wrench_mode_too() -> None:
 def test_default_navigation_has_no_per_robot_termination() -> None:
     env = cobot_envs.parallel_env("navigation", n_robots=2)
     env.reset(seed=0)
-    out = env.task.evaluate(env.world, env.frame)
+    out = env.task.score_step(env.world, env.frame)
     assert out.finished is None
     env.close()
 
