@@ -80,12 +80,12 @@ class ApproachPolicy(ScriptedPolicy):
             f["R"] = Rotation.from_rotvec(f["w"] * self.dt).as_matrix() @ f["R"]
         if self.get(obs, "detected")[0] > 0.5:
             rot = own.rotation
-            att = self.get(obs, "load_attitude")
+            att = self.get(obs, "load_attitude_body")
             rel_r = np.column_stack([att[:3], att[3:], cross(att[:3], att[3:])])
-            rel_p = self.get(obs, "load_position")
+            rel_p = self.get(obs, "load_position_body")
             meas = {"p": own.position + rot @ rel_p, "R": rot @ rel_r,
-                    "v": own.linear_velocity + rot @ self.get(obs, "load_velocity"),
-                    "w": rot @ self.get(obs, "load_angular_velocity"),
+                    "v": own.linear_velocity + rot @ self.get(obs, "load_velocity_body"),
+                    "w": rot @ self.get(obs, "load_angular_velocity_body"),
                     "p_box": rel_r.T @ (self.get(obs, "grasp_point") + self.model.gripper_point
                                         - rel_p),
                     "n_box": rel_r.T @ self.get(obs, "grasp_normal")}

@@ -126,8 +126,8 @@ class ApproachTask(Task):
 
     ## Observation Space
     Own state (``position, velocity, attitude, angular_velocity, wall``), the
-    detector blocks ``detected, load_position, load_attitude, load_velocity,
-    load_angular_velocity, grasp_point, grasp_normal`` (body frame, see
+    detector blocks ``detected, load_position_body, load_attitude_body, load_velocity_body,
+    load_angular_velocity_body, grasp_point, grasp_normal`` (body frame, see
     :data:`cobot_envs.tasks.cargo.load_geometry.DETECTION_BLOCKS`), ``unseen_time`` (s since the
     load was last seen, capped at 10), ``standoff`` (the target D2),
     ``neighbors`` and ``time_left``.

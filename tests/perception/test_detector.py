@@ -32,7 +32,7 @@ def test_marker_detector_fills_the_abstract_layout_with_the_tracked_pose() -> No
     robot, load = env.world.robot_state(env.task.robot_ids[0]), env.world.load_state(env.task.load_ids[0])
     truth = robot.rotation.T @ (load.position - robot.position)
     # head-on at 1.1 m, 160x120: the box centre within 6 cm (docs/vision.md, range table)
-    assert np.linalg.norm(o[sl["load_position"]] - truth) < 0.06
+    assert np.linalg.norm(o[sl["load_position_body"]] - truth) < 0.06
     est = det.trackers[0]
     assert np.linalg.norm(est.velocity - load.linear_velocity) < 0.08  # after 15 frames
     env.close()

@@ -76,7 +76,7 @@ def test_detector_loses_the_load_outside_the_field_of_view() -> None:
     env.world.set_body_state(rid, st.position, q, st.linear_velocity)
     obs, *_ = env.step(zeros(env))
     o = obs["robot_0"]
-    assert o[sl["detected"]][0] == 0.0 and not np.any(o[sl["load_position"]])
+    assert o[sl["detected"]][0] == 0.0 and not np.any(o[sl["load_position_body"]])
     for _ in range(60):
         obs, rew, term, trunc, info = env.step(zeros(env))
         if not env.agents:
@@ -95,7 +95,7 @@ def test_detector_range_and_noise() -> None:
     t, w = env.task, env.world
     r, load = w.robot_state(t.robot_ids[0]), w.load_state(t.load_ids[0])
     rel = r.rotation.T @ (load.position - r.position)
-    np.testing.assert_allclose(obs["robot_0"][env.observation_slices["load_position"]], rel,
+    np.testing.assert_allclose(obs["robot_0"][env.observation_slices["load_position_body"]], rel,
                                atol=1e-6)
 
 

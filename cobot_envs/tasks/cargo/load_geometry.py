@@ -49,10 +49,10 @@ FACES: dict[str, tuple[float, float, float]] = {
 #: Blocks added by :func:`load_observation` (name, size, meaning).
 DETECTION_BLOCKS: tuple[tuple[str, int, str], ...] = (
     ("detected", 1, "1 when the load is seen (or attached), else 0 and the load blocks are 0"),
-    ("load_position", 3, "load box centre minus own position, body frame (m)"),
-    ("load_attitude", 6, "first two columns of R^T R_load (load attitude in the body frame)"),
-    ("load_velocity", 3, "load velocity minus own velocity, body frame (m/s)"),
-    ("load_angular_velocity", 3, "load angular velocity, body frame (rad/s)"),
+    ("load_position_body", 3, "load box centre minus own position, body frame (m)"),
+    ("load_attitude_body", 6, "first two columns of R^T R_load (load attitude in the body frame)"),
+    ("load_velocity_body", 3, "load velocity minus own velocity, body frame (m/s)"),
+    ("load_angular_velocity_body", 3, "load angular velocity, body frame (rad/s)"),
     ("grasp_point", 3, "own grasp point minus own gripper point, body frame (m)"),
     ("grasp_normal", 3, "outward normal of own grasp face, body frame"),
 )

@@ -35,10 +35,10 @@ class DetectionAt(NamedTuple):
     """Starts of the detector blocks in a detection row (``load_geometry.DETECTION_BLOCKS``)."""
 
     detected: int
-    load_position: int
-    load_attitude: int
-    load_velocity: int
-    load_angular_velocity: int
+    load_position_body: int
+    load_attitude_body: int
+    load_velocity_body: int
+    load_angular_velocity_body: int
     grasp_point: int
     grasp_normal: int
 
@@ -176,11 +176,11 @@ def load_detections(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray,
         row[at[DET.detected]] = 1.0
         mat_vec(rel_r, points_box[i], tmp)
         for a in range(3):
-            row[at[DET.load_position] + a] = rel_p[a]
-            row[at[DET.load_attitude] + a] = rel_r[a, 0]
-            row[at[DET.load_attitude] + 3 + a] = rel_r[a, 1]
-            row[at[DET.load_velocity] + a] = rel_v[a]
-            row[at[DET.load_angular_velocity] + a] = rate[a]
+            row[at[DET.load_position_body] + a] = rel_p[a]
+            row[at[DET.load_attitude_body] + a] = rel_r[a, 0]
+            row[at[DET.load_attitude_body] + 3 + a] = rel_r[a, 1]
+            row[at[DET.load_velocity_body] + a] = rel_v[a]
+            row[at[DET.load_angular_velocity_body] + a] = rate[a]
             row[at[DET.grasp_point] + a] = rel_p[a] + tmp[a] - gripper_point[a]
         mat_vec(rel_r, normals_box[i], tmp)
         for a in range(3):
