@@ -20,7 +20,7 @@ from cobot_envs.tasks.cargo.scenes import (
 from cobot_envs.tasks.cargo.score_kernels import ApproachWeights, approach_scores
 from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
 from cobot_envs.tasks.layout import ObsLayout
-from cobot_envs.tasks.packs import pack
+from cobot_envs.tasks.packs import pack_fields
 from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, terminal_reward
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -98,11 +98,9 @@ class ApproachConfig(TaskConfig):
 
     def weights(self) -> np.ndarray:
         """The success tolerance (D2 distance, gripper angle, relative speed) and the
-        reward weights of the compiled score (the pack of an :class:`ApproachWeights`)."""
-        return pack(ApproachWeights(self.success_tolerance, self.success_angle,
-                                    self.success_speed, self.angle_weight, self.view_reward,
-                                    self.energy_weight, self.collision_penalty,
-                                    self.precision_weight, self.precision_scale))
+        reward weights of the compiled score (the pack of an :class:`ApproachWeights`, each
+        field this config's field of the same name)."""
+        return pack_fields(ApproachWeights, self)
 
 
 

@@ -18,7 +18,7 @@ from cobot_envs.tasks.cargo.scenes import (
 from cobot_envs.tasks.cargo.score_kernels import GraspWeights, grasp_scores
 from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
 from cobot_envs.tasks.layout import ObsLayout
-from cobot_envs.tasks.packs import pack
+from cobot_envs.tasks.packs import pack_fields
 from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
@@ -82,9 +82,8 @@ class GraspConfig(TaskConfig):
 
     def weights(self) -> np.ndarray:
         """The reach and reward weights of the compiled score (a :class:`GraspWeights`
-        pack)."""
-        return pack(GraspWeights(self.reach, self.attach_bonus, self.impulse_weight,
-                                 self.energy_weight))
+        pack, each field this config's field of the same name)."""
+        return pack_fields(GraspWeights, self)
 
 
 class GraspTask(Task):

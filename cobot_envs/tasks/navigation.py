@@ -16,7 +16,7 @@ from cobot_envs.tasks.navigation_kernels import (
     navigation_observation,
     navigation_scores,
 )
-from cobot_envs.tasks.packs import pack
+from cobot_envs.tasks.packs import pack, pack_fields
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 from cobot_envs.world.station import Station
@@ -101,12 +101,8 @@ class NavigationConfig(TaskConfig):
 
     def weights(self, radius: float) -> np.ndarray:
         """The constants of the compiled score (robots of bounding ``radius``), the pack
-        of a :class:`NavigationWeights`."""
-        return pack(NavigationWeights(
-            float(radius), self.goal_tolerance, self.attitude_tolerance, self.speed_tolerance,
-            self.attitude_weight, self.energy_weight, self.collision_penalty,
-            self.separation_weight, self.safe_separation, self.wall_weight,
-            self.wall_clearance))
+        of a :class:`NavigationWeights`: each field this config's field of the same name."""
+        return pack_fields(NavigationWeights, self, radius=radius)
 
 
 def spawn_box(station: Station, region: str, kind: str, inset: float

@@ -45,7 +45,8 @@ class NavigationObsAt(NamedTuple):
 
 
 class NavigationWeights(NamedTuple):
-    """The navigation score's constants (``NavigationConfig`` and the robot radius)."""
+    """The navigation score's constants: each field the ``NavigationConfig`` field of the
+    same name, ``radius`` the robots' bounding radius (``NavigationConfig.weights``)."""
 
     radius: float
     goal_tolerance: float

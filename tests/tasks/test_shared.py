@@ -13,7 +13,7 @@ from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import frame_geometry, layout, phases, routes, sampling
 from cobot_envs.tasks.layout import nearest_neighbours
-from cobot_envs.tasks.packs import indices, pack
+from cobot_envs.tasks.packs import indices, pack, pack_fields
 from cobot_envs.tasks.routes import route_points
 from cobot_envs.tasks.safety import SafetyMonitor
 from cobot_envs.world.station import Station
@@ -204,3 +204,34 @@ def test_obs_layout_offsets_feed_the_kernels() -> None:
     assert at[indices(_At).c] == 3 and indices(_At) == _At(0, 1, 2)
     with pytest.raises(ValueError, match="needs the observation block 'c'"):
         layout.ObsLayout([("a", 1, "")]).offsets(_At)
+
+
+def test_weight_packs_are_built_by_field_name() -> None:
+    """Every entry of a task's weight pack is the config field of the same name (the
+    kernel reads it by that name), whatever the field order."""
+    from cobot_envs.tasks.approach import ApproachConfig
+    from cobot_envs.tasks.cargo.score_kernels import ApproachWeights, GraspWeights
+    from cobot_envs.tasks.grasp import GraspConfig
+    from cobot_envs.tasks.navigation import NavigationConfig
+    from cobot_envs.tasks.navigation_kernels import NavigationWeights
+
+    nav = NavigationConfig(goal_tolerance=0.2, wall_weight=0.3, separation_weight=0.4)
+    app, grasp = ApproachConfig(view_reward=0.02), GraspConfig(reach=0.25)
+    cases = [(nav.weights(0.225), NavigationWeights, nav, {"radius": 0.225}),
+             (app.weights(), ApproachWeights, app, {}), (grasp.weights(), GraspWeights, grasp, {})]
+    for got, cls, config, given in cases:
+        assert got.shape == (len(cls._fields),)
+        for name, i in zip(cls._fields, indices(cls)):
+            assert got[i] == (given[name] if name in given else getattr(config, name)), name
+
+    class _Two(NamedTuple):
+        b: float
+        a: float
+
+    src = SimpleNamespace(a=1.0, b=2.0)
+    assert pack_fields(_Two, src).tolist() == [2.0, 1.0]
+    assert pack_fields(_Two, src, a=5.0).tolist() == [2.0, 5.0]
+    with pytest.raises(ValueError, match="_Two.a: SimpleNamespace has no field 'a'"):
+        pack_fields(_Two, SimpleNamespace(b=1.0))
+    with pytest.raises(ValueError, match=r"no field\(s\) \['c'\]"):
+        pack_fields(_Two, src, c=1.0)

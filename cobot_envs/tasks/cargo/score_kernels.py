@@ -19,7 +19,8 @@ from cobot_envs.tasks.phases import Tolerance, within_jit
 
 
 class ApproachWeights(NamedTuple):
-    """The approach score's success tolerance and reward weights (``ApproachConfig``)."""
+    """The approach score's success tolerance and reward weights: each field the
+    ``ApproachConfig`` field of the same name (``ApproachConfig.weights``)."""
 
     success_tolerance: float
     success_angle: float
@@ -33,7 +34,8 @@ class ApproachWeights(NamedTuple):
 
 
 class GraspWeights(NamedTuple):
-    """The grasp score's reach and reward weights (``GraspConfig``)."""
+    """The grasp score's reach and reward weights: each field the ``GraspConfig`` field of
+    the same name (``GraspConfig.weights``)."""
 
     reach: float
     attach_bonus: float
