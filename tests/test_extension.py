@@ -96,6 +96,7 @@ class HoverTask(Task):
 
     name = "hover"
     config_class = HoverConfig
+    info_metrics = ("distance_to_goal",)
     config: HoverConfig
 
     def observation_layout(self) -> layout.ObsLayout:

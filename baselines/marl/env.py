@@ -25,10 +25,12 @@ from torchrl.envs import EnvBase
 
 import cobot_envs
 from cobot_envs.envs.info_schema import numeric_keys
+from cobot_envs.tasks.safety import KEY
 
 #: Numeric-schema info keys copied into ``("robot", "info")`` (one float per agent), where the
-#: task has them: ``at_goal`` is a task metric (navigation's), the others are in every task.
-INFO_KEYS: tuple[str, ...] = ("success", "at_goal", "agent_collisions", "robot_collisions")
+#: task has them: ``at_goal`` is a task metric (navigation's), the others are in every task
+#: (a safety column, :class:`~cobot_envs.tasks.safety.SafetyColumns`, and the monitor's summary).
+INFO_KEYS: tuple[str, ...] = ("success", "at_goal", KEY.agent_collisions, "robot_collisions")
 
 
 def info_keys(info_metrics: tuple[str, ...]) -> tuple[str, ...]:

@@ -156,6 +156,7 @@ class ApproachTask(Task):
 
     name = "approach"
     config_class = ApproachConfig
+    info_metrics = ("standoff_error", "relative_speed", "gripper_angle", "in_view")
     config: ApproachConfig
 
     def __init__(self, config: ApproachConfig | None = None) -> None:

@@ -297,7 +297,8 @@ class Task:
     config_class: ClassVar[type[TaskConfig]] = TaskConfig
     #: The load detector of a cargo task (:mod:`cobot_envs.tasks.detectors`); None without.
     load_detector: Any = None
-    #: The keys of ``Outcome.metrics`` that ``info_schema="numeric"`` carries (0 at reset).
+    #: The keys of ``Outcome.metrics``, every one (``info_schema="numeric"`` carries them, 0 at
+    #: reset; ``tests/envs/test_info_schema.py`` checks each task's against its metrics).
     info_metrics: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: TaskConfig | None = None) -> None:

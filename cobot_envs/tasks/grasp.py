@@ -126,6 +126,8 @@ class GraspTask(Task):
 
     name = "grasp"
     config_class = GraspConfig
+    info_metrics = ("grasp_distance", "relative_speed", "gripper_angle", "attached",
+                    "contact_impulse_before_grasp")
     config: GraspConfig
 
     def __init__(self, config: GraspConfig | None = None) -> None:

@@ -142,6 +142,8 @@ class PlacementTask(Task):
 
     name = "placement"
     config_class = PlacementConfig
+    info_metrics = ("slot_distance", "slot_angle", "released", "release_time", "min_clearance",
+                    "load_speed")
     config: PlacementConfig
 
     def n_loads(self) -> int:

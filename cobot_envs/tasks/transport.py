@@ -131,6 +131,8 @@ class TransportTask(Task):
 
     name = "transport"
     config_class = TransportConfig
+    info_metrics = ("load_distance_to_goal", "load_attitude_error", "load_speed", "route_distance",
+                    "load_mass")
     config: TransportConfig
 
     def n_loads(self) -> int:

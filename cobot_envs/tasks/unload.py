@@ -181,6 +181,7 @@ class UnloadTask(Task):
 
     name = "unload"
     config_class = UnloadConfig
+    info_metrics = ("loads_stowed", "loads_total", "load_success_rate", "phase_mean")
     config: UnloadConfig
 
     def __init__(self, config: UnloadConfig | None = None) -> None:
