@@ -1,7 +1,7 @@
 """The three-phase approach and grasp flown in the pybullet world: the paper's Fig. 6
 scenario, seeded random scenarios (drifting and tumbling objects) and the grasp study.
 
-The guidance itself (eq. 11) is :class:`agents.control.approach.ApproachGuidance`.
+The guidance itself (eq. 11) is :class:`agents.control.approach_guidance.ApproachGuidance`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.control.approach import ApproachConfig, ApproachGuidance, Phase
+from agents.control.approach_guidance import ApproachConfig, ApproachGuidance, Phase
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.tracker import PoseTracker, TrackerGains

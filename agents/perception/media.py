@@ -15,7 +15,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from agents.control.approach import Phase
+from agents.control.approach_guidance import Phase
 from agents.perception import servo_study
 from agents.perception.markers import MarkerPerception, draw_detections
 from agents.perception.study import FOV, TARGET, build_scene

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from agents.control.approach import ApproachStatus
+from agents.control.approach_guidance import ApproachStatus
 from agents.policies.approach import ApproachPolicy, FaceGuidance
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState

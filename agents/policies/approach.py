@@ -1,6 +1,6 @@
 """Scripted approach and grasp: section 5's three-phase guidance on the detector's output.
 
-The guidance is :class:`agents.control.approach.ApproachGuidance` with one
+The guidance is :class:`agents.control.approach_guidance.ApproachGuidance` with one
 change (:class:`FaceGuidance`): a cargo box is grasped on a face, so the
 approach direction ``u_hat`` is the grasp face's outward normal (from the
 detector) instead of eq. 11's line of sight orthogonal to the drift. The
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.control.approach import ApproachConfig, ApproachGuidance
+from agents.control.approach_guidance import ApproachConfig, ApproachGuidance
 from agents.policies.base import ScriptedPolicy, env_info
 from cobot_envs.geometry import cross
 from cobot_envs.robots.state import BodyState

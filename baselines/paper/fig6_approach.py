@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.control.approach import ApproachConfig, Phase
+from agents.control.approach_guidance import ApproachConfig, Phase
 from agents.control.approach_study import ApproachScenario, run_approach
 from baselines.common.args import non_negative_float, positive_float, positive_int
 

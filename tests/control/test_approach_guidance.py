@@ -1,6 +1,6 @@
 """Three-phase approach and grasp (eq. 11, Fig. 6) in the pybullet world.
 
-The 100-scenario number comes from ``agents.control.approach.grasp_study(100)``;
+The 100-scenario number comes from ``agents.control.approach_study.grasp_study(100)``;
 here a seeded sample of 8 keeps the file fast.
 """
 
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.control.approach import ApproachConfig, ApproachGuidance, Phase
+from agents.control.approach_guidance import ApproachConfig, ApproachGuidance, Phase
 from agents.control.approach_study import ApproachScenario, grasp_study, run_approach
 from baselines.paper import fig6_approach as approach_cli
 from cobot_envs.loads import LoadSpec

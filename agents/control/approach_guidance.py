@@ -51,7 +51,7 @@ wobble at the tumble rate, with ``w_d = 0`` lagging behind it). A grasp point
 at the object's centre (the default, right for a small object) is unaffected
 by tumbling. Measured: a grasp point 2 cm off-centre of a tumbling 8 cm cube
 is grasped at tumble rates up to 45 deg/s (30 deg/s in
-tests/control/test_approach.py). The grasp checks the relative *linear*
+tests/control/test_approach_guidance.py). The grasp checks the relative *linear*
 velocity of gripper and grasp point only; the relative angular velocity (the
 tumble rate) is absorbed by the attachment, as with a point gripper.
 """
