@@ -226,7 +226,7 @@ def test_matrix_quaternions_match_scipy() -> None:
     assert (out[:, 3] >= 0).all()
 
 
-def test_frame_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
+def test_guard_and_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
     from cobot_envs.tasks.frame_geometry import WallGeometry
     from cobot_envs.world.station import Station
 
@@ -245,8 +245,9 @@ def test_frame_geometry_is_the_guard_pairs_and_walls_in_one_pass() -> None:
                 vel[-1, 0] = 0.0
             rel, dist = np.zeros((n_robots, n_robots, 3)), np.empty((n_robots, n_robots))
             vec, gap = np.empty((n_robots, 3)), np.empty(n_robots)
-            code = frame_geometry.frame_geometry(pos, vel, rate, n_robots, 20.0, 60.0, lo, hi, walls.centers,
-                                    walls.half, walls.lo, walls.hi, rel, dist, vec, gap)
+            code = frame_geometry.guard_and_geometry(pos, vel, rate, n_robots, 20.0, 60.0, lo, hi,
+                                                     walls.centers, walls.half, walls.lo, walls.hi,
+                                                     rel, dist, vec, gap)
             assert code == frame_geometry.blowup_code(pos, vel, rate, 20.0, 60.0, lo, hi) == (0, 2, 4)[case]
             want_rel, want_dist = G.pair_geometry(pos[:n_robots])
             want_vec, want_gap = walls.nearest(pos[:n_robots])

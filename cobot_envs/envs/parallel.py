@@ -32,7 +32,7 @@ from cobot_envs.envs.render_view import render_frame
 from cobot_envs.robots.rotor_kernels import add_rotor_energy, bounded_float32
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import Frame, Outcome, Task
-from cobot_envs.tasks.frame_geometry import RobotArrays, frame_geometry
+from cobot_envs.tasks.frame_geometry import RobotArrays, guard_and_geometry
 from cobot_envs.tasks.safety import COST_COMPONENTS
 from cobot_envs.validation import check_seed
 from cobot_envs.world.sim import Contact, ZeroGWorld
@@ -312,7 +312,7 @@ class CobotParallelEnv(ParallelEnv):
         walls = self.task.walls
         rel, dist = np.zeros((n, n, 3)), np.empty((n, n))
         wall_vec, wall_dist = np.empty((n, 3)), np.empty(n)
-        code = frame_geometry(pos, vel, rate, n, MAX_SPEED, MAX_RATE, *self._escape_box,
+        code = guard_and_geometry(pos, vel, rate, n, MAX_SPEED, MAX_RATE, *self._escape_box,
                               walls.centers, walls.half, walls.lo, walls.hi, rel, dist,
                               wall_vec, wall_dist)
         robots.set_geometry(rel, dist, walls, wall_vec, wall_dist)

@@ -4,7 +4,7 @@ A :class:`~cobot_envs.tasks.base.Frame` (the world read once per control step)
 holds its robots' states as :class:`RobotArrays`, stacked over robots in agent order
 (first axis ``n``). Their pair and wall geometry (:class:`WallGeometry`) is computed
 once per frame: by the environment, with the numerical guard, in one compiled pass
-(:func:`frame_geometry`), or on first use. Plus the small vector helpers the tasks
+(:func:`guard_and_geometry`), or on first use. Plus the small vector helpers the tasks
 share. Frames: *world* is the station frame of :mod:`cobot_envs.world.station`;
 *body* is a robot's body frame (CoM, Fig. 4).
 """
@@ -202,11 +202,11 @@ def blowup_code(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, max_speed: f
 
 
 @njit(cache=True)
-def frame_geometry(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, n: int,
-                   max_speed: float, max_rate: float, lo: np.ndarray, hi: np.ndarray,
-                   centers: np.ndarray, half: np.ndarray, wall_lo: np.ndarray,
-                   wall_hi: np.ndarray, rel: np.ndarray, dist: np.ndarray,
-                   wall_vec: np.ndarray, wall_dist: np.ndarray) -> int:
+def guard_and_geometry(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, n: int,
+                       max_speed: float, max_rate: float, lo: np.ndarray, hi: np.ndarray,
+                       centers: np.ndarray, half: np.ndarray, wall_lo: np.ndarray,
+                       wall_hi: np.ndarray, rel: np.ndarray, dist: np.ndarray,
+                       wall_vec: np.ndarray, wall_dist: np.ndarray) -> int:
     """One pass over a frame's stacked body states: :func:`blowup_code` of every row,
     then :func:`pair_geometry_into` (``rel`` zeroed, ``dist``) and
     :func:`wall_nearest_into` (``wall_vec``, ``wall_dist``) of the first ``n`` rows
