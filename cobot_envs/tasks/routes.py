@@ -46,8 +46,9 @@ def route_params(station: Station, margin: float = ROUTE_MARGIN,
     """The hatch route of ``station`` (:func:`route_into`)
     with the given margin, clear length and lateral tolerance (default: a robot's)."""
     c = station.config
-    return RouteParams(float(c.hatch_x), float(c.hatch_width), float(c.hatch_height),
-                       float(margin), float(clear_length), float(lateral_tol))
+    return RouteParams(hatch_x=float(c.hatch_x), hatch_width=float(c.hatch_width),
+                       hatch_height=float(c.hatch_height), margin=float(margin),
+                       clear_length=float(clear_length), lateral_tol=float(lateral_tol))
 
 
 #: A carried load's route: margin from the bulkhead, the formation's half length along

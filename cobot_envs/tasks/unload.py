@@ -238,9 +238,10 @@ class UnloadTask(Task):
         self._goal_memo: tuple[object, ...] | None = None
         self._robot_route = pack(routes.route_params(self.station))
         self._load_route = pack(routes.load_route(self.station))
-        self._hatch = pack(HatchRules(float(self.station.config.hatch_x), mission.CORRIDOR,
-                                      mission.REQUEST_ZONE, mission.AISLE_AXIS_TOL,
-                                      mission.AISLE_NEAR))
+        self._hatch = pack(HatchRules(
+            hatch_x=float(self.station.config.hatch_x), corridor=mission.CORRIDOR,
+            zone=mission.REQUEST_ZONE, aisle_axis_tol=mission.AISLE_AXIS_TOL,
+            aisle_near=mission.AISLE_NEAR))
         self._checks = c.phase_checks()
         self.rng = rng
         self.holder = np.full(self.n, -1)  # job index each robot works on (-1: none)

@@ -160,8 +160,8 @@ def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_
             z = np.zeros((count, 12))
             drawn = rng.standard_normal((count, 9))
             z[:, 0:3], z[:, 6:12] = drawn[:, 0:3], drawn[:, 3:9]
-        scales = pack(DetectorNoise(det.position_noise, det.attitude_noise,
-                                    det.velocity_noise, det.velocity_noise))
+        scales = pack(DetectorNoise(position=det.position_noise, attitude=det.attitude_noise,
+                                    velocity=det.velocity_noise, rate=det.velocity_noise))
     load_detections(r.position, r.rotation, r.velocity,
                     np.asarray(model.gripper_point, dtype=float),
                     np.asarray(load.position, dtype=float), np.asarray(load.quaternion, dtype=float),
