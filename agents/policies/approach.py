@@ -1,6 +1,6 @@
 """Scripted approach and grasp: section 5's three-phase guidance on the detector's output.
 
-The guidance is :class:`agents.control.approach.ApproachGuidance` with one
+The guidance is :class:`agents.control.approach_guidance.ApproachGuidance` with one
 change (:class:`FaceGuidance`): a cargo box is grasped on a face, so the
 approach direction ``u_hat`` is the grasp face's outward normal (from the
 detector) instead of eq. 11's line of sight orthogonal to the drift. The
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.control.approach import ApproachConfig, ApproachGuidance
+from agents.control.approach_guidance import ApproachConfig, ApproachGuidance
 from agents.policies.base import ScriptedPolicy, env_info
 from cobot_envs.geometry import cross
 from cobot_envs.robots.state import BodyState
@@ -80,12 +80,12 @@ class ApproachPolicy(ScriptedPolicy):
             f["R"] = Rotation.from_rotvec(f["w"] * self.dt).as_matrix() @ f["R"]
         if self.get(obs, "detected")[0] > 0.5:
             rot = own.rotation
-            att = self.get(obs, "load_attitude")
+            att = self.get(obs, "load_attitude_body")
             rel_r = np.column_stack([att[:3], att[3:], cross(att[:3], att[3:])])
-            rel_p = self.get(obs, "load_position")
+            rel_p = self.get(obs, "load_position_body")
             meas = {"p": own.position + rot @ rel_p, "R": rot @ rel_r,
-                    "v": own.linear_velocity + rot @ self.get(obs, "load_velocity"),
-                    "w": rot @ self.get(obs, "load_angular_velocity"),
+                    "v": own.linear_velocity + rot @ self.get(obs, "load_velocity_body"),
+                    "w": rot @ self.get(obs, "load_angular_velocity_body"),
                     "p_box": rel_r.T @ (self.get(obs, "grasp_point") + self.model.gripper_point
                                         - rel_p),
                     "n_box": rel_r.T @ self.get(obs, "grasp_normal")}
@@ -102,9 +102,9 @@ class ApproachPolicy(ScriptedPolicy):
                 f["n_box"] = f["n_box"] + kp * (meas["n_box"] - f["n_box"])
         if f is None:
             return None
-        from cobot_envs.geometry import matrix_to_quat
+        from cobot_envs.geometry import matrix_to_quaternion_floats
 
-        load = BodyState(f["p"], np.array(matrix_to_quat(f["R"])), f["v"], f["R"].T @ f["w"])
+        load = BodyState(f["p"], np.array(matrix_to_quaternion_floats(f["R"])), f["v"], f["R"].T @ f["w"])
         return load, f["p_box"], f["R"] @ (f["n_box"] / np.linalg.norm(f["n_box"]))
 
     def act(self, obs: np.ndarray, key: Any) -> np.ndarray:

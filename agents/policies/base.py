@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cobot_envs.envs.actions import wrench_scale
-from cobot_envs.geometry import cross, matrix_to_quat
+from cobot_envs.geometry import cross, matrix_to_quaternion_floats
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, TrackerGains
@@ -109,7 +109,7 @@ class ScriptedPolicy:
         att = self.get(obs, "attitude")
         c1, c2 = att[:3], att[3:]
         rot = np.column_stack([c1, c2, cross(c1, c2)])
-        return BodyState(self.get(obs, "position").copy(), np.array(matrix_to_quat(rot)),
+        return BodyState(self.get(obs, "position").copy(), np.array(matrix_to_quaternion_floats(rot)),
                          self.get(obs, "velocity").copy(), self.get(obs, "angular_velocity").copy())
 
     def track(self, state: BodyState, ref: ReferenceSample) -> np.ndarray:
@@ -134,7 +134,7 @@ class ScriptedPolicy:
         desired velocity ``v_d`` becomes the offset ``e = x_d - p + v_d k_v / k_x``."""
         g = self.tracker.gains
         e = np.asarray(ref.position) - state.position + np.asarray(ref.velocity) * g.k_v / g.k_x
-        from cobot_envs.tasks.terms import rotvec_between
+        from cobot_envs.tasks.frame_geometry import rotvec_between
 
         rv = rotvec_between(state.quaternion, np.asarray(ref.quaternion))[0]
         c = self.config
@@ -146,7 +146,7 @@ class ScriptedPolicy:
         """Velocity-mode action: the tracker's own velocity and rate demands, ``v_d +
         (k_x / k_v)(x_d - p)`` and ``w_d + (k_R / k_w) r`` (``r``: rotation vector to
         ``q_d``, body frame), each clamped like the tracker clamps them."""
-        from cobot_envs.tasks.terms import rotvec_between
+        from cobot_envs.tasks.frame_geometry import rotvec_between
 
         tr, g = self.tracker, self.tracker.gains
         e = saturate((np.asarray(ref.position) - state.position) * (g.k_x / g.k_v),

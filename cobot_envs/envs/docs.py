@@ -3,7 +3,7 @@
 A task's docstring is written by hand except for what the code already states: its
 ``## Action Space`` section starts with the action modes of
 :data:`~cobot_envs.envs.actions.ACTION_MODE_CLASSES` and its ``## Observation Space``
-section with the table of the task's :class:`~cobot_envs.tasks.terms.ObsLayout`
+section with the table of the task's :class:`~cobot_envs.tasks.layout.ObsLayout`
 (:meth:`ObsLayout.table`) for the default config. :func:`env_docstring` builds that text
 once per task, when :func:`cobot_envs.registry.env_class` makes the task's env class (the
 task module is imported then anyway), so ``help(cobot_envs.navigation_v0.raw_env)`` shows

@@ -8,19 +8,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, terms
+from cobot_envs.tasks import frame_geometry
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import ApproachWeights, approach_scores
-from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
-from cobot_envs.tasks.frame_kernels import pack
-from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, terminal_reward
-from cobot_envs.tasks.scene import (
+from cobot_envs.tasks.cargo import load_geometry, scenes
+from cobot_envs.tasks.cargo.scenes import (
     check_floating_types,
     detector_layout,
     detector_rows,
     spawn_floating,
 )
-from cobot_envs.tasks.terms import ObsLayout
+from cobot_envs.tasks.cargo.score_kernels import ApproachWeights, approach_scores
+from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
+from cobot_envs.tasks.layout import ObsLayout
+from cobot_envs.tasks.packs import pack_fields
+from cobot_envs.tasks.phases import HOLD_SECONDS, REACHED, HoldTimer, terminal_reward
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -31,7 +32,7 @@ class ApproachConfig(TaskConfig):
 
     Attributes:
         load: The floating load (CTB kind, drift speed, tumble rate); a dict of
-            :class:`cargo.FloatingLoad` fields is accepted by ``parallel_env``.
+            :class:`scenes.FloatingLoad` fields is accepted by ``parallel_env``.
         detector: Camera detector (range, field of view, noise); dict accepted.
         start_distance_min, start_distance_max: Gripper-to-grasp-point distance at start (m).
         start_lateral: Largest lateral offset of the start from the face normal (m).
@@ -58,8 +59,8 @@ class ApproachConfig(TaskConfig):
     max_robots = 2
     uses_load_detector = True
     max_seconds: float = 60.0
-    load: cargo.FloatingLoad = field(default_factory=cargo.FloatingLoad)
-    detector: cargo.DetectorConfig = field(default_factory=cargo.DetectorConfig)
+    load: scenes.FloatingLoad = field(default_factory=scenes.FloatingLoad)
+    detector: load_geometry.DetectorConfig = field(default_factory=load_geometry.DetectorConfig)
     start_distance_min: float = 0.9
     start_distance_max: float = 1.5
     start_lateral: float = 0.2
@@ -97,11 +98,9 @@ class ApproachConfig(TaskConfig):
 
     def weights(self) -> np.ndarray:
         """The success tolerance (D2 distance, gripper angle, relative speed) and the
-        reward weights of the compiled score (the pack of an :class:`ApproachWeights`)."""
-        return pack(ApproachWeights(self.success_tolerance, self.success_angle,
-                                    self.success_speed, self.angle_weight, self.view_reward,
-                                    self.energy_weight, self.collision_penalty,
-                                    self.precision_weight, self.precision_scale))
+        reward weights of the compiled score (the pack of an :class:`ApproachWeights`, each
+        field this config's field of the same name)."""
+        return pack_fields(ApproachWeights, self)
 
 
 
@@ -146,6 +145,7 @@ class ApproachTask(Task):
 
     name = "approach"
     config_class = ApproachConfig
+    info_metrics = ("standoff_error", "relative_speed", "gripper_angle", "in_view")
     config: ApproachConfig
 
     def __init__(self, config: ApproachConfig | None = None) -> None:
@@ -175,16 +175,16 @@ class ApproachTask(Task):
         self.hold = HoldTimer(c.hold_seconds)
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
         self._weights = c.weights()
-        self._seen_memo = terms.FrameMemo()
+        self._seen_memo = frame_geometry.FrameMemo()
 
-    def _seen(self, r: terms.RobotArrays, load: BodyState) -> np.ndarray:
-        """Which robots see the load (once per frame: evaluate and observe ask)."""
+    def _seen(self, r: frame_geometry.RobotArrays, load: BodyState) -> np.ndarray:
+        """Which robots see the load (once per frame: score_step and observe ask)."""
         return self._seen_memo.get(  # type: ignore[no-any-return]
-            r, lambda: cargo.visible(r, self.model, load.position, self.detector))
+            r, lambda: load_geometry.visible(r, self.model, load.position, self.detector))
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
-        :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
+        :func:`~cobot_envs.tasks.cargo.observation_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
         sc = self.scene
         if isinstance(self.load_detector, AbstractDetector):
@@ -196,12 +196,12 @@ class ApproachTask(Task):
         return detector_rows(self, frame, det, np.minimum(frame.time - self.last_seen, 10.0),
                              self.config.d2, _NO_FLAGS)
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Approach progress, visibility, contacts, success / failure."""
         c = self.config
         costs = self.safety_costs(frame)
         load = frame.loads[0]
-        err, _, speed, angle = cargo.grasp_errors(frame.robots, self.model, load,
+        err, _, speed, angle = load_geometry.grasp_errors(frame.robots, self.model, load,
                                                   self.scene.points_box, self.scene.normals_box,
                                                   c.d2)
         seen = self._seen(frame.robots, load)

@@ -20,8 +20,9 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from cobot_envs.robots.cobot import CobotModel
+from cobot_envs.tasks.frame_geometry import RobotArrays, WallGeometry
+from cobot_envs.tasks.layout import ObsLayout
 from cobot_envs.tasks.safety import SafetyMonitor
-from cobot_envs.tasks.terms import ObsLayout, RobotArrays, WallGeometry
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sensors import SensorNoise
 from cobot_envs.world.sim import WorldConfig, ZeroGWorld
@@ -262,7 +263,7 @@ class Frame:
 
 @dataclass
 class Outcome:
-    """What :meth:`Task.evaluate` returns for one control step.
+    """What :meth:`Task.score_step` returns for one control step.
 
     Attributes:
         rewards: One reward per robot.
@@ -291,14 +292,15 @@ class Task:
 
         task.reset(world, rng)          # spawn bodies, draw goals (task)
         obs = task.observe(frame)       # (n, layout.size) (task)
-        outcome = task.evaluate(frame)  # after each control step (task)
+        outcome = task.score_step(world, frame)  # after each control step (task)
     """
 
     name: ClassVar[str] = "task"
     config_class: ClassVar[type[TaskConfig]] = TaskConfig
     #: The load detector of a cargo task (:mod:`cobot_envs.tasks.detectors`); None without.
     load_detector: Any = None
-    #: The keys of ``Outcome.metrics`` that ``info_schema="numeric"`` carries (0 at reset).
+    #: The keys of ``Outcome.metrics``, every one (``info_schema="numeric"`` carries them, 0 at
+    #: reset; ``tests/envs/test_info_schema.py`` checks each task's against its metrics).
     info_metrics: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: TaskConfig | None = None) -> None:
@@ -388,6 +390,6 @@ class Task:
         """Observations of all robots, shape (n, layout.size) (*task*)."""
         raise NotImplementedError
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Score the step; may act on the world (attach, detach) (*task*)."""
         raise NotImplementedError

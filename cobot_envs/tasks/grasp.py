@@ -7,19 +7,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cobot_envs.tasks import cargo
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import GraspWeights, grasp_scores
-from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
-from cobot_envs.tasks.frame_kernels import pack
-from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
-from cobot_envs.tasks.scene import (
+from cobot_envs.tasks.cargo import load_geometry, scenes
+from cobot_envs.tasks.cargo.scenes import (
     check_floating_types,
     detector_layout,
     detector_rows,
     spawn_floating,
 )
-from cobot_envs.tasks.terms import ObsLayout
+from cobot_envs.tasks.cargo.score_kernels import GraspWeights, grasp_scores
+from cobot_envs.tasks.detectors import AbstractDetector, LoadDetector, make_detector
+from cobot_envs.tasks.layout import ObsLayout
+from cobot_envs.tasks.packs import pack_fields
+from cobot_envs.tasks.phases import ATTACH_SLACK, GRASP_READY, Tolerance, terminal_reward, within
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -48,8 +48,8 @@ class GraspConfig(TaskConfig):
     max_robots = 2
     uses_load_detector = True
     max_seconds: float = 20.0
-    load: cargo.FloatingLoad = field(default_factory=cargo.FloatingLoad)
-    detector: cargo.DetectorConfig = field(default_factory=cargo.DetectorConfig)
+    load: scenes.FloatingLoad = field(default_factory=scenes.FloatingLoad)
+    detector: load_geometry.DetectorConfig = field(default_factory=load_geometry.DetectorConfig)
     d2: float = 0.1
     start_error: float = 0.01
     start_angle: float = math.radians(3.0)
@@ -82,9 +82,8 @@ class GraspConfig(TaskConfig):
 
     def weights(self) -> np.ndarray:
         """The reach and reward weights of the compiled score (a :class:`GraspWeights`
-        pack)."""
-        return pack(GraspWeights(self.reach, self.attach_bonus, self.impulse_weight,
-                                 self.energy_weight))
+        pack, each field this config's field of the same name)."""
+        return pack_fields(GraspWeights, self)
 
 
 class GraspTask(Task):
@@ -120,6 +119,8 @@ class GraspTask(Task):
 
     name = "grasp"
     config_class = GraspConfig
+    info_metrics = ("grasp_distance", "relative_speed", "gripper_angle", "attached",
+                    "contact_impulse_before_grasp")
     config: GraspConfig
 
     def __init__(self, config: GraspConfig | None = None) -> None:
@@ -153,7 +154,7 @@ class GraspTask(Task):
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
-        :func:`~cobot_envs.tasks.cargo_kernels.detector_observation`)."""
+        :func:`~cobot_envs.tasks.cargo.observation_kernels.detector_observation`)."""
         m, load = frame.measured, frame.loads[0]
         sc = self.scene
         if isinstance(self.load_detector, AbstractDetector):
@@ -164,13 +165,13 @@ class GraspTask(Task):
             seen = seen | self.attached
         return detector_rows(self, frame, det, np.where(seen, 0.0, 10.0), 0.0, self.attached)
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Attach when within tolerances; detect pushes."""
         c = self.config
         costs = self.safety_costs(frame)
         load = frame.loads[0]
         sc = self.scene
-        _, dist, speed, angle = cargo.grasp_errors(frame.robots, self.model, load,
+        _, dist, speed, angle = load_geometry.grasp_errors(frame.robots, self.model, load,
                                                    sc.points_box, sc.normals_box, 0.0)
         step_impulse = np.zeros(self.n)
         if frame.contacts:

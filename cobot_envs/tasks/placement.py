@@ -6,12 +6,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs import geometry
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import terms
+from cobot_envs.tasks import frame_geometry
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.frame_kernels import RouteParams
-from cobot_envs.tasks.load_kernels import load_errors
+from cobot_envs.tasks.cargo.load_kernels import load_errors
+from cobot_envs.tasks.cargo.scenes import (
+    box_distance,
+    carrier_layout,
+    carrier_rows,
+    spawn_carried,
+    yaw_quaternion,
+)
+from cobot_envs.tasks.layout import ObsLayout
 from cobot_envs.tasks.phases import (
     HOLD_SECONDS,
     PLACED,
@@ -21,14 +29,7 @@ from cobot_envs.tasks.phases import (
     terminal_reward,
     within,
 )
-from cobot_envs.tasks.scene import (
-    box_distance,
-    carrier_layout,
-    carrier_rows,
-    spawn_carried,
-    yaw_quaternion,
-)
-from cobot_envs.tasks.terms import ObsLayout
+from cobot_envs.tasks.routes import RouteParams
 from cobot_envs.validation import check_positive, check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -132,6 +133,8 @@ class PlacementTask(Task):
 
     name = "placement"
     config_class = PlacementConfig
+    info_metrics = ("slot_distance", "slot_angle", "released", "release_time", "min_clearance",
+                    "load_speed")
     config: PlacementConfig
 
     def n_loads(self) -> int:
@@ -153,7 +156,7 @@ class PlacementTask(Task):
         self.slot = slot
         self.target_position = np.asarray(slot.position, dtype=float)
         self.target_quaternion = np.asarray(slot.quaternion, dtype=float)
-        self._target_rotation = terms.quat_to_matrices(self.target_quaternion[None])[0]
+        self._target_rotation = geometry.quat_to_matrices(self.target_quaternion[None])[0]
         inward = -np.sign(self.target_position[1])
         start = self.target_position + np.array([
             rng.uniform(-0.1, 0.1), inward * rng.uniform(c.start_distance_min,
@@ -166,23 +169,23 @@ class PlacementTask(Task):
         self.released_at = -1.0
         self._prev: tuple[float, float, np.ndarray] | None = None
         self._placed = c.placed()
-        self._clear_memo = terms.FrameMemo()
+        self._clear_memo = frame_geometry.FrameMemo()
 
-    def _clearance(self, r: terms.RobotArrays, load: BodyState) -> np.ndarray:
+    def _clearance(self, r: frame_geometry.RobotArrays, load: BodyState) -> np.ndarray:
         """Each robot's bounding sphere to the load box surface (m), computed once per
-        frame (evaluate and observe ask; the same arrays when the robots' estimates are
+        frame (score_step and observe ask; the same arrays when the robots' estimates are
         exact)."""
         return self._clear_memo.get(  # type: ignore[no-any-return]
             r, lambda: box_distance(r.position, load, self.scene.spec) - self.model.radius)
 
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space
-        (:func:`~cobot_envs.tasks.scene.carrier_rows`)."""
+        (:func:`~cobot_envs.tasks.cargo.scenes.carrier_rows`)."""
         return carrier_rows(self, frame, self.scene, self.rng, self.target_position,
                             self._target_rotation, False, _NO_ROUTE,
                             self._clearance(frame.measured, frame.loads[0]))
 
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Slot approach, release, retreat."""
         c = self.config
         costs = self.safety_costs(frame)

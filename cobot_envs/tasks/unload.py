@@ -7,16 +7,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs import geometry
 from cobot_envs.geometry import attitude_error, dist3, norm3
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, mission, phases, terms
+from cobot_envs.tasks import layout, mission, phases, routes
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.cargo_kernels import HatchRules, UnloadObsAt, unload_observation, wait_point
+from cobot_envs.tasks.cargo import load_geometry
+from cobot_envs.tasks.cargo.observation_kernels import HatchRules, UnloadObsAt, unload_observation, wait_point
+from cobot_envs.tasks.cargo.scenes import box_distance, yaw_quaternion
 from cobot_envs.tasks.detectors import LoadEstimator, make_estimator
-from cobot_envs.tasks.frame_kernels import pack
-from cobot_envs.tasks.scene import box_distance, yaw_quaternion
-from cobot_envs.tasks.terms import ObsLayout, tail_blocks
+from cobot_envs.tasks.layout import ObsLayout, tail_blocks
+from cobot_envs.tasks.packs import pack
 from cobot_envs.validation import check_range
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -166,6 +168,7 @@ class UnloadTask(Task):
 
     name = "unload"
     config_class = UnloadConfig
+    info_metrics = ("loads_stowed", "loads_total", "load_success_rate", "phase_mean")
     config: UnloadConfig
 
     def __init__(self, config: UnloadConfig | None = None) -> None:
@@ -181,12 +184,12 @@ class UnloadTask(Task):
 
     def observation_layout(self) -> ObsLayout:
         """Own state, phase, goals, load, plan, hatch, neighbours, time."""
-        return ObsLayout(list(terms.OWN_STATE_BLOCKS) + [
+        return ObsLayout(list(layout.OWN_STATE_BLOCKS) + [
             ("phase", len(mission.PHASES), "one-hot robot phase: " + ", ".join(mission.PHASES)),
             ("goal_position", 3, "own goal position minus own position, world (m)"),
             ("goal_attitude", 3, "rotation vector to own goal attitude, body frame"),
             ("robot_waypoint", 3, "own next route point (hatch-aware) minus position (m)"),
-        ] + list(cargo.CARRY_BLOCKS) + [
+        ] + list(load_geometry.CARRY_BLOCKS) + [
             ("load_waypoint", 3, "load's next plan point (hatch-aware) minus load position"),
             ("load_waypoint_attitude", 3, "rotation vector load -> plan attitude, box frame"),
             ("load_waypoint_final", 1, "1 when the plan point is the storage slot"),
@@ -216,15 +219,16 @@ class UnloadTask(Task):
             self.robot_ids.append(world.add_robot(self.model, p, yaw_quaternion(math.pi / 2)))
         self.hold = [(p.copy(), yaw_quaternion(math.pi / 2)) for p in self.parking]
         self._face_goals: dict[int, tuple[object, int, tuple[np.ndarray, np.ndarray]]] = {}
-        self.face_normal = cargo.grasp_point(self.specs[0], "-y")[1]  # the same for every load
-        self._face_points = [cargo.grasp_point(spec, "-y")[0] for spec in self.specs]
+        self.face_normal = load_geometry.grasp_point(self.specs[0], "-y")[1]  # the same for every load
+        self._face_points = [load_geometry.grasp_point(spec, "-y")[0] for spec in self.specs]
         self._sizes = [np.asarray(spec.size, dtype=float) for spec in self.specs]
         self._goal_memo: tuple[object, ...] | None = None
-        self._robot_route = pack(terms.route_params(self.station))
-        self._load_route = pack(terms.load_route(self.station))
-        self._hatch = pack(HatchRules(float(self.station.config.hatch_x), mission.CORRIDOR,
-                                      mission.REQUEST_ZONE, mission.AISLE_AXIS_TOL,
-                                      mission.AISLE_NEAR))
+        self._robot_route = pack(routes.route_params(self.station))
+        self._load_route = pack(routes.load_route(self.station))
+        self._hatch = pack(HatchRules(
+            hatch_x=float(self.station.config.hatch_x), corridor=mission.CORRIDOR,
+            zone=mission.REQUEST_ZONE, aisle_axis_tol=mission.AISLE_AXIS_TOL,
+            aisle_near=mission.AISLE_NEAR))
         self._checks = c.phase_checks()
         self.rng = rng
         self.holder = np.full(self.n, -1)  # job index each robot works on (-1: none)
@@ -249,7 +253,7 @@ class UnloadTask(Task):
     # --------------------------------------------------------------- goals
     def _face_normal(self, load: BodyState) -> np.ndarray:
         """The outward normal of a load's grasp face, world frame."""
-        rot = terms.quat_to_matrices(load.quaternion[None])[0]
+        rot = geometry.quat_to_matrices(load.quaternion[None])[0]
         return rot @ self.face_normal  # type: ignore[no-any-return]
 
     def robot_goal(self, i: int, loads: list[BodyState]) -> tuple[np.ndarray, np.ndarray]:
@@ -295,7 +299,7 @@ class UnloadTask(Task):
         """The load's next plan pose (hatch-aware, waiting for the grant) and whether it is
         the slot."""
         pos, quat = job.plan[min(job.step, len(job.plan) - 1)]
-        way = terms.route_waypoint(load_pos, pos, self._load_route)
+        way = routes.route_waypoint(load_pos, pos, self._load_route)
         if not self.granted[job.robot]:  # hold outside the corridor (in place: a new array)
             wait_point(np.asarray(load_pos, dtype=float), way, self._hatch)
         return way, quat, job.step >= len(job.plan) - 1
@@ -313,7 +317,7 @@ class UnloadTask(Task):
     # ------------------------------------------------------------- observe
     def observe(self, frame: Frame) -> np.ndarray:
         """See the class docstring's Observation Space (one compiled pass:
-        :func:`~cobot_envs.tasks.cargo_kernels.unload_observation`)."""
+        :func:`~cobot_envs.tasks.cargo.observation_kernels.unload_observation`)."""
         m = frame.measured
         c = self.config
         n = self.n
@@ -331,13 +335,13 @@ class UnloadTask(Task):
         out = np.zeros((n, self.layout.size))
         unload_observation(m.position, m.quaternion, m.rotation, m.velocity, m.angular_velocity,
                            wall_vec, wall_dist, rel, dist, stage, goal_p, goal_q, carry,
-                           cargo.CARRIED_AT, plan_p, plan_rot, final, self.granted,
+                           load_geometry.CARRIED_AT, plan_p, plan_rot, final, self.granted,
                            self._robot_route, self._load_route, self._hatch, self.k,
                            self.time_left(frame), self.layout.offsets(UnloadObsAt), out)
         return out
 
-    # ------------------------------------------------------------ evaluate
-    def evaluate(self, world: ZeroGWorld, frame: Frame) -> Outcome:
+    # ---------------------------------------------------------- score_step
+    def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:
         """Advance every job's phase; score progress, stowage and contacts."""
         c = self.config
         costs = self.safety_costs(frame)
@@ -390,7 +394,7 @@ class UnloadTask(Task):
                 self._phase_bonus[i] += c.phase_bonus
         elif job.stage == mission.GRASP:
             p_box = self._face_points[job.index]
-            _, dist, speed, angle = cargo.grasp_errors(r.one(i), self.model, load,
+            _, dist, speed, angle = load_geometry.grasp_errors(r.one(i), self.model, load,
                                                        p_box[None], self.face_normal[None], 0.0)
             if phases.within(dist[0], angle[0], speed[0], 0.0, ready):
                 job.attachment = world.attach(frame.robot_ids[i], self.load_ids[job.index],

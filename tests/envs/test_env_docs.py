@@ -51,7 +51,7 @@ def test_action_section_names_every_mode_and_the_default(task: str) -> None:
 def test_a_layout_change_changes_the_section() -> None:
     """The section follows the layout: a task with one more block documents it, and the
     check above fails against the old layout."""
-    from cobot_envs.tasks import terms
+    from cobot_envs.tasks import layout
     from cobot_envs.tasks.navigation import NavigationTask
 
     class Wider(NavigationTask):
@@ -64,9 +64,9 @@ def test_a_layout_change_changes_the_section() -> None:
         As navigation.
         """
 
-        def observation_layout(self) -> terms.ObsLayout:
+        def observation_layout(self) -> layout.ObsLayout:
             base = super().observation_layout().blocks
-            return terms.ObsLayout([*base, ("extra", 2, "a test block")])
+            return layout.ObsLayout([*base, ("extra", 2, "a test block")])
 
     doc = env_docstring(Wider)
     wide = documented_blocks(doc)

@@ -32,7 +32,7 @@ def test_marker_detector_fills_the_abstract_layout_with_the_tracked_pose() -> No
     robot, load = env.world.robot_state(env.task.robot_ids[0]), env.world.load_state(env.task.load_ids[0])
     truth = robot.rotation.T @ (load.position - robot.position)
     # head-on at 1.1 m, 160x120: the box centre within 6 cm (docs/vision.md, range table)
-    assert np.linalg.norm(o[sl["load_position"]] - truth) < 0.06
+    assert np.linalg.norm(o[sl["load_position_body"]] - truth) < 0.06
     est = det.trackers[0]
     assert np.linalg.norm(est.velocity - load.linear_velocity) < 0.08  # after 15 frames
     env.close()
@@ -81,9 +81,9 @@ class _Blind:
         assert markers is None
 
     def rows(self, frame, points_box, normals_box):
-        from cobot_envs.tasks.cargo import LOAD_LAYOUT
+        from cobot_envs.tasks.cargo.load_geometry import DETECTION_LAYOUT
 
-        return np.zeros(self.n, bool), np.zeros((self.n, LOAD_LAYOUT.size))
+        return np.zeros(self.n, bool), np.zeros((self.n, DETECTION_LAYOUT.size))
 
 
 def test_a_registered_detector_is_used(monkeypatch) -> None:

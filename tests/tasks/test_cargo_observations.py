@@ -11,19 +11,15 @@ from scipy.spatial.transform import Rotation
 
 import cobot_envs
 from agents.policies.registry import make_scripted
-from cobot_envs.geometry import cross, quat_to_matrices, quat_to_matrix
+from cobot_envs.geometry import cross, matrix_to_quaternion, quat_to_matrices, quat_to_matrix
 from cobot_envs.loads import random_ctb
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks import cargo, mission, terms, unload
-from cobot_envs.tasks.cargo_kernels import (
-    ApproachWeights,
-    GraspWeights,
-    approach_scores,
-    grasp_scores,
-)
-from cobot_envs.tasks.frame_kernels import pack
-from cobot_envs.tasks.load_kernels import carried_rows, face_goal, facing_frame, load_errors
-from cobot_envs.tasks.scene import box_distance
+from cobot_envs.tasks import frame_geometry, mission, routes, unload
+from cobot_envs.tasks.cargo import load_geometry
+from cobot_envs.tasks.cargo.load_kernels import carried_rows, face_goal, facing_frame, load_errors
+from cobot_envs.tasks.cargo.scenes import box_distance
+from cobot_envs.tasks.cargo.score_kernels import ApproachWeights, GraspWeights, approach_scores, grasp_scores
+from cobot_envs.tasks.packs import pack
 from tests.tasks.references import neighbours, own_state, route
 
 
@@ -39,7 +35,7 @@ def matrix_rotvec(m: np.ndarray) -> np.ndarray:
 
 
 def _facing_reference(normal: np.ndarray, hint: np.ndarray) -> np.ndarray:
-    """The pre-kernel numpy ``cargo.facing_rotation``."""
+    """The pre-kernel numpy ``load_geometry.facing_rotation``."""
     y = normal / np.linalg.norm(normal)
     if abs(float(hint @ y)) > 0.9:
         hint = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -61,7 +57,7 @@ def test_facing_frame_matches_the_numpy_formula_and_is_a_rotation() -> None:
         np.testing.assert_allclose(got @ got.T, np.eye(3), atol=1e-14)
         assert np.linalg.det(got) > 0.999
         np.testing.assert_allclose(got[:, 1], n / np.linalg.norm(n), atol=1e-15)
-    assert np.array_equal(cargo.facing_rotation(normals[0]), _facing_rotation_via_kernel(
+    assert np.array_equal(load_geometry.facing_rotation(normals[0]), _facing_rotation_via_kernel(
         normals[0]))
 
 
@@ -81,7 +77,7 @@ def test_face_goal_matches_the_numpy_formula() -> None:
         rot = quat_to_matrix(q)
         n = rot @ normal
         want_p = pos + rot @ point + n * 0.55
-        want_q = cargo.matrix_quaternion(_facing_reference(n, np.array([0.0, 0.0, 1.0])))
+        want_q = matrix_to_quaternion(_facing_reference(n, np.array([0.0, 0.0, 1.0])))
         got = np.empty(7)
         face_goal(pos, q, point, normal, 0.55, np.array([0.0, 0.0, 1.0]), got)
         np.testing.assert_allclose(got[:3], want_p, rtol=0, atol=1e-14)
@@ -95,7 +91,7 @@ def test_carried_rows_match_the_numpy_observation() -> None:
     for n in (1, 2, 4):
         quat = rng.normal(size=(n, 4))
         quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-        r = terms.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
+        r = frame_geometry.RobotArrays(rng.uniform(-1, 1, (n, 3)), quat, quat_to_matrices(quat),
                               rng.normal(size=(n, 3)), rng.normal(size=(n, 3)))
         lq = rng.normal(size=4)
         load = BodyState(rng.uniform(-1, 1, 3), lq / np.linalg.norm(lq), rng.normal(size=3),
@@ -108,22 +104,22 @@ def test_carried_rows_match_the_numpy_observation() -> None:
         want[:, 12:15], want[:, 15:18] = rot_l @ load.angular_velocity, spec.size
         want[:, 18:21] = np.matmul(rot_l.T, (r.position - load.position)[:, :, None])[:, :, 0]
         want[:, 21], want[:, 22] = attached, float(attached.sum())
-        np.testing.assert_array_equal(cargo.carried_observation(
+        np.testing.assert_array_equal(load_geometry.carried_observation(
             r, load, spec, attached, (0.0, 0.0, 0.0, 0.0), np.random.default_rng(0)),
             _carried(r, load, spec, attached))
         got = np.empty((n, 23))
         carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
                      load.angular_velocity, np.asarray(spec.size, dtype=float),
-                     attached.astype(float), cargo.CARRIED_AT, got)
+                     attached.astype(float), load_geometry.CARRIED_AT, got)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
 
 
-def _carried(r: terms.RobotArrays, load: BodyState, spec: object,
+def _carried(r: frame_geometry.RobotArrays, load: BodyState, spec: object,
              attached: np.ndarray) -> np.ndarray:
     out = np.empty((r.n, 23))
     carried_rows(r.position, load.position, load.quaternion, load.linear_velocity,
                  load.angular_velocity, np.asarray(spec.size, dtype=float),  # type: ignore
-                 attached.astype(float), cargo.CARRIED_AT, out)
+                 attached.astype(float), load_geometry.CARRIED_AT, out)
     return out
 
 
@@ -161,19 +157,19 @@ def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
         goal_p[i], goal_q[i] = task.robot_goal(i, frame.loads)  # type: ignore[attr-defined]
         if job is None:
             continue
-        carry[i] = cargo.carried_observation(m.one(i), frame.loads[k], task.specs[k],  # type: ignore
+        carry[i] = load_geometry.carried_observation(m.one(i), frame.loads[k], task.specs[k],  # type: ignore
                                              np.array([job.attachment >= 0]),
                                              (0.0, 0.0, 0.0, 0.0), task.rng)[0]
         pos, rot = carried_pose(carry[i:i + 1])
         plan_p, quat = job.plan[min(job.step, len(job.plan) - 1)]  # the pre-kernel load_goal
-        way = route(pos[0], plan_p, terms.route_params(task.station, 1.3, 0.85, 0.06))
+        way = route(pos[0], plan_p, routes.route_params(task.station, 1.3, 0.85, 0.06))
         if not task.granted[job.robot]:
             way = _wait_reference(task, pos[0], way)
         fin = job.step >= len(job.plan) - 1
         load_way[i] = way - pos[0]
         load_rv[i] = matrix_rotvec(rot[0].T @ quat_to_matrix(quat))[0]
         final[i] = float(fin)
-    robot_way = np.array([route(p, g, terms.route_params(task.station))
+    robot_way = np.array([route(p, g, routes.route_params(task.station))
                           for p, g in zip(m.position, goal_p)])
     for i in range(n):
         robot_way[i] = _aisle_reference(m.position[i], robot_way[i])
@@ -181,7 +177,7 @@ def _observe_reference(task: unload.UnloadTask, frame: object) -> np.ndarray:
             robot_way[i] = _wait_reference(task, m.position[i], robot_way[i])
     left = np.full((n, 1), max(0.0, 1.0 - frame.time / c.max_seconds))  # type: ignore
     return np.concatenate([own_state(m, task.walls), phase, goal_p - m.position,
-                           terms.rotvec_between(m.quaternion, goal_q), robot_way - m.position,
+                           frame_geometry.rotvec_between(m.quaternion, goal_q), robot_way - m.position,
                            carry, load_way, load_rv, final, task.granted.astype(float)[:, None],
                            neighbours(m, min(c.k_neighbors, n - 1)), left], axis=1)
 
@@ -223,7 +219,7 @@ def _carrier_reference(task: object, frame: object) -> np.ndarray:
     m, load = frame.measured, frame.loads[0]  # type: ignore[attr-defined]
     c = task.config  # type: ignore[attr-defined]
     sc = task.scene  # type: ignore[attr-defined]
-    carry = cargo.carried_observation(m, load, sc.spec, sc.attached, (0.0, 0.0, 0.0, 0.0),
+    carry = load_geometry.carried_observation(m, load, sc.spec, sc.attached, (0.0, 0.0, 0.0, 0.0),
                                       np.random.default_rng(0))
     pos, rot = carried_pose(carry)
     target = task.target_position - pos  # type: ignore[attr-defined]
@@ -231,7 +227,7 @@ def _carrier_reference(task: object, frame: object) -> np.ndarray:
     blocks = [own_state(m, task.walls), carry, target,  # type: ignore[attr-defined]
               matrix_rotvec(rel)]
     if task.name == "transport":  # type: ignore[attr-defined]
-        r = terms.route_params(task.station, 1.3, 0.85, 0.06)  # type: ignore[attr-defined]
+        r = routes.route_params(task.station, 1.3, 0.85, 0.06)  # type: ignore[attr-defined]
         blocks.append(np.array([route(p, task.target_position, r)  # type: ignore
                                 for p in pos]) - pos)
     else:
@@ -266,10 +262,10 @@ def _detector_reference(task: object, frame: object, grasp: bool) -> np.ndarray:
     task's own detector rows, which ``test_cargo_kernels`` checks)."""
     m, load = frame.measured, frame.loads[0]  # type: ignore[attr-defined]
     c, n = task.config, task.n  # type: ignore[attr-defined]
-    seen = cargo.visible(m, task.model, load.position, task.detector)  # type: ignore
+    seen = load_geometry.visible(m, task.model, load.position, task.detector)  # type: ignore
     if grasp:
         seen = seen | task.attached  # type: ignore[attr-defined]
-    det = cargo.load_observation(m, task.model, load, task.scene.points_box,  # type: ignore
+    det = load_geometry.load_observation(m, task.model, load, task.scene.points_box,  # type: ignore
                                  task.scene.normals_box, seen, task.detector,  # type: ignore
                                  np.random.default_rng(0))
     if grasp:
@@ -343,7 +339,7 @@ def test_load_errors_match_the_numpy_formulas() -> None:
 
     rng = np.random.default_rng(9)
     station = Station()
-    params = terms.load_route(station)
+    params = routes.load_route(station)
     for k in range(40):
         q, g = rng.normal(size=4), rng.normal(size=4)
         q, g = q / np.linalg.norm(q), g / np.linalg.norm(g)
@@ -353,7 +349,7 @@ def test_load_errors_match_the_numpy_formulas() -> None:
         straight = k % 2 == 1
         got = load_errors(pos, q, vel, rate, target, g, not straight, pack(params))
         way = target if straight else route(pos, target, params)
-        want = [np.linalg.norm(target - pos), np.linalg.norm(terms.rotvec_between(q, g)),
+        want = [np.linalg.norm(target - pos), np.linalg.norm(frame_geometry.rotvec_between(q, g)),
                 np.linalg.norm(vel), np.linalg.norm(rate),
                 np.linalg.norm(way - pos) + np.linalg.norm(target - way)]
         np.testing.assert_allclose(got, want, rtol=1e-15, atol=1e-15)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import cobot_envs
-from cobot_envs.tasks import cargo
+from cobot_envs.geometry import matrix_to_quaternion
+from cobot_envs.tasks.cargo import load_geometry
 
 
 def zeros(env) -> dict:
@@ -75,7 +76,7 @@ def test_detector_loses_the_load_outside_the_field_of_view() -> None:
     env.world.set_body_state(rid, st.position, q, st.linear_velocity)
     obs, *_ = env.step(zeros(env))
     o = obs["robot_0"]
-    assert o[sl["detected"]][0] == 0.0 and not np.any(o[sl["load_position"]])
+    assert o[sl["detected"]][0] == 0.0 and not np.any(o[sl["load_position_body"]])
     for _ in range(60):
         obs, rew, term, trunc, info = env.step(zeros(env))
         if not env.agents:
@@ -94,7 +95,7 @@ def test_detector_range_and_noise() -> None:
     t, w = env.task, env.world
     r, load = w.robot_state(t.robot_ids[0]), w.load_state(t.load_ids[0])
     rel = r.rotation.T @ (load.position - r.position)
-    np.testing.assert_allclose(obs["robot_0"][env.observation_slices["load_position"]], rel,
+    np.testing.assert_allclose(obs["robot_0"][env.observation_slices["load_position_body"]], rel,
                                atol=1e-6)
 
 
@@ -106,8 +107,8 @@ def _contact_pose(env, gap: float) -> None:
         point = load.position + arm
         v = load.linear_velocity + np.cross(load.rotation @ load.angular_velocity, arm)
         n = load.rotation @ t.scene.normals_box[i]
-        rot = cargo.facing_rotation(n)
-        w.set_body_state(rid, point + n * (gap + t.model.radius), cargo.matrix_quaternion(rot), v)
+        rot = load_geometry.facing_rotation(n)
+        w.set_body_state(rid, point + n * (gap + t.model.radius), matrix_to_quaternion(rot), v)
 
 
 def test_grasp_attaches_within_tolerance() -> None:
@@ -221,9 +222,9 @@ def test_reward_weights_shape_the_reward_exactly() -> None:
     env = cobot_envs.parallel_env("approach")
     env.reset(seed=4)
     task = env.task
-    errs = [cargo.grasp_errors(f.robots, task.model, f.loads[0], task.scene.points_box,
+    errs = [load_geometry.grasp_errors(f.robots, task.model, f.loads[0], task.scene.points_box,
                                task.scene.normals_box, 0.1)[0][0] for f in frames]
-    seen = np.array([cargo.visible(f.robots, task.model, f.loads[0].position,
+    seen = np.array([load_geometry.visible(f.robots, task.model, f.loads[0].position,
                                    task.detector)[0] for f in frames], dtype=float)
     env.close()
     pot = 2.0 * np.exp(-np.array(errs) / 0.5)

@@ -1,11 +1,12 @@
 """Compiled geometry of one load (numba ``njit``): grasp errors, the camera detector, box
 distances, the facing frame and face goal, the carried-load rows and a load's errors.
 
-Like :mod:`cobot_envs.tasks.frame_kernels`, the single implementation of each rule;
+Like the shared kernels (:mod:`cobot_envs.tasks.layout`, :mod:`cobot_envs.tasks.routes`), the
+single implementation of each rule;
 ``tests/tasks/test_cargo_kernels.py`` and ``tests/tasks/test_cargo_observations.py``
 compare them with numpy references written in the tests. Rows follow the block
-layouts of :mod:`cobot_envs.tasks.cargo` (:data:`~cobot_envs.tasks.cargo.LOAD_BLOCKS`,
-:data:`~cobot_envs.tasks.cargo.CARRY_BLOCKS`), their starts passed as packs of
+layouts of :mod:`cobot_envs.tasks.cargo` (:data:`~cobot_envs.tasks.cargo.load_geometry.DETECTION_BLOCKS`,
+:data:`~cobot_envs.tasks.cargo.load_geometry.CARRY_BLOCKS`), their starts passed as packs of
 :class:`DetectionAt` / :class:`CarriedAt` built from those layouts.
 """
 
@@ -21,22 +22,23 @@ from cobot_envs.geometry import (
     cross_into,
     dist3,
     mat_vec,
-    matrix_quat_into,
+    matrix_to_quaternion_into,
     norm3,
     quat_matrix_into,
     rotvec_into,
 )
-from cobot_envs.tasks.frame_kernels import indices, route_into
+from cobot_envs.tasks.packs import indices
+from cobot_envs.tasks.routes import route_into
 
 
 class DetectionAt(NamedTuple):
-    """Starts of the detector blocks in a detection row (``cargo.LOAD_BLOCKS``)."""
+    """Starts of the detector blocks in a detection row (``load_geometry.DETECTION_BLOCKS``)."""
 
     detected: int
-    load_position: int
-    load_attitude: int
-    load_velocity: int
-    load_angular_velocity: int
+    load_position_body: int
+    load_attitude_body: int
+    load_velocity_body: int
+    load_angular_velocity_body: int
     grasp_point: int
     grasp_normal: int
 
@@ -52,7 +54,7 @@ class DetectorNoise(NamedTuple):
 
 
 class CarriedAt(NamedTuple):
-    """Starts of the carried-load blocks in a carried row (``cargo.CARRY_BLOCKS``)."""
+    """Starts of the carried-load blocks in a carried row (``load_geometry.CARRY_BLOCKS``)."""
 
     load_position: int
     load_velocity: int
@@ -174,11 +176,11 @@ def load_detections(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray,
         row[at[DET.detected]] = 1.0
         mat_vec(rel_r, points_box[i], tmp)
         for a in range(3):
-            row[at[DET.load_position] + a] = rel_p[a]
-            row[at[DET.load_attitude] + a] = rel_r[a, 0]
-            row[at[DET.load_attitude] + 3 + a] = rel_r[a, 1]
-            row[at[DET.load_velocity] + a] = rel_v[a]
-            row[at[DET.load_angular_velocity] + a] = rate[a]
+            row[at[DET.load_position_body] + a] = rel_p[a]
+            row[at[DET.load_attitude_body] + a] = rel_r[a, 0]
+            row[at[DET.load_attitude_body] + 3 + a] = rel_r[a, 1]
+            row[at[DET.load_velocity_body] + a] = rel_v[a]
+            row[at[DET.load_angular_velocity_body] + a] = rate[a]
             row[at[DET.grasp_point] + a] = rel_p[a] + tmp[a] - gripper_point[a]
         mat_vec(rel_r, normals_box[i], tmp)
         for a in range(3):
@@ -228,7 +230,7 @@ def _dot3(a: np.ndarray, b: np.ndarray) -> float:
 def facing_frame(normal: np.ndarray, hint: np.ndarray, out: np.ndarray) -> None:
     """Rotation (world <- body) with body +Y along ``normal`` into ``out`` (3, 3): body Z
     is ``hint`` made orthogonal to Y (another axis when ``hint`` is within 0.9 of
-    ``normal``), X = Y x Z (:func:`cobot_envs.tasks.cargo.facing_rotation`)."""
+    ``normal``), X = Y x Z (:func:`cobot_envs.tasks.cargo.load_geometry.facing_rotation`)."""
     ny = math.sqrt(_dot3(normal, normal))
     y = np.empty(3)
     for a in range(3):
@@ -272,14 +274,14 @@ def face_goal(load_pos: np.ndarray, load_quat: np.ndarray, point_box: np.ndarray
         goal[a] = load_pos[a] + arm[a] + n[a] * offset
     face = np.empty((3, 3))
     facing_frame(n, up, face)
-    matrix_quat_into(face, goal[3:7])
+    matrix_to_quaternion_into(face, goal[3:7])
 
 
 @njit(cache=True)
 def carried_rows(robot_pos: np.ndarray, load_pos: np.ndarray, load_quat: np.ndarray,
                  load_vel: np.ndarray, load_rate: np.ndarray, size: np.ndarray,
                  attached: np.ndarray, at: np.ndarray, out: np.ndarray) -> None:
-    """The exact (noise-free) :data:`cobot_envs.tasks.cargo.CARRY_BLOCKS` of each robot
+    """The exact (noise-free) :data:`cobot_envs.tasks.cargo.load_geometry.CARRY_BLOCKS` of each robot
     into ``out`` (n, 23): load position, velocity, first two rotation columns, world
     angular velocity, size, own position in the box frame, attached, attached count."""
     rot = np.empty((3, 3))
@@ -312,7 +314,7 @@ def load_errors(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray, rate: np.nda
                 route: np.ndarray) -> tuple[float, float, float, float, float]:
     """A load's errors to its target pose: distance, attitude error (rad), speed,
     body-rate norm and the length of the way through its next waypoint
-    (:func:`~cobot_envs.tasks.frame_kernels.route_into` of the route pack ``route`` when
+    (:func:`~cobot_envs.tasks.routes.route_into` of the route pack ``route`` when
     ``via_hatch``;
     else straight: the distance)."""
     dist = dist3(target_p, pos)

@@ -1,4 +1,4 @@
-"""Shared terms of the tasks with cargo: grasp geometry, the load detector, load observations.
+"""The load as the robots see and hold it: grasp faces and errors, the detector, load rows.
 
 Grasp points sit at the centre of a box face; a robot grasps with its
 gripper point (``model.gripper_point``, body -Y) on the face, its gripper
@@ -22,12 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.geometry import matrix_quaternions, quat_from_rotvec, quat_to_matrix
-from cobot_envs.loads import CTB_PRESETS, LoadSpec
+from cobot_envs.geometry import matrix_to_quaternion, quat_from_rotvec, quat_to_matrix
+from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.frame_kernels import pack
-from cobot_envs.tasks.load_kernels import (
+from cobot_envs.tasks.cargo.load_kernels import (
     CarriedAt,
     DetectionAt,
     DetectorNoise,
@@ -37,7 +36,9 @@ from cobot_envs.tasks.load_kernels import (
     grasp_geometry,
     load_detections,
 )
-from cobot_envs.tasks.terms import ObsLayout, RobotArrays
+from cobot_envs.tasks.frame_geometry import RobotArrays
+from cobot_envs.tasks.layout import ObsLayout
+from cobot_envs.tasks.packs import pack
 from cobot_envs.validation import check_range
 
 #: Outward face normals of a box, box frame, in the order robots are assigned to them.
@@ -46,18 +47,18 @@ FACES: dict[str, tuple[float, float, float]] = {
     "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
 
 #: Blocks added by :func:`load_observation` (name, size, meaning).
-LOAD_BLOCKS: tuple[tuple[str, int, str], ...] = (
+DETECTION_BLOCKS: tuple[tuple[str, int, str], ...] = (
     ("detected", 1, "1 when the load is seen (or attached), else 0 and the load blocks are 0"),
-    ("load_position", 3, "load box centre minus own position, body frame (m)"),
-    ("load_attitude", 6, "first two columns of R^T R_load (load attitude in the body frame)"),
-    ("load_velocity", 3, "load velocity minus own velocity, body frame (m/s)"),
-    ("load_angular_velocity", 3, "load angular velocity, body frame (rad/s)"),
+    ("load_position_body", 3, "load box centre minus own position, body frame (m)"),
+    ("load_attitude_body", 6, "first two columns of R^T R_load (load attitude in the body frame)"),
+    ("load_velocity_body", 3, "load velocity minus own velocity, body frame (m/s)"),
+    ("load_angular_velocity_body", 3, "load angular velocity, body frame (rad/s)"),
     ("grasp_point", 3, "own grasp point minus own gripper point, body frame (m)"),
     ("grasp_normal", 3, "outward normal of own grasp face, body frame"),
 )
-#: :data:`LOAD_BLOCKS` as a layout, and its starts for the compiled detector.
-LOAD_LAYOUT = ObsLayout(LOAD_BLOCKS)
-DETECTION_AT = LOAD_LAYOUT.offsets(DetectionAt)
+#: :data:`DETECTION_BLOCKS` as a layout, and its starts for the compiled detector.
+DETECTION_LAYOUT = ObsLayout(DETECTION_BLOCKS)
+DETECTION_AT = DETECTION_LAYOUT.offsets(DetectionAt)
 
 
 @dataclass(frozen=True)
@@ -85,28 +86,6 @@ class DetectorConfig:
             check_range(f"DetectorConfig.{f}", getattr(self, f), 0.0, 10.0)
 
 
-@dataclass(frozen=True)
-class FloatingLoad:
-    """A free-floating cargo box: size class, drift and tumble.
-
-    Attributes:
-        kind: CTB preset (mass and CoM are randomised around it, :func:`random_ctb`).
-        drift_speed: Drift speed (m/s); the paper's 0.03.
-        tumble_rate: Largest body rate (rad/s), uniform in [0, tumble_rate].
-    """
-
-    kind: str = "ctb_0.5"
-    drift_speed: float = 0.03
-    tumble_rate: float = math.radians(1.0)
-
-    def __post_init__(self) -> None:
-        if self.kind not in CTB_PRESETS:
-            raise ValueError(f"FloatingLoad.kind must be one of {sorted(CTB_PRESETS)}, "
-                             f"got {self.kind!r}")
-        check_range("FloatingLoad.drift_speed", self.drift_speed, 0.0, 0.2)
-        check_range("FloatingLoad.tumble_rate", self.tumble_rate, 0.0, 0.5)
-
-
 def grasp_point(spec: LoadSpec, face: str) -> tuple[np.ndarray, np.ndarray]:
     """Grasp point (face centre) and outward normal of ``face``, box frame."""
     n = np.asarray(FACES[face])
@@ -116,7 +95,7 @@ def grasp_point(spec: LoadSpec, face: str) -> tuple[np.ndarray, np.ndarray]:
 def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None) -> np.ndarray:
     """Rotation (world <- body) with body +Y along ``normal_world`` (gripper facing the face),
     body Z towards ``up_hint`` (default world +Z; compiled:
-    :func:`cobot_envs.tasks.cargo_kernels.facing_frame`)."""
+    :func:`cobot_envs.tasks.cargo.observation_kernels.facing_frame`)."""
     out = np.empty((3, 3))
     facing_frame(np.asarray(normal_world, dtype=float),
                  _UP if up_hint is None else np.asarray(up_hint, dtype=float), out)
@@ -126,14 +105,6 @@ def facing_rotation(normal_world: np.ndarray, up_hint: np.ndarray | None = None)
 _UP = np.array([0.0, 0.0, 1.0])
 
 
-def matrix_quaternion(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (compiled:
-    :func:`cobot_envs.geometry.matrix_quaternions`)."""
-    out = np.empty((1, 4))
-    matrix_quaternions(np.ascontiguousarray(rot, dtype=float).reshape(1, 3, 3), out)
-    return out[0]
-
-
 def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
                  normals_box: np.ndarray, standoff: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -141,7 +112,7 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
     distance, relative speed of the two points, angle between gripper axis and -n.
 
     Robot ``i`` uses ``points_box[i]`` / ``normals_box[i]``; one compiled pass
-    (:func:`cobot_envs.tasks.load_kernels.grasp_geometry`).
+    (:func:`cobot_envs.tasks.cargo.load_kernels.grasp_geometry`).
     """
     out = np.empty((r.n, 4))
     grasp_geometry(r.position, r.rotation, r.velocity, r.angular_velocity,
@@ -158,7 +129,7 @@ def grasp_errors(r: RobotArrays, model: CobotModel, load: BodyState, points_box:
 def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
             det: DetectorConfig) -> np.ndarray:
     """Which robots' cameras see the load centre (range and field of view; compiled:
-    :func:`cobot_envs.tasks.load_kernels.camera_sees`)."""
+    :func:`cobot_envs.tasks.cargo.load_kernels.camera_sees`)."""
     out = np.empty(r.n, dtype=np.bool_)
     camera_sees(r.position, r.rotation, np.asarray(model.gripper_point, dtype=float),
                 np.asarray(model.gripper_axis, dtype=float),
@@ -170,13 +141,14 @@ def visible(r: RobotArrays, model: CobotModel, load_position: np.ndarray,
 def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_box: np.ndarray,
                      normals_box: np.ndarray, seen: np.ndarray, det: DetectorConfig | None,
                      rng: np.random.Generator) -> np.ndarray:
-    """The :data:`LOAD_BLOCKS` of every robot, shape (n, LOAD_LAYOUT.size); noise from ``det`` (None: exact).
+    """The :data:`DETECTION_BLOCKS` of every robot, shape (n, DETECTION_LAYOUT.size); noise from
+    ``det`` (None: exact).
 
     The detector's noise is drawn robot after robot (position, attitude when its std
     is positive, velocity, rate); the rows are computed in one compiled pass
-    (:func:`cobot_envs.tasks.load_kernels.load_detections`).
+    (:func:`cobot_envs.tasks.cargo.load_kernels.load_detections`).
     """
-    out = np.zeros((r.n, LOAD_LAYOUT.size))
+    out = np.zeros((r.n, DETECTION_LAYOUT.size))
     seen = np.asarray(seen, dtype=np.bool_)
     count = int(np.count_nonzero(seen))
     if det is None or count == 0:
@@ -188,8 +160,8 @@ def load_observation(r: RobotArrays, model: CobotModel, load: BodyState, points_
             z = np.zeros((count, 12))
             drawn = rng.standard_normal((count, 9))
             z[:, 0:3], z[:, 6:12] = drawn[:, 0:3], drawn[:, 3:9]
-        scales = pack(DetectorNoise(det.position_noise, det.attitude_noise,
-                                    det.velocity_noise, det.velocity_noise))
+        scales = pack(DetectorNoise(position=det.position_noise, attitude=det.attitude_noise,
+                                    velocity=det.velocity_noise, rate=det.velocity_noise))
     load_detections(r.position, r.rotation, r.velocity,
                     np.asarray(model.gripper_point, dtype=float),
                     np.asarray(load.position, dtype=float), np.asarray(load.quaternion, dtype=float),
@@ -243,7 +215,7 @@ def attach_formation(world: Any, model: CobotModel, load_id: int, spec: LoadSpec
         hint = rot_l @ (np.array([0.0, 1.0, 0.0]) if face[1] == "x" else np.array([1.0, 0, 0]))
         rot = facing_rotation(n, hint)
         centre = position + rot_l @ p_box + n * (model.radius + gap)
-        rid = world.add_robot(model, centre, matrix_quaternion(rot))
+        rid = world.add_robot(model, centre, matrix_to_quaternion(rot))
         robots.append(rid)
         attachments.append(world.attach(rid, load_id, robot_point=model.gripper_point,
                                         load_point=p_box))

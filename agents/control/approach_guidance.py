@@ -50,7 +50,7 @@ around its circle (taking ``v_hat`` from ``v_g`` instead would make ``R_d``
 wobble at the tumble rate, with ``w_d = 0`` lagging behind it). A grasp point
 at the object's centre (the default, right for a small object) is unaffected
 by tumbling; the tumble rates an off-centre grasp point is grasped at are in
-docs/control.md (30 deg/s in tests/control/test_approach.py). The grasp checks the relative *linear*
+docs/control.md (30 deg/s in tests/control/test_approach_guidance.py). The grasp checks the relative *linear*
 velocity of gripper and grasp point only; the relative angular velocity (the
 tumble rate) is absorbed by the attachment, as with a point gripper.
 """
@@ -64,7 +64,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from cobot_envs.geometry import matrix_to_quat
+from cobot_envs.geometry import matrix_to_quaternion_floats
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.laws import attitude_angle
 from cobot_envs.robots.state import BodyState
@@ -269,7 +269,7 @@ class ApproachGuidance:
         x_d = x_g + d * u_hat - rot_d @ self._g_b
         v_d = v_g + d_rate * u_hat
         a_d = a_g + d_acc * u_hat
-        q_d = matrix_to_quat(rot_d)
+        q_d = matrix_to_quaternion_floats(rot_d)
         rot = robot.rotation
         grip = robot.position + rot @ self._g_b
         grip_v = robot.linear_velocity + rot @ np.cross(robot.angular_velocity, self._g_b)
