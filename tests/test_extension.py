@@ -5,14 +5,15 @@ This module is the three pieces a new task needs, and nothing else of the packag
 1. the task module: :class:`HoverConfig` and :class:`HoverTask` (hold a goal pose), built
    from the shared terms of :mod:`cobot_envs.tasks.terms` and the base of
    :mod:`cobot_envs.tasks.base`;
-2. its registry entry: :func:`cobot_envs.registry.register_task`;
+2. its registry entry: :func:`cobot_envs.registry.register_task`, with its row of
+   ``cobot evaluate`` (:class:`cobot_envs.registry.EvalRow`: config, targets, episode counts);
 3. its scripted policy: :class:`HoverPolicy` and
    :func:`agents.policies.registry.register_scripted`.
 
 Registered, the task gets a Gymnasium ID, a ``cobot_envs.hover_v0`` module, the
 conformance suite (:mod:`cobot_envs.envs.conformance`: PettingZoo's parallel, AEC and
 seed tests, Gymnasium's ``check_env``, bitwise determinism), a row of ``cobot evaluate``
-and the scripted-policy evaluator.
+with its target (nothing under ``baselines/`` names hover) and the scripted-policy evaluator.
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ import cobot_envs
 from agents.policies import registry as policies
 from agents.policies.base import ScriptedPolicy
 from baselines.evaluate.command import evaluate_policy, scripted_factory
-from baselines.evaluate.plan import eval_rows
+from baselines.evaluate.plan import build_plan, episodes_per_row, eval_rows, rows_for
+from baselines.evaluate.report import cell_summary
+from baselines.evaluate.runner import episode_jobs, execute
 from cobot_envs import registry
 from cobot_envs.envs import conformance
 from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
@@ -149,13 +152,23 @@ class HoverPolicy(ScriptedPolicy):
 
 
 # ------------------------------------------------------------------ 2. the registry entry
+#: Hover's rows of ``cobot evaluate``: two robots, the scripted policy must win 90 %, a
+#: learned one 70 % with robot collisions in at most 10 % of its episodes.
+HOVER_ROWS = (registry.EvalRow(config=(("n_robots", 2),), target=0.9, learned_target=0.7,
+                               learned_collision_episodes=0.1, episodes=12, quick_episodes=2,
+                               cost_hint=0.4),)
+
+#: What a learned hover policy brings from its manifest: the action mode and rates only.
+HOVER_INTERFACE = registry.REQUIRED_INTERFACE
+
+
 @pytest.fixture(scope="module", autouse=True)
 def hover_registered() -> Iterator[None]:
     """Register hover (and its expert) for this module's tests, then restore the tables."""
     saved = dict(registry.TASKS), dict(policies.SCRIPTED), dict(policies.SCRIPTED_MODE)
     module = __name__
     spec = registry.register_task("hover", f"{module}:HoverTask", small_config=(("n_robots", 2),),
-                                  eval_rows=(("", (("n_robots", 2),)),))
+                                  eval_rows=HOVER_ROWS, interface=HOVER_INTERFACE)
     policies.register_scripted("hover", {"default": f"{module}:HoverPolicy"})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -192,6 +205,21 @@ def test_bad_registrations_name_the_problem() -> None:
         registry.register_task("hover2", "no_colon_here")
     with pytest.raises(ValueError, match="already has a scripted policy"):
         policies.register_scripted("hover", {"default": f"{__name__}:HoverPolicy"})
+    bad_rows = {r"eval_rows\[0\] must be a cobot_envs.registry.EvalRow": (("", ()),),
+                r"eval_rows\[0\]\.target must be in \[0.0, 1.0\], got 1.5": (registry.EvalRow(target=1.5),),
+                r"eval_rows\[1\]\.episodes must be an integer >= 1, got 0":
+                    (registry.EvalRow(), registry.EvalRow("-big", episodes=0)),
+                r"eval_rows\[0\]\.suffix must be": (registry.EvalRow("big"),),
+                r"eval_rows\[0\]\.cost_hint must be a finite number > 0": (registry.EvalRow(cost_hint=0),),
+                r"eval_rows\[0\]\.learned_collision_episodes needs a learned_target":
+                    (registry.EvalRow(learned_collision_episodes=0.1),),
+                "repeat a \\(suffix, variant\\)": (registry.EvalRow(), registry.EvalRow())}
+    for message, rows in bad_rows.items():
+        with pytest.raises(ValueError, match=r"task 'hover2': " + message):
+            registry.register_task("hover2", f"{__name__}:HoverTask", eval_rows=rows)
+    with pytest.raises(ValueError, match=r"task 'hover2': interface must .* hold \('action_mode'"):
+        registry.register_task("hover2", f"{__name__}:HoverTask", interface=("action_mode",))
+    assert "hover2" not in registry.TASKS  # nothing half-registered
 
 
 @pytest.mark.parametrize("check", ["parallel_api", "aec_api", "parallel_seed", "gymnasium",
@@ -200,8 +228,27 @@ def test_the_conformance_suite_passes(check: str) -> None:
     getattr(conformance, f"check_{check}")("hover")
 
 
-def test_the_evaluator_has_a_row_and_the_expert_succeeds() -> None:
+def test_the_evaluator_has_a_row_with_its_targets_and_the_expert_succeeds() -> None:
     assert ("hover", "hover", {"n_robots": 2}, None) in eval_rows()
+    rows = rows_for(["hover"])
+    assert episodes_per_row(rows, quick=False, episodes=None) == {
+        "hover": {"scripted": 12, "learned": 12, "random": 12}}
+    quick = episodes_per_row(rows, quick=True, episodes=None)
+    assert quick == {"hover": {"scripted": 2, "learned": 2, "random": 2}}
+    plan = {e.policy: e for e in build_plan(rows, ["scripted", "learned", "random"], quick, 0)}
+    assert plan["scripted"].config == {"n_robots": 2, "action_mode": "wrench"}
+    assert plan["scripted"].seeds == [0, 1] and plan["learned"].status.startswith("no weights")
+    assert plan["scripted"].interface == {"action_mode": "wrench", "control_hz": 60,
+                                          "physics_hz": 240, "tracker_hz": 0}
+    jobs = episode_jobs([plan["scripted"]], 1)
+    assert jobs[0]["row"] == "hover"
+    results = [r for out in execute(jobs, 1, progress=False) for r in out["results"]]
+    scored = cell_summary(plan["scripted"], results)
+    assert scored["target"] == 0.9 and scored["target_collision_episodes"] is None
+    assert scored["target_met"] is True and scored["success_rate"] == 1.0
+    learned = cell_summary(plan["learned"], None)
+    assert (learned["target"], learned["target_collision_episodes"]) == (0.7, 0.1)
+    assert learned["target_met"] is None  # no weights: not run, not judged
     out = evaluate_policy("hover", scripted_factory("hover", None), episodes=3,
                           config={"n_robots": 2})
     assert out["summary"]["success_rate"] == 1.0, out["summary"]["failures"]

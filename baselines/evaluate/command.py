@@ -34,9 +34,7 @@ from typing import Any
 from baselines.common.args import field_values, non_negative_int, positive_int, seed_int
 from baselines.evaluate.episode import EpisodeResult, RandomPolicy, run_episode
 from baselines.evaluate.plan import (
-    LEARNED_TARGETS,
     POLICIES,
-    TARGETS,
     build_plan,
     episodes_per_row,
     eval_rows,
@@ -53,7 +51,7 @@ from baselines.evaluate.report import (
 from baselines.evaluate.runner import VideoSpec, episode_jobs, execute, trace_jobs
 from baselines.train.records import platform_info
 
-__all__ = ["COLUMNS", "LEARNED_TARGETS", "TARGETS", "EpisodeResult", "RandomPolicy", "eval_rows",
+__all__ = ["COLUMNS", "EpisodeResult", "RandomPolicy", "eval_rows",
            "evaluate_policy", "markdown", "rows_for", "run_episode", "scripted_factory",
            "summarise", "wilson_interval", "write_outputs"]
 

@@ -7,12 +7,16 @@ worker process, its seeds, and a status (``ok``, ``no weights``,
 (``agents/policies/weights/<row>.safetensors``; rows that only differ by
 the scripted variant, e.g. ``transport-centralised``, fall back to
 ``<task>.safetensors``). A learned row's env is the row's config updated by
-the manifest's *interface* fields only (:data:`INTERFACE_FIELDS`): rates,
-action mode and scales the policy was trained for, never the number of
-robots, reward weights or task difficulty, so success means the same for
-every policy. Cells whose env and policy are identical to an earlier cell
-(random on both transport rows, one learned transport policy) are run once
-and marked ``same_as``.
+the manifest's *interface* fields only (the task spec's ``interface``,
+:data:`cobot_envs.registry.INTERFACE_FIELDS` by default): rates, action mode and
+scales the policy was trained for, never the number of robots, reward weights or
+task difficulty, so success means the same for every policy. Cells whose env and
+policy are identical to an earlier cell (random on both transport rows, one learned
+transport policy) are run once and marked ``same_as``.
+
+Everything per row (config, scripted variant, targets, episode counts, cost hint) is
+the task's declaration in its registry entry (:class:`cobot_envs.registry.EvalRow`),
+so a task added with :func:`cobot_envs.registry.register_task` brings its own.
 """
 
 from __future__ import annotations
@@ -30,58 +34,65 @@ from cobot_envs import registry
 Row = tuple[str, str, dict[str, Any], str | None]
 
 
-def eval_rows() -> list[Row]:
-    """The evaluation rows, derived from the registries: every registered task
-    (:data:`cobot_envs.registry.TASKS`) that has a scripted policy
+def declared_rows() -> dict[str, tuple[Row, registry.EvalRow]]:
+    """Every evaluation row by name, with the :class:`cobot_envs.registry.EvalRow` behind it:
+    every registered task (:data:`cobot_envs.registry.TASKS`) that has a scripted policy
     (:data:`agents.policies.registry.SCRIPTED`), one row per entry of its spec's
-    ``eval_rows`` (named ``<task><suffix>``) and, for a task with several scripted
-    variants, per variant (``<task><suffix>-<variant>``)."""
-    out: list[Row] = []
+    ``eval_rows`` (named ``<task><suffix>``) and, for a task with several scripted variants,
+    per variant (``<task><suffix>-<variant>``; an entry naming a ``variant`` gives that
+    one only).
+
+    Raises:
+        ValueError: On an entry naming a variant the task's scripted policy lacks, or two
+            rows of one name.
+    """
+    out: dict[str, tuple[Row, registry.EvalRow]] = {}
     for spec in registry.TASKS.values():
         variants = list(SCRIPTED.get(spec.name, ()))
         if not variants:
             continue
-        for suffix, config in spec.eval_rows:
-            for v in (variants if len(variants) > 1 else [None]):
-                out.append((spec.name + suffix + (f"-{v}" if v else ""), spec.name, dict(config), v))
+        for i, declared in enumerate(spec.eval_rows):
+            if declared.variant is not None and declared.variant not in variants:
+                raise ValueError(f"task {spec.name!r}: eval_rows[{i}].variant={declared.variant!r} "
+                                 f"is no scripted variant of it; variants: {variants}")
+            chosen = variants if declared.variant is None else [declared.variant]
+            for v in (chosen if len(variants) > 1 else [None]):
+                name = spec.name + declared.suffix + (f"-{v}" if v else "")
+                if name in out:
+                    raise ValueError(f"evaluation row {name!r} is declared twice")
+                out[name] = ((name, spec.name, dict(declared.config), v), declared)
     return out
 
 
-#: Acceptance targets of the scripted baselines (success fraction) per row.
-TARGETS: dict[str, float] = {"navigation-1": 0.95, "navigation": 0.95, "approach": 0.95,
-                             "grasp": 0.95, "transport-centralised": 0.95,
-                             "transport-decentralised": 0.95, "placement": 0.95, "unload": 0.90}
+def eval_rows() -> list[Row]:
+    """The evaluation rows, in registry order (see :func:`declared_rows`)."""
+    return [row for row, _ in declared_rows().values()]
 
-#: Targets of the learned policies: row -> (success fraction, max share of episodes with
-#: a robot collision or None).
-LEARNED_TARGETS: dict[str, tuple[float, float | None]] = {
-    "navigation-1": (0.95, None), "navigation": (0.80, 0.05), "approach": (0.80, None)}
+
+def declaration(row: str) -> registry.EvalRow:
+    """The registry's declaration of ``row`` (the defaults of
+    :class:`cobot_envs.registry.EvalRow`, no targets, for a name that is no row)."""
+    found = declared_rows().get(row)
+    return found[1] if found else registry.EvalRow()
+
+
+def targets(row: str, policy: str) -> tuple[float | None, float | None]:
+    """``(success target, largest share of episodes with a robot collision)`` of ``policy``
+    on ``row``; None where the row declares none (random never has one)."""
+    d = declaration(row)
+    if policy == "scripted":
+        return d.target, None
+    if policy == "learned":
+        return d.learned_target, d.learned_collision_episodes
+    return None, None
+
 
 #: The policies of the table, in column order.
 POLICIES: tuple[str, ...] = ("scripted", "learned", "random")
 
-#: Env config fields a learned policy brings from its manifest (its I/O interface).
-INTERFACE_FIELDS: tuple[str, ...] = ("action_mode", "control_hz", "physics_hz", "tracker_hz",
-                                     "setpoint_position_scale", "setpoint_angle_scale",
-                                     "velocity_scale", "rate_scale", "k_neighbors")
-
-#: Default-size episodes per row and policy (``--episodes`` overrides every row).
-FULL_EPISODES: dict[str, int] = {"navigation-1": 50, "navigation": 50, "approach": 50,
-                                 "grasp": 50, "transport-centralised": 50,
-                                 "transport-decentralised": 50, "placement": 50, "unload": 20}
-
 #: Default-size episodes of the random policy per row (at most the row's count): its
 #: floor is far below the others, 20 episodes bound it well enough (0/20: CI up to 16 %).
 RANDOM_EPISODES = 20
-
-#: ``--quick`` episodes per row and policy.
-QUICK_EPISODES: dict[str, int] = {"unload": 1}
-QUICK_DEFAULT = 3
-
-#: Rough seconds per scripted episode on the 2-core machine (scheduling order only).
-COST_HINT: dict[str, float] = {"unload": 18.0, "transport-decentralised": 5.0,
-                               "transport-centralised": 3.5, "placement": 1.6, "approach": 1.5,
-                               "navigation": 1.3, "grasp": 0.6, "navigation-1": 0.2}
 
 
 @dataclass(frozen=True)
@@ -151,7 +162,7 @@ class Entry:
 def interface_of(task: str, config: dict[str, Any]) -> dict[str, Any]:
     """The resolved interface fields of ``task`` under ``config`` (defaults filled in)."""
     resolved = registry.make_task(task, **config).config
-    return {k: getattr(resolved, k) for k in INTERFACE_FIELDS}
+    return {k: getattr(resolved, k) for k in registry.TASKS[task].interface}
 
 
 def interface_label(interface: dict[str, Any]) -> str:
@@ -202,7 +213,8 @@ def learned_entry(row: str, task: str, config: dict[str, Any], variant: str | No
         entry.status = (f"weights mismatch: {path.name} is {manifest.get('task')} with "
                         f"n_robots={got_n}, the row needs {task} with n_robots={want_n}")
         return entry
-    entry.config = {**config, **{k: trained[k] for k in INTERFACE_FIELDS if k in trained}}
+    interface = registry.TASKS[task].interface
+    entry.config = {**config, **{k: trained[k] for k in interface if k in trained}}
     try:
         env = registry.parallel_env(task, **entry.config)
         agent = env.possible_agents[0]
@@ -251,18 +263,19 @@ def build_plan(rows: list[Row], policies: list[str],
 
 def episodes_per_row(rows: list[Row], quick: bool,
                      episodes: int | None) -> dict[str, dict[str, int]]:
-    """Episodes per row and policy: ``--episodes`` for all, else the quick or full table."""
+    """Episodes per row and policy: ``--episodes`` for all, else each row's declared
+    ``quick_episodes`` or ``episodes`` (random at most :data:`RANDOM_EPISODES`)."""
     if episodes is not None and episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     out = {}
     for r in rows:
+        d = declaration(r[0])
         if episodes is not None:
             n = dict.fromkeys(POLICIES, episodes)
         elif quick:
-            n = dict.fromkeys(POLICIES, QUICK_EPISODES.get(r[0], QUICK_DEFAULT))
+            n = dict.fromkeys(POLICIES, d.quick_episodes)
         else:
-            full = FULL_EPISODES.get(r[0], 50)
-            n = {**dict.fromkeys(POLICIES, full), "random": min(full, RANDOM_EPISODES)}
+            n = {**dict.fromkeys(POLICIES, d.episodes), "random": min(d.episodes, RANDOM_EPISODES)}
         out[r[0]] = n
     return out
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from baselines.evaluate.episode import EpisodeResult
-from baselines.evaluate.plan import LEARNED_TARGETS, TARGETS, Entry, interface_label
+from baselines.evaluate.plan import Entry, interface_label, targets
 
 #: CSV columns (one line per row and policy).
 COLUMNS: tuple[str, ...] = (
@@ -64,7 +64,7 @@ def summarise(name: str, task: str, results: list[EpisodeResult]) -> dict[str, A
             "collision_episode_rate": float(np.mean([r.robot_collisions > 0 for r in results])),
             "peak_impulse_max": float(max(r.peak_impulse for r in results)),
             "energy_mean": float(np.mean([r.energy for r in results])),
-            "target": TARGETS.get(name),
+            "target": targets(name, "scripted")[0],
             "failures": sorted({r.failure or r.truncation for r in results if not r.success})}
 
 
@@ -170,9 +170,7 @@ def cell_summary(entry: Entry, results: list[Any] | None, seconds: float = 0.0) 
     s.update(policy=entry.policy, status=entry.status, interface=interface_label(entry.interface),
              interface_config=entry.interface, weights=entry.weights, same_as=entry.same_as,
              wall_seconds=seconds)
-    target, max_coll = {"scripted": (TARGETS.get(entry.row), None),
-                        "learned": LEARNED_TARGETS.get(entry.row, (None, None))}.get(
-                            entry.policy, (None, None))
+    target, max_coll = targets(entry.row, entry.policy)
     s["target"], s["target_collision_episodes"] = target, max_coll
     s["target_met"] = None
     if target is not None and results:

@@ -6,8 +6,8 @@ each process keeps one env and policy per (config, policy) and reuses it
 across the chunks it gets. Episodes are seeded one by one (``env.reset(seed=s)``,
 policy reset, random policy reseeded from the episode seed), so results do not
 depend on the number of workers or on the chunking. Jobs run longest first
-(:data:`baselines.evaluate.plan.COST_HINT`); a tqdm bar advances by job cost (its ETA holds)
-and counts episodes.
+(each row's ``cost_hint``: :class:`cobot_envs.registry.EvalRow`); a tqdm bar advances
+by job cost (its ETA holds) and counts episodes.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from baselines.evaluate.episode import run_episode
-from baselines.evaluate.plan import COST_HINT, Entry, PolicySpec
+from baselines.evaluate.plan import Entry, PolicySpec, declaration
 
 
 @dataclass(frozen=True)
@@ -173,7 +173,7 @@ def trace_jobs(entries: list[Entry], seed: int, video: VideoSpec | None) -> list
 
 
 def _cost(job: dict[str, Any]) -> float:
-    hint = COST_HINT.get(job["row"], 1.0)
+    hint = declaration(job["row"]).cost_hint
     if job["kind"] == "trace":
         return hint * 1.5
     return hint * len(job["seeds"]) * (1.0 if job["spec"].kind == "scripted" else 0.5)
