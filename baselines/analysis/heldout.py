@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.common.args import positive_int, seed_int
+from baselines.common.seeds import HELDOUT_SEED
 
 #: The per-checkpoint figures of ``heldout.csv`` that a curve can plot.
 HELDOUT_METRICS: tuple[str, ...] = ("success", "collision_episodes", "time_to_goal", "energy")
@@ -150,7 +151,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     p.add_argument("runs", nargs="+", type=Path)
     p.add_argument("--row", required=True, help="the evaluator row to score, e.g. navigation")
     p.add_argument("--episodes", type=positive_int, default=100)
-    p.add_argument("--seed", type=seed_int, default=20_000, help="first held-out seed")
+    p.add_argument("--seed", type=seed_int, default=HELDOUT_SEED, help="first held-out seed")
     p.add_argument("--env", action="append", default=[], metavar="FIELD=VALUE",
                    help="task change for every scored episode (as cobot evaluate --env)")
     p.add_argument("--steps", type=positive_int, nargs="*", help="only these checkpoints")

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from baselines.common.seeds import HELDOUT_SEED
+
 
 @dataclass
 class Diagnosis:
@@ -86,7 +88,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("weights", type=Path)
     p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--seed", type=int, default=20000)
+    p.add_argument("--seed", type=int, default=HELDOUT_SEED)
     p.add_argument("--finish-at-goal", action="store_true", help="per-robot termination")
     args = p.parse_args(argv)
     d = diagnose(args.weights, args.episodes, args.seed, args.finish_at_goal)

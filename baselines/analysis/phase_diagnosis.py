@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.common.seeds import HELDOUT_SEED
+
 
 @dataclass
 class PhaseReport:
@@ -81,7 +83,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__)
     p.add_argument("--task", default="unload")
     p.add_argument("--weights", required=True, help=".safetensors file (manifest beside it)")
-    p.add_argument("--seed", type=int, default=20_000)
+    p.add_argument("--seed", type=int, default=HELDOUT_SEED)
     p.add_argument("--steps", type=int, default=400, help="at most this many control steps")
     p.add_argument("--fly", choices=["learned", "scripted"], default="learned")
     p.add_argument("--env", action="append", default=[], metavar="FIELD=VALUE",

@@ -18,9 +18,7 @@ from typing import Any
 
 import numpy as np
 
-#: Seeds of the demonstration episodes start here (clear of evaluation seeds).
-BC_SEED = 50_000
-
+from baselines.common.seeds import DEMONSTRATION_SEED
 
 #: Correlation time (s) of the ``noise`` that :func:`collect` adds to the flown actions, and
 #: its duty cycle: on for ``NOISE_ON`` s, then off for ``NOISE_OFF`` s (the scripted policy
@@ -28,7 +26,7 @@ BC_SEED = 50_000
 NOISE_TAU, NOISE_ON, NOISE_OFF = 0.5, 1.5, 3.0
 
 
-def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = BC_SEED,
+def collect(task: str, env_config: dict[str, Any], episodes: int, seed: int = DEMONSTRATION_SEED,
             actor: Any = None, variant: str | None = None, bar: Any = None,
             noise: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
     """Observations, scripted actions (clipped to [-1, 1]) and the success rate of the
@@ -129,7 +127,7 @@ def dagger(model: Any, vec_normalize: Any, task: str, env_config: dict[str, Any]
     rounds = []
     for k in range(iterations):
         bar.set_description(f"imitate {task}: DAgger {k + 1}/{iterations}")
-        o, a, learner = collect(task, env_config, episodes, seed=BC_SEED + (k + 1) * episodes,
+        o, a, learner = collect(task, env_config, episodes, seed=DEMONSTRATION_SEED + (k + 1) * episodes,
                                 actor=ModelActor(model, vec_normalize), variant=variant, bar=bar)
         obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
         bar.set_description(f"imitate {task}: fit {k + 1}/{iterations}")

@@ -38,16 +38,14 @@ from typing import Any
 import numpy as np
 
 from agents.policies.learned import normalise_observations
-from baselines.train.imitation import BC_SEED, collect, fit_mean, sample_weights
-
-#: Seeds of one ``--seed``'s demonstrations and DAgger episodes: ``demo_seed(seed)`` onward.
-SEED_STRIDE = 1000
+from baselines.common.seeds import DEMONSTRATION_SEED, DEMONSTRATION_STRIDE
+from baselines.train.imitation import collect, fit_mean, sample_weights
 
 
 def demo_seed(seed: int) -> int:
     """First episode seed of a run with ``--seed seed``: a continued run (``--init-from``)
     with another ``--seed`` flies new episodes instead of repeating its source's."""
-    return BC_SEED + SEED_STRIDE * int(seed)
+    return DEMONSTRATION_SEED + DEMONSTRATION_STRIDE * int(seed)
 
 
 def gate_columns(task: str, env_config: dict[str, Any]) -> tuple[int, int]:

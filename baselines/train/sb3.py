@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.common.extras import require
+from baselines.common.seeds import TRAINING_CHECK_SEED
 
 
 @dataclass(frozen=True)
@@ -247,7 +248,7 @@ def frozen_actor(model: Any) -> Iterator[None]:
 
 
 def evaluate_success(task: str, env_config: dict[str, Any], policy: Any, episodes: int,
-                     seed: int = 10_000) -> float:
+                     seed: int = TRAINING_CHECK_SEED) -> float:
     """Success rate of ``policy`` (``predict`` like SB3) over seeded episodes: the team's
     ``success`` at the episode's last step (robots that finished alone, under per-robot
     termination, count with their team, not as failures)."""

@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("torch")
 
 from agents.policies.learned import LearnedPolicy, normalise_observations  # noqa: E402
+from baselines.common import seeds  # noqa: E402
 from baselines.train.imitation import collect  # noqa: E402
 from baselines.train.phase_experts import (  # noqa: E402
     build_experts,
@@ -152,4 +153,4 @@ def test_the_seed_picks_new_demonstration_and_dagger_episodes(tmp_path, monkeypa
         with pytest.raises(Stop):
             phase_experts.train_phase_experts(cfg)
     assert seen == [50_000, 52_000]
-    assert phase_experts.demo_seed(1) - phase_experts.demo_seed(0) == phase_experts.SEED_STRIDE
+    assert phase_experts.demo_seed(1) - phase_experts.demo_seed(0) == seeds.DEMONSTRATION_STRIDE
