@@ -9,7 +9,7 @@ loads only when an environment is built.
 from typing import Any
 
 from cobot_envs import registry as _registry
-from cobot_envs.registry import TASKS, aec_env, parallel_env, register_task
+from cobot_envs.registry import TASKS, EvalRow, aec_env, parallel_env, register_task
 
 __version__ = "0.1.0"
 
@@ -26,5 +26,5 @@ _registry.register_gymnasium()
 for _name in _registry.TASKS:
     globals()[f"{_name}_v{_registry.VERSION}"] = _registry.versioned_module(_name)
 
-__all__ = ["TASKS", "aec_env", "parallel_env", "register_task", "single_env", "__version__"] + [
+__all__ = ["TASKS", "EvalRow", "aec_env", "parallel_env", "register_task", "single_env", "__version__"] + [
     f"{_n}_v{_registry.VERSION}" for _n in _registry.TASKS]
