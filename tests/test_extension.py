@@ -213,7 +213,7 @@ def test_bad_registrations_name_the_problem() -> None:
                 r"eval_rows\[0\]\.cost_hint must be a finite number > 0": (registry.EvalRow(cost_hint=0),),
                 r"eval_rows\[0\]\.learned_collision_episodes needs a learned_target":
                     (registry.EvalRow(learned_collision_episodes=0.1),),
-                "repeat a \\(suffix, variant\\)": (registry.EvalRow(), registry.EvalRow())}
+                r"eval_rows repeat a \(suffix, variant\)": (registry.EvalRow(), registry.EvalRow())}
     for message, rows in bad_rows.items():
         with pytest.raises(ValueError, match=r"task 'hover2': " + message):
             registry.register_task("hover2", f"{__name__}:HoverTask", eval_rows=rows)
