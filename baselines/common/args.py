@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 from collections.abc import Callable
 from typing import Any, NoReturn
@@ -100,3 +101,30 @@ def field_values(items: list[str] | None, flag: str = "--env") -> dict[str, Any]
             raise ValueError(f"{flag} {item!r}: expected FIELD=VALUE")
         out[key] = cli_value(value)
     return out
+
+
+def command_line(parser: argparse.ArgumentParser, args: argparse.Namespace, prog: str,
+                 leave_out: tuple[str, ...] = ()) -> str:
+    """The command that reproduces ``args`` under ``parser``: ``prog``, then every argument
+    whose value is not its default, in the parser's order (the parser's defaults, nothing
+    repeated here); ``leave_out``: destinations that do not change a result (output only)."""
+    parts = prog.split()
+    for action in parser._actions:  # noqa: SLF001 - argparse lists its actions nowhere else
+        if isinstance(action, argparse._HelpAction) or action.dest in leave_out:  # noqa: SLF001
+            continue
+        value = getattr(args, action.dest, action.default)
+        if value is None or value == action.default:
+            continue
+        values = [str(v) for v in (value if isinstance(value, list) else [value])]
+        if not action.option_strings:
+            parts += values
+            continue
+        flag = max(action.option_strings, key=len)
+        if action.nargs == 0:  # a switch
+            parts.append(flag)
+        elif isinstance(action, argparse._AppendAction):  # noqa: SLF001
+            for v in values:
+                parts += [flag, v]
+        else:
+            parts += [flag, *values]
+    return shlex.join(parts)

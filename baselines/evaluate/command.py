@@ -25,13 +25,19 @@ from __future__ import annotations
 
 import argparse
 import os
-import shlex
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from baselines.common.args import field_values, non_negative_int, positive_int, seed_int
+from baselines.common.args import (
+    Parser,
+    field_values,
+    non_negative_int,
+    positive_int,
+    seed_int,
+)
+from baselines.common.args import command_line as args_command_line
 from baselines.evaluate.episode import EpisodeResult, RandomPolicy, run_episode
 from baselines.evaluate.plan import (
     LEARNED_TARGETS,
@@ -123,21 +129,12 @@ def scripted_factory(task: str, variant: str | None) -> Callable[[Any], Any]:
 
 
 def command_line(args: argparse.Namespace) -> str:
-    """The ``cobot evaluate`` command that reproduces ``args`` (defaults left out)."""
-    parts = ["cobot", "evaluate"]
-    if args.quick:
-        parts.append("--quick")
-    for flag, value, default in (("--weights", args.weights, None),
-                                 ("--policy", args.policy, None), ("--tasks", args.tasks, None),
-                                 ("--episodes", args.episodes, None), ("--seed", args.seed, 0),
-                                 ("--workers", args.workers, 0), ("--out", args.out, "out/evaluate")):
-        if value is not None and value != default:
-            parts += [flag, *map(str, value if isinstance(value, list) else [value])]
-    for item in args.env or []:
-        parts += ["--env", item]
-    parts += [f for f, on in (("--no-videos", args.no_videos), ("--no-figures", args.no_figures))
-              if on]
-    return " ".join(shlex.quote(p) for p in parts)
+    """The ``cobot evaluate`` command that reproduces ``args`` (defaults left out: the parser's,
+    :func:`baselines.common.args.command_line`; the output-only ``--verbose`` and
+    ``--no-progress`` too)."""
+    parser = Parser(prog="cobot evaluate")
+    add_arguments(parser)
+    return args_command_line(parser, args, parser.prog, leave_out=("verbose", "no_progress"))
 
 
 def env_overrides(items: list[str] | None) -> dict[str, Any]:
@@ -217,29 +214,34 @@ def run(args: argparse.Namespace) -> int:
     return 1 if failed or not media_ok else 0
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Register ``cobot evaluate``."""
-    p = sub.add_parser("evaluate", help="score scripted, learned and random policies on every task")
-    p.add_argument("--policy", nargs="+", choices=list(POLICIES), default=None,
-                   help="policies to score (default: all three)")
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``cobot evaluate``'s arguments (in the order :func:`command_line` writes them)."""
+    p.add_argument("--quick", action="store_true",
+                   help="CI size: 3 episodes a row (unload 1), tiny videos")
     p.add_argument("--weights", default=None, metavar="PATH",
                    help="score these learned weights instead of the shipped ones: a .safetensors "
                         "file (its .json manifest beside it) or a `cobot train` run directory")
-    p.add_argument("--out", default="out/evaluate", help="output folder")
-    p.add_argument("--quick", action="store_true",
-                   help="CI size: 3 episodes a row (unload 1), tiny videos")
+    p.add_argument("--policy", nargs="+", choices=list(POLICIES), default=None,
+                   help="policies to score (default: all three)")
+    p.add_argument("--tasks", nargs="*", default=None, help="rows or tasks (default: all)")
     p.add_argument("--episodes", type=positive_int, default=None,
                    help="episodes per row and policy (default: 50 a row, unload 20; "
                         "random at most 20)")
     p.add_argument("--seed", type=seed_int, default=0, help="first episode seed")
-    p.add_argument("--tasks", nargs="*", default=None, help="rows or tasks (default: all)")
+    p.add_argument("--workers", type=non_negative_int, default=0,
+                   help="worker processes (0: one per CPU core)")
+    p.add_argument("--out", default="out/evaluate", help="output folder")
     p.add_argument("--env", action="append", metavar="FIELD=VALUE",
                    help="task config change applied to every scored cell (not n_robots), e.g. "
                         "finish_at_goal=true; recorded in the report")
-    p.add_argument("--verbose", action="store_true", help="print every episode")
-    p.add_argument("--workers", type=non_negative_int, default=0,
-                   help="worker processes (0: one per CPU core)")
     p.add_argument("--no-videos", action="store_true", help="skip the GIFs")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--verbose", action="store_true", help="print every episode")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``cobot evaluate``."""
+    p = sub.add_parser("evaluate", help="score scripted, learned and random policies on every task")
+    add_arguments(p)
     p.set_defaults(func=run)
