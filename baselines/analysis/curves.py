@@ -1,11 +1,11 @@
 """Learning curves over seeds with 95 % confidence intervals, the way MARL benchmarks report them.
 
 ``python -m baselines.analysis.curves --group "PPO=runs/s0,runs/s1,runs/s2" --group "MAPPO=runs/m0,..."
---metric success --out docs/curve.png`` reads each run's ``progress.csv`` (``cobot train``'s
-SB3 columns ``timesteps, return, success, step_reward`` or the BenchMARL backend's ``frames,
-success_rate, mean_step_reward``), smooths each run by a moving average over ``--window``
-steps (the training episodes that ended in it), puts the runs of a group on one step grid
-(up to the shortest run) and draws their mean with a Student-t 95 % interval over the seeds
+--metric success --out docs/curve.png`` reads each run's ``progress.csv`` (the columns of every
+``cobot train`` backend, and earlier runs' files: :func:`baselines.train.records.read_progress`),
+smooths each run against robot steps (``--x-axis env_steps``: env steps) by a moving average
+over ``--window`` steps (the training episodes that ended in it), puts the runs of a group on
+one step grid (up to the shortest run) and draws their mean with a Student-t 95 % interval over the seeds
 (``mean +- t(0.975, k - 1) s / sqrt(k)``; one run: its line, no interval). It also prints the
 last grid point of each group: steps, mean, interval, seeds.
 
@@ -25,20 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from baselines.analysis.heldout import HELDOUT_METRICS
-from baselines.analysis.marl_curve import read_progress, save_figure
+from baselines.analysis.marl_curve import save_figure
+from baselines.train.records import EPISODE_COLUMNS, STEP_COLUMNS, read_progress
 
-#: The step column of SB3 (robot steps) and of BenchMARL (env steps) ``progress.csv`` files.
-STEP_COLUMNS: tuple[str, str] = ("timesteps", "frames")
-#: ``--metric`` -> the column that holds it in SB3 and in BenchMARL ``progress.csv`` files.
-METRICS: dict[str, tuple[str, str]] = {
-    "success": ("success", "success_rate"),
-    "step_reward": ("step_reward", "mean_step_reward"),
-    "return": ("return", "return"),
-    "arrived": ("arrived", "arrived"),  # SB3 runs: share of robot episodes that reached the goal
-    "collision_episodes": ("collision_episode_rate",),  # BenchMARL runs
-}
-
-
+#: ``--metric`` of ``--source progress``: a column of every backend's ``progress.csv``.
+METRICS: tuple[str, ...] = (*EPISODE_COLUMNS, "step_reward")
 
 
 @dataclass(frozen=True)
@@ -61,21 +52,21 @@ class Curve:
     seeds: int
 
 
-def run_series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(steps, values)`` of ``metric`` in ``run``'s ``progress.csv``, rows without a value
-    (no episode ended there) dropped."""
+def run_series(run: Path, metric: str, x: str = STEP_COLUMNS[0]) -> tuple[np.ndarray, np.ndarray]:
+    """``(steps, values)`` of ``metric`` in ``run``'s ``progress.csv`` against ``x`` (robot or
+    env steps), rows without a value (no episode ended there) dropped."""
     if metric not in METRICS:
         raise ValueError(f"--metric must be one of {sorted(METRICS)}, got {metric!r}")
+    if x not in STEP_COLUMNS:
+        raise ValueError(f"--x-axis must be one of {STEP_COLUMNS}, got {x!r}")
     cols = read_progress(run)
-    x_key = STEP_COLUMNS[0] if STEP_COLUMNS[0] in cols else STEP_COLUMNS[1]
-    y_key = next((k for k in METRICS[metric] if k in cols), None)
-    if x_key not in cols or y_key is None:
-        raise ValueError(f"{run}/progress.csv has no {metric!r} column ({sorted(cols)})")
-    x, y = np.asarray(cols[x_key]), np.asarray(cols[y_key])
-    keep = ~np.isnan(y)
+    if np.isnan(cols[x]).all() and len(cols[x]):
+        raise ValueError(f"{run}/progress.csv: {x} unknown (a file of an earlier run without a "
+                         f"manifest naming n_robots beside it)")
+    keep = ~np.isnan(cols[metric])
     if not keep.any():
         raise ValueError(f"{run}/progress.csv: no row with a {metric!r} value yet")
-    return x[keep], y[keep]
+    return cols[x][keep], cols[metric][keep]
 
 
 def heldout_series(run: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
@@ -125,8 +116,9 @@ def t_quantile_975(dof: int) -> float:
 
 
 def group_curve(label: str, runs: list[Path], metric: str, window: float, points: int = 60,
-                source: str = "progress") -> Curve:
-    """The mean and 95 % interval of ``runs`` (seeds of one configuration)."""
+                source: str = "progress", x: str = STEP_COLUMNS[0]) -> Curve:
+    """The mean and 95 % interval of ``runs`` (seeds of one configuration); ``x``: the step
+    column of ``progress.csv`` to plot against (``heldout.csv``: its checkpoint steps)."""
     if source == "heldout":
         series = [heldout_series(r, metric) for r in runs]
         common = set.intersection(*({float(v) for v in x} for x, _ in series))
@@ -135,7 +127,7 @@ def group_curve(label: str, runs: list[Path], metric: str, window: float, points
         grid = np.array(sorted(common))
         values = np.array([[y[list(x).index(g)] for g in grid] for x, y in series])
     else:
-        series = [run_series(r, metric) for r in runs]
+        series = [run_series(r, metric, x) for r in runs]
         end = min(float(x[-1]) for x, _ in series)
         start = max(float(x[0]) for x, _ in series)
         grid = np.linspace(start, end, points) if end > start else np.array([end])
@@ -189,12 +181,16 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
                    choices=sorted(set(METRICS) | set(HELDOUT_METRICS)))
     p.add_argument("--source", default="progress", choices=("progress", "heldout"),
                    help="progress.csv (training episodes) or heldout.csv (baselines.analysis.heldout)")
-    p.add_argument("--window", type=float, default=50_000.0, help="smoothing window (steps)")
+    p.add_argument("--x-axis", default=STEP_COLUMNS[0], choices=STEP_COLUMNS,
+                   help="progress.csv: plot against robot steps (every backend's --timesteps) "
+                        "or env steps")
+    p.add_argument("--window", type=float, default=50_000.0,
+                   help="smoothing window (steps of --x-axis)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
     try:
-        curves = [group_curve(*parse_group(g), args.metric, args.window, source=args.source)
-                  for g in args.group]
+        curves = [group_curve(*parse_group(g), args.metric, args.window, source=args.source,
+                              x=args.x_axis) for g in args.group]
     except ValueError as exc:
         p.error(str(exc))
     print(f"| group | seeds | steps | {args.metric} (last point) | 95 % CI |")

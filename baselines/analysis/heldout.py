@@ -4,7 +4,8 @@
 [--env finish_at_goal=true] [--steps 200000 400000]`` exports each SB3 checkpoint of each
 run (``checkpoints/model_<steps>_steps.zip`` and its normaliser, read without unpickling:
 :mod:`baselines.train.checkpoints`) as a run directory ``RUN/heldout/<steps>/`` holding
-``policy.safetensors`` + ``policy.json`` (the run's config, ``timesteps`` = the checkpoint),
+``policy.safetensors`` + ``policy.json`` (the run's config, ``timesteps`` = ``robot_steps`` =
+the checkpoint, and its ``env_steps``),
 scores it with ``cobot evaluate --weights`` on the given seeds (greedy actions, the row's
 success rule: for navigation, no robot-robot collision) and appends a row to
 ``RUN/heldout.csv``: ``timesteps, success, ci95_low, ci95_high, collision_episodes,
@@ -24,6 +25,8 @@ import json
 import re
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from baselines.common.args import positive_int, seed_int
 
@@ -48,7 +51,9 @@ def export_checkpoint(run: Path, steps: int) -> Path:
     manifest that ``cobot evaluate --weights`` reads); returns that directory."""
     from agents.policies.learned import export_sb3
     from baselines.train.checkpoints import load_normaliser, load_parameters
-    from baselines.train.sb3 import TrainConfig, build_model, make_vec_env
+    from baselines.train.config import TrainConfig
+    from baselines.train.records import step_counts
+    from baselines.train.sb3 import build_model, make_vec_env
 
     config = json.loads((run / "config.json").read_text())
     cfg = TrainConfig(**{**config, "n_envs": 1})
@@ -58,7 +63,8 @@ def export_checkpoint(run: Path, steps: int) -> Path:
         model = build_model(cfg, venv, out)
         load_parameters(model, run / "checkpoints" / f"model_{steps}_steps.zip", steps)
         manifest: dict[str, Any] = {"task": cfg.task, "algo": cfg.algo, "backend": "sb3",
-                                    "config": config, "seed": cfg.seed, "timesteps": steps,
+                                    "config": config, "seed": cfg.seed,
+                                    **step_counts(steps, steps // cfg.n_robots),
                                     "checkpoint_of": str(run), **checkpoint_record(run, steps)}
         export_sb3(model, out / "policy.safetensors", manifest, vec_normalize=venv)
     finally:
@@ -71,14 +77,14 @@ def checkpoint_record(run: Path, steps: int) -> dict[str, Any]:
     time of the last ``progress.csv`` row at or before ``steps``, and ``command``, the
     ``history.json`` leg that reached ``steps`` (a finished leg; absent while it runs), so
     that a run warm-started from the export (``--init-from``) records where it came from."""
+    from baselines.train.records import read_progress
+
     out: dict[str, Any] = {}
-    progress = run / "progress.csv"
-    if progress.is_file():
-        with open(progress, newline="") as f:
-            walls = [float(r["wall_seconds"]) for r in csv.DictReader(f)
-                     if r.get("wall_seconds") and int(r["timesteps"]) <= steps]
-        if walls:
-            out["wall_time_s"] = walls[-1]
+    if (run / "progress.csv").is_file():
+        cols = read_progress(run)
+        walls = cols["wall_seconds"][(cols["robot_steps"] <= steps) & ~np.isnan(cols["wall_seconds"])]
+        if len(walls):
+            out["wall_time_s"] = float(walls[-1])
     history = run / "history.json"
     if history.is_file():
         legs = [leg for leg in json.loads(history.read_text())

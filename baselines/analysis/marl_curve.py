@@ -1,4 +1,5 @@
-"""Learning curve of a ``cobot train --backend benchmarl`` run from its ``progress.csv``.
+"""Learning curve of a ``cobot train`` run (made for BenchMARL runs) from its ``progress.csv``
+(:func:`baselines.train.records.read_progress`).
 
 ``python -m baselines.analysis.marl_curve RUN [RUN ...] --out docs/marl/curve.png`` plots, against
 env steps, the mean step reward per robot and the success and collision-episode rates of
@@ -9,18 +10,12 @@ the training episodes that ended in each collected batch (exploring, stochastic 
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 
-def read_progress(run: Path) -> dict[str, list[float]]:
-    """The columns of ``RUN/progress.csv`` (empty cells: NaN)."""
-    with (Path(run) / "progress.csv").open() as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows:
-        raise ValueError(f"{run}/progress.csv has no rows yet")
-    return {k: [float(r[k]) if r[k] != "" else float("nan") for r in rows] for k in rows[0]}
+from baselines.train.records import read_progress
 
 
 def plot(runs: list[Path], out: Path) -> Path:
@@ -33,11 +28,13 @@ def plot(runs: list[Path], out: Path) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
     for run in runs:
         p = read_progress(run)
+        if not len(p["env_steps"]):
+            raise ValueError(f"{run}/progress.csv has no rows yet")
         label = f"{Path(run).name} ({p['wall_seconds'][-1] / 60:.0f} min)"
-        axes[0].plot(p["frames"], p["mean_step_reward"], label=label)
-        for ax, key in ((axes[1], "success_rate"), (axes[2], "collision_episode_rate")):
-            xs = [f for f, v in zip(p["frames"], p[key]) if v == v]
-            ax.plot(xs, [v for v in p[key] if v == v], marker=".", label=label)
+        axes[0].plot(p["env_steps"], p["step_reward"], label=label)
+        for ax, key in ((axes[1], "success"), (axes[2], "collision_episodes")):
+            keep = ~np.isnan(p[key])
+            ax.plot(p["env_steps"][keep], p[key][keep], marker=".", label=label)
     for ax, title in zip(axes, ("mean step reward per robot", "success (training episodes)",
                                 "collision episodes (training)")):
         ax.set_title(title)

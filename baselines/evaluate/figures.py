@@ -5,8 +5,8 @@
   and share of episodes with a robot collision; energy on a log axis). Cells
   without a result are labelled (``no weights`` ...).
 * ``learning_curves.png``: success and episode return against training steps
-  from the shipped ``<name>_progress.csv`` files (SB3 or BenchMARL ``cobot train``
-  columns, read by name: :func:`read_progress`), rolling means against robot steps, and
+  from the shipped ``<name>_progress.csv`` files (any ``cobot train`` backend's columns:
+  :func:`learning_points`), rolling means against robot steps, and
   the success rate of the manifest's final evaluation as a marker.
 * ``trajectory_<task>.png``: top (x-y) and side (x-z) views of the station with
   the robot paths (one colour per robot; scripted solid, learned dashed), the
@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -124,37 +123,15 @@ def bar_charts(summaries: list[dict[str, Any]], out: Path) -> list[Path]:
     return paths
 
 
-def read_progress(path: Path, robots: int = 1) -> np.ndarray:
-    """``(steps, return, success)`` rows of a shipped progress CSV, read by column name: SB3
-    runs (``timesteps, return, ..., success``: robot steps; files without a header, from
-    before ``progress.csv`` had one: ``steps, return, length, success``) or BenchMARL runs
-    (``frames, ..., success_rate``: env steps, times ``robots`` to robot steps like the
-    manifests' ``timesteps``; no return column: NaN). Rows in which no training episode ended
-    are skipped."""
-    with open(path, newline="") as fh:
-        lines = list(csv.reader(fh))
-    if not lines:
-        return np.zeros((0, 3))
-    try:
-        float(lines[0][0])
-        header, body = ["timesteps", "return", "length", "success"], lines  # no header row
-    except (ValueError, IndexError):
-        header, body = lines[0], lines[1:]
-    from baselines.analysis.curves import METRICS, STEP_COLUMNS
+def learning_points(path: Path, robots: int | None = None) -> np.ndarray:
+    """``(robot steps, return, success)`` rows of a shipped progress CSV (any backend's, or an
+    earlier run's: :func:`baselines.train.records.read_progress`, ``robots`` per env); rows in
+    which no training episode ended are skipped (a return not recorded: NaN)."""
+    from baselines.train.records import read_progress
 
-    sb3 = STEP_COLUMNS[0] in header
-    steps, scale = (STEP_COLUMNS[0], 1.0) if sb3 else (STEP_COLUMNS[1], float(robots))
-    ret = next((k for k in METRICS["return"] if k in header), None)  # BenchMARL: none
-    success = next((k for k in METRICS["success"] if k in header), "success")
-    out = []
-    for line in body:
-        r = dict(zip(header, line))
-        try:
-            out.append([float(r[steps]) * scale, float(r[ret]) if ret else math.nan,
-                        float(r[success])])
-        except (KeyError, TypeError, ValueError):
-            continue
-    return np.array(out, float).reshape(-1, 3)
+    cols = read_progress(path, robots)
+    keep = ~np.isnan(cols["success"]) & ~np.isnan(cols["robot_steps"])
+    return np.column_stack([cols["robot_steps"], cols["return"], cols["success"]])[keep]
 
 
 def _rolling(v: np.ndarray, window: int) -> np.ndarray:
@@ -174,8 +151,7 @@ def learning_curves(weights: list[Path], out: Path) -> Path | None:
                 manifest = json.loads(w.with_suffix(".json").read_text())
             except (OSError, ValueError):
                 manifest = {}
-            robots = int(manifest.get("config", {}).get("env_config", {}).get("n_robots", 1))
-            data = read_progress(csv_path, robots)
+            data = learning_points(csv_path)
             if len(data):
                 curves.append((w, data, manifest))
     if not curves:

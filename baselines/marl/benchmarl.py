@@ -10,8 +10,9 @@ BenchMARL's VMAS / PettingZoo task families) whose env is
 * ``masac``: off-policy, centralised Q critics.
 
 A run directory holds ``benchmarl/`` (BenchMARL's checkpoints and CSV logs),
-``progress.csv`` (frames, wall time, episodes finished, success and collision-episode
-rates of the training episodes), ``policy.safetensors`` + ``policy.json`` (the actor in
+``progress.csv`` (the columns of every backend, :data:`baselines.train.records.PROGRESS_COLUMNS`:
+robot and env steps, wall time, the training episodes' return, success and collision-episode
+rate, the mean step reward), ``policy.safetensors`` + ``policy.json`` (the actor in
 the format of :mod:`agents.policies.learned`, rewritten at every checkpoint, so
 ``cobot evaluate --weights RUN`` scores a run while it trains) and ``manifest.json``.
 ``--resume`` continues from the newest BenchMARL checkpoint.
@@ -19,12 +20,11 @@ the format of :mod:`agents.policies.learned`, rewritten at every checkpoint, so
 
 from __future__ import annotations
 
-import csv
 import json
 import shlex
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -37,79 +37,14 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
+from baselines.marl.config import ALGORITHMS, MarlConfig
 from baselines.marl.env import GROUP, CobotTorchEnv
-from baselines.train.records import platform_info
+from baselines.train.records import ProgressLog, platform_info, step_counts
 
-ALGORITHMS: tuple[str, ...] = ("mappo", "ippo", "masac")
+__all__ = ["ALGORITHMS", "CobotTaskClass", "MarlConfig", "RunRecorder", "build_experiment",
+           "export_actor", "newest_checkpoint", "train_benchmarl"]
+
 MARL_PACKAGES: tuple[str, ...] = ("benchmarl", "torchrl", "tensordict", "torch")
-
-
-@dataclass
-class MarlConfig:
-    """A BenchMARL run (validated at construction; a bad value names the field).
-
-    Attributes:
-        task: Registered task name.
-        algorithm: ``mappo``, ``ippo`` or ``masac``.
-        env_config: Task config fields.
-        frames: Env steps to collect (each step moves every robot of one env).
-        n_envs: Envs stepped together by the collector.
-        seed: Seed of BenchMARL (torch) and of the envs.
-        out: Run directory.
-        frames_per_batch: On-policy: env steps per PPO iteration; off-policy: per collection.
-        minibatch_size: Env steps per minibatch.
-        minibatch_iters: Minibatch updates per iteration (on-policy) / optimiser steps (off).
-        lr: Adam learning rate.
-        gamma: Discount factor (BenchMARL's experiment ``gamma``; at 10 Hz 0.95 looks about
-            2 s ahead).
-        hidden: Hidden layer sizes of actor and critic (tanh MLPs).
-        checkpoint_every: Env steps between checkpoints (a multiple of ``frames_per_batch``).
-        eval_episodes: Episodes of the final check (greedy actor, seeds 10000+, the team's
-            success, as ``cobot train``'s SB3 runs); 0 = none (``success_rate`` None).
-    """
-
-    task: str
-    algorithm: str = "mappo"
-    env_config: dict[str, Any] = field(default_factory=dict)
-    frames: int = 200_000
-    n_envs: int = 8
-    seed: int = 0
-    out: str = ""
-    frames_per_batch: int = 4000
-    minibatch_size: int = 800
-    minibatch_iters: int = 20
-    lr: float = 3e-4
-    gamma: float = 0.99
-    hidden: list[int] = field(default_factory=lambda: [256, 256])
-    checkpoint_every: int = 40_000
-    eval_episodes: int = 0
-
-    def __post_init__(self) -> None:
-        from cobot_envs import registry
-
-        if self.task not in registry.TASKS:
-            raise ValueError(f"MarlConfig.task {self.task!r} is not registered; "
-                             f"tasks: {list(registry.TASKS)}")
-        if self.algorithm not in ALGORITHMS:
-            raise ValueError(f"MarlConfig.algorithm must be one of {ALGORITHMS}, "
-                             f"got {self.algorithm!r}")
-        for name in ("frames", "n_envs", "frames_per_batch", "minibatch_size",
-                     "minibatch_iters", "checkpoint_every"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"MarlConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if int(self.eval_episodes) < 0:
-            raise ValueError(f"MarlConfig.eval_episodes must be >= 0, got {self.eval_episodes}")
-        if self.frames_per_batch % self.n_envs:
-            raise ValueError(f"MarlConfig.frames_per_batch={self.frames_per_batch} must be a "
-                             f"multiple of n_envs={self.n_envs}")
-        if self.checkpoint_every % self.frames_per_batch:
-            raise ValueError(f"MarlConfig.checkpoint_every={self.checkpoint_every} must be a "
-                             f"multiple of frames_per_batch={self.frames_per_batch}")
-        if not 0 < self.lr < 1:
-            raise ValueError(f"MarlConfig.lr must be in (0, 1), got {self.lr}")
-        if not 0 < self.gamma <= 1:
-            raise ValueError(f"MarlConfig.gamma must be in (0, 1], got {self.gamma}")
-        registry.make_task(self.task, **self.env_config)  # env config errors now
 
 
 class CobotTaskClass(TaskClass):
@@ -233,7 +168,7 @@ class RunRecorder(Callback):
         super().__init__()
         self.cfg, self.run, self.manifest = cfg, run, manifest
         self.start, self.wall_before = start, wall_before
-        self.progress = run / "progress.csv"
+        self.progress: ProgressLog | None = None
         self._next_export = 0
 
     def wall(self) -> float:
@@ -241,24 +176,26 @@ class RunRecorder(Callback):
         return self.wall_before + time.perf_counter() - self.start
 
     def on_batch_collected(self, batch: TensorDictBase) -> None:
-        """One row of ``progress.csv`` per collected batch."""
+        """One row of ``progress.csv`` per collected batch (the schema of every backend:
+        :data:`baselines.train.records.PROGRESS_COLUMNS`; episodes end for all robots at once)."""
+        robots = len(self.experiment.group_map[GROUP])
         done = batch.get(("next", "done")).reshape(-1).numpy()
         info = batch.get(("next", GROUP, "info"))
         success = info.get("success")[..., 0].reshape(-1).numpy()[done]
         coll = info.get("robot_collisions")[..., 0].reshape(-1).numpy()[done]
-        reward = float(batch.get(("next", GROUP, "reward")).mean())
+        # BenchMARL's RewardSum: each robot's return so far; the mean over robots at the end
+        returns = batch.get(("next", GROUP, "episode_reward")).mean(-2).reshape(-1).numpy()[done]
         frames = int(self.experiment.total_frames)  # already counts this batch
-        row = {"frames": frames, "wall_seconds": round(self.wall(), 1),
-               "episodes": int(done.sum()),
-               "success_rate": float(success.mean()) if done.any() else "",
-               "collision_episode_rate": float((coll > 0).mean()) if done.any() else "",
-               "mean_step_reward": reward}
-        new = not self.progress.is_file()
-        with self.progress.open("a", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(row))
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
+        ended = bool(done.any())
+        if self.progress is None:
+            self.progress = ProgressLog(self.run, robots)
+        self.progress.append({
+            "robot_steps": frames * robots, "env_steps": frames, "wall_seconds": self.wall(),
+            "episodes": int(done.sum()) * robots,
+            "return": float(returns.mean()) if ended else None,
+            "success": float(success.mean()) if ended else None,
+            "collision_episodes": float((coll > 0).mean()) if ended else None,
+            "step_reward": float(batch.get(("next", GROUP, "reward")).mean())})
         if frames >= self._next_export:
             self._next_export = frames + self.cfg.checkpoint_every
             self.save(frames)
@@ -268,9 +205,9 @@ class RunRecorder(Callback):
         now)."""
         n_robots = len(self.experiment.group_map[GROUP])
         wall_s = round(self.wall() if wall is None else wall, 1)
-        # the keys every cobot train manifest has: steps summed over robots, like SB3's
-        self.manifest.update({"frames": frames, "wall_seconds": wall_s,
-                              "timesteps": frames * n_robots, "wall_time_s": wall_s})
+        # the keys every cobot train manifest has: robot steps (SB3's unit) and env steps
+        self.manifest.update({**step_counts(frames * n_robots, frames), "wall_seconds": wall_s,
+                              "wall_time_s": wall_s})
         export_actor(self.experiment, self.run / "policy.safetensors", self.manifest)
         (self.run / "manifest.json").write_text(json.dumps(self.manifest, indent=2, default=str))
 
@@ -316,7 +253,7 @@ def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
 def train_benchmarl(cfg: MarlConfig, resume: bool = False,
                     argv: list[str] | None = None) -> dict[str, Any]:
     """Train ``cfg`` with BenchMARL; returns the manifest (also in ``RUN/manifest.json``)."""
-    run = Path(cfg.out or f"runs/{cfg.task}_{cfg.algorithm}_s{cfg.seed}")
+    run = cfg.run_dir
     run.mkdir(parents=True, exist_ok=True)
     restore = newest_checkpoint(run) if resume else None
     if resume and restore is None:

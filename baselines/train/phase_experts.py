@@ -194,13 +194,13 @@ def hidden_sizes(cfg: Any) -> list[int]:
 
 
 def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, Any]:
-    """Imitation + DAgger of one MLP per phase for ``cfg`` (a :class:`baselines.train.sb3.TrainConfig`
+    """Imitation + DAgger of one MLP per phase for ``cfg`` (a :class:`baselines.train.config.TrainConfig`
     with ``policy_arch='phase_experts'``); returns the manifest written beside the weights."""
     import torch
     from tqdm import tqdm
 
     from agents.policies.learned import LearnedPolicy
-    from baselines.train.records import append_history, platform_info
+    from baselines.train.records import append_history, platform_info, step_counts
     from baselines.train.sb3 import evaluate_success
 
     torch.set_num_threads(1)
@@ -234,7 +234,7 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     weights = run / "policy.safetensors"
     command = "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     base = {"task": cfg.task, "algo": "imitation", "backend": "torch", "command": command,
-            "config": asdict(cfg), "seed": cfg.seed, "timesteps": 0,
+            "config": asdict(cfg), "seed": cfg.seed, **step_counts(0, 0),
             **({"init_from": source} if source else {})}
 
     def refit(k: int) -> dict[str, Any]:

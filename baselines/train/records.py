@@ -2,9 +2,12 @@
 
 * :func:`platform_info`: CPU model, core count, OS, Python and package versions, the
   thread settings (in every manifest, instead of a fixed machine name).
-* :func:`progress_callback`: a tqdm bar, ``progress.csv`` (header
-  :data:`PROGRESS_COLUMNS`, one row per PPO update / logging interval, also when no
-  episode ended in it: episodes are 2,400 steps at 60 Hz) and periodic checkpoints.
+* ``progress.csv``, one schema for every backend (:data:`PROGRESS_COLUMNS`), written by
+  :class:`ProgressLog` and read by :func:`read_progress` (which also reads earlier runs'
+  files); :func:`progress_callback` is SB3's writer: a tqdm bar, a row per PPO update /
+  logging interval (also when no episode ended in it: episodes are 2,400 steps at 60 Hz)
+  and periodic checkpoints.
+* :func:`step_counts`: the robot- and env-step keys of every manifest.
 * :func:`append_history`: ``history.json``, one leg per fresh run or ``--resume``.
 """
 
@@ -12,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import platform
 import time
@@ -19,18 +23,34 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 #: Packages whose versions go into manifests (those that change a rollout or a fit).
 PACKAGES: tuple[str, ...] = ("numpy", "scipy", "numba", "pybullet", "gymnasium", "pettingzoo",
                              "torch", "stable-baselines3", "safetensors", "casadi")
 
-#: Columns of ``progress.csv``. The first four are what :mod:`baselines.evaluate.figures` plots
-#: (mean return, length and success of the episodes that ended since the previous row:
-#: empty when none did); ``step_reward`` is the mean raw reward per env step since then;
-#: ``arrived``: the share of those robot episodes whose robot reached its goal (under
-#: per-robot termination ``success``, the team's, is False for a robot that finished first
-#: while another was still flying; single robot: ``success``).
-PROGRESS_COLUMNS: tuple[str, ...] = ("timesteps", "return", "length", "success", "episodes",
-                                     "step_reward", "wall_seconds", "arrived")
+#: The step columns of ``progress.csv``: robot steps (a step of each robot counts; the unit of
+#: ``--timesteps``) and env steps (a step of one env moves all its robots).
+STEP_COLUMNS: tuple[str, ...] = ("robot_steps", "env_steps")
+#: Training-episode columns: means over the robot episodes that ended since the previous row
+#: (empty when none did): return, length (steps), the team's ``success``, ``arrived`` (the
+#: robot reached its goal; under per-robot termination the team's success is False for a robot
+#: that finished while another was still flying) and ``collision_episodes`` (share with a
+#: robot collision).
+EPISODE_COLUMNS: tuple[str, ...] = ("return", "length", "success", "arrived", "collision_episodes")
+#: Columns of ``progress.csv``, the same for every backend: one row per PPO update (SB3),
+#: collected batch (BenchMARL) or training iteration (RLlib); ``episodes``: robot episodes
+#: ended since the previous row; ``step_reward``: mean raw reward per robot step since then.
+#: A backend leaves empty what it does not measure.
+PROGRESS_COLUMNS: tuple[str, ...] = (*STEP_COLUMNS, "wall_seconds", "episodes", *EPISODE_COLUMNS,
+                                     "step_reward")
+#: Column names of earlier runs' files -> today's (SB3 wrote ``timesteps``; BenchMARL
+#: ``frames``, env episodes, ``success_rate`` ...).
+LEGACY_COLUMNS: dict[str, str] = {"timesteps": "robot_steps", "frames": "env_steps",
+                                  "success_rate": "success", "mean_step_reward": "step_reward",
+                                  "collision_episode_rate": "collision_episodes"}
+#: The columns, by position, of the first SB3 progress files (no header row).
+HEADERLESS_COLUMNS: tuple[str, ...] = ("robot_steps", "return", "length", "success")
 
 
 def _cpu_model() -> str:
@@ -59,17 +79,122 @@ def platform_info() -> dict[str, Any]:
             "python": platform.python_version(), "packages": versions, "thread_env": threads}
 
 
+def step_counts(robot_steps: int, env_steps: int) -> dict[str, int]:
+    """The step keys of every ``cobot train`` manifest (``timesteps``: robot steps, the key the
+    shipped manifests have)."""
+    return {"timesteps": int(robot_steps), "robot_steps": int(robot_steps),
+            "env_steps": int(env_steps)}
+
+
+def _cell(name: str, value: Any) -> str:
+    """A ``progress.csv`` cell: counts as integers, wall seconds to 0.1 s, the rest to 6 digits."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if name in (*STEP_COLUMNS, "episodes"):
+        return str(int(round(value)))
+    return f"{float(value):.1f}" if name == "wall_seconds" else f"{float(value):.6g}"
+
+
+class ProgressLog:
+    """``RUN/progress.csv`` of any backend: the header :data:`PROGRESS_COLUMNS` once, then one
+    row per :meth:`append`. A file of an earlier run in the old columns (a ``--resume``) is
+    rewritten in today's first (:func:`read_progress`, ``robots`` per env)."""
+
+    def __init__(self, run: Path, robots: int) -> None:
+        self.path = Path(run) / "progress.csv"
+        if self.path.is_file() and self.path.stat().st_size:
+            with self.path.open(newline="") as fh:
+                header = next(csv.reader(fh), [])
+            if tuple(header) != PROGRESS_COLUMNS:
+                cols = read_progress(self.path, robots)
+                rows = [{k: cols[k][i] for k in PROGRESS_COLUMNS}
+                        for i in range(len(cols["robot_steps"]))]
+                self._write("w", rows)
+        else:
+            self._write("w", [])
+
+    def _write(self, mode: str, rows: list[dict[str, Any]]) -> None:
+        with self.path.open(mode, newline="") as fh:
+            writer = csv.writer(fh)
+            if mode == "w":
+                writer.writerow(PROGRESS_COLUMNS)
+            writer.writerows([_cell(k, r.get(k)) for k in PROGRESS_COLUMNS] for r in rows)
+
+    def append(self, row: dict[str, Any]) -> None:
+        """One row; keys outside :data:`PROGRESS_COLUMNS` raise, missing ones stay empty."""
+        unknown = set(row) - set(PROGRESS_COLUMNS)
+        if unknown:
+            raise ValueError(f"progress.csv has no column(s) {sorted(unknown)}; columns: "
+                             f"{PROGRESS_COLUMNS}")
+        self._write("a", [row])
+
+
+def _robots_beside(file: Path) -> int | None:
+    """``n_robots`` of the manifest next to a progress file (``X_progress.csv``: ``X.json``; a
+    run's ``progress.csv``: its ``manifest.json`` or ``policy.json``), None without one."""
+    stem = file.name.removesuffix("_progress.csv")
+    names = [f"{stem}.json"] if stem != file.name else ["manifest.json", "policy.json"]
+    for name in names:
+        try:
+            manifest = json.loads((file.parent / name).read_text())
+            return int(manifest["config"]["env_config"]["n_robots"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    return None
+
+
+def read_progress(path: Path | str, robots: int | None = None) -> dict[str, np.ndarray]:
+    """Every column of :data:`PROGRESS_COLUMNS` of a run directory's (or a file's) progress
+    CSV, as float arrays (NaN where a row has no value).
+
+    Earlier runs' files are read too: SB3 (``timesteps, return, length, success, episodes,
+    step_reward, wall_seconds[, arrived]``), BenchMARL (``frames, wall_seconds, episodes,
+    success_rate, collision_episode_rate, mean_step_reward``: env steps and env episodes) and
+    the first SB3 files without a header (:data:`HEADERLESS_COLUMNS`). Their missing step
+    column, and BenchMARL's robot episodes, come from ``robots`` per env (default: the
+    ``n_robots`` of the manifest beside the file; without one they stay NaN).
+    """
+    file = Path(path) / "progress.csv" if Path(path).is_dir() else Path(path)
+    with file.open(newline="") as fh:
+        lines = [line for line in csv.reader(fh) if line]
+    try:
+        float(lines[0][0])
+    except (IndexError, ValueError):  # a header row (or an empty file)
+        header = [LEGACY_COLUMNS.get(k, k) for k in lines[0]] if lines else list(PROGRESS_COLUMNS)
+        body = lines[1:]
+    else:
+        header, body = list(HEADERLESS_COLUMNS), lines
+    unknown = [k for k in header if k not in PROGRESS_COLUMNS]
+    if unknown:
+        raise ValueError(f"{file}: column(s) {unknown} are not progress columns "
+                         f"{PROGRESS_COLUMNS}")
+    cols = {k: np.full(len(body), np.nan) for k in PROGRESS_COLUMNS}
+    for i, line in enumerate(body):
+        for k, cell in zip(header, line, strict=True):
+            cols[k][i] = float(cell) if cell != "" else np.nan
+    if not set(STEP_COLUMNS) <= set(header):
+        robots = robots or _robots_beside(file)
+        if robots:
+            if "robot_steps" in header:
+                cols["env_steps"] = cols["robot_steps"] / robots
+            else:  # an earlier BenchMARL file: env steps, env episodes
+                cols["robot_steps"] = cols["env_steps"] * robots
+                cols["episodes"] = cols["episodes"] * robots
+    return cols
+
+
 def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_every: int,
-                      log_every: int, save: Any) -> Any:
+                      log_every: int, save: Any, robots: int = 1) -> Any:
     """SB3 callback: tqdm bar, ``progress.csv`` rows and checkpoints every ``checkpoint_every``.
 
     Args:
         task: Shown on the bar.
-        run: Run directory (``progress.csv`` is appended to; the header written once).
-        total: Steps of the whole run (the bar's total); ``start``: steps already done.
-        checkpoint_every: Steps between ``save(model, run)`` calls.
-        log_every: Least steps between two rows (PPO: one rollout; SAC: the same count).
+        run: Run directory (``progress.csv``: :class:`ProgressLog`).
+        total: Robot steps of the whole run (the bar's total); ``start``: steps already done.
+        checkpoint_every: Robot steps between ``save(model, run)`` calls.
+        log_every: Least robot steps between two rows (PPO: one rollout; SAC: the same count).
         save: ``save(model, run)`` writes a checkpoint.
+        robots: Robots per env (SB3 counts robot steps; env steps are those / robots).
     """
     from stable_baselines3.common.callbacks import BaseCallback
     from tqdm import tqdm
@@ -81,14 +206,9 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
             self.bar = tqdm(total=total, initial=start, desc=f"train {task}", unit="step")
             self.last = self.logged = self.num_timesteps
             self.next_ckpt = (self.num_timesteps // checkpoint_every + 1) * checkpoint_every
-            path = run / "progress.csv"
-            fresh = not path.exists() or path.stat().st_size == 0
-            self.curve = open(path, "a", newline="")  # noqa: SIM115 - closed at training end
-            self.writer = csv.writer(self.curve)
-            if fresh:
-                self.writer.writerow(PROGRESS_COLUMNS)
-                self.curve.flush()
-            self.episodes: list[tuple[float, float, int, int]] = []
+            self.log = ProgressLog(run, robots)
+            # per ended robot episode: the values of EPISODE_COLUMNS
+            self.episodes: list[tuple[float, ...]] = []
             self.reward_sum, self.reward_n = 0.0, 0
             self.t0 = time.perf_counter()
 
@@ -105,8 +225,10 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
                 ep = info.get("episode")
                 if ep is not None and not info.get("standby"):  # stand-by: no robot episode
                     success = bool(info.get("success", False))
-                    self.episodes.append((float(ep["r"]), float(ep["l"]), int(success),
-                                          int(bool(info.get("arrived", success)))))
+                    hits = info.get("robot_collisions")
+                    self.episodes.append((float(ep["r"]), float(ep["l"]), float(success),
+                                          float(bool(info.get("arrived", success))),
+                                          float(hits > 0) if hits is not None else math.nan))
             if self.num_timesteps >= self.next_ckpt:
                 self.next_ckpt += checkpoint_every
                 save(self.model, run)
@@ -114,12 +236,13 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
 
         def _row(self) -> None:
             n = len(self.episodes)
-            # return, length, success, arrived: means over the episodes ended since the last row
-            means = [f"{sum(e[k] for e in self.episodes) / n:.6g}" if n else "" for k in range(4)]
-            step_reward = f"{self.reward_sum / self.reward_n:.6g}" if self.reward_n else ""
-            self.writer.writerow([self.num_timesteps, *means[:3], n, step_reward,
-                                  f"{time.perf_counter() - self.t0:.1f}", means[3]])
-            self.curve.flush()
+            means = np.mean(self.episodes, axis=0) if n else [None] * len(EPISODE_COLUMNS)
+            self.log.append({"robot_steps": self.num_timesteps,
+                             "env_steps": self.num_timesteps // robots,
+                             "wall_seconds": time.perf_counter() - self.t0, "episodes": n,
+                             **dict(zip(EPISODE_COLUMNS, means, strict=True)),
+                             "step_reward": self.reward_sum / self.reward_n if self.reward_n
+                             else None})
             self.episodes, self.reward_sum, self.reward_n = [], 0.0, 0
             self.logged = self.num_timesteps
 
@@ -131,7 +254,6 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
             if self.num_timesteps > self.logged:
                 self._row()
             self.bar.close()
-            self.curve.close()
 
     return Progress()
 

@@ -41,7 +41,7 @@ def build_ppo(cfg: Any, batch: int) -> Any:
     """RLlib ``PPOConfig`` of ``cfg`` (new API stack, one policy ``shared`` for every robot).
 
     Args:
-        cfg: A :class:`baselines.train.sb3.TrainConfig` (task, env_config, num_env_runners, seed).
+        cfg: A :class:`baselines.train.config.TrainConfig` (task, env_config, num_env_runners, seed).
         batch: Env steps per training iteration (``train_batch_size_per_learner``).
     """
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -106,8 +106,35 @@ def runner_placement(algo: Any) -> list[dict[str, Any]]:
     return list(group.foreach_env_runner(_where, local_env_runner=not remote))
 
 
+def _lifetime(result: dict[str, Any], key: str) -> int | None:
+    """A lifetime counter of an RLlib result (top level or under ``env_runners``; a per-agent
+    dict is summed), None when the result has none."""
+    value = result.get(key, result.get("env_runners", {}).get(key))
+    if isinstance(value, dict):
+        value = sum(value.values())
+    return None if value is None else int(value)
+
+
+def progress_row(result: dict[str, Any], robots: int, wall: float) -> dict[str, Any]:
+    """The ``progress.csv`` row (:data:`baselines.train.records.PROGRESS_COLUMNS`) of one RLlib
+    training iteration: its lifetime env and robot (agent) steps, the episodes its env runners
+    finished (each ends every robot's), their mean length and mean return per robot (RLlib's
+    ``episode_return_mean`` sums the robots'). Success and step reward are not in RLlib's
+    results: left empty."""
+    runners = result.get("env_runners", {})
+    env_steps = _lifetime(result, "num_env_steps_sampled_lifetime") or 0
+    robot_steps = _lifetime(result, "num_agent_steps_sampled_lifetime") or env_steps * robots
+    episodes = runners.get("num_episodes")
+    team_return = runners.get("episode_return_mean")
+    return {"robot_steps": robot_steps, "env_steps": env_steps, "wall_seconds": wall,
+            "episodes": None if episodes is None else int(episodes) * robots,
+            "return": None if team_return is None else float(team_return) / robots,
+            "length": runners.get("episode_len_mean")}
+
+
 def train_rllib(cfg: Any) -> dict[str, Any]:
-    """Train ``cfg`` (a :class:`baselines.train.sb3.TrainConfig`) with RLlib PPO; returns a manifest."""
+    """Train ``cfg`` (a :class:`baselines.train.config.TrainConfig`) with RLlib PPO; returns a
+    manifest (``rllib_manifest.json``) and writes ``progress.csv``, a row per iteration."""
     try:
         import ray
     except ImportError as exc:
@@ -115,25 +142,27 @@ def train_rllib(cfg: Any) -> dict[str, Any]:
                          "pip install torch==2.13.0 && pip install -e '.[rllib]'") from None
     import torch
 
+    from baselines.train.records import ProgressLog, platform_info, step_counts
+
     torch.set_num_threads(1)
     run = cfg.run_dir
     run.mkdir(parents=True, exist_ok=True)
     (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
     init_ray(cfg)
     algo = build_ppo(cfg, batch=512 * max(1, cfg.num_env_runners)).build_algo()
+    progress = ProgressLog(run, cfg.n_robots)
     t0 = time.perf_counter()
     history = []
-    steps = 0
+    row: dict[str, Any] = {"robot_steps": 0, "env_steps": 0}
     for i in range(cfg.iterations):
         result = algo.train()
-        runners = result.get("env_runners", {})
-        steps = int(result.get("num_env_steps_sampled_lifetime",
-                               runners.get("num_env_steps_sampled_lifetime", steps)))
-        history.append({"iteration": i + 1, "env_steps": steps,
-                        "episode_return_mean": runners.get("episode_return_mean")})
-    from baselines.train.records import platform_info
-
+        row = progress_row(result, cfg.n_robots, time.perf_counter() - t0)
+        progress.append(row)
+        history.append({"iteration": i + 1, "env_steps": row["env_steps"],
+                        "episode_return_mean": result.get("env_runners", {}).get(
+                            "episode_return_mean")})
     wall = time.perf_counter() - t0
+    steps = int(row["env_steps"])
     placement = runner_placement(algo)
     ray_info = {"version": ray.__version__, "address": cfg.address, "nodes": cluster_nodes(),
                 "env_runners": placement,
@@ -141,7 +170,8 @@ def train_rllib(cfg: Any) -> dict[str, Any]:
     checkpoint = algo.save(str((run / "rllib_checkpoint").resolve()))
     algo.stop()
     manifest = {"task": cfg.task, "algo": "ppo", "backend": "rllib", "config": asdict(cfg),
-                "seed": cfg.seed, "iterations": cfg.iterations, "env_steps": steps,
+                "seed": cfg.seed, "iterations": cfg.iterations,
+                **step_counts(row["robot_steps"], steps),
                 "wall_time_s": wall, "env_steps_per_s": steps / wall if wall > 0 else None,
                 "platform": platform_info(), "ray": ray_info, "history": history,
                 "checkpoint": str(getattr(checkpoint, "checkpoint", checkpoint))}

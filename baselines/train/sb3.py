@@ -7,7 +7,7 @@ envs on 2 cores). Multi-robot configs share one policy across robots through
 agents may finish at different times; SuperSuit 3.11's ``black_death_v3``
 never ends an episode on a time limit, see that module). Observations
 and rewards are normalised by ``VecNormalize``. Every run directory holds
-``config.json`` (the typed :class:`TrainConfig`), TensorBoard logs,
+``config.json`` (the typed :class:`baselines.train.config.TrainConfig`), TensorBoard logs,
 ``checkpoints/`` (every ``--checkpoint-every`` steps, normaliser statistics as
 safetensors; ``--resume`` continues from the newest without unpickling anything:
 :mod:`baselines.train.checkpoints`), ``progress.csv`` (learning curve, one row per
@@ -28,165 +28,12 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from baselines.common.extras import require
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """One training run.
-
-    Attributes:
-        task: Registered task name.
-        algo: ``ppo`` (any task) or ``sac`` (single-robot only).
-        backend: ``sb3`` or ``rllib``.
-        timesteps: Environment steps to train for (SB3), summed over robots for
-            shared multi-robot policies (0 with ``bc_episodes``: imitation only, no PPO).
-        iterations: RLlib training iterations.
-        n_envs: Parallel environment copies.
-        seed: Seed of the policy and of the environments.
-        out: Run directory.
-        checkpoint_every: Steps between checkpoints.
-        env_config: Task config overrides (n_robots, action_mode, ...).
-        num_env_runners: RLlib env runners (0 = sample in the driver).
-        address: Ray cluster address to join (RLlib).
-        eval_episodes: Episodes of the final success-rate evaluation.
-        central_critic: Multi-robot PPO: the critic also sees the env's global
-            ``state()`` (:mod:`baselines.train.central_critic`); the exported actor does not.
-        bc_episodes: Start the PPO actor by behaviour cloning of the task's scripted
-            baseline over this many episodes of the training config
-            (:mod:`baselines.train.imitation`); 0 = off.
-        bc_epochs: Epochs of that fit.
-        bc_variant: Scripted variant used as the teacher (``""`` = the task's default;
-            ``decentralised`` suits a shared transport policy).
-        bc_weighting: Sample weighting of the imitation fit: ``uniform`` or ``precision``
-            (small corrective actions near goals weigh more; see
-            :func:`baselines.train.imitation.sample_weights`).
-        critic_warmup: The first this many PPO steps update only the critic (the actor
-            is frozen: :func:`frozen_actor`), so an imitation or warm-started actor is not
-            pushed around by the advantages of a random critic; counted in ``timesteps``.
-        freeze_obs_norm: Keep ``VecNormalize``'s observation statistics as they are when
-            PPO starts (those of the imitation data or of ``init_from``):
-            :mod:`baselines.train.frozen_norm`.
-        dagger_iterations: DAgger rounds after the cloning (each flies ``bc_episodes``
-            episodes with the learner, labelled by the scripted policy, and refits).
-        bc_noise: Standard deviation of the DART-style disturbance on the actions flown
-            while the scripted demonstrations are recorded (labels stay clean:
-            :func:`baselines.train.imitation.collect`); 0 = off.
-        policy_arch: ``mlp`` (the SB3 actor) or ``phase_experts`` (one MLP per observed
-            phase, imitation + DAgger only: :mod:`baselines.train.phase_experts`).
-        init_from: Start the PPO actor from these exported weights (a ``.safetensors``
-            path or a shipped row name such as ``navigation-1``), matching inputs by
-            observation slice (:mod:`baselines.train.warm_start`); ``""`` = random init.
-        ppo: PPO hyper-parameters passed to SB3.
-        sac: SAC hyper-parameters passed to SB3 (``train_freq`` counts vector-env steps:
-            one gradient step per ``n_envs`` env steps by default).
-    """
-
-    task: str
-    algo: str = "ppo"
-    backend: str = "sb3"
-    timesteps: int = 200_000
-    iterations: int = 10
-    n_envs: int = 8
-    seed: int = 0
-    out: str = ""
-    checkpoint_every: int = 50_000
-    env_config: dict[str, Any] = field(default_factory=dict)
-    num_env_runners: int = 0
-    address: str | None = None
-    eval_episodes: int = 50
-    init_from: str = ""
-    central_critic: bool = False
-    bc_episodes: int = 0
-    bc_epochs: int = 30
-    dagger_iterations: int = 0
-    bc_variant: str = ""
-    bc_weighting: str = "uniform"
-    critic_warmup: int = 0
-    freeze_obs_norm: bool = False
-    bc_noise: float = 0.0
-    policy_arch: str = "mlp"
-    ppo: dict[str, Any] = field(default_factory=lambda: {
-        "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 3e-4,
-        "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0, "clip_range": 0.2,
-        "target_kl": None, "max_grad_norm": 0.5, "policy_kwargs": {"log_std_init": -1.0}})
-    sac: dict[str, Any] = field(default_factory=lambda: {
-        "learning_rate": 3e-4, "buffer_size": 300_000, "batch_size": 256, "gamma": 0.99,
-        "tau": 0.005, "learning_starts": 5_000, "train_freq": 1, "gradient_steps": 1})
-
-    def __post_init__(self) -> None:
-        from cobot_envs import registry
-
-        if self.task not in registry.TASKS:
-            raise ValueError(f"TrainConfig.task {self.task!r} is not registered; "
-                             f"choose one of {list(registry.TASKS)}")
-        if self.algo not in ("ppo", "sac"):
-            raise ValueError(f"TrainConfig.algo must be 'ppo' or 'sac', got {self.algo!r}")
-        if self.backend not in ("sb3", "rllib"):
-            raise ValueError(f"TrainConfig.backend must be 'sb3' or 'rllib', got {self.backend!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"TrainConfig.seed must be an integer >= 0, got {self.seed!r}")
-        for name in ("timesteps", "iterations", "n_envs", "checkpoint_every", "eval_episodes"):
-            if int(getattr(self, name)) < 1 and not (name == "timesteps" and self.timesteps == 0
-                                                     and self.bc_episodes > 0):
-                raise ValueError(f"TrainConfig.{name} must be >= 1 (timesteps may be 0 with "
-                                 f"bc_episodes: imitation only), got {getattr(self, name)}")
-        # the task's single-robot defaults apply unless overridden
-        merged = {**dict(registry.TASKS[self.task].single_defaults), **self.env_config}
-        object.__setattr__(self, "env_config", merged)
-        if self.init_from and self.policy_arch == "mlp" and \
-                (self.algo != "ppo" or self.backend != "sb3"):
-            raise ValueError("TrainConfig.init_from needs algo='ppo' and backend='sb3'")
-        if self.dagger_iterations < 0 or (self.dagger_iterations and not self.bc_episodes):
-            raise ValueError("TrainConfig.dagger_iterations must be >= 0 and needs bc_episodes")
-        if self.bc_episodes < 0 or self.bc_epochs < 1:
-            raise ValueError(f"TrainConfig.bc_episodes must be >= 0 and bc_epochs >= 1, got "
-                             f"{self.bc_episodes} and {self.bc_epochs}")
-        from baselines.train.imitation import WEIGHTINGS
-
-        if self.bc_weighting not in WEIGHTINGS:
-            raise ValueError(f"TrainConfig.bc_weighting must be one of {WEIGHTINGS}, "
-                             f"got {self.bc_weighting!r}")
-        if self.policy_arch not in ("mlp", "phase_experts"):
-            raise ValueError(f"TrainConfig.policy_arch must be 'mlp' or 'phase_experts', "
-                             f"got {self.policy_arch!r}")
-        if self.policy_arch == "phase_experts" and (self.timesteps or not self.bc_episodes
-                                                    or self.backend != "sb3"):
-            raise ValueError("TrainConfig.policy_arch='phase_experts' is imitation only: it "
-                             "needs bc_episodes > 0, timesteps=0 and the default backend")
-        if not 0.0 <= float(self.bc_noise) <= 1.0 or (self.bc_noise and not self.bc_episodes):
-            raise ValueError(f"TrainConfig.bc_noise must be in [0, 1] and needs bc_episodes, "
-                             f"got {self.bc_noise!r}")
-        if self.freeze_obs_norm and not (self.bc_episodes or self.init_from):
-            raise ValueError("TrainConfig.freeze_obs_norm needs bc_episodes or init_from (the "
-                             "statistics to keep)")
-        if self.critic_warmup < 0 or (self.critic_warmup and self.algo != "ppo"):
-            raise ValueError(f"TrainConfig.critic_warmup must be >= 0 and needs algo='ppo', "
-                             f"got {self.critic_warmup} with {self.algo!r}")
-        if self.bc_episodes and (self.algo != "ppo" or self.backend != "sb3"
-                                 or self.central_critic):
-            raise ValueError("TrainConfig.bc_episodes needs algo='ppo', backend='sb3' and no "
-                             "central_critic")
-        if self.central_critic and (self.algo != "ppo" or self.backend != "sb3"
-                                    or self.n_robots < 2):
-            raise ValueError("TrainConfig.central_critic needs algo='ppo', backend='sb3' and "
-                             "n_robots >= 2")
-        if self.algo == "sac" and self.n_robots != 1:
-            raise ValueError("TrainConfig.algo='sac' needs a single-robot task (n_robots=1)")
-
-    @property
-    def n_robots(self) -> int:
-        """Robots per environment (the task's single-robot default is 1)."""
-        return int(self.env_config.get("n_robots", 1))
-
-    @property
-    def run_dir(self) -> Path:
-        """Run directory (default ``runs/<task>_<algo>_s<seed>``)."""
-        return Path(self.out or f"runs/{self.task}_{self.algo}_s{self.seed}")
+from baselines.train.config import TrainConfig
 
 
 def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None,
@@ -331,7 +178,13 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         load_parameters,
         save_checkpoint,
     )
-    from baselines.train.records import append_history, platform_info, progress_callback
+    from baselines.train.records import (
+        ProgressLog,
+        append_history,
+        platform_info,
+        progress_callback,
+        step_counts,
+    )
 
     torch.set_num_threads(1)
     t_start = time.perf_counter()  # wall time counts the imitation phase too
@@ -384,21 +237,20 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
             if end <= done:
                 continue
             callback = progress_callback(cfg.task, run, cfg.timesteps, done, cfg.checkpoint_every,
-                                         log_every, save_checkpoint)
+                                         log_every, save_checkpoint, cfg.n_robots)
             with phase(model) if phase else contextlib.nullcontext():
                 model.learn(end - done, callback=callback, reset_num_timesteps=fresh,
                             tb_log_name=cfg.algo)
             fresh = False
-    if not (run / "progress.csv").exists():  # imitation only: the header, no PPO rows
-        from baselines.train.records import PROGRESS_COLUMNS
-
-        (run / "progress.csv").write_text(",".join(PROGRESS_COLUMNS) + "\n")
+    ProgressLog(run, cfg.n_robots)  # imitation only: the header, no PPO rows
     wall = time.perf_counter() - t0 + pretrain
     save_checkpoint(model, run)
     manifest: dict[str, Any] = {
         "task": cfg.task, "algo": cfg.algo, "backend": "sb3",
         "command": "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:])),
-        "config": asdict(cfg), "seed": cfg.seed, "timesteps": int(model.num_timesteps),
+        "config": asdict(cfg), "seed": cfg.seed,
+        # SB3 counts a step of each robot (the shared policy's vector env has a slot per robot)
+        **step_counts(model.num_timesteps, model.num_timesteps // cfg.n_robots),
         "wall_time_s": wall, "platform": platform_info(),
         "resumed_from": start if latest is not None else None,
         # Ctrl-C / SIGTERM: the steps so far are checkpointed, exported and recorded as a leg

@@ -64,8 +64,10 @@ def test_debug_shows_the_traceback(tmp_path) -> None:
 def test_help_shows_defaults() -> None:
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")  # noqa: SLF001
-    text = sub.choices["train"].format_help()
-    assert "(default: 200000)" in text and "(default: 8)" in text
+    text = " ".join(sub.choices["train"].format_help().split())
+    assert "(default: 10)" in text and "(default: 8)" in text
+    # an option of both configs whose defaults differ shows each backend's
+    assert "(default: sb3, rllib: 200000; benchmarl: 200000 env steps (x robots))" in text
     assert "(default: 5)" in sub.choices["estimate"].format_help()
 
 

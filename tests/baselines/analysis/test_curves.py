@@ -39,13 +39,33 @@ def test_grid_stops_at_the_shortest_run_and_smooths_over_the_window(tmp_path):
     assert np.allclose(c.mean, 1.0)
 
 
-def test_benchmarl_columns_are_read_too(tmp_path):
+def test_earlier_benchmarl_files_are_read_too_in_env_or_robot_steps(tmp_path):
     run = write_run(tmp_path / "m", [(100 * i, 0.5, -0.2, 0.25) for i in range(1, 5)],
                     header="frames,success_rate,mean_step_reward,collision_episode_rate")
-    c = curves.group_curve("mappo", [run], "step_reward", window=100, points=4)
+    c = curves.group_curve("mappo", [run], "step_reward", window=100, points=4, x="env_steps")
     assert c.seeds == 1 and np.allclose(c.mean, -0.2) and np.array_equal(c.low, c.mean)
-    c = curves.group_curve("mappo", [run], "collision_episodes", window=100, points=4)
+    assert c.steps.tolist() == [100, 200, 300, 400]
+    c = curves.group_curve("mappo", [run], "collision_episodes", window=100, points=4,
+                           x="env_steps")
     assert np.allclose(c.mean, 0.25)
+    with pytest.raises(ValueError, match="robot_steps unknown"):  # no robot count beside it
+        curves.group_curve("mappo", [run], "success", window=100)
+    (run / "manifest.json").write_text('{"config": {"env_config": {"n_robots": 2}}}')
+    c = curves.group_curve("mappo", [run], "success", window=200, points=4)
+    assert c.steps.tolist() == [200, 400, 600, 800] and np.allclose(c.mean, 0.5)
+
+
+def test_every_backends_schema_is_read_by_the_same_names(tmp_path):
+    from baselines.train.records import PROGRESS_COLUMNS
+
+    rows = [(1000 * i, 500 * i, i, 4, 1.0, 10, 0.5, 0.75, 0.25, -0.1) for i in range(1, 5)]
+    run = write_run(tmp_path / "new", rows, header=",".join(PROGRESS_COLUMNS))
+    for metric, want in (("success", 0.5), ("arrived", 0.75), ("collision_episodes", 0.25),
+                         ("return", 1.0), ("step_reward", -0.1)):
+        c = curves.group_curve("g", [run], metric, window=1000, points=4)
+        assert c.steps.tolist() == [1000, 2000, 3000, 4000] and np.allclose(c.mean, want)
+    c = curves.group_curve("g", [run], "success", window=1000, points=4, x="env_steps")
+    assert c.steps.tolist() == [500, 1000, 1500, 2000]
 
 
 def test_bad_group_and_metric_name_the_problem(tmp_path):

@@ -39,8 +39,9 @@ def test_checkpoint_export_equals_the_runs_own_export(run):
     history = json.loads((run / "history.json").read_text())
     assert manifest["command"] == history[0]["command"]
     with open(run / "progress.csv", newline="") as f:
-        walls = [float(r["wall_seconds"]) for r in csv.DictReader(f) if int(r["timesteps"]) <= 512]
+        walls = [float(r["wall_seconds"]) for r in csv.DictReader(f) if int(r["robot_steps"]) <= 512]
     assert manifest["wall_time_s"] == walls[-1] and 0 < walls[-1] < history[0]["wall_time_s"]
+    assert (manifest["robot_steps"], manifest["env_steps"]) == (512, 512)
 
 
 def test_score_writes_one_row_per_checkpoint_and_skips_scored_ones(run):

@@ -1,8 +1,9 @@
-"""``cobot evaluate``'s learning-curve input: SB3 and BenchMARL progress files read by name."""
+"""``cobot evaluate``'s learning-curve input: SB3 and BenchMARL progress files read by name
+(:func:`baselines.train.records.read_progress`)."""
 
 import math
 
-from baselines.evaluate.figures import read_progress
+from baselines.evaluate.figures import learning_points
 
 
 def test_sb3_progress_rows_by_name_and_rows_without_episodes_skipped(tmp_path):
@@ -11,7 +12,7 @@ def test_sb3_progress_rows_by_name_and_rows_without_episodes_skipped(tmp_path):
                     "2048,1.5,300,0.5,2,0.01,3.0,0.5\n"
                     "4096,,,,0,0.02,6.0,\n"
                     "6144,2.5,200,1,4,0.03,9.0,1\n")
-    assert read_progress(path).tolist() == [[2048, 1.5, 0.5], [6144, 2.5, 1.0]]
+    assert learning_points(path).tolist() == [[2048, 1.5, 0.5], [6144, 2.5, 1.0]]
 
 
 def test_benchmarl_progress_env_steps_to_robot_steps_and_no_return(tmp_path):
@@ -21,7 +22,7 @@ def test_benchmarl_progress_env_steps_to_robot_steps_and_no_return(tmp_path):
                     "4000,20.5,3,0.25,0.0,0.01\n"
                     "8000,41.0,0,,,0.02\n"
                     "12000,60.2,2,1.0,0.0,0.03\n")
-    data = read_progress(path, robots=2)
+    data = learning_points(path, robots=2)
     assert data[:, 0].tolist() == [8000, 24000]  # env steps x 2 robots, not wall seconds
     assert data[:, 2].tolist() == [0.25, 1.0]
     assert all(math.isnan(v) for v in data[:, 1])
@@ -30,4 +31,4 @@ def test_benchmarl_progress_env_steps_to_robot_steps_and_no_return(tmp_path):
 def test_progress_files_without_a_header_are_read_by_position(tmp_path):
     path = tmp_path / "p.csv"  # the shipped approach / navigation-1 files predate the header
     path.write_text("2136,-5.5,267,0\n2176,-5.2,272,1\n")
-    assert read_progress(path).tolist() == [[2136, -5.5, 0.0], [2176, -5.2, 1.0]]
+    assert learning_points(path).tolist() == [[2136, -5.5, 0.0], [2176, -5.2, 1.0]]

@@ -76,9 +76,8 @@ def test_benchmarl_backend_without_the_extra_names_it(capsys, monkeypatch, tmp_p
     assert not (tmp_path / "r").exists()
 
 
-@needs_benchmarl
 def test_marl_config_rejects_bad_values():
-    from baselines.marl.benchmarl import MarlConfig
+    from baselines.marl.config import MarlConfig
 
     with pytest.raises(ValueError, match="MarlConfig.algorithm"):
         MarlConfig(task="navigation", algorithm="qmix")
@@ -86,7 +85,7 @@ def test_marl_config_rejects_bad_values():
         MarlConfig(task="navigation", n_envs=3, frames_per_batch=100)
     with pytest.raises(ValueError, match=r"MarlConfig.gamma must be in \(0, 1\], got 1.5"):
         MarlConfig(task="navigation", gamma=1.5)
-    with pytest.raises(ValueError, match="MarlConfig.eval_episodes must be >= 0, got -1"):
+    with pytest.raises(ValueError, match="MarlConfig.eval_episodes must be an integer >= 0, got -1"):
         MarlConfig(task="navigation", eval_episodes=-1)
 
 
@@ -174,11 +173,11 @@ def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
     manifest = train_benchmarl(cfg, argv=["train", "navigation"])
     assert newest_checkpoint(tmp_path).name == "checkpoint_200.pt"
     saved = json.loads((tmp_path / "manifest.json").read_text())
-    assert saved["algo"] == algorithm and saved["frames"] == 200 == manifest["frames"]
+    assert saved["algo"] == algorithm and saved["env_steps"] == 200 == manifest["env_steps"]
     assert saved["library_versions"]["benchmarl"] == "1.5.2"
     assert saved["command"] == "cobot train navigation" and saved["wall_seconds"] > 0
     # the keys every cobot train manifest has (robot steps, like SB3's timesteps)
-    assert saved["timesteps"] == 200 * 3 and saved["seed"] == 0
+    assert saved["timesteps"] == saved["robot_steps"] == 200 * 3 and saved["seed"] == 0
     assert saved["wall_time_s"] == saved["wall_seconds"]
     shipped = json.loads((tmp_path / "policy.json").read_text())
     if algorithm == "ippo":  # the final check: the greedy actor on seeds 10000+
@@ -188,8 +187,13 @@ def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
         assert saved["success_rate"] == shipped["success_rate"] == again
     else:
         assert saved["success_rate"] is None and shipped["success_rate"] is None
+    from baselines.train.records import PROGRESS_COLUMNS, read_progress
+
     rows = (tmp_path / "progress.csv").read_text().splitlines()
-    assert rows[0].startswith("frames,wall_seconds") and len(rows) == 3
+    assert rows[0] == ",".join(PROGRESS_COLUMNS) and len(rows) == 3
+    progress = read_progress(tmp_path)
+    assert progress["env_steps"].tolist() == [100, 200]
+    assert progress["robot_steps"].tolist() == [300, 600]
     # the exported numpy actor is the torch actor's deterministic action
     exp = build_experiment(cfg, tmp_path / "reload", [], newest_checkpoint(tmp_path))
     assert exp.config.gamma == 0.95 and saved["config"]["gamma"] == 0.95
@@ -211,17 +215,16 @@ def test_benchmarl_smoke_run_checkpoint_manifest_export(tmp_path, algorithm):
         assert again["wall_seconds"] > saved["wall_seconds"]
 
 
-@needs_benchmarl
 def test_marl_overrides_reach_the_config_with_marlconfigs_own_defaults():
     from baselines.cli import build_parser
-    from baselines.marl.benchmarl import MarlConfig
-    from baselines.train.command import marl_config_from_args, marl_defaults
+    from baselines.marl.config import MarlConfig
+    from baselines.train.command import marl_config_from_args
 
     args = build_parser().parse_args(["train", "navigation", "--backend", "benchmarl",
-                                      "--n-robots", "2", "--checkpoint-every", "40000",
+                                      "--n-robots", "2", "--checkpoint-every", "80000",
                                       "--marl", "gamma=0.95", "--marl", "hidden=[32,32]"])
     cfg = marl_config_from_args(args)
     assert cfg.gamma == 0.95 and cfg.hidden == [32, 32]
+    assert cfg.checkpoint_every == 40_000  # robot steps on the command line, env steps here
     plain = MarlConfig(task="navigation")
-    assert marl_defaults() == {k: getattr(plain, k) for k in marl_defaults()}
-    assert cfg.minibatch_iters == plain.minibatch_iters
+    assert cfg.minibatch_iters == plain.minibatch_iters and cfg.frames == plain.frames

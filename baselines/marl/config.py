@@ -1,0 +1,79 @@
+"""The typed config of a ``cobot train --backend benchmarl`` run (:class:`MarlConfig`).
+
+Light on purpose (no torch, no BenchMARL): ``cobot train``'s options are generated from its
+fields (:mod:`baselines.common.options`) whether or not the ``marl`` extra is installed. Its
+budgets are BenchMARL's env steps ("frames": one step of one env moves all its robots); the
+command line's ``--timesteps`` and ``--checkpoint-every`` are robot steps, divided by the
+robot count on the way in (``per_robot``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from baselines.common.args import non_negative_int, positive_int, seed_int
+from baselines.common.options import check_fields, option
+
+#: BenchMARL algorithms a run may use.
+ALGORITHMS: tuple[str, ...] = ("mappo", "ippo", "masac")
+
+
+@dataclass
+class MarlConfig:
+    """A BenchMARL run (validated at construction; a bad value names the field). Each field's
+    meaning is its ``help`` (``cobot train --help``), except:
+
+    Attributes:
+        task: Registered task name.
+        env_config: Task config fields.
+    """
+
+    task: str
+    algorithm: str = option("mappo", choices=ALGORITHMS,
+                            help="--backend benchmarl: MAPPO (centralised critic on state()), "
+                                 "IPPO, MASAC")
+    env_config: dict[str, Any] = field(default_factory=dict)
+    frames: int = option(200_000, type=positive_int, flag="timesteps", per_robot=True,
+                         help="BenchMARL env steps to collect (--timesteps / robots)")
+    n_envs: int = option(8, type=positive_int, help="envs stepped together by the collector")
+    seed: int = option(0, type=seed_int, help="seed of BenchMARL (torch) and of the envs")
+    out: str = option("", help="run directory ('': runs/TASK_ALGORITHM_sSEED)")
+    frames_per_batch: int = option(
+        4000, type=positive_int, via="marl", multiple_of="n_envs",
+        help="env steps per iteration (on-policy) or collection (off-policy)")
+    minibatch_size: int = option(800, type=positive_int, via="marl", help="env steps per minibatch")
+    minibatch_iters: int = option(20, type=positive_int, via="marl",
+                                  help="minibatch updates per iteration / optimiser steps")
+    lr: float = option(3e-4, via="marl", help="Adam learning rate")
+    gamma: float = option(0.99, via="marl",
+                          help="discount factor (at 10 Hz 0.95 looks about 2 s ahead)")
+    hidden: list[int] = option(default_factory=lambda: [256, 256], via="marl",
+                               help="hidden layer sizes of actor and critic (tanh MLPs)")
+    checkpoint_every: int = option(
+        40_000, type=positive_int, per_robot=True, multiple_of="frames_per_batch",
+        help="env steps between checkpoints (--checkpoint-every / robots, a multiple of "
+             "frames_per_batch)")
+    eval_episodes: int = option(
+        0, type=non_negative_int,
+        help="episodes of the final check (greedy actor, seeds 10000+, the team's success, as "
+             "SB3 runs); 0 = none (success_rate None)")
+
+    def __post_init__(self) -> None:
+        from cobot_envs import registry
+
+        if self.task not in registry.TASKS:
+            raise ValueError(f"MarlConfig.task {self.task!r} is not registered; "
+                             f"tasks: {list(registry.TASKS)}")
+        check_fields(self)
+        if not 0 < self.lr < 1:
+            raise ValueError(f"MarlConfig.lr must be in (0, 1), got {self.lr}")
+        if not 0 < self.gamma <= 1:
+            raise ValueError(f"MarlConfig.gamma must be in (0, 1], got {self.gamma}")
+        registry.make_task(self.task, **self.env_config)  # env config errors now
+
+    @property
+    def run_dir(self) -> Path:
+        """Run directory (default ``runs/<task>_<algorithm>_s<seed>``)."""
+        return Path(self.out or f"runs/{self.task}_{self.algorithm}_s{self.seed}")
