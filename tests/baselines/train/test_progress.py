@@ -49,8 +49,8 @@ def test_an_sb3_run_writes_the_schema(tmp_path) -> None:
     assert (out / "progress.csv").read_text().splitlines()[0] == ",".join(PROGRESS_COLUMNS)
     cols = read_progress(out)
     assert cols["robot_steps"].tolist() == [256, 512] and cols["env_steps"].tolist() == [128, 256]
-    # 30-step episodes: 2 envs x 2 robots end 4 robot episodes every 30 env steps
-    assert cols["episodes"].tolist() == [16, 16]
+    # 30-step episodes: each 64-step rollout ends 2 in each of 2 envs, 2 robots each
+    assert cols["episodes"].tolist() == [8, 8]
     for k in ("return", "length", "success", "arrived", "collision_episodes", "step_reward"):
         assert not np.isnan(cols[k]).any(), k
     assert cols["length"].tolist() == [30, 30]
