@@ -1,2 +1,3 @@
-"""Shared pieces of the ``cobot`` commands: argument types and the parser class, optional extras.
+"""Shared pieces of the ``cobot`` commands: argument types and the parser class, options generated
+from config dataclasses, optional extras.
 """
