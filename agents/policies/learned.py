@@ -37,6 +37,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from cobot_envs import atomic
+
 WEIGHTS_DIR = Path(__file__).parent / "weights"
 
 
@@ -228,7 +230,8 @@ def shipped_weights(name: str) -> Path:
 
 def export_sb3(model: Any, path: str | Path, manifest: dict[str, Any],
                vec_normalize: Any = None) -> Path:
-    """Write an SB3 PPO or SAC actor (and VecNormalize statistics) as safetensors + manifest.
+    """Write an SB3 PPO or SAC actor (and VecNormalize statistics) as safetensors + manifest,
+    each written atomically (:mod:`cobot_envs.atomic`).
 
     A centralised-critic policy (:class:`baselines.train.central_critic.CentralCriticPolicy`)
     is exported as its decentralised actor: the first ``actor_dim`` inputs only."""
@@ -257,6 +260,9 @@ def export_sb3(model: Any, path: str | Path, manifest: dict[str, Any],
         tensors["obs_mean"] = vec_normalize.obs_rms.mean[:keep].astype(np.float64)
         tensors["obs_var"] = vec_normalize.obs_rms.var[:keep].astype(np.float64)
         manifest = {**manifest, "clip_obs": float(vec_normalize.clip_obs)}
-    save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(path))
-    path.with_suffix(".json").write_text(json.dumps(manifest, indent=2))
+    # each file atomically, the weights first: a kill between the two leaves new weights
+    # beside the previous export's manifest, never a torn file
+    with atomic.atomic_path(path) as tmp:
+        save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(tmp))
+    atomic.write_json(path.with_suffix(".json"), manifest, indent=2)
     return path

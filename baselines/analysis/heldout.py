@@ -8,7 +8,8 @@ run (``checkpoints/model_<steps>_steps.zip`` and its normaliser, read without un
 scores it with ``cobot evaluate --weights`` on the given seeds (greedy actions, the row's
 success rule: for navigation, no robot-robot collision) and appends a row to
 ``RUN/heldout.csv``: ``timesteps, success, ci95_low, ci95_high, collision_episodes,
-time_to_goal, energy, episodes, seed``. A checkpoint already in the CSV with the same
+time_to_goal, energy, episodes, seed`` (each row added by an atomic rewrite of the file:
+:func:`cobot_envs.atomic.append_csv_row`). A checkpoint already in the CSV with the same
 ``--episodes``, ``--seed`` and ``--env`` is skipped. ``python -m baselines.analysis.curves --source
 heldout`` draws the mean over seeds of these curves with a Student-t interval.
 
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.common.args import positive_int, seed_int
+from cobot_envs import atomic
 
 #: The per-checkpoint figures of ``heldout.csv`` that a curve can plot.
 HELDOUT_METRICS: tuple[str, ...] = ("success", "collision_episodes", "time_to_goal", "energy")
@@ -134,12 +136,7 @@ def score(run: Path, row: str, episodes: int, seed: int, env: list[str],
                      "time_to_goal": summary.get("time_to_goal_mean", ""),
                      "energy": summary.get("energy_mean", ""), "episodes": episodes,
                      "seed": seed, "env": env_key})
-        fresh = not path.exists()
-        with open(path, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=HELDOUT_COLUMNS)
-            if fresh:
-                writer.writeheader()
-            writer.writerow(rows[-1])
+        atomic.append_csv_row(path, [rows[-1][c] for c in HELDOUT_COLUMNS], header=HELDOUT_COLUMNS)
     return rows
 
 

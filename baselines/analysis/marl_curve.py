@@ -13,6 +13,8 @@ import csv
 from pathlib import Path
 from typing import Any
 
+from cobot_envs import atomic
+
 
 def read_progress(run: Path) -> dict[str, list[float]]:
     """The columns of ``RUN/progress.csv`` (empty cells: NaN)."""
@@ -54,8 +56,8 @@ def save_figure(fig: Any, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    with atomic.atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return out
 

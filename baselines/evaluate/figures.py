@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from cobot_envs import atomic
+
 #: Bar charts: (file stem, summary key, axis label, log scale, title).
 METRICS: tuple[tuple[str, str, str, bool, str], ...] = (
     ("success_rate", "success_rate", "success rate (Wilson 95 % CI)", False,
@@ -118,7 +120,8 @@ def bar_charts(summaries: list[dict[str, Any]], out: Path) -> list[Path]:
     for stem, *_ in METRICS:
         fig = bar_figure(summaries, stem)
         path = out / f"bars_{stem}.png"
-        fig.savefig(path, dpi=100)
+        with atomic.atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=100)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -201,7 +204,8 @@ def learning_curves(weights: list[Path], out: Path) -> Path | None:
         ax.legend(fontsize=8)
     fig.tight_layout()
     path = out / "learning_curves.png"
-    fig.savefig(path, dpi=100)
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
     return path
 
@@ -260,7 +264,8 @@ def trajectory_plot(traces: list[Any], out: Path) -> Path:
     axes[0].set_title(f"{task} ({row}), seed {seed}: {outcome}", fontsize=9)
     fig.legend(loc="outside lower center", ncol=6, fontsize=7)
     path = out / f"trajectory_{task}.png"
-    fig.savefig(path, dpi=100, bbox_inches="tight")
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
 

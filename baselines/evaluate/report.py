@@ -9,6 +9,7 @@ NaN becomes ``null`` in the JSON and an empty field in the CSV.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from collections import defaultdict
@@ -19,6 +20,7 @@ import numpy as np
 
 from baselines.evaluate.episode import EpisodeResult
 from baselines.evaluate.plan import LEARNED_TARGETS, TARGETS, Entry, interface_label
+from cobot_envs import atomic
 
 #: CSV columns (one line per row and policy).
 COLUMNS: tuple[str, ...] = (
@@ -138,19 +140,21 @@ def _csv_value(v: Any) -> Any:
 
 
 def write_outputs(out: Path, payload: dict[str, Any]) -> list[Path]:
-    """``evaluation.json`` (summaries and every episode), ``.md`` and ``.csv`` in ``out``."""
+    """``evaluation.json`` (summaries and every episode), ``.md`` and ``.csv`` in ``out``, each
+    written atomically."""
     out.mkdir(parents=True, exist_ok=True)
     rows = [r["summary"] for r in payload["results"]]
     paths = [out / "evaluation.json", out / "evaluation.md", out / "evaluation.csv"]
-    paths[0].write_text(json.dumps(clean(payload), indent=1))
+    atomic.write_json(paths[0], clean(payload), indent=1)
     notes = "".join(f"- {n}\n" for n in payload.get("notes", []))
-    paths[1].write_text(markdown(rows, f"# {payload.get('command', 'cobot evaluate')}\n")
-                        + ("\n" + notes if notes else ""))
-    with open(paths[2], "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(COLUMNS), extrasaction="ignore")
-        writer.writeheader()
-        for r in rows:
-            writer.writerow({c: _csv_value(r.get(c)) for c in COLUMNS})
+    atomic.write_text(paths[1], markdown(rows, f"# {payload.get('command', 'cobot evaluate')}\n")
+                      + ("\n" + notes if notes else ""))
+    table = io.StringIO()
+    writer = csv.DictWriter(table, fieldnames=list(COLUMNS), extrasaction="ignore")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({c: _csv_value(r.get(c)) for c in COLUMNS})
+    atomic.write_text(paths[2], table.getvalue())
     return paths
 
 

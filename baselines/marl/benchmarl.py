@@ -13,17 +13,20 @@ A run directory holds ``benchmarl/`` (BenchMARL's checkpoints and CSV logs),
 ``progress.csv`` (frames, wall time, episodes finished, success and collision-episode
 rates of the training episodes), ``policy.safetensors`` + ``policy.json`` (the actor in
 the format of :mod:`agents.policies.learned`, rewritten at every checkpoint, so
-``cobot evaluate --weights RUN`` scores a run while it trains) and ``manifest.json``.
-``--resume`` continues from the newest BenchMARL checkpoint.
+``cobot evaluate --weights RUN`` scores a run while it trains), ``manifest.json`` and
+``history.json`` (the run's legs: :mod:`baselines.train.legs`). Our files and BenchMARL's
+checkpoints are written atomically (:mod:`cobot_envs.atomic`; BenchMARL's own CSV logs and
+``config.pkl`` are written by BenchMARL, in place). ``--resume`` continues from the newest
+whole BenchMARL checkpoint (an unreadable one is named on stderr and skipped).
 """
 
 from __future__ import annotations
 
-import csv
-import json
+import re
 import shlex
 import sys
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,7 +41,10 @@ from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
 from baselines.marl.env import GROUP, CobotTorchEnv
+from baselines.train import legs
+from baselines.train.checkpoints import zip_damage
 from baselines.train.records import platform_info
+from cobot_envs import atomic
 
 ALGORITHMS: tuple[str, ...] = ("mappo", "ippo", "masac")
 MARL_PACKAGES: tuple[str, ...] = ("benchmarl", "torchrl", "tensordict", "torch")
@@ -211,10 +217,10 @@ def export_actor(experiment: Any, path: Path, manifest: dict[str, Any]) -> Path:
     half = head.weight.shape[0] // 2  # NormalParamExtractor: [loc, scale]
     tensors["action.weight"] = head.weight.detach().cpu().numpy()[:half].astype(np.float32)
     tensors["action.bias"] = head.bias.detach().cpu().numpy()[:half].astype(np.float32)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(path))
+    with atomic.atomic_path(path) as tmp:
+        save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(tmp))
     full = {**manifest, "activation": "tanh", "squash": True}
-    path.with_suffix(".json").write_text(json.dumps(full, indent=2, default=str))
+    atomic.write_json(path.with_suffix(".json"), full, indent=2, default=str)
     return path
 
 
@@ -226,7 +232,8 @@ def versions() -> dict[str, str]:
 
 
 class RunRecorder(Callback):
-    """Training-episode statistics to ``progress.csv``; actor and manifest at checkpoints."""
+    """Training-episode statistics to ``progress.csv``; actor and manifest at checkpoints;
+    each checkpoint moves the run's running leg (:func:`baselines.train.legs.checkpoint_leg`)."""
 
     def __init__(self, cfg: MarlConfig, run: Path, manifest: dict[str, Any], start: float,
                  wall_before: float) -> None:
@@ -238,7 +245,16 @@ class RunRecorder(Callback):
 
     def wall(self) -> float:
         """Training wall time so far (s), earlier sessions of a resumed run included."""
-        return self.wall_before + time.perf_counter() - self.start
+        return self.wall_before + self.leg_wall()
+
+    def leg_wall(self) -> float:
+        """Training wall time of this session (s)."""
+        return time.perf_counter() - self.start
+
+    def on_checkpoint(self, frames: int) -> None:
+        """BenchMARL wrote a whole checkpoint at ``frames`` (:class:`AtomicExperiment`)."""
+        n_robots = len(self.experiment.group_map[GROUP])
+        legs.checkpoint_leg(self.run, frames * n_robots, self.leg_wall())
 
     def on_batch_collected(self, batch: TensorDictBase) -> None:
         """One row of ``progress.csv`` per collected batch."""
@@ -253,12 +269,7 @@ class RunRecorder(Callback):
                "success_rate": float(success.mean()) if done.any() else "",
                "collision_episode_rate": float((coll > 0).mean()) if done.any() else "",
                "mean_step_reward": reward}
-        new = not self.progress.is_file()
-        with self.progress.open("a", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(row))
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
+        atomic.append_csv_row(self.progress, list(row.values()), header=list(row))
         if frames >= self._next_export:
             self._next_export = frames + self.cfg.checkpoint_every
             self.save(frames)
@@ -272,18 +283,61 @@ class RunRecorder(Callback):
         self.manifest.update({"frames": frames, "wall_seconds": wall_s,
                               "timesteps": frames * n_robots, "wall_time_s": wall_s})
         export_actor(self.experiment, self.run / "policy.safetensors", self.manifest)
-        (self.run / "manifest.json").write_text(json.dumps(self.manifest, indent=2, default=str))
+        atomic.write_json(self.run / "manifest.json", self.manifest, indent=2, default=str)
 
 
-def newest_checkpoint(run: Path) -> Path | None:
-    """The newest BenchMARL checkpoint of a run (``None`` when there is none)."""
-    found = sorted(run.glob("benchmarl/*/checkpoints/checkpoint_*.pt"),
-                   key=lambda p: int(p.stem.split("_")[-1]))
-    return found[-1] if found else None
+def checkpoint_frames(path: Path) -> int:
+    """The env steps of BenchMARL checkpoint ``checkpoint_<frames>.pt``."""
+    return int(path.stem.split("_")[-1])
+
+
+def newest_checkpoint(run: Path, skipped: list[str] | None = None) -> Path | None:
+    """The newest whole BenchMARL checkpoint of a run (``None`` when there is none); each
+    newer unreadable one is named in one line on stderr and appended to ``skipped``."""
+    found = sorted((p for p in run.glob("benchmarl/*/checkpoints/checkpoint_*.pt")
+                    if re.fullmatch(r"checkpoint_\d+", p.stem)), key=checkpoint_frames)
+    for path in reversed(found):
+        why = zip_damage(path)
+        if why is None:
+            return path
+        print(f"--resume: skipping checkpoint {path} (unreadable: {why})", file=sys.stderr)
+        if skipped is not None:
+            skipped.append(path.name)
+    return None
+
+
+class AtomicExperiment(Experiment):
+    """BenchMARL's ``Experiment`` whose checkpoints are written atomically (a temporary name,
+    fsync, rename), the oldest beyond ``keep_checkpoints_num`` deleted only once the new one
+    is whole (BenchMARL deletes first, then writes in place), the kept ones counted across
+    ``--resume`` legs; callbacks with an ``on_checkpoint(frames)`` method hear of each."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        folder = self.folder_name / "checkpoints"
+        if self.config.restore_file is not None and folder.is_dir():
+            older = [p for p in folder.glob("checkpoint_*.pt") if re.fullmatch(r"checkpoint_\d+", p.stem)
+                     and checkpoint_frames(p) <= self.total_frames]
+            self._checkpointed_files = deque(sorted(older, key=checkpoint_frames))
+
+    def _save_experiment(self) -> None:
+        folder = self.folder_name / "checkpoints"
+        folder.mkdir(parents=False, exist_ok=True)
+        path = folder / f"checkpoint_{self.total_frames}.pt"
+        with atomic.atomic_path(path) as tmp:
+            torch.save(self.state_dict(), tmp)
+        if path not in self._checkpointed_files:
+            self._checkpointed_files.append(path)
+        keep = self.config.keep_checkpoints_num
+        while keep is not None and len(self._checkpointed_files) > keep:
+            self._checkpointed_files.popleft().unlink(missing_ok=True)
+        for callback in self.callbacks:
+            if hasattr(callback, "on_checkpoint"):
+                callback.on_checkpoint(int(self.total_frames))
 
 
 def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
-                     restore: Path | None = None) -> Experiment:
+                     restore: Path | None = None) -> AtomicExperiment:
     """BenchMARL's ``Experiment`` for ``cfg`` (CSV logging only, no rendering)."""
     from benchmarl.models.mlp import MlpConfig
 
@@ -307,7 +361,7 @@ def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
     critic = MlpConfig.get_from_yaml()
     critic.num_cells = list(cfg.hidden)
     (run / "benchmarl").mkdir(parents=True, exist_ok=True)
-    return Experiment(task=CobotTaskClass(cfg.task, dict(cfg.env_config)),
+    return AtomicExperiment(task=CobotTaskClass(cfg.task, dict(cfg.env_config)),
                       algorithm_config=algorithm_config(cfg.algorithm), model_config=model,
                       critic_model_config=critic, seed=int(cfg.seed), config=exp,
                       callbacks=callbacks)
@@ -315,31 +369,44 @@ def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
 
 def train_benchmarl(cfg: MarlConfig, resume: bool = False,
                     argv: list[str] | None = None) -> dict[str, Any]:
-    """Train ``cfg`` with BenchMARL; returns the manifest (also in ``RUN/manifest.json``)."""
+    """Train ``cfg`` with BenchMARL; returns the manifest (also in ``RUN/manifest.json``).
+
+    ``resume`` continues from the newest whole checkpoint: the rows of ``progress.csv``
+    after it are dropped (trained again) and a new leg opens in ``history.json`` (a killed
+    leg before it is marked so: :mod:`baselines.train.legs`)."""
+    from cobot_envs import registry
+
     run = Path(cfg.out or f"runs/{cfg.task}_{cfg.algorithm}_s{cfg.seed}")
     run.mkdir(parents=True, exist_ok=True)
-    restore = newest_checkpoint(run) if resume else None
+    skipped: list[str] = []
+    if resume:
+        atomic.remove_temporaries(run)  # what killed writers left
+    restore = newest_checkpoint(run, skipped) if resume else None
     if resume and restore is None:
-        raise ValueError(f"--resume: {run} holds no BenchMARL checkpoint")
-    previous = json.loads((run / "manifest.json").read_text()) if resume and \
-        (run / "manifest.json").is_file() else {}
+        raise ValueError(f"--resume: {run} holds no readable BenchMARL checkpoint")
+    frames0 = checkpoint_frames(restore) if restore is not None else 0
+    if resume:  # the rows of frames after the checkpoint are collected again: dropped
+        atomic.trim_csv(run / "progress.csv", frames0)
+    n_robots = int(registry.make_task(cfg.task, **cfg.env_config).config.n_robots)
     command = "cobot " + shlex.join(argv if argv is not None else sys.argv[1:])
+    history = legs.begin_leg(run, command, frames0 * n_robots, resume, skipped)
     manifest: dict[str, Any] = {
         "task": cfg.task, "algo": cfg.algorithm, "backend": "benchmarl",
-        "command": command, "commands": previous.get("commands", []) + [command],
+        "command": command, "commands": [leg["command"] for leg in history],
         "seed": cfg.seed, "success_rate": None,
         "config": {**asdict(cfg), "backend": "benchmarl"}, "seeds": {"torch": cfg.seed,
                                                                       "envs": cfg.seed},
         "library_versions": versions(), "platform": platform_info(),
+        "resumed_from": frames0 * n_robots if restore is not None else None,
         "critic": {"mappo": "centralised on state()", "ippo": "own observation",
                    "masac": "centralised Q on state()"}[cfg.algorithm]}
     torch.manual_seed(cfg.seed)
-    recorder = RunRecorder(cfg, run, manifest, time.perf_counter(),
-                           float(previous.get("wall_seconds", 0.0)))
+    recorder = RunRecorder(cfg, run, manifest, time.perf_counter(), legs.wall_before(history))
     experiment = build_experiment(cfg, run, [recorder], restore)
     experiment.run()
-    wall = recorder.wall()  # training only: the final check below is not counted
-    recorder.save(int(experiment.total_frames), wall)
+    wall, leg_wall = recorder.wall(), recorder.leg_wall()  # training only: not the check below
+    frames = int(experiment.total_frames)
+    recorder.save(frames, wall)
     if cfg.eval_episodes:
         from agents.policies.learned import LearnedPolicy
         from baselines.train.sb3 import evaluate_success
@@ -347,5 +414,7 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
         policy = LearnedPolicy(run / "policy.safetensors")
         manifest["success_rate"] = evaluate_success(cfg.task, cfg.env_config, policy,
                                                     cfg.eval_episodes)
-        recorder.save(int(experiment.total_frames), wall)  # the manifests again, with it
+    manifest["history"] = legs.finish_leg(run, frames * n_robots, leg_wall,
+                                          manifest["success_rate"], stopped=False)
+    recorder.save(frames, wall)  # the manifests again, with the check and the legs
     return manifest

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from baselines.common.args import positive_float, positive_int, seed_int
+from cobot_envs import atomic
 
 
 def record(task: str, seed: int = 0, fps: float = 10.0, max_seconds: float | None = None,
@@ -68,15 +69,16 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
     if path.suffix.lower() == ".mp4":
         import imageio.v2 as imageio
 
-        with imageio.get_writer(path, fps=fps) as writer:
+        with atomic.atomic_path(path) as tmp, imageio.get_writer(tmp, fps=fps) as writer:
             for f in frames:
                 writer.append_data(f)
         return path
     from PIL import Image
 
     images = [Image.fromarray(f) for f in frames]
-    images[0].save(path, save_all=True, append_images=images[1:],
-                   duration=int(1000 / fps), loop=0)
+    with atomic.atomic_path(path) as tmp:
+        images[0].save(tmp, save_all=True, append_images=images[1:],
+                       duration=int(1000 / fps), loop=0)
     return path
 
 

@@ -13,7 +13,6 @@ Writes to ``--out``:
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -23,6 +22,7 @@ import numpy as np
 from agents.control.approach import ApproachConfig, Phase
 from agents.control.approach_study import ApproachScenario, run_approach
 from baselines.common.args import non_negative_float, positive_float, positive_int
+from cobot_envs import atomic
 
 
 def plateau_stats(result: dict[str, Any]) -> dict[str, float | None]:
@@ -74,7 +74,8 @@ def _plot(result: dict[str, Any], cfg: ApproachConfig, path: Path) -> None:
                  f"{np.linalg.norm(result['settings']['object_velocity']):.2f} m/s")
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
 
 
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
                        "object": scenario.spec.name, "object_mass": scenario.spec.mass,
                        "distance": "gripper point (body -Y rim) to the object's grasp point"}
     res.update(plateau_stats(res))
-    (out / "approach.json").write_text(json.dumps(res, indent=1))
+    atomic.write_json(out / "approach.json", res, indent=1)
     if not args.no_png:
         _plot(res, cfg, out / "approach.png")
     grasp = res["grasp_time"]

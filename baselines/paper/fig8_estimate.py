@@ -32,7 +32,6 @@ the draw's load mass, and ``results.json`` lists the source of each load.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -59,6 +58,7 @@ from baselines.common.args import (
     seed_int,
 )
 from baselines.common.extras import require
+from cobot_envs import atomic
 from cobot_envs.robots.cobot import CobotModel
 
 #: Tracking modes implemented (argparse choices).
@@ -149,7 +149,8 @@ def _figure(summaries: dict[str, list[dict[str, object]]], path: Path) -> None:
         ax.grid(alpha=0.3)
     fig.suptitle("Percent estimation errors (eq. 29-30), loads x trajectories")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
 
 
@@ -242,7 +243,7 @@ def run_study(args: argparse.Namespace) -> dict[str, object]:
         "estimates": estimates,
         "wall_time_s": time.perf_counter() - start,
     }
-    (out / "results.json").write_text(json.dumps(result, indent=1, default=_json_default))
+    atomic.write_json(out / "results.json", result, indent=1, default=_json_default)
     _figure(records, out / "fig8.png")
     return summaries
 

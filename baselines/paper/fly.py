@@ -9,7 +9,6 @@ rotor command, saturation fraction, wall time).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
@@ -20,6 +19,7 @@ from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
 from baselines.common.args import positive_int, seed_int
+from cobot_envs import atomic
 
 #: The default tour: the aft end, through the hatch into the logistics module and back,
 #: turning on the way (positions m, attitudes as Z-Y-X Euler angles in degrees).
@@ -119,7 +119,8 @@ def plot_tour(result: dict[str, Any], path: Path) -> None:
                      label="attitude error [rad]")
     axes[2].set_xlabel("t [s]")
     axes[2].legend()
-    fig.savefig(path, dpi=110)
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -129,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     result = fly_tour(physics_hz=args.physics_hz, control_hz=args.control_hz, seed=args.seed)
     plot_tour(result, out / "trajectory.png")
-    (out / "summary.json").write_text(json.dumps(result["summary"], indent=2))
+    atomic.write_json(out / "summary.json", result["summary"], indent=2)
     s = result["summary"]
     print(f"flew {s['waypoints']} waypoints in {s['duration_s']:.1f} s simulated "
           f"({s['wall_time_s']:.1f} s wall): RMS position error {s['rms_position_error_m']*100:.2f} cm, "

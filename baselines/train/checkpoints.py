@@ -2,7 +2,11 @@
 
 A checkpoint is ``checkpoints/model_<steps>_steps.zip`` (SB3's archive) next to
 ``vecnormalize_<steps>_steps.safetensors`` (observation and return statistics)
-and ``vecnormalize_<steps>_steps.json`` (clip ranges, gamma, flags). On resume the
+and ``vecnormalize_<steps>_steps.json`` (clip ranges, gamma, flags), each written
+atomically (:mod:`cobot_envs.atomic`), the archive last: an archive on disk means a whole
+checkpoint. ``--resume`` takes the newest checkpoint whose files read back whole
+(:func:`latest_checkpoint`; an unreadable one, e.g. cut by a kill under older code, is
+named on stderr and skipped). On resume the
 model is built afresh from the run's config and only its tensors are read from the
 archive (``set_parameters``: torch's ``weights_only`` loader, which refuses code),
 never the archive's cloudpickled ``data`` entry; the statistics come from the
@@ -15,24 +19,69 @@ from __future__ import annotations
 
 import json
 import re
+import sys
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from cobot_envs import atomic
 
 
 class UnsafeCheckpoint(ValueError):
     """A checkpoint that would have to be unpickled, or whose tensors cannot be read safely."""
 
 
-def latest_checkpoint(run: Path) -> tuple[Path, int] | None:
-    """The newest ``model_<steps>_steps.zip`` of ``run`` and its step count (None if none)."""
-    best = None
+def zip_damage(path: Path) -> str | None:
+    """Why the zip archive ``path`` (an SB3 checkpoint, a ``torch.save`` file) cannot be read
+    back whole: not a zip, or a member failing its CRC; None when it is whole."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None if bad is None else f"member {bad} fails its CRC check"
+
+
+def checkpoint_damage(run: Path, steps: int) -> str | None:
+    """Why ``run``'s checkpoint at ``steps`` is not whole (archive or normaliser unreadable,
+    normaliser missing); None when it is. A pickled normaliser is not damage: loading refuses
+    it (:func:`load_normaliser`)."""
+    ck = run / "checkpoints"
+    why = zip_damage(ck / f"model_{steps}_steps.zip")
+    if why is not None:
+        return why
+    stem = ck / f"vecnormalize_{steps}_steps"
+    if stem.with_suffix(".pkl").exists():
+        return None
+    try:
+        from safetensors.numpy import load_file
+
+        load_file(str(stem.with_suffix(".safetensors")))
+        json.loads(stem.with_suffix(".json").read_text())
+    except Exception as exc:  # noqa: BLE001 - missing or unparsable: not a whole checkpoint
+        return f"normaliser {stem.name}: {type(exc).__name__}: {exc}"
+    return None
+
+
+def latest_checkpoint(run: Path, skipped: list[str] | None = None) -> tuple[Path, int] | None:
+    """The newest whole ``model_<steps>_steps.zip`` of ``run`` and its step count (None if
+    none); each newer one that is not whole is named in one line on stderr, skipped and
+    its name appended to ``skipped``."""
+    found = []
     for p in (run / "checkpoints").glob("model_*_steps.zip"):
-        m = re.match(r"model_(\d+)_steps", p.stem)
-        if m and (best is None or int(m.group(1)) > best[1]):
-            best = (p, int(m.group(1)))
-    return best
+        m = re.fullmatch(r"model_(\d+)_steps", p.stem)
+        if m:
+            found.append((int(m.group(1)), p))
+    for steps, p in sorted(found, reverse=True):
+        why = checkpoint_damage(run, steps)
+        if why is None:
+            return p, steps
+        print(f"--resume: skipping checkpoint {p} (unreadable: {why})", file=sys.stderr)
+        if skipped is not None:
+            skipped.append(p.name)
+    return None
 
 
 def save_normaliser(vec_normalize: Any, stem: Path) -> None:
@@ -45,12 +94,13 @@ def save_normaliser(vec_normalize: Any, stem: Path) -> None:
         tensors[f"{name}.mean"] = np.ascontiguousarray(rms.mean, dtype=np.float64).reshape(-1)
         tensors[f"{name}.var"] = np.ascontiguousarray(rms.var, dtype=np.float64).reshape(-1)
         tensors[f"{name}.count"] = np.array([rms.count], dtype=np.float64)
-    save_file(tensors, str(stem.with_suffix(".safetensors")))
+    with atomic.atomic_path(stem.with_suffix(".safetensors")) as tmp:
+        save_file(tensors, str(tmp))
     meta = {k: (bool(v) if isinstance(v, bool) else float(v)) for k, v in (
         ("norm_obs", vec_normalize.norm_obs), ("norm_reward", vec_normalize.norm_reward),
         ("clip_obs", vec_normalize.clip_obs), ("clip_reward", vec_normalize.clip_reward),
         ("gamma", vec_normalize.gamma), ("epsilon", vec_normalize.epsilon))}
-    stem.with_suffix(".json").write_text(json.dumps(meta, indent=2))
+    atomic.write_json(stem.with_suffix(".json"), meta, indent=2)
 
 
 def load_normaliser(venv: Any, stem: Path) -> Any:
@@ -87,14 +137,16 @@ def load_normaliser(venv: Any, stem: Path) -> Any:
 
 
 def save_checkpoint(model: Any, run: Path) -> Path:
-    """Save model and normaliser statistics as ``checkpoints/model_<steps>_steps``."""
+    """Save normaliser statistics and model as ``checkpoints/*_<steps>_steps``, atomically,
+    the model archive last (its presence marks a whole checkpoint)."""
     ck = run / "checkpoints"
     ck.mkdir(parents=True, exist_ok=True)
-    path = ck / f"model_{model.num_timesteps}_steps.zip"
-    model.save(path)
     env = model.get_env()
     if env is not None and hasattr(env, "obs_rms"):
         save_normaliser(env, ck / f"vecnormalize_{model.num_timesteps}_steps")
+    path = ck / f"model_{model.num_timesteps}_steps.zip"
+    with atomic.atomic_path(path) as tmp:
+        model.save(tmp)
     return path
 
 

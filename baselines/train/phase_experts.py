@@ -39,6 +39,7 @@ import numpy as np
 
 from agents.policies.learned import normalise_observations
 from baselines.train.imitation import BC_SEED, collect, fit_mean, sample_weights
+from cobot_envs import atomic
 
 #: Seeds of one ``--seed``'s demonstrations and DAgger episodes: ``demo_seed(seed)`` onward.
 SEED_STRIDE = 1000
@@ -130,11 +131,11 @@ def export_experts(experts: Any, path: Path, manifest: dict[str, Any], mean: np.
             name = f"expert.{i}.action" if k == len(linear) - 1 else f"expert.{i}.pi.{k}"
             tensors[f"{name}.weight"] = layer.weight.detach().cpu().numpy().astype(np.float32)
             tensors[f"{name}.bias"] = layer.bias.detach().cpu().numpy().astype(np.float32)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(path))
+    with atomic.atomic_path(path) as tmp:
+        save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(tmp))
     manifest = {**manifest, "arch": "phase_experts", "activation": "tanh", "squash": False,
                 "clip_obs": clip, "gate": {"block": "phase", "start": gate[0], "stop": gate[1]}}
-    path.with_suffix(".json").write_text(json.dumps(manifest, indent=2))
+    atomic.write_json(path.with_suffix(".json"), manifest, indent=2)
     return path
 
 
@@ -171,8 +172,9 @@ DATASET = "dataset.npz"
 def save_dataset(run: Path, observations: np.ndarray, actions: np.ndarray) -> Path:
     """Store the run's samples so that a run continuing it (``--init-from``) refits on them too."""
     path = run / DATASET
-    np.savez_compressed(path, observations=observations.astype(np.float32),
-                        actions=actions.astype(np.float32))
+    with atomic.atomic_path(path) as tmp:
+        np.savez_compressed(tmp, observations=observations.astype(np.float32),
+                            actions=actions.astype(np.float32))
     return path
 
 
@@ -200,7 +202,8 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     from tqdm import tqdm
 
     from agents.policies.learned import LearnedPolicy
-    from baselines.train.records import append_history, platform_info
+    from baselines.train.legs import begin_leg, finish_leg
+    from baselines.train.records import platform_info
     from baselines.train.sb3 import evaluate_success
 
     torch.set_num_threads(1)
@@ -209,7 +212,9 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     if (run / "policy.safetensors").exists():
         raise FileExistsError(f"run directory {run} already holds a policy: choose a new --out")
     run.mkdir(parents=True, exist_ok=True)
-    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
+    atomic.write_json(run / "config.json", asdict(cfg), indent=2, default=str)
+    command = "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    begin_leg(run, command, 0, resume=False)
     gate = gate_columns(cfg.task, cfg.env_config)
     variant = cfg.bc_variant or None
     bar = tqdm(total=cfg.bc_episodes * (1 + cfg.dagger_iterations),
@@ -232,7 +237,6 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
                   **{k: src[k] for k in ("command", "history", "wall_time_total_s",
                                          "success_rate", "init_from") if k in src}}
     weights = run / "policy.safetensors"
-    command = "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     base = {"task": cfg.task, "algo": "imitation", "backend": "torch", "command": command,
             "config": asdict(cfg), "seed": cfg.seed, "timesteps": 0,
             **({"init_from": source} if source else {})}
@@ -270,7 +274,7 @@ def train_phase_experts(cfg: Any, argv: list[str] | None = None) -> dict[str, An
     export_experts(experts, weights, manifest, mean, var, gate)
     manifest["success_rate"] = evaluate_success(cfg.task, cfg.env_config, LearnedPolicy(weights),
                                                cfg.eval_episodes)
-    manifest["history"] = append_history(run, manifest, 0)
+    manifest["history"] = finish_leg(run, 0, wall, manifest["success_rate"], stopped=False)
     # the chain's wall time: this run plus the runs it continues
     manifest["wall_time_total_s"] = wall + float(source.get("wall_time_total_s", 0.0))
     export_experts(experts, weights, manifest, mean, var, gate)

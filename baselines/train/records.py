@@ -4,20 +4,22 @@
   thread settings (in every manifest, instead of a fixed machine name).
 * :func:`progress_callback`: a tqdm bar, ``progress.csv`` (header
   :data:`PROGRESS_COLUMNS`, one row per PPO update / logging interval, also when no
-  episode ended in it: episodes are 2,400 steps at 60 Hz) and periodic checkpoints.
-* :func:`append_history`: ``history.json``, one leg per fresh run or ``--resume``.
+  episode ended in it: episodes are 2,400 steps at 60 Hz; each row added by an atomic
+  rewrite, :func:`cobot_envs.atomic.append_csv_row`) and periodic checkpoints.
+
+The run's legs (``history.json``) are :mod:`baselines.train.legs`.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import os
 import platform
 import time
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from cobot_envs import atomic
 
 #: Packages whose versions go into manifests (those that change a rollout or a fit).
 PACKAGES: tuple[str, ...] = ("numpy", "scipy", "numba", "pybullet", "gymnasium", "pettingzoo",
@@ -65,7 +67,8 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
 
     Args:
         task: Shown on the bar.
-        run: Run directory (``progress.csv`` is appended to; the header written once).
+        run: Run directory (``progress.csv`` gets one row per interval, atomically; the header
+            written once).
         total: Steps of the whole run (the bar's total); ``start``: steps already done.
         checkpoint_every: Steps between ``save(model, run)`` calls.
         log_every: Least steps between two rows (PPO: one rollout; SAC: the same count).
@@ -81,13 +84,6 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
             self.bar = tqdm(total=total, initial=start, desc=f"train {task}", unit="step")
             self.last = self.logged = self.num_timesteps
             self.next_ckpt = (self.num_timesteps // checkpoint_every + 1) * checkpoint_every
-            path = run / "progress.csv"
-            fresh = not path.exists() or path.stat().st_size == 0
-            self.curve = open(path, "a", newline="")  # noqa: SIM115 - closed at training end
-            self.writer = csv.writer(self.curve)
-            if fresh:
-                self.writer.writerow(PROGRESS_COLUMNS)
-                self.curve.flush()
             self.episodes: list[tuple[float, float, int, int]] = []
             self.reward_sum, self.reward_n = 0.0, 0
             self.t0 = time.perf_counter()
@@ -117,9 +113,10 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
             # return, length, success, arrived: means over the episodes ended since the last row
             means = [f"{sum(e[k] for e in self.episodes) / n:.6g}" if n else "" for k in range(4)]
             step_reward = f"{self.reward_sum / self.reward_n:.6g}" if self.reward_n else ""
-            self.writer.writerow([self.num_timesteps, *means[:3], n, step_reward,
-                                  f"{time.perf_counter() - self.t0:.1f}", means[3]])
-            self.curve.flush()
+            atomic.append_csv_row(run / "progress.csv",
+                                  [self.num_timesteps, *means[:3], n, step_reward,
+                                   f"{time.perf_counter() - self.t0:.1f}", means[3]],
+                                  header=PROGRESS_COLUMNS)
             self.episodes, self.reward_sum, self.reward_n = [], 0.0, 0
             self.logged = self.num_timesteps
 
@@ -131,18 +128,5 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
             if self.num_timesteps > self.logged:
                 self._row()
             self.bar.close()
-            self.curve.close()
 
     return Progress()
-
-
-def append_history(run: Path, manifest: dict[str, Any], start: int) -> list[dict[str, Any]]:
-    """The run's legs so far (``history.json``): a fresh run starts it, each ``--resume``
-    adds its command, step range, wall time and success rate."""
-    path = run / "history.json"
-    legs = json.loads(path.read_text()) if (start and path.exists()) else []
-    legs.append({"command": manifest["command"], "from_timesteps": start,
-                 "to_timesteps": manifest["timesteps"], "wall_time_s": manifest["wall_time_s"],
-                 "success_rate": manifest["success_rate"]})
-    path.write_text(json.dumps(legs, indent=2))
-    return legs

@@ -19,10 +19,11 @@ Ray is an extra (``pip install -e '.[rllib]'``); it pins gymnasium 1.2.2.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict
 from typing import Any
+
+from cobot_envs import atomic
 
 _ENV_NAME = "cobot_rllib_env"
 
@@ -118,7 +119,7 @@ def train_rllib(cfg: Any) -> dict[str, Any]:
     torch.set_num_threads(1)
     run = cfg.run_dir
     run.mkdir(parents=True, exist_ok=True)
-    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
+    atomic.write_json(run / "config.json", asdict(cfg), indent=2, default=str)
     init_ray(cfg)
     algo = build_ppo(cfg, batch=512 * max(1, cfg.num_env_runners)).build_algo()
     t0 = time.perf_counter()
@@ -145,5 +146,5 @@ def train_rllib(cfg: Any) -> dict[str, Any]:
                 "wall_time_s": wall, "env_steps_per_s": steps / wall if wall > 0 else None,
                 "platform": platform_info(), "ray": ray_info, "history": history,
                 "checkpoint": str(getattr(checkpoint, "checkpoint", checkpoint))}
-    (run / "rllib_manifest.json").write_text(json.dumps(manifest, indent=2, default=str))
+    atomic.write_json(run / "rllib_manifest.json", manifest, indent=2, default=str)
     return manifest

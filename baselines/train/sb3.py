@@ -331,7 +331,9 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         load_parameters,
         save_checkpoint,
     )
-    from baselines.train.records import append_history, platform_info, progress_callback
+    from baselines.train.legs import begin_leg, checkpoint_leg, finish_leg
+    from baselines.train.records import platform_info, progress_callback
+    from cobot_envs import atomic
 
     torch.set_num_threads(1)
     t_start = time.perf_counter()  # wall time counts the imitation phase too
@@ -341,12 +343,19 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     if stale and not resume:
         raise FileExistsError(f"run directory {run} already holds another run ({', '.join(stale)}):"
                               f" pass --resume to continue it, or choose a new --out")
-    latest = latest_checkpoint(run) if resume else None
+    skipped: list[str] = []
+    if resume and run.is_dir():
+        atomic.remove_temporaries(run)  # what killed writers left
+    latest = latest_checkpoint(run, skipped) if resume else None
     run.mkdir(parents=True, exist_ok=True)
+    start = latest[1] if latest is not None else 0
+    command = "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    if resume:  # the rows of steps after the checkpoint are trained again: dropped
+        atomic.trim_csv(run / "progress.csv", start)
+    begin_leg(run, command, start, resume, skipped)
     venv = make_vec_env(cfg)
-    start = 0
     if latest is not None:
-        path, start = latest
+        path = latest[0]
         venv = load_normaliser(venv, run / "checkpoints" / f"vecnormalize_{start}_steps")
         model = build_model(cfg, venv, run)
         load_parameters(model, path, start)
@@ -355,7 +364,7 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         model = build_model(cfg, venv, run)
         if cfg.init_from:
             init_info = _warm_start(cfg, model, venv)
-            (run / "init_from.json").write_text(json.dumps(init_info, indent=2))
+            atomic.write_json(run / "init_from.json", init_info, indent=2)
         if cfg.bc_episodes:
             from baselines.train.imitation import dagger
 
@@ -365,14 +374,20 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
                         noise=cfg.bc_noise)
             pretrain = time.perf_counter() - t_start
             bc["wall_time_s"] = pretrain
-            (run / "behaviour_cloning.json").write_text(json.dumps(bc, indent=2))
+            atomic.write_json(run / "behaviour_cloning.json", bc, indent=2)
             save_checkpoint(model, run)  # model_0_steps: the imitation alone
-    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2, default=str))
+            checkpoint_leg(run, 0, pretrain)
+    atomic.write_json(run / "config.json", asdict(cfg), indent=2, default=str)
     if cfg.freeze_obs_norm:
         from baselines.train.frozen_norm import freeze_observation_statistics
 
         freeze_observation_statistics(venv)
     t0 = time.perf_counter()
+
+    def checkpoint(model: Any, run: Path) -> None:
+        save_checkpoint(model, run)
+        checkpoint_leg(run, int(model.num_timesteps), time.perf_counter() - t0 + pretrain)
+
     fresh = latest is None
     log_every = int(cfg.ppo.get("n_steps", 256)) * cfg.n_envs * cfg.n_robots
     # the critic warm-up (actor frozen: the critic learns the imitation's values first),
@@ -384,7 +399,7 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
             if end <= done:
                 continue
             callback = progress_callback(cfg.task, run, cfg.timesteps, done, cfg.checkpoint_every,
-                                         log_every, save_checkpoint)
+                                         log_every, checkpoint)
             with phase(model) if phase else contextlib.nullcontext():
                 model.learn(end - done, callback=callback, reset_num_timesteps=fresh,
                             tb_log_name=cfg.algo)
@@ -392,12 +407,11 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     if not (run / "progress.csv").exists():  # imitation only: the header, no PPO rows
         from baselines.train.records import PROGRESS_COLUMNS
 
-        (run / "progress.csv").write_text(",".join(PROGRESS_COLUMNS) + "\n")
+        atomic.write_text(run / "progress.csv", ",".join(PROGRESS_COLUMNS) + "\n")
+    checkpoint(model, run)
     wall = time.perf_counter() - t0 + pretrain
-    save_checkpoint(model, run)
     manifest: dict[str, Any] = {
-        "task": cfg.task, "algo": cfg.algo, "backend": "sb3",
-        "command": "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:])),
+        "task": cfg.task, "algo": cfg.algo, "backend": "sb3", "command": command,
         "config": asdict(cfg), "seed": cfg.seed, "timesteps": int(model.num_timesteps),
         "wall_time_s": wall, "platform": platform_info(),
         "resumed_from": start if latest is not None else None,
@@ -413,7 +427,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
     # a stopped run skips its final check (None): the stop asked for it to end now
     manifest["success_rate"] = None if stop.stopped else evaluate_success(
         cfg.task, cfg.env_config, policy, cfg.eval_episodes)
-    manifest["history"] = append_history(run, manifest, start)
+    manifest["history"] = finish_leg(run, manifest["timesteps"], wall, manifest["success_rate"],
+                                     stop.stopped)
     manifest["wall_time_total_s"] = sum(leg["wall_time_s"] for leg in manifest["history"])
     export_sb3(model, weights, manifest, vec_normalize=venv)
     venv.close()

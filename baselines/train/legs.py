@@ -1,0 +1,78 @@
+"""The legs of a ``cobot train`` run (``history.json``): what each fresh start or ``--resume`` did.
+
+A leg is ``{"command", "from_timesteps", "to_timesteps", "wall_time_s", "success_rate",
+"status"}``. :func:`begin_leg` records a leg as ``running`` before any training,
+:func:`checkpoint_leg` moves its ``to_timesteps`` and ``wall_time_s`` to each checkpoint it
+writes, :func:`finish_leg` closes it (``finished``, or ``stopped`` by Ctrl-C / SIGTERM). A
+run killed outright (SIGKILL, power loss) leaves its leg ``running`` at its last
+checkpoint; the next ``--resume`` marks it ``killed`` and opens a leg from the checkpoint
+it actually resumes from (lower than the killed leg's end when the newest checkpoint was
+unreadable: the steps in between are the work lost). Steps count as the manifest's
+``timesteps`` (robot steps for BenchMARL runs). Every write is atomic
+(:mod:`cobot_envs.atomic`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from cobot_envs import atomic
+
+#: File of the legs in a run directory.
+HISTORY = "history.json"
+
+
+def read_legs(run: Path) -> list[dict[str, Any]]:
+    """The legs recorded in ``run`` ([] when none)."""
+    path = run / HISTORY
+    return list(json.loads(path.read_text())) if path.is_file() else []
+
+
+def _write(run: Path, legs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    atomic.write_json(run / HISTORY, legs, indent=2)
+    return legs
+
+
+def begin_leg(run: Path, command: str, start: int, resume: bool,
+              skipped: list[str] | None = None) -> list[dict[str, Any]]:
+    """Open a ``running`` leg from ``start`` steps. A fresh run starts the history anew; a
+    ``resume`` keeps it, a ``running`` leg there (its process was killed) becoming
+    ``killed``. ``skipped``: unreadable checkpoints passed over on resume."""
+    legs = read_legs(run) if resume else []
+    for leg in legs:
+        if leg.get("status") == "running":
+            leg["status"] = "killed"
+    leg: dict[str, Any] = {"command": command, "from_timesteps": int(start),
+                           "to_timesteps": int(start), "wall_time_s": 0.0,
+                           "success_rate": None, "status": "running"}
+    if skipped:
+        leg["skipped_checkpoints"] = list(skipped)
+    return _write(run, [*legs, leg])
+
+
+def checkpoint_leg(run: Path, steps: int, wall_time_s: float) -> list[dict[str, Any]]:
+    """The running leg has reached a checkpoint at ``steps`` after ``wall_time_s`` seconds."""
+    legs = read_legs(run)
+    if not legs or legs[-1].get("status") != "running":
+        return legs
+    legs[-1].update(to_timesteps=int(steps), wall_time_s=float(wall_time_s))
+    return _write(run, legs)
+
+
+def finish_leg(run: Path, steps: int, wall_time_s: float, success_rate: float | None,
+               stopped: bool) -> list[dict[str, Any]]:
+    """Close the running leg at ``steps`` (``stopped``: ended early by a signal); returns
+    every leg of the run."""
+    legs = read_legs(run)
+    if not legs or legs[-1].get("status") != "running":
+        raise RuntimeError(f"{run / HISTORY}: no running leg to finish (begin_leg first)")
+    legs[-1].update(to_timesteps=int(steps), wall_time_s=float(wall_time_s),
+                    success_rate=success_rate, status="stopped" if stopped else "finished")
+    return _write(run, legs)
+
+
+def wall_before(legs: list[dict[str, Any]]) -> float:
+    """Training wall time of the legs before the last one (s): what a resumed run adds to."""
+    return float(sum(leg["wall_time_s"] for leg in legs[:-1]))
