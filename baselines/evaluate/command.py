@@ -8,7 +8,10 @@
 Prints one table and writes to ``--out`` (default ``out/evaluate``):
 ``evaluation.json`` (summaries and every episode), ``evaluation.md``,
 ``evaluation.csv``, bar charts per metric, learning curves of the shipped
-weights, one trajectory plot and one GIF per task (``videos/``). Columns:
+weights, one trajectory plot and one GIF per task (``videos/``), and ``cells/``:
+every finished chunk of episodes and traced episode, stored as it finishes
+(:mod:`baselines.evaluate.store`), so that ``cobot evaluate --resume OUT`` after a kill
+runs only what is missing and prints the same tables. Columns:
 success rate with its Wilson 95 % interval (for ``unload`` the rate of loads
 stowed, over all loads), time to success, minimum robot separation,
 collisions (contact onsets: robot-robot, robot-wall, load-wall ...) per
@@ -26,6 +29,7 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -51,7 +55,11 @@ from baselines.evaluate.report import (
     write_outputs,
 )
 from baselines.evaluate.runner import VideoSpec, episode_jobs, execute, trace_jobs
+from baselines.evaluate.store import CellStore
 from baselines.train.records import platform_info
+
+#: Output folder of ``cobot evaluate`` when ``--out`` is not given.
+DEFAULT_OUT = "out/evaluate"
 
 __all__ = ["COLUMNS", "LEARNED_TARGETS", "TARGETS", "EpisodeResult", "RandomPolicy", "eval_rows",
            "evaluate_policy", "markdown", "rows_for", "run_episode", "scripted_factory",
@@ -130,7 +138,7 @@ def command_line(args: argparse.Namespace) -> str:
     for flag, value, default in (("--weights", args.weights, None),
                                  ("--policy", args.policy, None), ("--tasks", args.tasks, None),
                                  ("--episodes", args.episodes, None), ("--seed", args.seed, 0),
-                                 ("--workers", args.workers, 0), ("--out", args.out, "out/evaluate")):
+                                 ("--workers", args.workers, 0), ("--out", args.out, DEFAULT_OUT)):
         if value is not None and value != default:
             parts += [flag, *map(str, value if isinstance(value, list) else [value])]
     for item in args.env or []:
@@ -148,12 +156,21 @@ def env_overrides(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def resume_folder(args: argparse.Namespace) -> None:
+    """``--resume OUT`` names the output folder (``--out``, if also given, must agree)."""
+    if args.resume:
+        if args.out != DEFAULT_OUT and Path(args.out) != Path(args.resume):
+            raise ValueError(f"--resume {args.resume} and --out {args.out} name different folders")
+        args.out = args.resume
+
+
 def run(args: argparse.Namespace) -> int:
     """Evaluate, print the table, write the files and figures; 0 unless a cell failed."""
     from agents.policies.learned import WEIGHTS_DIR
     from baselines.evaluate.figures import write_media
 
     t0 = time.perf_counter()
+    resume_folder(args)
     rows = rows_for(args.tasks)
     weights = None
     if args.weights:
@@ -177,10 +194,14 @@ def run(args: argparse.Namespace) -> int:
     jobs = episode_jobs(entries, workers)
     if not (args.no_figures and video is None):
         jobs += trace_jobs(entries, args.seed, video)
-    outputs = execute(jobs, workers, progress=not args.no_progress, verbose=args.verbose)
-    cells, traces, trace_errors = collect_cells(entries, outputs)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    # every finished job is stored at once; --resume takes the stored ones (store.py)
+    store = CellStore(out, args.resume is not None)
+    jobs, reused = store.split(jobs)
+    outputs = reused + execute(jobs, workers, progress=not args.no_progress, verbose=args.verbose,
+                               on_done=store.record)
+    cells, traces, trace_errors = collect_cells(entries, outputs)
     notes = [("videos skipped (--no-videos)" if video is None else
               f"videos: scripted policy, one seeded episode per task, {video.width}x{video.height} "
               f"GIF at {video.fps:g} fps, at most {video.max_frames} frames (evenly spaced frames "
@@ -190,6 +211,9 @@ def run(args: argparse.Namespace) -> int:
              *([f"every cell's env config changed by --env {overrides}"] if overrides else []),
              "episodes with collision: share of episodes with a robot-robot or robot-wall "
              "collision onset"] + [f"trace failed: {e}" for e in trace_errors]
+    if args.resume is not None:
+        print(f"--resume: {store.reused_episodes} stored episodes and {store.reused_traces} traces "
+              f"reused from {store.dir}", file=sys.stderr)
     payload = {"command": command_line(args), "seed": args.seed, "quick": bool(args.quick),
                "policies": policies, "episodes": episodes, "workers": workers, "results": cells,
                "figures": [], "videos": {}, "notes": notes,
@@ -225,7 +249,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--weights", default=None, metavar="PATH",
                    help="score these learned weights instead of the shipped ones: a .safetensors "
                         "file (its .json manifest beside it) or a `cobot train` run directory")
-    p.add_argument("--out", default="out/evaluate", help="output folder")
+    p.add_argument("--out", default=DEFAULT_OUT, help="output folder")
     p.add_argument("--quick", action="store_true",
                    help="CI size: 3 episodes a row (unload 1), tiny videos")
     p.add_argument("--episodes", type=positive_int, default=None,
@@ -242,4 +266,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-videos", action="store_true", help="skip the GIFs")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--resume", nargs="?", const="", default=None, metavar="OUT",
+                   help="reuse the episodes that an earlier (killed) run into OUT (default: "
+                        "--out) stored in OUT/cells (same row, policy, weights digest, env "
+                        "config and seed) and run only the rest; the tables equal an "
+                        "uninterrupted run's")
     p.set_defaults(func=run)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -180,8 +181,12 @@ def _cost(job: dict[str, Any]) -> float:
 
 
 def execute(jobs: list[dict[str, Any]], workers: int, progress: bool = True,
-            verbose: bool = False) -> list[dict[str, Any]]:
-    """Run the jobs (longest first) on ``workers`` processes; returns their outputs."""
+            verbose: bool = False,
+            on_done: Callable[[dict[str, Any], dict[str, Any]], None] | None = None
+            ) -> list[dict[str, Any]]:
+    """Run the jobs (longest first) on ``workers`` processes; returns their outputs.
+    ``on_done(job, output)`` hears of each job as it finishes (in this process), e.g.
+    :meth:`baselines.evaluate.store.CellStore.record`."""
     from tqdm import tqdm
 
     jobs = sorted(jobs, key=_cost, reverse=True)
@@ -196,6 +201,8 @@ def execute(jobs: list[dict[str, Any]], workers: int, progress: bool = True,
 
     def done(job: dict[str, Any], out: dict[str, Any]) -> None:
         outputs.append(out)
+        if on_done is not None:
+            on_done(job, out)
         count[0] += len(job["seeds"]) if job["kind"] == "episodes" else 1
         bar.set_postfix_str(f"{count[0]}/{total} episodes", refresh=False)
         bar.update(_cost(job))

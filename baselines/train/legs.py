@@ -5,7 +5,8 @@ A leg is ``{"command", "from_timesteps", "to_timesteps", "wall_time_s", "success
 :func:`checkpoint_leg` moves its ``to_timesteps`` and ``wall_time_s`` to each checkpoint it
 writes, :func:`finish_leg` closes it (``finished``, or ``stopped`` by Ctrl-C / SIGTERM). A
 run killed outright (SIGKILL, power loss) leaves its leg ``running`` at its last
-checkpoint; the next ``--resume`` marks it ``killed`` and opens a leg from the checkpoint
+recorded checkpoint; the next ``--resume`` marks it ``killed`` (at least at the checkpoint
+resumed from, which may have been written just before the kill) and opens a leg from the checkpoint
 it actually resumes from (lower than the killed leg's end when the newest checkpoint was
 unreadable: the steps in between are the work lost). Steps count as the manifest's
 ``timesteps`` (robot steps for BenchMARL runs). Every write is atomic
@@ -43,7 +44,8 @@ def begin_leg(run: Path, command: str, start: int, resume: bool,
     legs = read_legs(run) if resume else []
     for leg in legs:
         if leg.get("status") == "running":
-            leg["status"] = "killed"
+            # killed after writing a checkpoint but before recording it: the file proves it
+            leg.update(status="killed", to_timesteps=max(int(leg["to_timesteps"]), int(start)))
     leg: dict[str, Any] = {"command": command, "from_timesteps": int(start),
                            "to_timesteps": int(start), "wall_time_s": 0.0,
                            "success_rate": None, "status": "running"}
