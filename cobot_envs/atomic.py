@@ -3,9 +3,10 @@
 Every file the suite writes for later reading (checkpoints, exported weights and their
 manifests, ``progress.csv``, ``history.json``, evaluation tables and cells, figures) goes
 through :func:`atomic_path` or one of the helpers built on it. The writer fills
-``.<name>.<random>.tmp<suffix>`` beside the target (same directory, hence same file
-system), the file is fsynced, ``os.replace`` puts it at its name in one step, and the
-directory is fsynced so the rename itself survives a power cut. A process killed at any
+``.<name>.<random>.tmp`` beside the target (same directory, hence same file system; hidden,
+and ending in ``.tmp`` so that no ``*.json`` or ``*.zip`` glob takes it), the file is
+fsynced, ``os.replace`` puts it at its name in one step, and the directory is fsynced so
+the rename itself survives a power cut. A process killed at any
 point leaves either the old file or the new one, never a torn one; at worst a stray
 temporary, which :func:`remove_temporaries` deletes (``--resume`` calls it).
 
@@ -35,7 +36,7 @@ from typing import Any
 #: Environment variable of the test hook (see the module docstring).
 ABORT_ENV = "COBOT_ATOMIC_ABORT"
 #: Names of the temporaries :func:`atomic_path` creates (a leading dot, then ``.tmp``).
-TEMPORARY = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp(\.[^.]*)?$")
+TEMPORARY = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -74,12 +75,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     fsynced and renamed to ``path`` (the directory fsynced too). An exception inside the
     block removes the temporary and leaves ``path`` as it was.
 
-    The temporary keeps ``path``'s suffix, so writers that pick a format by suffix
-    (matplotlib, Pillow, ``numpy.savez``) behave as with the final name.
+    The temporary ends in ``.tmp``: writers that pick a format by the name's suffix need
+    it given (matplotlib ``format=``, Pillow ``format=``, ``numpy.savez`` on an open file).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}")
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     tmp = Path(name)
     try:

@@ -34,7 +34,8 @@ def test_a_failing_writer_leaves_the_old_file_and_no_temporary(tmp_path) -> None
     path = tmp_path / "table.csv"
     atomic.write_text(path, "old\n")
     with pytest.raises(RuntimeError, match="writer broke"), atomic.atomic_path(path) as tmp:
-        assert tmp.parent == path.parent and tmp.suffix == ".csv" and tmp.name.startswith(".table")
+        assert tmp.parent == path.parent and tmp.name.startswith(".table.csv.")
+        assert tmp.suffix == ".tmp" and list(tmp_path.glob("*.csv")) == [path]  # no glob takes it
         tmp.write_text("half")
         raise RuntimeError("writer broke")
     assert path.read_text() == "old\n"

@@ -57,7 +57,7 @@ def save_figure(fig: Any, out: Path) -> Path:
 
     fig.tight_layout()
     with atomic.atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, format=out.suffix[1:] or None, dpi=110)
     plt.close(fig)
     return out
 

@@ -121,7 +121,7 @@ def bar_charts(summaries: list[dict[str, Any]], out: Path) -> list[Path]:
         fig = bar_figure(summaries, stem)
         path = out / f"bars_{stem}.png"
         with atomic.atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=100)
+            fig.savefig(tmp, format="png", dpi=100)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -205,7 +205,7 @@ def learning_curves(weights: list[Path], out: Path) -> Path | None:
     fig.tight_layout()
     path = out / "learning_curves.png"
     with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100)
+        fig.savefig(tmp, format="png", dpi=100)
     plt.close(fig)
     return path
 
@@ -265,7 +265,7 @@ def trajectory_plot(traces: list[Any], out: Path) -> Path:
     fig.legend(loc="outside lower center", ncol=6, fontsize=7)
     path = out / f"trajectory_{task}.png"
     with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100, bbox_inches="tight")
+        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
 

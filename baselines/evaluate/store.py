@@ -154,8 +154,8 @@ def save_trace(path: Path, trace: Any) -> None:
               np.zeros((0, 0, 0, 3), np.uint8),
               "goals": np.asarray(trace.goals if trace.goals is not None else np.zeros((0, 3)), float),
               "meta": np.array(json.dumps(meta))}
-    with atomic.atomic_path(path) as tmp:
-        np.savez(tmp, **arrays)
+    with atomic.atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
 
 
 def load_trace(path: Path) -> Any:

@@ -379,17 +379,14 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
     run = Path(cfg.out or f"runs/{cfg.task}_{cfg.algorithm}_s{cfg.seed}")
     run.mkdir(parents=True, exist_ok=True)
     skipped: list[str] = []
-    if resume:
-        atomic.remove_temporaries(run)  # what killed writers left
     restore = newest_checkpoint(run, skipped) if resume else None
     if resume and restore is None:
         raise ValueError(f"--resume: {run} holds no readable BenchMARL checkpoint")
     frames0 = checkpoint_frames(restore) if restore is not None else 0
-    if resume:  # the rows of frames after the checkpoint are collected again: dropped
-        atomic.trim_csv(run / "progress.csv", frames0)
     n_robots = int(registry.make_task(cfg.task, **cfg.env_config).config.n_robots)
     command = "cobot " + shlex.join(argv if argv is not None else sys.argv[1:])
-    history = legs.begin_leg(run, command, frames0 * n_robots, resume, skipped)
+    history = legs.begin_leg(run, command, frames0 * n_robots, resume, skipped,
+                             progress_until=frames0)
     manifest: dict[str, Any] = {
         "task": cfg.task, "algo": cfg.algorithm, "backend": "benchmarl",
         "command": command, "commands": [leg["command"] for leg in history],

@@ -69,7 +69,7 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
     if path.suffix.lower() == ".mp4":
         import imageio.v2 as imageio
 
-        with atomic.atomic_path(path) as tmp, imageio.get_writer(tmp, fps=fps) as writer:
+        with atomic.atomic_path(path) as tmp, imageio.get_writer(tmp, format=path.suffix, fps=fps) as writer:
             for f in frames:
                 writer.append_data(f)
         return path
@@ -77,7 +77,7 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
 
     images = [Image.fromarray(f) for f in frames]
     with atomic.atomic_path(path) as tmp:
-        images[0].save(tmp, save_all=True, append_images=images[1:],
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
                        duration=int(1000 / fps), loop=0)
     return path
 

@@ -75,7 +75,7 @@ def _plot(result: dict[str, Any], cfg: ApproachConfig, path: Path) -> None:
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
+        fig.savefig(tmp, format=path.suffix[1:] or None, dpi=120)
     plt.close(fig)
 
 

@@ -150,7 +150,7 @@ def _figure(summaries: dict[str, list[dict[str, object]]], path: Path) -> None:
     fig.suptitle("Percent estimation errors (eq. 29-30), loads x trajectories")
     fig.tight_layout()
     with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
+        fig.savefig(tmp, format=path.suffix[1:] or None, dpi=120)
     plt.close(fig)
 
 

@@ -120,7 +120,7 @@ def plot_tour(result: dict[str, Any], path: Path) -> None:
     axes[2].set_xlabel("t [s]")
     axes[2].legend()
     with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, format=path.suffix[1:] or None, dpi=110)
     plt.close(fig)
 
 

@@ -36,11 +36,17 @@ def _write(run: Path, legs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return legs
 
 
-def begin_leg(run: Path, command: str, start: int, resume: bool,
-              skipped: list[str] | None = None) -> list[dict[str, Any]]:
+def begin_leg(run: Path, command: str, start: int, resume: bool, skipped: list[str] | None = None,
+              progress_until: int | None = None) -> list[dict[str, Any]]:
     """Open a ``running`` leg from ``start`` steps. A fresh run starts the history anew; a
     ``resume`` keeps it, a ``running`` leg there (its process was killed) becoming
-    ``killed``. ``skipped``: unreadable checkpoints passed over on resume."""
+    ``killed``, deletes the temporaries killed writers left and drops the ``progress.csv``
+    rows past ``progress_until`` (its first column's unit; they are trained again).
+    ``skipped``: unreadable checkpoints passed over on resume."""
+    if resume:
+        atomic.remove_temporaries(run)
+        if progress_until is not None:
+            atomic.trim_csv(run / "progress.csv", progress_until)
     legs = read_legs(run) if resume else []
     for leg in legs:
         if leg.get("status") == "running":

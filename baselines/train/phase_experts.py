@@ -172,8 +172,8 @@ DATASET = "dataset.npz"
 def save_dataset(run: Path, observations: np.ndarray, actions: np.ndarray) -> Path:
     """Store the run's samples so that a run continuing it (``--init-from``) refits on them too."""
     path = run / DATASET
-    with atomic.atomic_path(path) as tmp:
-        np.savez_compressed(tmp, observations=observations.astype(np.float32),
+    with atomic.atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, observations=observations.astype(np.float32),
                             actions=actions.astype(np.float32))
     return path
 

@@ -332,7 +332,7 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         save_checkpoint,
     )
     from baselines.train.legs import begin_leg, checkpoint_leg, finish_leg
-    from baselines.train.records import platform_info, progress_callback
+    from baselines.train.records import PROGRESS_COLUMNS, platform_info, progress_callback
     from cobot_envs import atomic
 
     torch.set_num_threads(1)
@@ -344,15 +344,11 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
         raise FileExistsError(f"run directory {run} already holds another run ({', '.join(stale)}):"
                               f" pass --resume to continue it, or choose a new --out")
     skipped: list[str] = []
-    if resume and run.is_dir():
-        atomic.remove_temporaries(run)  # what killed writers left
     latest = latest_checkpoint(run, skipped) if resume else None
     run.mkdir(parents=True, exist_ok=True)
     start = latest[1] if latest is not None else 0
     command = "cobot " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    if resume:  # the rows of steps after the checkpoint are trained again: dropped
-        atomic.trim_csv(run / "progress.csv", start)
-    begin_leg(run, command, start, resume, skipped)
+    begin_leg(run, command, start, resume, skipped, progress_until=start)
     venv = make_vec_env(cfg)
     if latest is not None:
         path = latest[0]
@@ -405,8 +401,6 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
                             tb_log_name=cfg.algo)
             fresh = False
     if not (run / "progress.csv").exists():  # imitation only: the header, no PPO rows
-        from baselines.train.records import PROGRESS_COLUMNS
-
         atomic.write_text(run / "progress.csv", ",".join(PROGRESS_COLUMNS) + "\n")
     checkpoint(model, run)
     wall = time.perf_counter() - t0 + pretrain

@@ -17,6 +17,7 @@ from cobot_envs import atomic
 ROOT = Path(__file__).resolve().parents[3]
 TIMING = ("wall_seconds", "cpu_seconds")
 ARGV = ["evaluate", "--tasks", "navigation-1", "--policy", "scripted", "random", "--episodes", "6",
+        "--env", "max_seconds=2",
         "--workers", "1", "--no-videos", "--no-figures", "--no-progress"]
 
 
