@@ -297,7 +297,7 @@ def newest_checkpoint(run: Path, skipped: list[str] | None = None) -> Path | Non
     found = sorted((p for p in run.glob("benchmarl/*/checkpoints/checkpoint_*.pt")
                     if re.fullmatch(r"checkpoint_\d+", p.stem)), key=checkpoint_frames)
     for path in reversed(found):
-        why = zip_damage(path)
+        why = zip_damage(path, ("data.pkl",))  # torch.save's archive
         if why is None:
             return path
         print(f"--resume: skipping checkpoint {path} (unreadable: {why})", file=sys.stderr)

@@ -33,15 +33,28 @@ class UnsafeCheckpoint(ValueError):
     """A checkpoint that would have to be unpickled, or whose tensors cannot be read safely."""
 
 
-def zip_damage(path: Path) -> str | None:
+#: Members every SB3 checkpoint archive holds (``model.save``).
+SB3_MEMBERS: tuple[str, ...] = ("data", "policy.pth")
+
+
+def zip_damage(path: Path, members: tuple[str, ...]) -> str | None:
     """Why the zip archive ``path`` (an SB3 checkpoint, a ``torch.save`` file) cannot be read
-    back whole: not a zip, or a member failing its CRC; None when it is whole."""
+    back whole: not a zip, a member failing its CRC, or one of ``members`` (a name, or the
+    last part of one: ``data.pkl`` matches ``archive/data.pkl``) missing; None when whole.
+
+    The members matter: an archive cut in half can still open as a zip, namely the archive
+    nested in it (SB3's ``policy.pth`` is itself a zip), with the outer archive's members
+    gone."""
     try:
         with zipfile.ZipFile(path) as archive:
             bad = archive.testzip()
+            names = archive.namelist()
     except (OSError, zipfile.BadZipFile, EOFError) as exc:
         return f"{type(exc).__name__}: {exc}"
-    return None if bad is None else f"member {bad} fails its CRC check"
+    if bad is not None:
+        return f"member {bad} fails its CRC check"
+    missing = [m for m in members if not any(n == m or n.endswith("/" + m) for n in names)]
+    return f"no member {', '.join(missing)} (a cut archive)" if missing else None
 
 
 def checkpoint_damage(run: Path, steps: int) -> str | None:
@@ -49,7 +62,7 @@ def checkpoint_damage(run: Path, steps: int) -> str | None:
     normaliser missing); None when it is. A pickled normaliser is not damage: loading refuses
     it (:func:`load_normaliser`)."""
     ck = run / "checkpoints"
-    why = zip_damage(ck / f"model_{steps}_steps.zip")
+    why = zip_damage(ck / f"model_{steps}_steps.zip", SB3_MEMBERS)
     if why is not None:
         return why
     stem = ck / f"vecnormalize_{steps}_steps"

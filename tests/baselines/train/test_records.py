@@ -92,3 +92,26 @@ def test_resume_continues_from_the_safetensors_statistics(run_dir) -> None:
     assert after["obs_rms.count"][0] == before["obs_rms.count"][0] + 130
     assert not list((run_dir / "checkpoints").glob("*.pkl"))
     assert json.loads((run_dir / "policy.json").read_text())["resumed_from"] == 128
+
+
+def test_resume_skips_a_cut_newest_checkpoint_and_names_it(run_dir, capsys) -> None:
+    """The newest checkpoint cut in half (what a kill during an in-place write leaves) still
+    opens as a zip, the one nested in it; --resume names it, skips it, resumes from 128."""
+    import shutil
+
+    ck = run_dir / "checkpoints"
+    data = (ck / "model_128_steps.zip").read_bytes()
+    (ck / "model_256_steps.zip").write_bytes(data[: len(data) // 2])
+    for suffix in (".safetensors", ".json"):
+        shutil.copy(ck / f"vecnormalize_128_steps{suffix}", ck / f"vecnormalize_256_steps{suffix}")
+    capsys.readouterr()
+    assert main(["train", "navigation", "--timesteps", "256", "--resume", "--out", str(run_dir),
+                 *SHORT]) == 0
+    err = capsys.readouterr().err
+    assert f"--resume: skipping checkpoint {ck / 'model_256_steps.zip'} (unreadable: no member data, " \
+           f"policy.pth" in err
+    manifest = json.loads((run_dir / "policy.json").read_text())
+    assert manifest["resumed_from"] == 128 and manifest["timesteps"] == 256
+    assert manifest["history"][-1]["skipped_checkpoints"] == ["model_256_steps.zip"]
+    with zipfile.ZipFile(ck / "model_256_steps.zip") as archive:  # written again, whole
+        assert "policy.pth" in archive.namelist()
