@@ -362,9 +362,9 @@ def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
     critic.num_cells = list(cfg.hidden)
     (run / "benchmarl").mkdir(parents=True, exist_ok=True)
     return AtomicExperiment(task=CobotTaskClass(cfg.task, dict(cfg.env_config)),
-                      algorithm_config=algorithm_config(cfg.algorithm), model_config=model,
-                      critic_model_config=critic, seed=int(cfg.seed), config=exp,
-                      callbacks=callbacks)
+                            algorithm_config=algorithm_config(cfg.algorithm), model_config=model,
+                            critic_model_config=critic, seed=int(cfg.seed), config=exp,
+                            callbacks=callbacks)
 
 
 def train_benchmarl(cfg: MarlConfig, resume: bool = False,

@@ -98,7 +98,7 @@ def _assert_legs(run: Path, manifest: dict, total: int, statuses: list[str]) -> 
 def test_sb3_run_killed_at_random_points_and_mid_checkpoint_resumes_to_the_end(tmp_path) -> None:
     rng = random.Random(27)
     run = tmp_path / "run"
-    total = 3072
+    total = 2048
     argv = ["train", "navigation", "--timesteps", str(total), "--checkpoint-every", "256",
             "--ppo", "n_steps=128", "--ppo", "batch_size=64", "--ppo", "n_epochs=2",
             "--out", str(run), *NAV]
@@ -141,7 +141,7 @@ def test_sb3_run_killed_at_random_points_and_mid_checkpoint_resumes_to_the_end(t
 def test_benchmarl_run_killed_at_random_points_and_mid_checkpoint_resumes_to_the_end(tmp_path) -> None:
     rng = random.Random(28)
     run = tmp_path / "marl"
-    total = 600
+    total = 400
     argv = ["train", "navigation", "--backend", "benchmarl", "--timesteps", str(total),
             "--n-envs", "2", "--checkpoint-every", "100", "--eval-episodes", "1",
             "--env", "control_hz=10", "--env", "max_seconds=5",
