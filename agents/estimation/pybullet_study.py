@@ -36,6 +36,7 @@ from agents.estimation.load_bodies import draw_pybullet_loads
 from agents.estimation.params import InertialParams
 from agents.estimation.pybullet_tracking import PybulletTracking
 from agents.estimation.study import PAPER_POSE_NOISE
+from cobot_envs import atomic
 from cobot_envs.robots.cobot import CobotModel
 
 
@@ -327,8 +328,7 @@ def main(argv: list[str] | None = None) -> int:
         table = weak_points_markdown(result)  # type: ignore[arg-type]
     text = json.dumps(result, indent=1, default=float)
     if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text)
+        atomic.write_text(args.json, text)
     print(text)
     print()
     print(table)

@@ -35,6 +35,7 @@ import json
 import math
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -43,7 +44,7 @@ from agents.perception.detector import MarkerLoadDetector
 from agents.perception.servo import ServoApproachPolicy
 from agents.perception.tracker import TrackerConfig
 from agents.policies.approach import grasp_policy
-from cobot_envs import registry
+from cobot_envs import atomic, registry
 from cobot_envs.loads import LoadSpec
 from cobot_envs.markers import LoadManifest
 from cobot_envs.tasks.detectors import register_detector
@@ -265,7 +266,8 @@ def plot(result: dict[str, Any], path: str) -> None:
                  f"{'success' if result['success'] else result['failure']})")
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, format=Path(path).suffix[1:] or None, dpi=110)
     plt.close(fig)
 
 
