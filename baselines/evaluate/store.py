@@ -22,6 +22,7 @@ import hashlib
 import json
 import re
 import shutil
+import zipfile
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -90,9 +91,11 @@ class CellStore:
         self.reused_traces = 0
 
     def _episodes(self, path: Path) -> dict[str, Any]:
-        if not path.is_file():
+        """The stored episodes of a cell file ({} when missing or unreadable: run again)."""
+        try:
+            return dict(json.loads(path.read_text())["episodes"])
+        except (OSError, ValueError, KeyError, TypeError):
             return {}
-        return dict(json.loads(path.read_text())["episodes"])
 
     def split(self, jobs: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
         """``jobs`` less their stored seeds (a job left without seeds goes), and the stored
@@ -164,7 +167,7 @@ def load_trace(path: Path) -> Any:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {k: data[k] for k in (*_TRACE_ARRAYS, "goals")}
-    except (OSError, ValueError, KeyError):
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None
     trace = Trace(meta["row"], meta["task"], meta["policy"], int(meta["seed"]))
     trace.time = [float(t) for t in arrays["time"]]

@@ -84,3 +84,24 @@ def test_stored_cells_are_keyed_by_weights_digest_config_and_seed(tmp_path) -> N
 def test_resume_and_out_must_name_one_folder(capsys) -> None:
     assert main(["evaluate", "--resume", "a", "--out", "b", "--tasks", "navigation-1"]) == 2
     assert "--resume a and --out b name different folders" in capsys.readouterr().err
+
+
+def test_a_stored_trace_reads_back_equal(tmp_path) -> None:
+    import numpy as np
+
+    from baselines.evaluate.runner import Trace
+
+    trace = Trace("navigation-1", "navigation", "scripted", 3, time=[0.0, 0.1],
+                  robots=[np.zeros((1, 3)), np.ones((1, 3))], loads=[np.zeros((0, 3))] * 2,
+                  goals=np.array([[1.0, 2.0, 3.0]]), goal_label="robot goals", success=True,
+                  frames=[np.full((4, 5, 3), 7, np.uint8)], sim_seconds=0.1)
+    path = tmp_path / "trace.npz"
+    cell_store.save_trace(path, trace)
+    back = cell_store.load_trace(path)
+    assert (back.row, back.task, back.policy, back.seed, back.success, back.goal_label) == \
+        ("navigation-1", "navigation", "scripted", 3, True, "robot goals")
+    assert back.time == trace.time and np.array_equal(np.array(back.robots), np.array(trace.robots))
+    assert np.array(back.loads).shape == (2, 0, 3) and np.array_equal(back.goals, trace.goals)
+    assert len(back.frames) == 1 and back.frames[0].dtype == np.uint8 and back.frames[0][0, 0, 0] == 7
+    path.write_bytes(path.read_bytes()[:100])  # unreadable: run again, not a crash
+    assert cell_store.load_trace(path) is None
