@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from baselines.train.records import read_progress
+from cobot_envs import atomic
 
 
 def plot(runs: list[Path], out: Path) -> Path:
@@ -51,8 +52,8 @@ def save_figure(fig: Any, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    with atomic.atomic_path(out) as tmp:
+        fig.savefig(tmp, format=out.suffix[1:] or None, dpi=110)
     plt.close(fig)
     return out
 

@@ -8,12 +8,15 @@
   logging interval (also when no episode ended in it: episodes are 2,400 steps at 60 Hz)
   and periodic checkpoints.
 * :func:`step_counts`: the robot- and env-step keys of every manifest.
-* :func:`append_history`: ``history.json``, one leg per fresh run or ``--resume``.
+
+Every file is written atomically (:mod:`cobot_envs.atomic`: a kill leaves it whole, with or
+without the last row); the run's legs (``history.json``) are :mod:`baselines.train.legs`.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -24,6 +27,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from cobot_envs import atomic
 
 #: Packages whose versions go into manifests (those that change a rollout or a fit).
 PACKAGES: tuple[str, ...] = ("numpy", "scipy", "numba", "pybullet", "gymnasium", "pettingzoo",
@@ -114,11 +119,16 @@ class ProgressLog:
             self._write("w", [])
 
     def _write(self, mode: str, rows: list[dict[str, Any]]) -> None:
-        with self.path.open(mode, newline="") as fh:
-            writer = csv.writer(fh)
-            if mode == "w":
-                writer.writerow(PROGRESS_COLUMNS)
-            writer.writerows([_cell(k, r.get(k)) for k in PROGRESS_COLUMNS] for r in rows)
+        """``w``: the header and ``rows``; ``a``: ``rows`` added. Both rewrite the file
+        atomically, so a kill leaves it with or without the new rows, never torn."""
+        cells = [[_cell(k, r.get(k)) for k in PROGRESS_COLUMNS] for r in rows]
+        if mode == "w":
+            buf = io.StringIO()
+            csv.writer(buf).writerows([list(PROGRESS_COLUMNS), *cells])
+            atomic.write_text(self.path, buf.getvalue())
+        else:
+            for row in cells:
+                atomic.append_csv_row(self.path, row, header=PROGRESS_COLUMNS)
 
     def append(self, row: dict[str, Any]) -> None:
         """One row; keys outside :data:`PROGRESS_COLUMNS` raise, missing ones stay empty."""
@@ -256,15 +266,3 @@ def progress_callback(task: str, run: Path, total: int, start: int, checkpoint_e
             self.bar.close()
 
     return Progress()
-
-
-def append_history(run: Path, manifest: dict[str, Any], start: int) -> list[dict[str, Any]]:
-    """The run's legs so far (``history.json``): a fresh run starts it, each ``--resume``
-    adds its command, step range, wall time and success rate."""
-    path = run / "history.json"
-    legs = json.loads(path.read_text()) if (start and path.exists()) else []
-    legs.append({"command": manifest["command"], "from_timesteps": start,
-                 "to_timesteps": manifest["timesteps"], "wall_time_s": manifest["wall_time_s"],
-                 "success_rate": manifest["success_rate"]})
-    path.write_text(json.dumps(legs, indent=2))
-    return legs
