@@ -131,7 +131,7 @@ def test_sb3_run_killed_at_random_points_and_mid_checkpoint_resumes_to_the_end(t
     assert legs[2]["from_timesteps"] == steps[-2] and legs[2]["skipped_checkpoints"] == [newest.name]
     assert manifest["wall_time_total_s"] == pytest.approx(sum(leg["wall_time_s"] for leg in legs))
     with open(run / "progress.csv", newline="") as fh:
-        done = [int(r["timesteps"]) for r in csv.DictReader(fh)]
+        done = [int(r["robot_steps"]) for r in csv.DictReader(fh)]
     assert done == sorted(set(done)) and done[-1] == total  # no row twice, none torn
     _assert_nothing_truncated(run)
 
@@ -162,8 +162,8 @@ def test_benchmarl_run_killed_at_random_points_and_mid_checkpoint_resumes_to_the
     assert legs[1]["from_timesteps"] == 100
     assert manifest["commands"] == [leg["command"] for leg in legs]
     assert manifest["wall_seconds"] == pytest.approx(sum(leg["wall_time_s"] for leg in legs), abs=0.2)
-    assert json.loads((run / "policy.json").read_text())["frames"] == total
+    assert json.loads((run / "policy.json").read_text())["env_steps"] == total  # 1 robot
     with open(run / "progress.csv", newline="") as fh:
-        done = [int(r["frames"]) for r in csv.DictReader(fh)]
+        done = [int(r["env_steps"]) for r in csv.DictReader(fh)]
     assert done == list(range(100, total + 1, 100))  # each batch once: the killed ones again
     _assert_nothing_truncated(run, own_only=True)
