@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs.geometry.linalg import dot
 from cobot_envs.robots.cobot import check_inertia
 from cobot_envs.validation import check_positive, check_vector
 
@@ -102,7 +103,7 @@ def random_ctb(rng: np.random.Generator, kind: str | None = None) -> LoadSpec:
     uni = box_inertia(size, (1 - lump_frac) * mass)
     # parallel axis to the combined CoM for both parts.
     def shift(m: float, r: np.ndarray) -> np.ndarray:
-        return m * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
+        return m * (dot(r, r) * np.eye(3) - np.outer(r, r))
     tensor = uni + shift((1 - lump_frac) * mass, -com) + shift(lump_frac * mass, lump_pos - com)
     return LoadSpec(size=size, mass=mass, com_offset=tuple(com),
                     inertia=tuple(map(tuple, tensor)), name=kind)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs.geometry.linalg import matvec
 from cobot_envs.validation import check_range
 
 #: Marker dictionaries of ``cv2.aruco`` (same names): (bits per side, number of ids).
@@ -120,7 +121,7 @@ class MarkerEntry:
     def box_from_marker(self) -> tuple[np.ndarray, np.ndarray]:
         """Pose of the load's box frame in the marker frame: (R_mb, t_mb)."""
         r_bm = self.rotation
-        return r_bm.T, -r_bm.T @ self.position
+        return r_bm.T, -matvec(r_bm.T, np.asarray(self.position, dtype=float))
 
 
 def marker_corners(size: float) -> np.ndarray:

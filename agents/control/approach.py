@@ -66,6 +66,7 @@ from enum import IntEnum
 import numpy as np
 
 from cobot_envs.geometry import matrix_to_quat
+from cobot_envs.geometry.linalg import dot, matvec, vec_norm
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.laws import attitude_angle
 from cobot_envs.robots.state import BodyState
@@ -159,7 +160,7 @@ class ApproachStatus:
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, float]:
-    n = float(np.linalg.norm(v))
+    n = vec_norm(v)
     return (v / n if n > 0.0 else v), n
 
 
@@ -193,8 +194,8 @@ class ApproachGuidance:
         w = obj.angular_velocity
         r = self.grasp_point
         wr = np.cross(w, r)
-        return (obj.position + rot @ r, obj.linear_velocity + rot @ wr,
-                rot @ np.cross(w, wr))
+        return (obj.position + matvec(rot, r), obj.linear_velocity + matvec(rot, wr),
+                matvec(rot, np.cross(w, wr)))
 
     def axes(self, robot: BodyState, x_g: np.ndarray, v_obj: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:
@@ -206,15 +207,15 @@ class ApproachGuidance:
             u_hat, n = _unit(s)
             if n < 1e-9:
                 u_hat = rot[:, 1]
-            v_hat, n = _unit(rot[:, 0] - (rot[:, 0] @ u_hat) * u_hat)
+            v_hat, n = _unit(rot[:, 0] - dot(rot[:, 0], u_hat) * u_hat)
             if n < 1e-6:
-                v_hat, _ = _unit(rot[:, 2] - (rot[:, 2] @ u_hat) * u_hat)
+                v_hat, _ = _unit(rot[:, 2] - dot(rot[:, 2], u_hat) * u_hat)
             return v_hat, u_hat
-        u_hat, n = _unit(s - (v_hat @ s) * v_hat)
+        u_hat, n = _unit(s - dot(v_hat, s) * v_hat)
         if n < 1e-6:
-            u_hat, n = _unit(rot[:, 1] - (rot[:, 1] @ v_hat) * v_hat)
+            u_hat, n = _unit(rot[:, 1] - dot(rot[:, 1], v_hat) * v_hat)
             if n < 1e-6:
-                u_hat, _ = _unit(rot[:, 2] - (rot[:, 2] @ v_hat) * v_hat)
+                u_hat, _ = _unit(rot[:, 2] - dot(rot[:, 2], v_hat) * v_hat)
         return v_hat, u_hat
 
     # -------------------------------------------------------------- update
@@ -267,17 +268,17 @@ class ApproachGuidance:
         v_hat, u_hat = self.axes(robot, x_g, obj.linear_velocity)
         rot_d = np.column_stack([v_hat, u_hat, np.cross(v_hat, u_hat)])
         d, d_rate, d_acc = self._standoff(t)
-        x_d = x_g + d * u_hat - rot_d @ self._g_b
+        x_d = x_g + d * u_hat - matvec(rot_d, self._g_b)
         v_d = v_g + d_rate * u_hat
         a_d = a_g + d_acc * u_hat
         q_d = matrix_to_quat(rot_d)
         rot = robot.rotation
-        grip = robot.position + rot @ self._g_b
-        grip_v = robot.linear_velocity + rot @ np.cross(robot.angular_velocity, self._g_b)
-        distance = float(np.linalg.norm(grip - x_g))
-        pos_err = float(np.linalg.norm(robot.position - x_d))
-        vel_err = float(np.linalg.norm(robot.linear_velocity - v_d))
-        rel_speed = float(np.linalg.norm(grip_v - v_g))
+        grip = robot.position + matvec(rot, self._g_b)
+        grip_v = robot.linear_velocity + matvec(rot, np.cross(robot.angular_velocity, self._g_b))
+        distance = vec_norm(grip - x_g)
+        pos_err = vec_norm(robot.position - x_d)
+        vel_err = vec_norm(robot.linear_velocity - v_d)
+        rel_speed = vec_norm(grip_v - v_g)
         att_err = attitude_angle(robot.quaternion.tolist(), q_d)
         ready = False
         if self.phase == Phase.MATCH:
@@ -286,7 +287,7 @@ class ApproachGuidance:
             if self._held(ok, t, cfg.match_hold):
                 self._enter(Phase.APPROACH, t)
         elif self.phase == Phase.GRASP:
-            grip_err = float(np.linalg.norm(grip - (x_g + cfg.d2 * u_hat)))
+            grip_err = vec_norm(grip - (x_g + cfg.d2 * u_hat))
             ok = (grip_err < cfg.grasp_position_tol and rel_speed < cfg.grasp_velocity_tol
                   and att_err < cfg.grasp_attitude_tol)
             ready = self._held(ok, t, cfg.grasp_hold)

@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from agents.control.approach import ApproachConfig, ApproachGuidance
-from agents.policies.base import ScriptedPolicy, env_info
+from agents.policies.base import ScriptedPolicy, env_info, matrix_log
 from cobot_envs.geometry import cross
+from cobot_envs.geometry.linalg import dot, matmul, matvec, vec_norm
 from cobot_envs.robots.state import BodyState
 
 
@@ -30,11 +31,11 @@ class FaceGuidance(ApproachGuidance):
     def axes(self, robot: BodyState, x_g: np.ndarray, v_obj: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:
         """``u_hat`` = face normal; ``v_hat`` = the robot's X axis made orthogonal to it."""
-        u_hat = self.normal / np.linalg.norm(self.normal)
+        u_hat = self.normal / vec_norm(self.normal)
         rot = robot.rotation
         for axis in (rot[:, 0], rot[:, 2]):
-            v = axis - (axis @ u_hat) * u_hat
-            n = float(np.linalg.norm(v))
+            v = axis - dot(axis, u_hat) * u_hat
+            n = vec_norm(v)
             if n > 1e-3:
                 return v / n, u_hat
         return np.array([1.0, 0.0, 0.0]), u_hat
@@ -77,26 +78,26 @@ class ApproachPolicy(ScriptedPolicy):
         f = mem.get("filter")
         if f is not None:  # predict
             f["p"] = f["p"] + f["v"] * self.dt
-            f["R"] = Rotation.from_rotvec(f["w"] * self.dt).as_matrix() @ f["R"]
+            f["R"] = matmul(Rotation.from_rotvec(f["w"] * self.dt).as_matrix(), f["R"])
         if self.get(obs, "detected")[0] > 0.5:
             rot = own.rotation
             att = self.get(obs, "load_attitude")
             rel_r = np.column_stack([att[:3], att[3:], cross(att[:3], att[3:])])
             rel_p = self.get(obs, "load_position")
-            meas = {"p": own.position + rot @ rel_p, "R": rot @ rel_r,
-                    "v": own.linear_velocity + rot @ self.get(obs, "load_velocity"),
-                    "w": rot @ self.get(obs, "load_angular_velocity"),
-                    "p_box": rel_r.T @ (self.get(obs, "grasp_point") + self.model.gripper_point
-                                        - rel_p),
-                    "n_box": rel_r.T @ self.get(obs, "grasp_normal")}
+            meas = {"p": own.position + matvec(rot, rel_p), "R": matmul(rot, rel_r),
+                    "v": own.linear_velocity + matvec(rot, self.get(obs, "load_velocity")),
+                    "w": matvec(rot, self.get(obs, "load_angular_velocity")),
+                    "p_box": matvec(rel_r.T, self.get(obs, "grasp_point") + self.model.gripper_point
+                                    - rel_p),
+                    "n_box": matvec(rel_r.T, self.get(obs, "grasp_normal"))}
             if f is None:
                 f = mem["filter"] = meas
             else:
                 kp, kv, kr, kw = self.gains
                 f["p"] = f["p"] + kp * (meas["p"] - f["p"])
                 f["v"] = f["v"] + kv * (meas["v"] - f["v"])
-                corr = Rotation.from_matrix(f["R"].T @ meas["R"]).as_rotvec()
-                f["R"] = f["R"] @ Rotation.from_rotvec(kr * corr).as_matrix()
+                corr = matrix_log(matmul(f["R"].T, meas["R"]))
+                f["R"] = matmul(f["R"], Rotation.from_rotvec(kr * corr).as_matrix())
                 f["w"] = f["w"] + kw * (meas["w"] - f["w"])
                 f["p_box"] = f["p_box"] + kp * (meas["p_box"] - f["p_box"])
                 f["n_box"] = f["n_box"] + kp * (meas["n_box"] - f["n_box"])
@@ -104,8 +105,8 @@ class ApproachPolicy(ScriptedPolicy):
             return None
         from cobot_envs.geometry import matrix_to_quat
 
-        load = BodyState(f["p"], np.array(matrix_to_quat(f["R"])), f["v"], f["R"].T @ f["w"])
-        return load, f["p_box"], f["R"] @ (f["n_box"] / np.linalg.norm(f["n_box"]))
+        load = BodyState(f["p"], np.array(matrix_to_quat(f["R"])), f["v"], matvec(f["R"].T, f["w"]))
+        return load, f["p_box"], matvec(f["R"], f["n_box"] / vec_norm(f["n_box"]))
 
     def act(self, obs: np.ndarray, key: Any) -> np.ndarray:
         """One robot's action."""
@@ -116,7 +117,7 @@ class ApproachPolicy(ScriptedPolicy):
             return self.wrench_action(np.zeros(6)) if self.mode != "setpoint" else np.zeros(6)
         load, p_box, normal = est
         guide = mem.get("guide")
-        if guide is None or np.linalg.norm(guide.grasp_point - p_box) > 0.05:
+        if guide is None or vec_norm(guide.grasp_point - p_box) > 0.05:
             guide = self.guidance_class(self.model, self.guidance_config, p_box)
             mem["guide"] = guide
         guide.normal = normal

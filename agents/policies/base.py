@@ -18,7 +18,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from cobot_envs.envs.actions import wrench_scale
-from cobot_envs.geometry import cross, matrix_to_quat
+from cobot_envs.geometry import cross, matrix_rotvecs, matrix_to_quat
+from cobot_envs.geometry.linalg import nearest_rotation, vec_norm
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample, TrackerGains
@@ -164,12 +165,21 @@ def quat_apply_rotvec(q: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
     from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 
     out = quat_multiply_rows(q, quat_from_rotvec(rotvec))[0]
-    return out / np.linalg.norm(out)
+    return out / vec_norm(out)
+
+
+def matrix_log(rot: np.ndarray) -> np.ndarray:
+    """Rotation vector (3,) of a matrix that is a rotation up to round-off (one rebuilt
+    from float32 observation columns): the log of its nearest rotation (scipy's
+    ``Rotation.from_matrix(rot).as_rotvec()`` to round-off, without LAPACK)."""
+    out = np.empty((1, 3))
+    matrix_rotvecs(nearest_rotation(np.asarray(rot, dtype=float))[None], out)
+    return out[0]
 
 
 def saturate(v: np.ndarray, limit: float) -> np.ndarray:
     """``v`` scaled down to norm ``limit`` if longer."""
-    n = float(np.linalg.norm(v))
+    n = vec_norm(v)
     return v * (limit / n) if n > limit and n > 0 else v
 
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from agents.policies.base import ScriptedPolicy, quat_apply_rotvec, saturate
 from cobot_envs.geometry import cross
+from cobot_envs.geometry.linalg import dot, vec_norm
 from cobot_envs.robots.tracker import ReferenceSample
 
 
@@ -48,8 +49,8 @@ class NavigationPolicy(ScriptedPolicy):
         """Desired velocity and whether a neighbour is within the avoidance radius."""
         way = self.get(obs, "waypoint")
         goal = self.get(obs, "goal_position")
-        d = float(np.linalg.norm(way))
-        crossing = float(np.linalg.norm(goal - way)) > 1e-6
+        d = vec_norm(way)
+        crossing = vec_norm(goal - way) > 1e-6
         v = way / d * self.speed * (1.0 if crossing else min(1.0, d / self.slow_radius)) \
             if d > 1e-9 else np.zeros(3)
         crowded = False
@@ -57,11 +58,11 @@ class NavigationPolicy(ScriptedPolicy):
         for rel, rel_v, valid in zip(nb[:, :3], nb[:, 3:6], nb[:, 6], strict=True):
             if valid < 0.5:
                 continue
-            r = float(np.linalg.norm(rel))
+            r = vec_norm(rel)
             if r >= self.avoid_radius or r < 1e-6:
                 continue
             n = rel / r
-            closing = -float(rel_v @ n)
+            closing = -dot(rel_v, n)
             # neighbours parked farther than safe + buffer do not repel (goals are apart)
             if closing < 0.02 and r > self.safe + self.buffer:
                 continue
@@ -69,15 +70,15 @@ class NavigationPolicy(ScriptedPolicy):
             strength = 1.5 * self.speed * (self.avoid_radius - r) / (self.avoid_radius - self.safe)
             v = v - n * strength
             side = cross(n, [0.0, 0.0, 1.0])
-            if np.linalg.norm(side) < 0.3:
+            if vec_norm(side) < 0.3:
                 side = cross(n, [0.0, 1.0, 0.0])
-            v = v + side / np.linalg.norm(side) * 0.5 * strength * (1.0 if closing > -0.05 else 0.3)
+            v = v + side / vec_norm(side) * 0.5 * strength * (1.0 if closing > -0.05 else 0.3)
         wall = self.get(obs, "wall")
         gap = float(wall[3]) - self.bound
-        norm = float(np.linalg.norm(wall[:3]))
+        norm = vec_norm(wall[:3])
         if gap < self.wall_radius and norm > 1e-9:
             d = wall[:3] / norm
-            toward = float(v @ d)
+            toward = dot(v, d)
             if toward > 0.0:  # slow the approach to the wall down to nothing at contact
                 v = v - d * toward * min(1.0, 1.0 - gap / self.wall_radius)
             if gap < 0.3 * self.wall_radius:  # and push off when very close
@@ -91,8 +92,8 @@ class NavigationPolicy(ScriptedPolicy):
         goal = self.get(obs, "goal_position")
         v, crowded = self.velocity_field(obs)
         way = self.get(obs, "waypoint")
-        at_route_end = float(np.linalg.norm(goal - way)) < 1e-6
-        if at_route_end and not crowded and float(np.linalg.norm(goal)) < 0.25:
+        at_route_end = vec_norm(goal - way) < 1e-6
+        if at_route_end and not crowded and vec_norm(goal) < 0.25:
             ref = ReferenceSample(tuple((st.position + goal).tolist()),
                                   quaternion=tuple(q_goal.tolist()))
         else:

@@ -8,6 +8,7 @@ import numpy as np
 
 from agents.policies.base import ScriptedPolicy
 from agents.policies.transport import LoadController, formation_guess
+from cobot_envs.geometry.linalg import matvec
 from cobot_envs.robots.tracker import ReferenceSample
 
 
@@ -46,6 +47,6 @@ class PlacementPolicy(ScriptedPolicy):
             axis = np.zeros(3)
             k = int(np.argmax(np.abs(offset)))
             axis[k] = np.sign(offset[k])
-            mem["hold"] = (st.position + rot_l @ axis * self.retreat, st.quaternion.copy())
+            mem["hold"] = (st.position + matvec(rot_l, axis) * self.retreat, st.quaternion.copy())
         pos, quat = mem["hold"]
         return self.track(st, ReferenceSample(tuple(pos.tolist()), quaternion=tuple(quat.tolist())))

@@ -26,8 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.policies.base import ScriptedPolicy, saturate, vector_of
+from agents.policies.base import ScriptedPolicy, matrix_log, saturate, vector_of
 from cobot_envs.geometry import cross
+from cobot_envs.geometry.linalg import dot, matmul, matvec, min_norm_solve, vec_norm
 from cobot_envs.loads import box_inertia
 from cobot_envs.robots.cobot import skew
 
@@ -66,7 +67,7 @@ class LoadController:
         model = self.p.model
         inertia = box_inertia(size, m_load)
         for r in offsets_box:
-            inertia = inertia + model.inertia_matrix + model.mass * (r @ r * np.eye(3)
+            inertia = inertia + model.inertia_matrix + model.mass * (dot(r, r) * np.eye(3)
                                                                      - np.outer(r, r))
         return m_load + model.mass * len(offsets_box), inertia
 
@@ -76,12 +77,12 @@ class LoadController:
         pos, rot, _, _ = self.load_frame(obs)
         way = self.p.get(obs, "waypoint")
         target = self.p.get(obs, "target_position")
-        if float(np.linalg.norm(target - way)) > 1e-6:  # crossing: follow the module axis
+        if vec_norm(target - way) > 1e-6:  # crossing: follow the module axis
             e = np.array([0.0, pos[1], pos[2]])
             v_d = np.array([np.sign(way[0]) * min(self.speed, abs(way[0]) * 0.5 + 0.05), 0.0, 0.0])
-            return self.pd_wrench(obs, offsets_box, e, v_d, -_log(rot))
+            return self.pd_wrench(obs, offsets_box, e, v_d, -matrix_log(rot))
         return self.pd_wrench(obs, offsets_box, -target, np.zeros(3),
-                              rot @ self.p.get(obs, "target_attitude"))
+                              matvec(rot, self.p.get(obs, "target_attitude")))
 
     def pd_wrench(self, obs: np.ndarray, offsets_box: list[np.ndarray], e: np.ndarray,
                   v_d: np.ndarray, rv_world: np.ndarray, speed: float | None = None
@@ -92,9 +93,9 @@ class LoadController:
         mass, inertia_box = self.mass_properties(obs, offsets_box)
         demand = saturate(self.kx / self.kv * e, self.speed if speed is None else speed)
         acc = -self.kv * (vel - v_d + demand)
-        inertia = rot @ inertia_box @ rot.T
+        inertia = matmul(matmul(rot, inertia_box), rot.T)
         alpha = self.kr * rv_world - self.kw * rate
-        torque = inertia @ alpha + cross(rate, inertia @ rate)
+        torque = matvec(inertia, alpha) + cross(rate, matvec(inertia, rate))
         return np.concatenate([mass * acc, torque])
 
     def share(self, obs: np.ndarray, wrench: np.ndarray, n: int) -> np.ndarray:
@@ -102,9 +103,9 @@ class LoadController:
         own = self.p.get(obs, "grasp_offset")
         _, rot_l, _, _ = self.load_frame(obs)
         f = wrench[:3] / n
-        m = wrench[3:] / n - cross(rot_l @ own, f)
+        m = wrench[3:] / n - cross(matvec(rot_l, own), f)
         rt = self.p.own_state(obs).rotation.T
-        return np.concatenate([rt @ f, rt @ m])
+        return np.concatenate([matvec(rt, f), matvec(rt, m)])
 
     @staticmethod
     def grasp_matrix(obs_rot: np.ndarray, offset_world: np.ndarray) -> np.ndarray:
@@ -112,15 +113,8 @@ class LoadController:
         g = np.zeros((6, 6))
         g[:3, :3] = obs_rot
         g[3:, 3:] = obs_rot
-        g[3:, :3] = skew(offset_world) @ obs_rot
+        g[3:, :3] = matmul(skew(offset_world), obs_rot)
         return g
-
-
-def _log(rot: np.ndarray) -> np.ndarray:
-    """Rotation vector of a rotation matrix."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(rot).as_rotvec()
 
 
 class DecentralisedTransportPolicy(ScriptedPolicy):
@@ -161,10 +155,10 @@ class CentralisedTransportPolicy(ScriptedPolicy):
         _, rot_l, _, _ = self.controller.load_frame(first)
         cols = []
         for a, off in zip(agents, offsets, strict=True):
-            g = LoadController.grasp_matrix(self.own_state(obs[a]).rotation, rot_l @ off)
+            g = LoadController.grasp_matrix(self.own_state(obs[a]).rotation, matvec(rot_l, off))
             cols.append(g * self._scale[None, :])
         big = np.concatenate(cols, axis=1)
-        act = np.linalg.pinv(big) @ w
+        act = min_norm_solve(big, w)  # pinv(big) @ w, without LAPACK
         out = {}
         for i, a in enumerate(agents):
             a_i = act[6 * i: 6 * i + 6]
@@ -183,6 +177,6 @@ def formation_guess(own: np.ndarray, n: int) -> list[np.ndarray]:
     if n >= 2:
         out.append(-own)
     if n >= 3:
-        d = float(np.linalg.norm(own))
+        d = vec_norm(own)
         out += [np.array([0.0, 0.0, d]), np.array([0.0, 0.0, -d])][: n - 2]
     return out

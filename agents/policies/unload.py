@@ -19,6 +19,7 @@ import numpy as np
 from agents.policies.base import ScriptedPolicy, quat_apply_rotvec, saturate
 from agents.policies.navigation import NavigationPolicy
 from agents.policies.transport import LoadController, formation_guess
+from cobot_envs.geometry.linalg import matvec, vec_norm
 from cobot_envs.robots.tracker import ReferenceSample
 
 PHASES = ("parked", "approach", "grasp", "carry", "place", "retreat")
@@ -59,7 +60,7 @@ class UnloadPolicy(ScriptedPolicy):
             g = self.tracker.gains
             goal = self.get(obs, "goal_position")
             speed = min(2.0 * self.grasp_speed, max(0.5 * self.grasp_speed,
-                                                    0.3 * float(np.linalg.norm(goal))))
+                                                    0.3 * vec_norm(goal)))
             step = saturate(goal, speed * g.k_v / g.k_x)
             q = quat_apply_rotvec(st.quaternion, self.get(obs, "goal_attitude"))
             return self.track(st, ReferenceSample(tuple((st.position + step).tolist()),
@@ -70,6 +71,6 @@ class UnloadPolicy(ScriptedPolicy):
         final = self.get(obs, "load_waypoint_final")[0] > 0.5
         w = self.controller.pd_wrench(obs, formation_guess(own, n),
                                       -self.get(obs, "load_waypoint"), np.zeros(3),
-                                      rot_l @ self.get(obs, "load_waypoint_attitude"),
+                                      matvec(rot_l, self.get(obs, "load_waypoint_attitude")),
                                       speed=self.place_speed if final else None)
         return self.wrench_action(self.controller.share(obs, w, n))

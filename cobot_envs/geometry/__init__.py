@@ -8,6 +8,8 @@ Modules:
     quaternion: element-wise definitions and their float, numpy and compiled forms.
     vectors: 3-vectors and 3x3 matrices, pairwise and wall distances.
     frames: body frames from pybullet's centre-of-mass states.
+    linalg: fixed-order products, norms, solves and 3x3 eigenvectors (no BLAS / LAPACK),
+        imported from ``cobot_envs.geometry.linalg``.
 """
 
 from cobot_envs.geometry.frames import body_frames, body_frames_into

@@ -30,6 +30,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial.transform import Rotation
 
+from cobot_envs.geometry.linalg import matvec
 from cobot_envs.geometry.vectors import norm3
 
 EPS = 1e-12
@@ -79,23 +80,11 @@ def quat_multiply(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarr
     return np.array(hamilton_terms(*a, *b))
 
 
-def _hamilton_tensor() -> np.ndarray:
-    """T with ``(a * b)_i = T_ijk a_j b_k``, filled from :func:`hamilton_terms` on the basis."""
-    t = np.zeros((4, 4, 4))
-    basis = np.eye(4)
-    for j in range(4):
-        for k in range(4):
-            t[:, j, k] = hamilton_terms(*basis[j], *basis[k])
-    return t
-
-
-_HAMILTON = _hamilton_tensor()
-
-
 def quat_multiply_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """:func:`quat_multiply` row by row, (n, 4) x (n, 4) -> (n, 4) (either may be one row),
-    as one ``einsum`` with the Hamilton tensor (the tasks' and action modes' batched form)."""
-    return np.einsum("ijk,nj,nk->ni", _HAMILTON, np.atleast_2d(a), np.atleast_2d(b))
+    """:func:`quat_multiply` row by row, (n, 4) x (n, 4) -> (n, 4) (either may be one row):
+    :func:`hamilton_terms` on the columns (the tasks' and action modes' batched form)."""
+    a, b = np.atleast_2d(np.asarray(a, dtype=float)), np.atleast_2d(np.asarray(b, dtype=float))
+    return np.stack(np.broadcast_arrays(*hamilton_terms(*a.T, *b.T)), axis=-1)
 
 
 def quat_product(a: Sequence[float], b: Sequence[float]) -> Quat:
@@ -155,13 +144,14 @@ def rotate_inverse(q: Sequence[float], v: Sequence[float]) -> Vec3:
 def compose(p_a: np.ndarray, q_a: np.ndarray, p_b: np.ndarray, q_b: np.ndarray
             ) -> tuple[np.ndarray, np.ndarray]:
     """Transform composition T_a * T_b of (position, quaternion) pairs."""
-    return np.asarray(p_a) + quat_to_matrix(q_a) @ np.asarray(p_b), quat_multiply(q_a, q_b)
+    return (np.asarray(p_a) + matvec(quat_to_matrix(q_a), np.asarray(p_b, dtype=float)),
+            quat_multiply(q_a, q_b))
 
 
 def invert(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Inverse transform of (position, quaternion)."""
     qi = quat_conjugate(q)
-    return -(quat_to_matrix(qi) @ np.asarray(p)), qi
+    return -matvec(quat_to_matrix(qi), np.asarray(p, dtype=float)), qi
 
 
 def quat_from_rotvec(v: np.ndarray) -> np.ndarray:

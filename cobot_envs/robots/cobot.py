@@ -45,6 +45,7 @@ from functools import cached_property
 import numpy as np
 
 from cobot_envs.geometry import skew as skew  # S(v) of eq. 7, importable from here
+from cobot_envs.geometry.linalg import inverse
 from cobot_envs.validation import check_finite, check_positive, check_range
 
 #: Table 2 of the paper (degrees and spin flags).
@@ -219,8 +220,8 @@ class CobotModel:
 
     @cached_property
     def actuation_inverse(self) -> np.ndarray:
-        """A^-1 (A is square and full rank for Table 2)."""
-        inv = np.linalg.inv(self.actuation_matrix)
+        """A^-1 (A is square and full rank for Table 2; fixed-order Gauss elimination)."""
+        inv = inverse(self.actuation_matrix)
         inv.setflags(write=False)
         return inv
 
@@ -277,7 +278,7 @@ def _ball_radius(a: np.ndarray, rows: slice) -> float:
     For square, invertible A the feasible set at zero complementary wrench is
     ``{w : |A^-1[:, rows] w|_inf <= 1}``; its in-radius is 1 / max_i ||row_i||.
     """
-    inv = np.linalg.inv(a)[:, rows]
+    inv = inverse(a)[:, rows]
     return float(1.0 / np.max(np.linalg.norm(inv, axis=1)))
 
 

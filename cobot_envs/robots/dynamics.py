@@ -5,7 +5,8 @@ independent reference for the simulator's integrator, used by guidance for
 prediction and by the estimator's synthetic data generator; the state vector is
 ``[p (3), q (4, xyzw), v (3), omega_body (3)]``. :func:`free_flight_step` is the
 RK4 step of eq. 6 that ``WorldConfig.exact_free_flight`` puts in place of
-pybullet's first-order update for free bodies.
+pybullet's first-order update for free bodies; it takes its products from
+:mod:`cobot_envs.geometry.linalg` (fixed order, no BLAS).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from cobot_envs.geometry import quat_rate, quat_to_matrix
+from cobot_envs.geometry.linalg import matvec, vec_norm
 
 
 def rigid_body_rhs(
@@ -75,19 +77,19 @@ def free_flight_step(position: np.ndarray, quaternion: np.ndarray, velocity: np.
     rot0 = quat_to_matrix(quaternion)
 
     def deriv(q: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        tau_b = quat_to_matrix(q).T @ torque_world
+        tau_b = matvec(quat_to_matrix(q).T, torque_world)
         dw = (tau_b - np.cross(w, moments * w)) / moments
         return quat_rate(q, w), dw
 
-    q0, w0 = quaternion, rot0.T @ rate_world
+    q0, w0 = quaternion, matvec(rot0.T, rate_world)
     k1q, k1w = deriv(q0, w0)
     k2q, k2w = deriv(q0 + 0.5 * dt * k1q, w0 + 0.5 * dt * k1w)
     k3q, k3w = deriv(q0 + 0.5 * dt * k2q, w0 + 0.5 * dt * k2w)
     k4q, k4w = deriv(q0 + dt * k3q, w0 + dt * k3w)
     q1 = q0 + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-    q1 /= np.linalg.norm(q1)
+    q1 /= vec_norm(q1)
     w1 = w0 + dt / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
     acc = force_world / mass
     p1 = position + velocity * dt + 0.5 * acc * dt * dt
     v1 = velocity + acc * dt
-    return p1, q1, v1, quat_to_matrix(q1) @ w1
+    return p1, q1, v1, matvec(quat_to_matrix(q1), w1)

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from cobot_envs.geometry.linalg import matvec
+
 
 @dataclass(frozen=True)
 class BodyState:
@@ -34,7 +36,7 @@ class BodyState:
     @property
     def angular_velocity_world(self) -> np.ndarray:
         """Angular velocity expressed in the inertial frame, R omega."""
-        return self.rotation @ self.angular_velocity
+        return matvec(self.rotation, self.angular_velocity)
 
     def as_vector(self) -> np.ndarray:
         """Concatenated [position, quaternion, linear_velocity, angular_velocity], (13,)."""

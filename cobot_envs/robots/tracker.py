@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cobot_envs.geometry import Quat, Vec3
+from cobot_envs.geometry.linalg import vec_norm
 from cobot_envs.robots.allocation import allocate
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.laws import attitude_angle, pd_acceleration_fast, so3_moment_fast
@@ -216,4 +217,4 @@ class PoseTracker:
 def pose_errors(state: BodyState, ref: ReferenceSample) -> tuple[float, float]:
     """``(|x - x_d| in m, attitude angle to q_d in rad)``."""
     d = state.position - np.asarray(ref.position)
-    return float(math.sqrt(float(d @ d))), attitude_angle(state.quaternion.tolist(), ref.quaternion)
+    return vec_norm(d), attitude_angle(state.quaternion.tolist(), ref.quaternion)

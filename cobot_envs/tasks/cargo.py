@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from cobot_envs.geometry import matrix_quaternions, quat_from_rotvec, quat_to_matrix
+from cobot_envs.geometry.linalg import matmul, matvec
 from cobot_envs.loads import CTB_PRESETS, LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
@@ -239,10 +240,10 @@ def attach_formation(world: Any, model: CobotModel, load_id: int, spec: LoadSpec
     robots, attachments, points = [], [], []
     for face in faces:
         p_box, n_box = grasp_point(spec, face)
-        n = rot_l @ n_box
-        hint = rot_l @ (np.array([0.0, 1.0, 0.0]) if face[1] == "x" else np.array([1.0, 0, 0]))
+        n = matvec(rot_l, n_box)
+        hint = matvec(rot_l, np.array([0.0, 1.0, 0.0]) if face[1] == "x" else np.array([1.0, 0, 0]))
         rot = facing_rotation(n, hint)
-        centre = position + rot_l @ p_box + n * (model.radius + gap)
+        centre = position + matvec(rot_l, p_box) + n * (model.radius + gap)
         rid = world.add_robot(model, centre, matrix_quaternion(rot))
         robots.append(rid)
         attachments.append(world.attach(rid, load_id, robot_point=model.gripper_point,
@@ -273,14 +274,14 @@ def carried_observation(r: RobotArrays, load: BodyState, spec: LoadSpec, attache
     out = np.zeros((r.n, CARRY_LAYOUT.size))
     for i in range(r.n):  # noise drawn robot after robot
         pos, rot, vel = load.position, rot_l, load.linear_velocity
-        rate = rot_l @ load.angular_velocity
+        rate = matvec(rot_l, np.asarray(load.angular_velocity, dtype=float))
         if any(noise):
             pos = pos + rng.normal(0.0, noise[0], 3)
             if noise[1] > 0:
-                rot = rot @ quat_to_matrix(quat_from_rotvec(rng.normal(0.0, noise[1], 3))[0])
+                rot = matmul(rot, quat_to_matrix(quat_from_rotvec(rng.normal(0.0, noise[1], 3))[0]))
             vel = vel + rng.normal(0.0, noise[2], 3)
             rate = rate + rng.normal(0.0, noise[3], 3)
-        offset = rot.T @ (r.position[i] - pos)
+        offset = matvec(rot.T, r.position[i] - pos)
         out[i] = np.concatenate([pos, vel, rot[:, 0], rot[:, 1], rate, spec.size, offset,
                                  [float(attached[i]), float(attached.sum())]])
     return out

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cobot_envs.geometry import cross, quat_multiply_rows
+from cobot_envs.geometry.linalg import matvec
 from cobot_envs.loads import LoadSpec, random_ctb
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, terms
@@ -76,12 +77,12 @@ def spawn_floating(task: Task, world: ZeroGWorld, rng: np.random.Generator,
     scene = FloatingLoadScene(spec, np.array([p for p, _ in pts]), np.array([n for _, n in pts]))
     rot_l = terms.quat_to_matrices(q_load[None])[0]
     for p_box, n_box in pts:
-        n = rot_l @ n_box
+        n = matvec(rot_l, n_box)
         side = terms.unit(cross(n, rng.normal(size=3)))
-        grip = pos + rot_l @ p_box + n * rng.uniform(*distance) + side * rng.uniform(0, lateral)
+        grip = pos + matvec(rot_l, p_box) + n * rng.uniform(*distance) + side * rng.uniform(0, lateral)
         rot = cargo.facing_rotation(n)
         q = quat_multiply_rows(cargo.matrix_quaternion(rot), terms.random_quaternion(rng, angle))[0]
-        centre = grip - terms.quat_to_matrices(q[None])[0] @ task.model.gripper_point
+        centre = grip - matvec(terms.quat_to_matrices(q[None])[0], task.model.gripper_point)
         task.robot_ids.append(world.add_robot(task.model, centre, q, drift))
     return scene
 

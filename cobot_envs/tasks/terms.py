@@ -21,6 +21,7 @@ from cobot_envs.geometry import (
     rotvecs_between,
     wall_nearest,
 )
+from cobot_envs.geometry.linalg import vec_norm
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.frame_kernels import (
     NEIGHBOUR_SIZE,
@@ -229,13 +230,13 @@ def norms(x: np.ndarray) -> np.ndarray:
 def random_quaternion(rng: np.random.Generator, max_angle: float) -> np.ndarray:
     """A rotation of uniform random axis and angle in [0, max_angle]."""
     axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
+    axis /= vec_norm(axis)
     return quat_from_rotvec(axis * rng.uniform(0.0, max_angle))[0]
 
 
 def unit(v: np.ndarray) -> np.ndarray:
     """``v / |v|`` (zero stays zero)."""
-    n = float(np.linalg.norm(v))
+    n = vec_norm(v)
     return v / n if n > 1e-12 else np.zeros_like(v)
 
 
@@ -314,7 +315,7 @@ def sample_separated(rng: np.random.Generator, n: int, low: np.ndarray, high: np
     misses = 0
     while len(pts) < n and misses < tries:
         c = rng.uniform(low, high)
-        if all(float(np.linalg.norm(c - q)) >= spacing for q in pts):
+        if all(vec_norm(c - q) >= spacing for q in pts):
             pts.append(c)
         else:
             misses += 1

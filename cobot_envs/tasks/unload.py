@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cobot_envs.geometry import attitude_error, dist3, norm3
+from cobot_envs.geometry.linalg import matvec
 from cobot_envs.loads import CTB_PRESETS, random_ctb
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks import cargo, mission, phases, terms
@@ -263,7 +264,7 @@ class UnloadTask(Task):
     def _face_normal(self, load: BodyState) -> np.ndarray:
         """The outward normal of a load's grasp face, world frame."""
         rot = terms.quat_to_matrices(load.quaternion[None])[0]
-        return rot @ self.face_normal  # type: ignore[no-any-return]
+        return matvec(rot, self.face_normal)  # type: ignore[no-any-return]
 
     def robot_goal(self, i: int, loads: list[BodyState]) -> tuple[np.ndarray, np.ndarray]:
         """Goal pose of robot ``i``'s body frame in its current phase."""
@@ -365,7 +366,7 @@ class UnloadTask(Task):
             k = self.holder[i]
             if k >= 0 and self.jobs[k].stage in (mission.CARRY, mission.PLACE):
                 way, _, _ = self.load_goal(self.jobs[k], frame.loads[k].position)
-                goal_dist[i] = float(np.linalg.norm(way - frame.loads[k].position))
+                goal_dist[i] = dist3(way, frame.loads[k].position)
         progress = self._prev_goal - goal_dist
         self._prev_goal = goal_dist
         clip = c.progress_clip

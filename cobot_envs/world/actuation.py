@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
+from cobot_envs.geometry.linalg import matmul
 from cobot_envs.robots.actuation import clip_rows, held_wrenches, rotor_wrenches
 from cobot_envs.world.bodies import Body
 
@@ -140,8 +141,8 @@ class WorldActuation:
             pos, orn = pb.getBasePositionAndOrientation(body.uid, physicsClientId=cid)
             rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
             if body.inertial_rot_t is not None:  # principal axes differ from body axes
-                rot = rot @ body.inertial_rot_t
-            fw = rot @ wrench
+                rot = matmul(rot, body.inertial_rot_t)
+            fw = matmul(rot, wrench)
             pb.applyExternalForce(body.uid, -1, fw[:, 0].tolist(), pos, pb.WORLD_FRAME,
                                   physicsClientId=cid)
             pb.applyExternalTorque(body.uid, -1, fw[:, 1].tolist(), pb.WORLD_FRAME,
@@ -168,6 +169,6 @@ class WorldActuation:
             return body.local
         wrench = self._wrench(body)
         if body.inertial_rot_t is not None:  # principal axes differ from body axes
-            wrench = body.inertial_rot_t @ wrench
+            wrench = matmul(body.inertial_rot_t, wrench)
         body.local = (wrench[:, 0].tolist(), wrench[:, 1].tolist())
         return body.local

@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 import pybullet as pb
-from scipy.spatial.transform import Rotation
 
-from cobot_envs.geometry import body_frames, compose, cross, invert, quat_to_matrix
+from cobot_envs.geometry import body_frames, compose, cross, invert, matrix_to_quaternion, quat_to_matrix
+from cobot_envs.geometry.linalg import matvec, sym_eig3, vec_norm
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.robots.state import BodyState
@@ -63,11 +63,10 @@ class Body:
 
 
 def principal_axes(inertia: np.ndarray) -> tuple[np.ndarray, tuple[float, float, float, float]]:
-    """Principal moments and the quaternion of the principal frame in the body frame."""
-    vals, vecs = np.linalg.eigh(inertia)
-    if np.linalg.det(vecs) < 0:
-        vecs[:, 0] = -vecs[:, 0]
-    return vals, tuple(float(x) for x in Rotation.from_matrix(vecs).as_quat())
+    """Principal moments (ascending) and the quaternion (``w >= 0``) of the principal frame
+    in the body frame (fixed-order Jacobi and Shepperd: no LAPACK)."""
+    vals, vecs = sym_eig3(np.asarray(inertia, dtype=float))
+    return vals, tuple(float(x) for x in matrix_to_quaternion(vecs))
 
 
 
@@ -207,7 +206,7 @@ class WorldBodies:
             raise ValueError(f"body {wid} is a wall and cannot be moved")
         pos = check_vector(f"body {wid} position", position, 3)
         quat = check_vector(f"body {wid} quaternion", quaternion, 4)
-        norm = float(np.linalg.norm(quat))
+        norm = vec_norm(quat)
         if not 0.5 < norm < 1.5:
             raise ValueError(f"body {wid} quaternion must be unit (x, y, z, w), norm is {norm}")
         quat = quat / norm
@@ -216,7 +215,7 @@ class WorldBodies:
         cid = self.client
         com_pos, com_orn = compose(pos, quat, np.asarray(body.inertial_pos),
                                    np.asarray(body.inertial_orn))
-        omega_w = quat_to_matrix(quat) @ rate
+        omega_w = matvec(quat_to_matrix(quat), rate)
         v_com = vel + cross(omega_w, com_pos - pos)
         pb.resetBasePositionAndOrientation(body.uid, com_pos.tolist(), com_orn.tolist(),
                                           physicsClientId=cid)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cobot_envs.geometry.linalg import matmul, matvec, vec_norm
 from cobot_envs.validation import check_range, check_vector
 from cobot_envs.world.render import body_camera_frame
 from cobot_envs.world.sim import ZeroGWorld
@@ -126,12 +127,12 @@ class CameraMount:
         pos = check_vector("CameraMount.position", self.position, 3)
         axis = check_vector("CameraMount.axis", self.axis, 3)
         up = check_vector("CameraMount.up", self.up, 3)
-        if np.linalg.norm(axis) < 1e-9:
+        if vec_norm(axis) < 1e-9:
             raise ValueError("CameraMount.axis must be a non-zero vector")
-        if np.linalg.norm(np.cross(axis, up)) < 1e-6 * np.linalg.norm(axis) * np.linalg.norm(up):
+        if vec_norm(np.cross(axis, up)) < 1e-6 * vec_norm(axis) * vec_norm(up):
             raise ValueError(f"CameraMount.up {up.tolist()} must not be parallel to axis "
                              f"{axis.tolist()}")
-        for name, v in (("position", pos), ("axis", axis / np.linalg.norm(axis)), ("up", up)):
+        for name, v in (("position", pos), ("axis", axis / vec_norm(axis)), ("up", up)):
             object.__setattr__(self, name, tuple(float(x) for x in v))
 
     @staticmethod
@@ -144,9 +145,9 @@ def optical_frame(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     """R_wc (columns right, down, forward) of a camera looking along ``forward`` with ``up``
     upward in the image (pybullet's ``computeViewMatrix`` convention)."""
     fwd = np.asarray(forward, dtype=float)
-    fwd = fwd / np.linalg.norm(fwd)
+    fwd = fwd / vec_norm(fwd)
     right = np.cross(fwd, np.asarray(up, dtype=float))
-    norm = np.linalg.norm(right)
+    norm = vec_norm(right)
     if norm < 1e-9:
         raise ValueError("camera up direction must not be parallel to the optical axis")
     right /= norm
@@ -187,7 +188,7 @@ class CameraFrame:
 
     def to_camera(self, points_world: np.ndarray) -> np.ndarray:
         """World points (n, 3) in the camera frame."""
-        return (np.atleast_2d(points_world) - self.position) @ self.rotation
+        return matmul(np.atleast_2d(np.asarray(points_world, dtype=float)) - self.position, self.rotation)
 
 
 def segmentation_lookup(world: ZeroGWorld, extra: Mapping[int, int] | None = None) -> dict[int, int]:
@@ -259,9 +260,9 @@ class RobotCamera:
         """Camera ``(position, R_wc)`` from the robot's current true pose."""
         state = self.world.robot_state(self.robot)
         r_wb = state.rotation
-        position = state.position + r_wb @ np.asarray(self.mount.position)
-        return position, optical_frame(r_wb @ np.asarray(self.mount.axis),
-                                       r_wb @ np.asarray(self.mount.up))
+        position = state.position + matvec(r_wb, np.asarray(self.mount.position))
+        return position, optical_frame(matvec(r_wb, np.asarray(self.mount.axis)),
+                                       matvec(r_wb, np.asarray(self.mount.up)))
 
     def capture(self) -> CameraFrame:
         """Render the camera's view now."""

@@ -10,6 +10,7 @@ import numpy as np
 import pybullet as pb
 
 from cobot_envs.geometry import compose, invert
+from cobot_envs.geometry.linalg import matvec, vec_norm
 from cobot_envs.validation import check_vector
 from cobot_envs.world.bodies import IDENTITY_Q, Body
 
@@ -105,7 +106,7 @@ class WorldContacts:
 
     def _point_world(self, wid: int, point: Any) -> np.ndarray:
         st = self.body_state(wid)
-        return st.position + st.rotation @ check_vector(f"body {wid} attach point", point, 3)
+        return st.position + matvec(st.rotation, check_vector(f"body {wid} attach point", point, 3))
 
     def attach(self, robot: int, load: int, robot_point: Any = None, load_point: Any = (0, 0, 0),
                max_gap: float = 0.05) -> int:
@@ -123,7 +124,7 @@ class WorldContacts:
         """
         rb, lb = self._get(robot, "robot"), self._get(load, "load")
         rp = rb.model.gripper_point if robot_point is None else robot_point  # type: ignore[union-attr]
-        gap = float(np.linalg.norm(self._point_world(robot, rp) - self._point_world(load, load_point)))
+        gap = vec_norm(self._point_world(robot, rp) - self._point_world(load, load_point))
         if gap > max_gap:
             raise ValueError(f"robot {robot} gripper is {gap:.3f} m from load {load}'s grasp point "
                              f"(max_gap {max_gap} m): move closer before attaching")
@@ -137,7 +138,7 @@ class WorldContacts:
         ra, rb = self._get(robot_a, "robot"), self._get(robot_b, "robot")
         pa = ra.model.docking_ports[port_a]  # type: ignore[union-attr]
         pbp = rb.model.docking_ports[port_b]  # type: ignore[union-attr]
-        gap = float(np.linalg.norm(self._point_world(robot_a, pa) - self._point_world(robot_b, pbp)))
+        gap = vec_norm(self._point_world(robot_a, pa) - self._point_world(robot_b, pbp))
         if gap > max_gap:
             raise ValueError(f"robots {robot_a} and {robot_b} docking ports are {gap:.3f} m apart "
                              f"(max_gap {max_gap} m)")

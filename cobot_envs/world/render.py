@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
+from cobot_envs.geometry.linalg import matmul, matvec
+
 _NEAR, _FAR = 0.05, 30.0
 
 
@@ -132,7 +134,7 @@ def project(view: Sequence[float], proj: Sequence[float], width: int, height: in
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     v = np.asarray(view, dtype=float).reshape(4, 4, order="F")
     p = np.asarray(proj, dtype=float).reshape(4, 4, order="F")
-    clip = (p @ v @ np.c_[pts, np.ones(len(pts))].T).T
+    clip = matmul(matmul(p, v), np.c_[pts, np.ones(len(pts))].T).T
     w = clip[:, 3]
     safe = np.where(np.abs(w) > 1e-9, w, 1e-9)
     col = (clip[:, 0] / safe + 1.0) * 0.5 * width
@@ -251,8 +253,8 @@ def body_camera_frame(client: int, position: Sequence[float], rotation: np.ndarr
     """
     rot = np.asarray(rotation, dtype=float)
     eye = np.asarray(position, dtype=float)
-    fwd = rot @ np.asarray(axis_body, dtype=float)
-    up = rot @ np.asarray(up_body, dtype=float)
+    fwd = matvec(rot, np.asarray(axis_body, dtype=float))
+    up = matvec(rot, np.asarray(up_body, dtype=float))
     view = pb.computeViewMatrix(eye.tolist(), (eye + fwd).tolist(), up.tolist())
     proj = pb.computeProjectionMatrixFOV(fov=fov, aspect=width / height, nearVal=near,
                                          farVal=far)

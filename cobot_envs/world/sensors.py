@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from cobot_envs.geometry.linalg import matvec
 from cobot_envs.robots.state import BodyState
 from cobot_envs.validation import check_range
 
@@ -73,7 +74,7 @@ def noisy_state(state: BodyState, noise: SensorNoise, rng: np.random.Generator) 
 def imu_reading(state: BodyState, accel_world: np.ndarray, noise: SensorNoise,
                 rng: np.random.Generator) -> ImuReading:
     """IMU reading from the true state and the world-frame acceleration of the CoM."""
-    f = state.rotation.T @ np.asarray(accel_world, dtype=float)
+    f = matvec(state.rotation.T, np.asarray(accel_world, dtype=float))
     w = state.angular_velocity
     if noise.acceleration:
         f = f + rng.normal(0.0, noise.acceleration, 3)

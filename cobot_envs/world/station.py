@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_envs.geometry.linalg import vec_norm
 from cobot_envs.validation import check_positive
 
 
@@ -135,7 +136,7 @@ class Station:
         best = np.inf
         for box in self.boxes:
             q = np.abs(p - np.asarray(box.center)) - np.asarray(box.half_extents)
-            outside = np.linalg.norm(np.maximum(q, 0.0))
+            outside = vec_norm(np.maximum(q, 0.0))
             inside = min(float(np.max(q)), 0.0)
             best = min(best, outside + inside)
         return float(best)
