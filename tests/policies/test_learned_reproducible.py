@@ -1,15 +1,14 @@
-"""Learned actors are bitwise reproducible across BLAS thread counts and kernel choices.
+"""Learned actors and their rollouts are bitwise reproducible across BLAS thread counts
+and kernel choices.
 
 Each case runs in a fresh subprocess, since OpenBLAS reads ``OPENBLAS_NUM_THREADS`` and
 ``OPENBLAS_CORETYPE`` once, when numpy loads. ``OPENBLAS_CORETYPE=Prescott`` makes
 numpy's OpenBLAS use its oldest x86-64 kernels (no FMA, other blocking), which round
 ``x @ w.T`` differently from the kernel picked for this CPU: the probe below checks that
 the environment really changes BLAS's bits, so the actor's equality is not vacuous.
-
-Not covered, because it does not hold yet: the environment's own rollout under another
-BLAS kernel. The simulator and tasks compute 3x3 products with numpy (``rot @ v``,
-OpenBLAS ``dgemv``), so a full 4-robot navigation or unload episode, scripted or
-learned, ends with other bits under ``OPENBLAS_CORETYPE=Prescott`` on the same machine.
+The whole rollout (environment and actor) is equal too: the simulator and the tasks take
+their products from :mod:`cobot_envs.geometry.linalg`, not BLAS
+(``tests/test_blas_kernels.py`` checks every golden case the same way).
 """
 
 from __future__ import annotations
@@ -72,6 +71,7 @@ def test_actor_outputs_are_bitwise_equal_across_blas_settings() -> None:
     assert results[0][1] != results[2][1], "OPENBLAS_CORETYPE had no effect on matmul"
 
 
-def test_learned_rollout_is_bitwise_equal_across_blas_thread_counts() -> None:
-    one, two = (run(ROLLOUT, OPENBLAS_NUM_THREADS=n) for n in ("1", "2"))
-    assert one == two
+@x86
+def test_learned_rollout_is_bitwise_equal_across_blas_settings() -> None:
+    results = [run(ROLLOUT, **c) for c in CONFIGS]
+    assert len({r[0] for r in results}) == 1, results
