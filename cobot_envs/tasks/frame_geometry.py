@@ -26,6 +26,7 @@ from cobot_envs.geometry import (
     wall_nearest,
     wall_nearest_into,
 )
+from cobot_envs.geometry.linalg import vec_norm
 from cobot_envs.robots.state import BodyState
 from cobot_envs.world.station import Station
 
@@ -149,7 +150,7 @@ def norms(x: np.ndarray) -> np.ndarray:
 
 def unit(v: np.ndarray) -> np.ndarray:
     """``v / |v|`` (zero stays zero)."""
-    n = float(np.linalg.norm(v))
+    n = vec_norm(v)
     return v / n if n > 1e-12 else np.zeros_like(v)
 
 

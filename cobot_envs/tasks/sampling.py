@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from cobot_envs.geometry import quat_from_rotvec
+from cobot_envs.geometry.linalg import vec_norm
 
 
 def random_quaternion(rng: np.random.Generator, max_angle: float) -> np.ndarray:
     """A rotation of uniform random axis and angle in [0, max_angle]."""
     axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
+    axis /= vec_norm(axis)
     return quat_from_rotvec(axis * rng.uniform(0.0, max_angle))[0]
 
 
@@ -28,7 +29,7 @@ def sample_separated(rng: np.random.Generator, n: int, low: np.ndarray, high: np
     misses = 0
     while len(pts) < n and misses < tries:
         c = rng.uniform(low, high)
-        if all(float(np.linalg.norm(c - q)) >= spacing for q in pts):
+        if all(vec_norm(c - q) >= spacing for q in pts):
             pts.append(c)
         else:
             misses += 1
