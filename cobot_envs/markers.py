@@ -123,6 +123,11 @@ class MarkerEntry:
         return r_bm.T, -r_bm.T @ self.position
 
 
+def load_identity(index: int) -> str:
+    """The manifest identity of a task's ``index``-th load (``load_0``, ``load_1`` ...)."""
+    return f"load_{index}"
+
+
 def marker_corners(size: float) -> np.ndarray:
     """The black square's corners in the marker frame (4, 3): TL, TR, BR, BL (OpenCV order)."""
     h = size / 2.0

@@ -66,6 +66,9 @@ class EnvCameras:
         self._cameras: list[RobotCamera] = []
         self._markers: MarkerVisuals | None = None
         self._last: list[dict[str, np.ndarray]] = []
+        #: Each robot's last captured frame (RGB, depth, segmentation, pose), for renders
+        #: and recordings.
+        self.frames: list[CameraFrame] = []
 
     def space(self, vector: spaces.Space) -> spaces.Dict:
         """``Dict(vector, <image keys>)``."""
@@ -79,6 +82,7 @@ class EnvCameras:
                          for wid in robot_ids]
         self._markers = markers
         self._last = []
+        self.frames = []
 
     def images(self, step: int, alive: bool) -> list[dict[str, np.ndarray]]:
         """Every robot's images at control step ``step`` (rendered when due, else the last
@@ -90,8 +94,10 @@ class EnvCameras:
             if self._markers is not None:
                 self._markers.sync()
             self._last = []
+            self.frames = []
             for cam in self._cameras:
                 frame = cam.capture()
+                self.frames.append(frame)
                 self._last.append({k: frame_image(kind, frame)
                                    for k, kind in zip(self.keys, self.kinds, strict=True)})
         return [{k: v.copy() for k, v in imgs.items()} for imgs in self._last]
@@ -99,7 +105,7 @@ class EnvCameras:
     def __getstate__(self) -> dict[str, Any]:
         """Pickle the settings only (the cameras hold the running world)."""
         state = dict(self.__dict__)
-        state.update(_cameras=[], _markers=None, _last=[])
+        state.update(_cameras=[], _markers=None, _last=[], frames=[])
         return state
 
 

@@ -28,7 +28,6 @@ from pettingzoo import ParallelEnv
 from cobot_envs.envs.actions import ActionMode, Parking, make_action_mode, measure_states, validate_actions
 from cobot_envs.envs.camera_obs import EnvCameras, start_sensors
 from cobot_envs.envs.info_schema import numeric_infos, numeric_reset
-from cobot_envs.envs.render_view import render_frame
 from cobot_envs.robots.actuation import add_rotor_energy, bounded_float32
 from cobot_envs.robots.state import BodyState
 from cobot_envs.tasks.base import Frame, Outcome, Task
@@ -373,19 +372,21 @@ class CobotParallelEnv(ParallelEnv):
         return np.clip(self.task.global_state(self._frame), -OBS_BOUND, OBS_BOUND).astype(np.float32)
 
     def render(self) -> np.ndarray | None:
-        """``rgb_array``: a (H, W, 3) uint8 frame that follows the robots, with their goals,
-        targets and labels (:mod:`cobot_envs.envs.render_view`); ``human``: GUI."""
+        """``rgb_array``: a (H, W, 3) uint8 overview of the task, robots labelled, with goals,
+        targets, trails and a caption (:mod:`cobot_envs.envs.render_view`); ``human``: GUI."""
         if self.render_mode is None:
             return None
-        from cobot_envs.world import render as rd
-
         world = self.world
         if self.render_mode == "human":
-            if self._viewer is None:
-                self._viewer = rd.GuiViewer()
+            from cobot_envs.world.render import GuiViewer
+
+            self._viewer = self._viewer or GuiViewer()
             self._viewer.show(world.client)
             return None
-        return render_frame(self.task, self._frame, world.client, self.config)
+        from cobot_envs.envs.render_view import SceneView
+
+        self._viewer = self._viewer or SceneView()
+        return self._viewer.frame(self.task, self._frame, world, self.config, self.cameras)
 
     def close(self) -> None:
         """Release the pybullet clients (safe to call twice)."""

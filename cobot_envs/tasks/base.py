@@ -118,8 +118,8 @@ class TaskConfig:
     wall_clearance: float = 0.05
     k_neighbors: int = 3
     energy_weight: float = 1e-3
-    render_width: int = 320
-    render_height: int = 240
+    render_width: int = 640
+    render_height: int = 360
     camera: str = "none"
     camera_width: int = 64
     camera_height: int = 48

@@ -28,6 +28,27 @@ from cobot_envs.world.station import Station
 
 IDENTITY_Q = (0.0, 0.0, 0.0, 1.0)
 ORIGIN = (0.0, 0.0, 0.0)
+#: Colours (RGBA, 0-1) of the world's visual shapes: the station's walls, robots and loads.
+WALL_RGBA = (0.75, 0.78, 0.82, 1.0)
+ROBOT_RGBA = (0.1, 0.35, 0.8, 1.0)
+LOAD_RGBA = (0.93, 0.9, 0.8, 1.0)
+
+
+@dataclass(frozen=True)
+class BodyShape:
+    """What a robot or load looks like: its shape in its body (box) frame and its colour.
+
+    Attributes:
+        kind: ``robot`` or ``load``.
+        geometry: ``cylinder`` (a robot: axis along body z) or ``box`` (a load).
+        size: Full extents (m): a box's (x, y, z); a cylinder's (diameter, diameter, length).
+        rgba: Colour of its visual shape (0-1).
+    """
+
+    kind: str
+    geometry: str
+    size: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
 
 
 @dataclass
@@ -124,7 +145,7 @@ class WorldBodies:
                                            collisionFramePositions=centers, physicsClientId=cid)
         vis = pb.createVisualShapeArray([pb.GEOM_BOX] * n, halfExtents=half,
                                         visualFramePositions=centers,
-                                        rgbaColors=[[0.75, 0.78, 0.82, 1.0]] * n,
+                                        rgbaColors=[list(WALL_RGBA)] * n,
                                         physicsClientId=cid) if self.config.visuals else -1
         uid = pb.createMultiBody(0.0, col, vis, basePosition=[0.0, 0.0, 0.0], physicsClientId=cid)
         self._register(Body("wall", uid, 0.0, (0.0, 0.0, 0.0), IDENTITY_Q))
@@ -139,7 +160,7 @@ class WorldBodies:
         col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=model.radius,
                                       height=model.body_height, physicsClientId=cid)
         vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=model.radius, length=model.body_height,
-                                   rgbaColor=[0.1, 0.35, 0.8, 1.0],
+                                   rgbaColor=list(ROBOT_RGBA),
                                    physicsClientId=cid) if self.config.visuals else -1
         inertia = np.asarray(model.inertia_matrix, dtype=float)
         frame = self._robot_frames.get(inertia.tobytes())
@@ -169,7 +190,7 @@ class WorldBodies:
         cid = self.client
         half = [s / 2 for s in spec.size]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
-        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.93, 0.9, 0.8, 1.0],
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=list(LOAD_RGBA),
                                    physicsClientId=cid) if self.config.visuals else -1
         moments, orn = principal_axes(spec.inertia_matrix)
         uid = pb.createMultiBody(spec.mass, col, vis, basePosition=[0, 0, 0],
@@ -284,6 +305,20 @@ class WorldBodies:
     def load_state(self, wid: int) -> BodyState:
         """True state of load ``wid`` (box frame at its geometric centre)."""
         return self.body_state(wid, "load")
+
+    def body_shape(self, wid: int) -> BodyShape:
+        """Shape and colour of robot or load ``wid`` (a load's box from its collision shape,
+        a robot's cylinder from its model), what renders and recordings draw."""
+        body = self._get(wid)
+        if body.kind == "robot":
+            assert body.model is not None
+            d = 2.0 * body.model.radius
+            return BodyShape("robot", "cylinder", (d, d, float(body.model.body_height)), ROBOT_RGBA)
+        if body.kind != "load":
+            raise ValueError(f"body {wid} is a {body.kind}; shapes are of robots and loads")
+        data = pb.getCollisionShapeData(body.uid, -1, physicsClientId=self.client)
+        size = tuple(float(x) for x in data[0][3])
+        return BodyShape("load", "box", (size[0], size[1], size[2]), LOAD_RGBA)
 
     def body_uid(self, wid: int) -> int:
         """pybullet unique id of body ``wid`` (what camera segmentation masks hold, and

@@ -23,7 +23,9 @@ from collections.abc import Mapping
 import numpy as np
 import pybullet as pb
 
-from cobot_envs.markers import LoadManifest, MarkerConfig, marker_texture, quad_mesh
+from cobot_envs.markers import LoadManifest, MarkerConfig, load_identity, marker_texture, quad_mesh
+
+__all__ = ["MarkerVisuals", "box_size", "load_identity", "scene_markers"]
 from cobot_envs.world.camera import CameraFrame, Intrinsics, RobotCamera, capture, segmentation_lookup
 from cobot_envs.world.sim import ZeroGWorld
 
@@ -114,17 +116,13 @@ class MarkerVisuals:
         return camera.capture()
 
 
-def load_identity(index: int) -> str:
-    """The manifest identity of a task's ``index``-th load (``load_0``, ``load_1`` ...)."""
-    return f"load_{index}"
-
-
 def box_size(world: ZeroGWorld, wid: int) -> np.ndarray:
-    """Full box extents (m) of load ``wid``, read from its collision shape."""
-    data = pb.getCollisionShapeData(world.body_uid(wid), -1, physicsClientId=world.client)
-    if not data or data[0][2] != pb.GEOM_BOX:
+    """Full box extents (m) of load ``wid``, read from its collision shape
+    (:meth:`~cobot_envs.world.bodies.WorldBodies.body_shape`)."""
+    shape = world.body_shape(wid)
+    if shape.geometry != "box":
         raise ValueError(f"load {wid} is not a box")
-    return np.asarray(data[0][3], dtype=float)
+    return np.asarray(shape.size, dtype=float)
 
 
 def scene_markers(world: ZeroGWorld, load_ids: list[int],
