@@ -29,6 +29,7 @@ COMMANDS: tuple[str, ...] = (
     "baselines.paper.demo",
     "baselines.analysis.command",
     "baselines.bench",
+    "baselines.record.command",
 )
 
 

@@ -20,6 +20,9 @@ INSTALL: dict[str, str] = {
     "torchrl": "pip install torch==2.13.0 -e '.[marl]' (torch pinned in the same command)",
     "imageio": "pip install -e '.[dev]'",
     "imageio_ffmpeg": "pip install imageio-ffmpeg",
+    "mcap": "pip install -e '.[ros]'",
+    "mcap_ros2": "pip install -e '.[ros]'",
+    "rerun": "pip install -e '.[rerun]'",
 }
 
 

@@ -4,11 +4,14 @@
     cobot evaluate --quick --out /tmp/eval           # CI size: 3 episodes a row, tiny videos
     cobot evaluate --policy scripted --tasks transport --episodes 20 --out DIR
     cobot evaluate --policy learned random --tasks navigation-1 --no-videos
+    cobot evaluate --quick --record mcap rerun       # also the traced episodes as bags / .rrd
 
 Prints one table and writes to ``--out`` (default ``out/evaluate``):
 ``evaluation.json`` (summaries and every episode), ``evaluation.md``,
 ``evaluation.csv``, bar charts per metric, learning curves of the shipped
-weights, one trajectory plot and one GIF per task (``videos/``). Columns:
+weights, one trajectory plot and one GIF per task (``videos/``: the overview of one seeded
+scripted episode, the whole episode as a time lapse; ``--record`` adds that episode, and
+the learned one, as ROS 2 bags / Rerun files in ``recordings/``). Columns:
 success rate with its Wilson 95 % interval (for ``unload`` the rate of loads
 stowed, over all loads), time to success, minimum robot separation,
 collisions (contact onsets: robot-robot, robot-wall, load-wall ...) per
@@ -137,7 +140,21 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ["--env", item]
     parts += [f for f, on in (("--no-videos", args.no_videos), ("--no-figures", args.no_figures))
               if on]
+    if getattr(args, "record", None) is not None:
+        parts += ["--record", *args.record]
     return " ".join(shlex.quote(p) for p in parts)
+
+
+def record_spec(formats: list[str] | None, out: Path) -> dict[str, Any] | None:
+    """What ``--record [FORMAT ...]`` asks of the traced episodes (None: not given; no
+    format: ``mcap``), the formats' packages checked now."""
+    if formats is None:
+        return None
+    from baselines.record.formats import require_formats
+
+    chosen = list(dict.fromkeys(formats or ["mcap"]))
+    require_formats("cobot evaluate --record", chosen)
+    return {"formats": chosen, "dir": str(out / "recordings")}
 
 
 def env_overrides(items: list[str] | None) -> dict[str, Any]:
@@ -172,27 +189,36 @@ def run(args: argparse.Namespace) -> int:
             e.config.update(overrides)
             registry.make_task(e.task, **e.config)  # a bad field: ValueError naming it, now
     workers = args.workers if args.workers and args.workers > 0 else (os.cpu_count() or 1)
-    video = None if args.no_videos else (VideoSpec(320, 240, 5.0, 15) if args.quick
-                                         else VideoSpec(320, 240, 5.0, 60))
+    video = None if args.no_videos else (VideoSpec(480, 270, 5.0, 15) if args.quick
+                                         else VideoSpec(640, 360, 5.0, 60))
+    out = Path(args.out)
+    record = record_spec(args.record, out)
     jobs = episode_jobs(entries, workers)
-    if not (args.no_figures and video is None):
-        jobs += trace_jobs(entries, args.seed, video)
+    if not (args.no_figures and video is None and record is None):
+        traced = trace_jobs(entries, args.seed, video)
+        for job in traced if record else ():
+            job["record"] = record
+        jobs += traced
     outputs = execute(jobs, workers, progress=not args.no_progress, verbose=args.verbose)
     cells, traces, trace_errors = collect_cells(entries, outputs)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     notes = [("videos skipped (--no-videos)" if video is None else
-              f"videos: scripted policy, one seeded episode per task, {video.width}x{video.height} "
-              f"GIF at {video.fps:g} fps, at most {video.max_frames} frames (evenly spaced frames "
-              "of the whole episode when it is longer)"),
+              f"videos: scripted policy, one seeded episode per task, the station from outside, "
+              f"{video.width}x{video.height} GIF at {video.fps:g} fps, at most {video.max_frames} "
+              "frames evenly spaced over the whole episode (its speed-up, simulated seconds per "
+              "second of video, in evaluation.json)"),
              "random and scripted act in the default interface; learned in its manifest's",
              *([f"learned: {weights} (--weights)"] if weights else []),
              *([f"every cell's env config changed by --env {overrides}"] if overrides else []),
              "episodes with collision: share of episodes with a robot-robot or robot-wall "
              "collision onset"] + [f"trace failed: {e}" for e in trace_errors]
+    recordings = sorted(str(Path(p).relative_to(out)) for t in traces for p in t.recordings)
+    if record is not None:
+        notes.append(f"recordings ({', '.join(record['formats'])}, --record): the traced "
+                     f"episodes, {len(recordings)} files in recordings/")
     payload = {"command": command_line(args), "seed": args.seed, "quick": bool(args.quick),
                "policies": policies, "episodes": episodes, "workers": workers, "results": cells,
-               "figures": [], "videos": {}, "notes": notes,
+               "figures": [], "videos": {}, "recordings": recordings, "notes": notes,
                "wall_seconds": time.perf_counter() - t0, "cpu_count": os.cpu_count(),
                "platform": platform_info()}
     write_outputs(out, payload)  # the tables first: a figure failure must not lose them
@@ -240,6 +266,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=non_negative_int, default=0,
                    help="worker processes (0: one per CPU core)")
     p.add_argument("--no-videos", action="store_true", help="skip the GIFs")
+    p.add_argument("--record", nargs="*", default=None, choices=["mcap", "rerun"], metavar="FORMAT",
+                   help="also record the traced episodes (one per task and policy, the GIFs' "
+                        "seed) into OUT/recordings/: mcap (ROS 2 bag, default) and/or rerun")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

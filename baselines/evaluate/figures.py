@@ -294,5 +294,6 @@ def write_media(out: Path, cells: list[dict[str, Any]], traces: list[Any], weigh
                 videos[task] = {"path": str(path.relative_to(out)), "row": tr.row,
                                 "policy": tr.policy, "seed": tr.seed, "frames": len(tr.frames),
                                 "fps": video_fps, "size": [w, h], "success": tr.success,
-                                "simulated_seconds": tr.sim_seconds}
+                                "simulated_seconds": tr.sim_seconds,
+                                "speedup": round(tr.sim_seconds * video_fps / len(tr.frames), 1)}
     return [str(f.relative_to(out)) for f in figures], videos

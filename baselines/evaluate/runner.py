@@ -16,6 +16,7 @@ import json
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,8 +29,8 @@ from baselines.evaluate.plan import COST_HINT, Entry, PolicySpec
 class VideoSpec:
     """Video of a traced episode: frame size, capture/playback rate, frame cap (time lapse)."""
 
-    width: int = 320
-    height: int = 240
+    width: int = 640
+    height: int = 360
     fps: float = 5.0
     max_frames: int = 60
 
@@ -51,6 +52,7 @@ class Trace:
     frames: list[np.ndarray] = field(default_factory=list)
     sim_seconds: float = 0.0
     error: str = ""
+    recordings: list[str] = field(default_factory=list)  # bag / .rrd paths (--record)
 
     def log(self, env: Any) -> None:
         """Append the true positions of robots and loads (``on_step`` callback)."""
@@ -97,33 +99,31 @@ def _episodes_job(job: dict[str, Any]) -> dict[str, Any]:
 
 def _trace_job(job: dict[str, Any]) -> dict[str, Any]:
     from baselines.paper import demo
-    from cobot_envs import registry
 
     spec: PolicySpec = job["spec"]
     trace = Trace(job["row"], job["task"], spec.kind, job["seed"])
     video: VideoSpec | None = job["video"]
+    recorders = []
+    if job.get("record"):  # cobot evaluate --record: the traced episode as bag / .rrd
+        from baselines.record.formats import FORMATS, recorder
+
+        base = Path(job["record"]["dir"]) / f"{job['task']}_{spec.kind}_seed{job['seed']}"
+        for fmt in job["record"]["formats"]:
+            path = base.with_suffix(FORMATS[fmt][0])
+            recorders.append(recorder(fmt, path))
+            trace.recordings.append(str(path))
+    size = {} if video is None else {"width": video.width, "height": video.height}
+    frames, info = demo.record(job["task"], job["seed"], fps=video.fps if video else 10.0,
+                               make_policy=spec.build, on_step=trace.log,
+                               max_frames=video.max_frames if video else None,
+                               render=video is not None, recorders=recorders,
+                               policy_name=spec.kind, **size,
+                               **job["config"])
     if video is not None:
-        frames, info = demo.record(job["task"], job["seed"], fps=video.fps, width=video.width,
-                                   height=video.height, make_policy=spec.build, on_step=trace.log,
-                                   **job["config"])
         if len(frames) > video.max_frames:  # time lapse: evenly spaced frames
             idx = np.linspace(0, len(frames) - 1, video.max_frames).round().astype(int)
             frames = [frames[i] for i in idx]
         trace.frames = frames
-    else:
-        env = registry.parallel_env(job["task"], **job["config"])
-        policy = spec.build(env)
-        obs, _ = env.reset(seed=job["seed"])
-        if hasattr(policy, "reset"):
-            policy.reset()
-        trace.log(env)
-        info = {}
-        while env.agents:
-            act, _ = policy.predict(obs)
-            obs, _, _, _, infos = env.step(act)
-            info = next(iter(infos.values()))
-            trace.log(env)
-        env.close()
     trace.success = bool(info.get("success"))
     trace.sim_seconds = float(info.get("time", 0.0))
     return {"trace": trace}

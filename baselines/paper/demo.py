@@ -3,15 +3,16 @@
     cobot demo navigation                      # demo_navigation.gif
     cobot demo transport --out transport.mp4   # MP4 when imageio-ffmpeg is installed
 
-Frames come from the env's ``rgb_array`` renderer (pybullet's tiny renderer,
-headless), one every ``1 / fps`` simulated seconds; GIF is written with
-Pillow, MP4 with imageio's ffmpeg plugin.
+Frames come from the env's ``rgb_array`` overview (:mod:`cobot_envs.envs.render_view`:
+the station from outside, its near walls cut away; pybullet's tiny renderer, headless),
+one every ``1 / fps`` simulated seconds; GIF is written with Pillow, MP4 with imageio's
+ffmpeg plugin.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,45 +22,48 @@ from baselines.common.args import positive_float, positive_int, seed_int
 
 
 def record(task: str, seed: int = 0, fps: float = 10.0, max_seconds: float | None = None,
-           width: int = 320, height: int = 240, variant: str | None = None,
+           width: int | None = None, height: int | None = None, variant: str | None = None,
            make_policy: Callable[[Any], Any] | None = None,
-           on_step: Callable[[Any], None] | None = None,
+           on_step: Callable[[Any], None] | None = None, max_frames: int | None = None,
+           render: bool = True, recorders: Sequence[Any] = (), policy_name: str = "scripted",
            **config: Any) -> tuple[list[np.ndarray], dict[str, Any]]:
     """Frames of one episode and its final info.
 
     The policy is the task's scripted one (``variant``) unless ``make_policy``
     (``env -> policy with predict``) is given; ``on_step(env)`` is called after
-    the reset and after every step (e.g. to log positions).
+    the reset and after every step (e.g. to log positions). A frame is drawn every
+    ``1 / fps`` simulated seconds and at the last step; with ``max_frames``, whenever more
+    than twice that many are drawn the interval doubles and the frames off it are dropped
+    (at most ``2 * max_frames``, evenly spaced: a time lapse). ``render=False`` draws
+    none. ``recorders`` (:mod:`baselines.record`) record the episode (``policy_name`` in
+    their header).
     """
     from agents.policies.registry import SCRIPTED_MODE, make_scripted
+    from baselines.record.replay import video_every
+    from baselines.record.scene import fly
     from cobot_envs import registry
 
-    config = {"action_mode": SCRIPTED_MODE[task], "render_width": width,
-              "render_height": height, **config}
+    size = {k: v for k, v in (("render_width", width), ("render_height", height)) if v is not None}
+    config = {"action_mode": SCRIPTED_MODE[task], **size, **config}
     if max_seconds is not None:
         config["max_seconds"] = max_seconds
-    env = registry.parallel_env(task, render_mode="rgb_array", **config)
+    env = registry.parallel_env(task, render_mode="rgb_array" if render else None, **config)
     policy = make_policy(env) if make_policy is not None else make_scripted(task, env, variant)
-    obs, _ = env.reset(seed=seed)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    if on_step is not None:
-        on_step(env)
-    every = max(1, int(round(env.config.control_hz / fps)))
-    frames = [env.render()]
-    info: dict[str, Any] = {}
-    k = 0
-    while env.agents:
-        act, _ = policy.predict(obs)
-        obs, _, _, _, infos = env.step(act)
-        info = next(iter(infos.values()))
+    every = [video_every(env.config.control_hz, fps, env.max_steps, None)]
+    drawn: list[tuple[int, np.ndarray]] = []
+
+    def step(e: Any, k: int) -> None:
         if on_step is not None:
-            on_step(env)
-        k += 1
-        if k % every == 0 or not env.agents:
-            frames.append(env.render())
+            on_step(e)
+        if render and (k % every[0] == 0 or not e.agents):
+            drawn.append((k, e.render()))
+            if max_frames is not None and len(drawn) > 2 * max_frames:  # time lapse: sparser
+                every[0] *= 2
+                drawn[:] = [d for d in drawn if d[0] % every[0] == 0]
+
+    _, info = fly(env, policy, seed, recorders, policy_name, config, on_step=step)
     env.close()
-    return frames, info
+    return [f for _, f in drawn], info
 
 
 def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
@@ -109,7 +113,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=seed_int, default=0, help="episode seed")
     p.add_argument("--fps", type=positive_float, default=10.0, help="frames per simulated second")
     p.add_argument("--seconds", type=positive_float, default=None, help="cap the episode length")
-    p.add_argument("--width", type=positive_int, default=320, help="frame width (pixels)")
-    p.add_argument("--height", type=positive_int, default=240, help="frame height (pixels)")
+    p.add_argument("--width", type=positive_int, default=640, help="frame width (pixels)")
+    p.add_argument("--height", type=positive_int, default=360, help="frame height (pixels)")
     p.add_argument("--variant", default=None, help="scripted variant (transport: decentralised)")
     p.set_defaults(func=run)

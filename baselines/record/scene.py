@@ -111,20 +111,22 @@ def capture(env: Any, index: int, rewards: dict[str, float] | None = None,
                 dict(infos or {}), cams, seen)
 
 
-def fly(env: Any, policy: Any, seed: int, recorders: Sequence[Recorder], name: str,
-        config: dict[str, Any], max_steps: int | None = None,
-        on_step: Callable[[Any, Step], None] | None = None) -> tuple[int, dict[str, Any]]:
-    """Fly one seeded episode of ``policy`` in ``env`` and write it to ``recorders``.
+def fly(env: Any, policy: Any, seed: int, recorders: Sequence[Recorder] = (), name: str = "",
+        config: dict[str, Any] | None = None, max_steps: int | None = None,
+        on_step: Callable[[Any, int], None] | None = None) -> tuple[int, dict[str, Any]]:
+    """Fly one seeded episode of ``policy`` in ``env``, writing it to ``recorders``.
 
     Args:
         env: A :class:`cobot_envs.envs.parallel.CobotParallelEnv`.
         policy: An object with SB3's ``predict`` (reset first if it has ``reset``).
         seed: Episode seed.
-        recorders: Where the steps go (begun with the episode's header, then closed).
+        recorders: Where the steps go (begun with the episode's header, then closed);
+            without any, nothing is captured.
         name: The policy's name for the header (``scripted``, ``learned``, a path).
         config: The env config (for the header).
         max_steps: Stop after this many steps (None: at the episode's end).
-        on_step: Called with the env and each step (e.g. to draw it).
+        on_step: Called with the env and the step index after the reset (0) and after
+            every step (e.g. to draw it).
 
     Returns:
         The steps flown and the last info of the first agent.
@@ -132,28 +134,32 @@ def fly(env: Any, policy: Any, seed: int, recorders: Sequence[Recorder], name: s
     obs, _ = env.reset(seed=seed)
     if hasattr(policy, "reset"):
         policy.reset()
-    episode = episode_of(env, name, seed, config)
-    for rec in recorders:
-        rec.begin(episode)
+    if recorders:
+        episode = episode_of(env, name, seed, config or {})
+        for rec in recorders:
+            rec.begin(episode)
     k, info = 0, {}
     try:
-        step = capture(env, 0)
-        for rec in recorders:
-            rec.write(step)
+        _write(recorders, env, 0, None, None)
         if on_step is not None:
-            on_step(env, step)
+            on_step(env, 0)
         limit = math.inf if max_steps is None else max_steps
         while env.agents and k < limit:
             act, _ = policy.predict(obs)
             obs, rewards, _, _, infos = env.step(act)
             k += 1
             info = next(iter(infos.values()), {})
-            step = capture(env, k, rewards, infos)
-            for rec in recorders:
-                rec.write(step)
+            _write(recorders, env, k, rewards, infos)
             if on_step is not None:
-                on_step(env, step)
+                on_step(env, k)
     finally:
         for rec in recorders:
             rec.close()
     return k, info
+
+
+def _write(recorders: Sequence[Recorder], env: Any, k: int, rewards: Any, infos: Any) -> None:
+    if recorders:
+        step = capture(env, k, rewards, infos)
+        for rec in recorders:
+            rec.write(step)
