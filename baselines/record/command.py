@@ -56,7 +56,7 @@ def default_out(task: str, policy: str, seed: int) -> Path:
 def run_record(args: argparse.Namespace) -> int:
     """Fly and record one episode (or measure the recording's cost with ``--cost``)."""
     from baselines.paper.demo import write_video
-    from baselines.record.replay import video_every
+    from baselines.record.replay import draws, video_every
     from baselines.record.scene import fly
     from cobot_envs import registry
 
@@ -86,7 +86,7 @@ def run_record(args: argparse.Namespace) -> int:
     frames: list[Any] = []
 
     def draw(e: Any, index: int) -> None:
-        if index % every == 0 or not e.agents:
+        if draws(index, every, not e.agents or index == args.steps):
             frames.append(e.render())
 
     recorders = [recorder(f, p) for f, p in zip(formats, paths, strict=True)]

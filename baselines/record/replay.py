@@ -3,8 +3,8 @@
 The bag is read back (:func:`baselines.record.ros_read.read_bag`: scene and per-step
 poses, goals, caption and camera images) and drawn with the env's own overview
 (:class:`cobot_envs.envs.render_view.SceneView`), no simulator involved. Frames are
-taken every ``every`` steps and at the last step (:func:`frame_steps`), the rule the
-live video of ``cobot record --video`` follows, so a replay with the same ``every``
+taken every ``every`` steps and at the last step (:func:`draws`), the rule the live
+video of ``cobot record --video`` follows, so a replay with the same ``every``
 is the live video again (``tests/baselines/record/test_replay.py``: per-frame pixel
 difference 0).
 """
@@ -20,15 +20,18 @@ import numpy as np
 from cobot_envs.envs.render_view import SceneView
 
 
+def draws(index: int, every: int, last: bool) -> bool:
+    """Whether step ``index`` gets a frame: every ``every``-th step from step 0, and the last
+    (the rule of the live video and of the replay)."""
+    return index % every == 0 or last
+
+
 def frame_steps(steps: list[int], every: int) -> list[int]:
     """Positions in ``steps`` (step indices, ascending) that get a frame: every ``every``-th
     step from step 0, and the last."""
     if every < 1:
         raise ValueError(f"every must be >= 1 step, got {every}")
-    keep = [k for k, s in enumerate(steps) if s % every == 0]
-    if steps and (not keep or keep[-1] != len(steps) - 1):
-        keep.append(len(steps) - 1)
-    return keep
+    return [k for k, s in enumerate(steps) if draws(s, every, k == len(steps) - 1)]
 
 
 def video_every(control_hz: int, fps: float, steps: int, max_frames: int | None) -> int:

@@ -69,7 +69,8 @@ def test_quick_run_writes_table_files_figures_and_videos(tmp_path, capsys, monke
     from PIL import Image
 
     gif = Image.open(out_dir / "videos" / "navigation.gif")
-    assert gif.size == (320, 240) and 2 <= gif.n_frames <= 15  # readable: at least 320 x 240
+    assert gif.size == (480, 270) and 2 <= gif.n_frames <= 15  # readable: at least 480 x 270
+    assert data["videos"]["navigation"]["speedup"] > 0
     assert data["videos"]["navigation"]["policy"] == "scripted"
     out = capsys.readouterr().out
     assert "no weights" in out and "wrote" in out
