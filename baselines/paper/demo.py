@@ -2,6 +2,7 @@
 
     cobot demo navigation                      # demo_navigation.gif
     cobot demo transport --out transport.mp4   # MP4 when imageio-ffmpeg is installed
+    cobot demo unload --fps 8 --max-frames 60  # the whole mission as a time lapse
 
 Frames come from the env's ``rgb_array`` overview (:mod:`cobot_envs.envs.render_view`:
 the station from outside, its near walls cut away; pybullet's tiny renderer, headless),
@@ -94,12 +95,13 @@ def run(args: argparse.Namespace) -> int:
     if out.suffix.lower() == ".mp4":
         require(f"cobot demo --out {out}", "imageio", "imageio_ffmpeg")
     frames, info = record(args.task, args.seed, args.fps, args.seconds, args.width, args.height,
-                          args.variant)
+                          args.variant, max_frames=args.max_frames)
     write_video(frames, out, args.fps)
     outcome = "success" if info.get("success") else (info.get("failure")
                                                      or info.get("truncation_reason"))
-    print(f"wrote {out} ({len(frames)} frames, {info.get('time', 0):.1f} s simulated, "
-          f"{outcome})")
+    sim = float(info.get("time", 0.0))
+    print(f"wrote {out} ({len(frames)} frames at {args.fps:g} fps, {sim:.1f} s simulated: "
+          f"{sim * args.fps / max(1, len(frames)):.1f}x real time, {outcome})")
     return 0
 
 
@@ -116,4 +118,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--width", type=positive_int, default=640, help="frame width (pixels)")
     p.add_argument("--height", type=positive_int, default=360, help="frame height (pixels)")
     p.add_argument("--variant", default=None, help="scripted variant (transport: decentralised)")
+    p.add_argument("--max-frames", type=positive_int, default=None,
+                   help="a time lapse of the whole episode in at most twice this many frames")
     p.set_defaults(func=run)

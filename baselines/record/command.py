@@ -5,6 +5,7 @@
     cobot record grasp --policy runs/first --out /tmp/grasp.mcap
     cobot record navigation --cost 3 --steps 300     # env-steps/s with and without recording
     cobot replay out/record/unload_scripted_seed0.mcap --out unload.gif --max-frames 80
+    cobot replay out/record/unload_scripted_seed0.mcap --out frame.png --at 60
 
 ``TASK`` is an evaluation row or a task (its first row: ``navigation`` flies 4 robots,
 ``navigation-1`` one); ``--policy`` is ``scripted``, ``learned`` (the shipped weights)
@@ -117,10 +118,18 @@ def run_replay(args: argparse.Namespace) -> int:
         raise ValueError(f"cobot replay reads .mcap bags of `cobot record`, got {str(path)!r}")
     require("cobot replay", *FORMATS["mcap"][1])
     out = Path(args.out) if args.out else path.with_suffix(".gif")
-    if out.suffix.lower() not in (".gif", ".mp4"):
-        raise ValueError(f"--out must end in .gif or .mp4, got {str(out)!r}")
+    if out.suffix.lower() not in (".gif", ".mp4", ".png"):
+        raise ValueError(f"--out must end in .gif, .mp4 or .png, got {str(out)!r}")
+    still = out.suffix.lower() == ".png"
     frames, summary = replay_frames(path, args.width, args.height, args.every, args.fps,
-                                    args.max_frames)
+                                    args.max_frames, args.at if still else None)
+    if still:  # the frame at --at (the trails drawn from the frames before it)
+        from PIL import Image
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        Image.fromarray(frames[-1]).save(out)
+        print(f"wrote {out} (the frame at {summary['times'][-1]:.1f} s of {summary['task']})")
+        return 0
     write_video(frames, out, args.playback)
     speed = args.playback * summary["every"] / summary["control_hz"]
     print(f"wrote {out} ({len(frames)} frames of {summary['task']}, {summary['steps']} steps, "
@@ -162,7 +171,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_record)
     r = sub.add_parser("replay", help="draw a recorded episode (.mcap) to a video")
     r.add_argument("file", help="a .mcap bag written by cobot record")
-    r.add_argument("--out", default=None, help="output .gif or .mp4 (default FILE.gif)")
+    r.add_argument("--out", default=None,
+                   help="output .gif or .mp4 (default FILE.gif), or .png: one frame (--at)")
+    r.add_argument("--at", type=float, default=None, metavar="SECONDS",
+                   help="with --out x.png: the frame at this simulated time (default the last)")
     r.add_argument("--every", type=positive_int, default=None,
                    help="steps per frame (default: from --fps and --max-frames)")
     _video_args(r)

@@ -44,10 +44,10 @@ def video_every(control_hz: int, fps: float, steps: int, max_frames: int | None)
 
 
 def replay_frames(path: str | Path, width: int, height: int, every: int | None = None,
-                  fps: float = 10.0, max_frames: int | None = None
+                  fps: float = 10.0, max_frames: int | None = None, until: float | None = None
                   ) -> tuple[list[np.ndarray], dict[str, Any]]:
-    """The frames of a recorded episode and a summary (task, steps, simulated seconds,
-    steps per frame)."""
+    """The frames of a recorded episode (up to simulated time ``until`` when given) and a
+    summary (task, steps, simulated seconds, steps per frame, each frame's time)."""
     from baselines.record.ros_read import read_bag
 
     rec = read_bag(path)
@@ -56,10 +56,13 @@ def replay_frames(path: str | Path, width: int, height: int, every: int | None =
     if every is None:
         every = video_every(rec.control_hz, fps, rec.steps[-1], max_frames)
     view = SceneView()
+    chosen = frame_steps(rec.steps, every)
+    if until is not None:
+        chosen = [k for k in chosen if rec.states[k].time <= until + 1e-9] or chosen[:1]
     try:
-        frames = [view.draw(rec.spec, rec.states[k], width, height)
-                  for k in frame_steps(rec.steps, every)]
+        frames = [view.draw(rec.spec, rec.states[k], width, height) for k in chosen]
     finally:
         view.close()
     return frames, {"task": rec.spec.task, "steps": rec.steps[-1], "every": every,
-                    "simulated_seconds": rec.states[-1].time, "control_hz": rec.control_hz}
+                    "simulated_seconds": rec.states[-1].time, "control_hz": rec.control_hz,
+                    "times": [rec.states[k].time for k in chosen]}

@@ -134,7 +134,7 @@ def draw(img: np.ndarray, spec: SceneSpec, state: SceneState, view: Any, proj: A
         pts = np.asarray(trail, dtype=float).reshape(-1, 3)
         if len(pts) >= 2:
             pix, depth = _pixels(view, proj, size, pts)
-            _polyline(d, pix, depth, palette(i), 2 * line)
+            _polyline(d, pix, depth, palette(i), max(2, h // 120))
     focal = 0.5 * h / np.tan(np.radians(fov) / 2)
     for m in state.markers:
         if m.shape == "square":

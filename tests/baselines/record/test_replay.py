@@ -38,6 +38,16 @@ def test_replay_of_an_unload_bag_matches_the_live_render_pixel_for_pixel(tmp_pat
     assert len({f.tobytes() for f in frames}) > 1  # the robots move between frames
 
 
+def test_learned_policies_come_from_the_evaluation_lookup() -> None:
+    from baselines.record.command import policy_entry
+
+    entry = policy_entry("navigation-1", "learned", 0, {"max_seconds": 2.0})
+    assert entry.spec.kind == "learned" and entry.spec.weights.endswith("navigation-1.safetensors")
+    assert entry.config["max_seconds"] == 2.0 and "action_mode" in entry.config
+    with pytest.raises(ValueError, match="unknown task/row"):
+        policy_entry("docking", "scripted", 0, {})
+
+
 def test_frame_steps_take_every_nth_step_and_the_last() -> None:
     assert frame_steps(list(range(12)), 5) == [0, 5, 10, 11]
     assert frame_steps(list(range(11)), 5) == [0, 5, 10]
@@ -56,8 +66,14 @@ def test_cobot_record_and_replay_write_the_files(tmp_path, capsys) -> None:
     assert rec.steps == list(range(13))
     assert main(["replay", str(base.with_suffix(".mcap")), "--out", str(tmp_path / "r.gif"),
                  "--width", "160", "--height", "90", "--fps", "20"]) == 0
+    assert main(["replay", str(base.with_suffix(".mcap")), "--out", str(tmp_path / "f.png"),
+                 "--width", "160", "--height", "90", "--at", "0.1"]) == 0
     out = capsys.readouterr().out
     assert "wrote" in out and (tmp_path / "r.gif").stat().st_size > 1000
+    assert "the frame at 0.1 s" in out  # navigation steps at 60 Hz: 6 steps, a frame every 3
+    from PIL import Image
+
+    assert Image.open(tmp_path / "f.png").size == (160, 90)
     assert main(["replay", str(tmp_path / "live.gif")]) == 2  # not a bag
     assert main(["record", "navigation", "--policy", str(tmp_path / "none.safetensors")]) == 2
     assert main(["record", "navigation", "--env", "n_robots=99"]) == 2
