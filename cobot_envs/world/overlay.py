@@ -87,13 +87,18 @@ def _edges(d: ImageDraw.ImageDraw, spec: SceneSpec, view: Any, proj: Any, size: 
     _polyline(d, pix, depth, HATCH_COLOUR, 2 * w, closed=True)
 
 
-def _square(d: ImageDraw.ImageDraw, centre: Sequence[float], half: float, view: Any, proj: Any,
-            size: tuple[int, int], colour: Sequence[int], w: int) -> None:
-    """A square in the station's x-z plane (facing a rack) around ``centre``."""
-    c = np.asarray(centre, dtype=float)
-    corners = c + half * np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]], dtype=float)
-    pix, depth = _pixels(view, proj, size, corners)
-    _polyline(d, pix, depth, colour, w, closed=True)
+_CORNERS = np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]], dtype=float)
+
+
+def _squares(d: ImageDraw.ImageDraw, centres: Sequence[Sequence[float]], half: float, view: Any,
+             proj: Any, size: tuple[int, int], colour: Sequence[int], w: int) -> None:
+    """Squares in the station's x-z plane (facing a rack) around ``centres``."""
+    c = np.asarray(centres, dtype=float).reshape(-1, 1, 3)
+    if not len(c):
+        return
+    pix, depth = _pixels(view, proj, size, (c + half * _CORNERS).reshape(-1, 3))
+    for k in range(len(c)):
+        _polyline(d, pix[4 * k:4 * k + 4], depth[4 * k:4 * k + 4], colour, w, closed=True)
 
 
 def _tag(d: ImageDraw.ImageDraw, col: float, row: float, text: str, colour: Sequence[int],
@@ -128,8 +133,7 @@ def draw(img: np.ndarray, spec: SceneSpec, state: SceneState, view: Any, proj: A
     pil = Image.fromarray(img)
     d = ImageDraw.Draw(pil)
     _edges(d, spec, view, proj, size, line)
-    for _, p in spec.slots:
-        _square(d, p, 0.2, view, proj, size, _SLOT, line)
+    _squares(d, [p for _, p in spec.slots], 0.2, view, proj, size, _SLOT, line)
     for i, trail in enumerate(trails):
         pts = np.asarray(trail, dtype=float).reshape(-1, 3)
         if len(pts) >= 2:
@@ -138,7 +142,7 @@ def draw(img: np.ndarray, spec: SceneSpec, state: SceneState, view: Any, proj: A
     focal = 0.5 * h / np.tan(np.radians(fov) / 2)
     for m in state.markers:
         if m.shape == "square":
-            _square(d, m.position, m.radius, view, proj, size, m.colour, 2 * line)
+            _squares(d, [m.position], m.radius, view, proj, size, m.colour, 2 * line)
             continue
         (col, row), z = (a[0] for a in _pixels(view, proj, size, np.array([m.position])))
         if z > _NEAR:

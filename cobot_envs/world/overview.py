@@ -2,7 +2,7 @@
 
 :class:`OverviewRenderer` draws a :class:`~cobot_envs.world.snapshot.SceneSpec` at a
 :class:`~cobot_envs.world.snapshot.SceneState` with pybullet's tiny (software) renderer
-in a DIRECT client of its own, a copy of the scene holding visual shapes only: the
+in DIRECT clients of its own, a copy of the scene holding visual shapes only: the
 simulation's client is never read or written, so drawing cannot change a rollout, and
 a recorded episode draws the same pictures without the simulator.
 
@@ -97,29 +97,54 @@ def _shape_args(parts: Sequence[Solid]) -> dict[str, Any]:
         visualFrameOrientations=[list(p.quaternion) for p in parts])
 
 
+def _connect() -> int:
+    cid = pb.connect(pb.DIRECT)
+    if cid < 0:
+        raise RuntimeError("pybullet could not open a DIRECT client for rendering")
+    return cid
+
+
+def _image(cid: int, width: int, height: int, view: Any, proj: Any
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """RGB, depth buffer and segmentation of a client's tiny-renderer image."""
+    _, _, rgba, depth, seg = pb.getCameraImage(width, height, viewMatrix=view, projectionMatrix=proj,
+                                               renderer=pb.ER_TINY_RENDERER, shadow=0,
+                                               physicsClientId=cid)
+    return (np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3],
+            np.asarray(depth, dtype=np.float32).reshape(height, width),
+            np.asarray(seg).reshape(height, width))
+
+
 class OverviewRenderer:
-    """Draws scenes in a pybullet DIRECT client of its own (see the module doc)."""
+    """Draws scenes in pybullet DIRECT clients of its own (see the module doc).
+
+    The station's walls and the moving bodies live in two clients: the walls' image (with
+    its depth buffer) is rendered once per camera and kept, each frame renders the bodies
+    alone and takes each pixel from whichever is nearer, what one render of both would
+    show (shading is per surface, without shadows), at a quarter of the cost.
+    """
 
     def __init__(self) -> None:
-        self._client: int | None = None
+        self._walls: int | None = None
+        self._bodies: int | None = None
         self._spec: SceneSpec | None = None
         self._uids: list[int] = []
+        self._background: tuple[Any, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
     def _build(self, spec: SceneSpec) -> None:
-        if self._client is None:
-            self._client = pb.connect(pb.DIRECT)
-            if self._client < 0:
-                raise RuntimeError("pybullet could not open a DIRECT client for rendering")
-        cid = self._client
-        pb.resetSimulation(physicsClientId=cid)
+        if self._walls is None:
+            self._walls, self._bodies = _connect(), _connect()
+        assert self._bodies is not None
+        for cid in (self._walls, self._bodies):
+            pb.resetSimulation(physicsClientId=cid)
         kept = [w for w in spec.walls if w.name not in CUT_WALLS]
-        vis = pb.createVisualShapeArray(physicsClientId=cid, **_shape_args(kept))
-        pb.createMultiBody(0.0, -1, vis, physicsClientId=cid)
+        vis = pb.createVisualShapeArray(physicsClientId=self._walls, **_shape_args(kept))
+        pb.createMultiBody(0.0, -1, vis, physicsClientId=self._walls)
         self._uids = []
         for body in spec.bodies:
-            vis = pb.createVisualShapeArray(physicsClientId=cid, **_shape_args(body.parts))
-            self._uids.append(pb.createMultiBody(0.0, -1, vis, physicsClientId=cid))
-        self._spec = spec
+            vis = pb.createVisualShapeArray(physicsClientId=self._bodies, **_shape_args(body.parts))
+            self._uids.append(pb.createMultiBody(0.0, -1, vis, physicsClientId=self._bodies))
+        self._spec, self._background = spec, None
 
     def render(self, spec: SceneSpec, state: SceneState, width: int, height: int,
                x_range: tuple[float, float],
@@ -136,28 +161,34 @@ class OverviewRenderer:
         """
         if spec is not self._spec and spec != self._spec:
             self._build(spec)
-        cid = self._client
+        cid = self._bodies
+        assert cid is not None and self._walls is not None
         pos, quat = np.asarray(state.positions, float), np.asarray(state.quaternions, float)
         for uid, p, q in zip(self._uids, pos, quat, strict=True):
             pb.resetBasePositionAndOrientation(uid, p.tolist(), q.tolist(), physicsClientId=cid)
         view_w = overlay.overview_width(width, height, state.panels)
-        eye, target, up, fov = overview_camera(spec, x_range, view_w, height, overlay.bar_height(height))
+        eye, target, up, fov = overview_camera(spec, x_range, view_w, height,
+                                               overlay.bar_height(height))
         view, proj = camera_matrices(eye, target, up, fov, view_w / height)
-        _, _, rgba, _, seg = pb.getCameraImage(view_w, height, viewMatrix=view,
-                                               projectionMatrix=proj,
-                                               renderer=pb.ER_TINY_RENDERER, shadow=0,
-                                               physicsClientId=cid)
-        img = np.asarray(rgba, dtype=np.uint8).reshape(height, view_w, 4)[:, :, :3].copy()
-        img[np.asarray(seg).reshape(height, view_w) < 0] = BACKGROUND
+        key = (tuple(view), tuple(proj), view_w, height)
+        if self._background is None or self._background[0] != key:
+            self._background = (key, _image(self._walls, view_w, height, view, proj))
+        wall_rgb, wall_depth, wall_seg = self._background[1]
+        rgb, depth, seg = _image(cid, view_w, height, view, proj)
+        img = wall_rgb.copy()
+        img[wall_seg < 0] = BACKGROUND
+        front = (seg >= 0) & ((wall_seg < 0) | (depth < wall_depth))
+        img[front] = rgb[front]
         img = overlay.draw(img, spec, state, view, proj, fov, trails)
         return overlay.with_panels(img, state.panels, width)
 
     def close(self) -> None:
-        """Disconnect the renderer's client (safe to call twice)."""
-        if self._client is not None:
-            try:
-                pb.disconnect(physicsClientId=self._client)
-            except pb.error:
-                pass
-        self._client = None
-        self._spec = None
+        """Disconnect the renderer's clients (safe to call twice)."""
+        for cid in (self._walls, self._bodies):
+            if cid is not None:
+                try:
+                    pb.disconnect(physicsClientId=cid)
+                except pb.error:
+                    pass
+        self._walls = self._bodies = None
+        self._spec = self._background = None
