@@ -32,6 +32,11 @@ from cobot_envs.world.snapshot import (
 )
 
 
+#: The topics a replay reads (the rest: poses, twists, wrenches, rewards, depth, are skipped).
+_SCENE_TOPICS = ("/station/markers", "/scene/bodies", "/tf", "/task/goals", "/task/status")
+_CAMERA_TOPICS = ("/camera/image_raw", "/camera/detections")
+
+
 @dataclass
 class Recording:
     """A bag read back: its metadata, scene and states (one per recorded step)."""
@@ -123,7 +128,9 @@ def read_bag(path: str | Path) -> Recording:
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         if "cobot_episode" not in meta:
             raise ValueError(f"{path}: no cobot_episode metadata; not a bag of `cobot record`")
-        raw = [(r.log_time, c.topic, m) for _, c, r, m in reader.iter_decoded_messages()]
+        wanted = [c.topic for c in reader.get_summary().channels.values()  # what a picture needs
+                  if c.topic in _SCENE_TOPICS or c.topic.endswith(_CAMERA_TOPICS)]
+        raw = [(r.log_time, c.topic, m) for _, c, r, m in reader.iter_decoded_messages(wanted)]
     # a step's messages share its stamp; its status closes it
     raw.sort(key=lambda x: (x[0], x[1] == "/task/status"))
     msgs = [(topic, m) for _, topic, m in raw]

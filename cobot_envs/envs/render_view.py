@@ -8,7 +8,8 @@ above with the near walls cut away, in a pybullet client of its own, so drawing 
 changes a rollout). What a frame holds:
 
 * every robot in its label colour with a tag (its index and, in ``unload``, its phase)
-  and a trail of its positions over the last :data:`TRAIL_SECONDS` of frames drawn;
+  and a trail of its positions at the frames drawn over the last :data:`TRAIL_SECONDS`
+  (at least :data:`TRAIL_FRAMES` frames);
 * the loads with their fiducial markers, every rack slot (faint squares), the hatch
   opening (orange), the cut walls' edges;
 * robot goals (``task.goal_position``, navigation) as rings in the robot's colour; load
@@ -32,8 +33,10 @@ from cobot_envs.tasks.mission import PHASES
 from cobot_envs.tasks.phases import HoldTimer
 from cobot_envs.world import snapshot as sn
 
-#: Seconds of simulated time a robot's trail covers.
+#: Seconds of simulated time a robot's trail covers, and the fewest frames it spans (in a
+#: time lapse, frames are further apart than that).
 TRAIL_SECONDS = 4.0
+TRAIL_FRAMES = 6
 #: Robots whose camera image is shown beside the overview.
 CAMERA_PANELS = 2
 #: The phase of a single-phase task (its name in :data:`cobot_envs.tasks.mission.PHASES`).
@@ -155,7 +158,8 @@ class SceneView:
     def draw(self, spec: sn.SceneSpec, state: sn.SceneState, width: int, height: int) -> np.ndarray:
         """The frame of ``state``: the camera frames the bodies and markers of the first
         state drawn, widened to keep every body in view; each robot's trail holds its
-        positions at the frames drawn over the last :data:`TRAIL_SECONDS`."""
+        positions at the frames drawn over the last :data:`TRAIL_SECONDS`, and at least the
+        last :data:`TRAIL_FRAMES` frames."""
         from cobot_envs.world.overview import focus_range
 
         now = focus_range(spec, state)
@@ -164,7 +168,7 @@ class SceneView:
         x_range = (min(self._focus[0], now[0]), max(self._focus[1], now[1]))
         n = spec.n_robots
         self._trail.append((state.time, np.asarray(state.positions, float)[:n].copy()))
-        while self._trail and self._trail[0][0] < state.time - TRAIL_SECONDS - 1e-9:
+        while len(self._trail) > TRAIL_FRAMES and self._trail[0][0] < state.time - TRAIL_SECONDS - 1e-9:
             self._trail.popleft()
         points = np.stack([p for _, p in self._trail])  # (frames, n, 3)
         trails = [points[:, i] for i in range(n)]
