@@ -13,7 +13,7 @@ seconds) and ``step``):
   :data:`cobot_envs.envs.render_view.TRAIL_SECONDS`;
 * ``world/goals``, ``world/targets``: goals and load targets;
 * ``world/<robot>/camera``: the camera (static pinhole under its mount) and, per frame,
-  its image, depth and the loads it sees (boxes);
+  its image, depth (when the robots observe it) and the loads it sees (boxes);
 * ``metrics/<robot>/reward`` and ``metrics/<robot>/<key>`` (each numeric ``info`` entry):
   scalars; ``status``: the caption and labels as text.
 """
@@ -142,7 +142,8 @@ class RerunWriter:
             self._camera_times[i:i + 1] = [frame.time]
             path = f"world/{ep.agents[i]}/camera"
             rec.log(f"{path}/image", rr.Image(np.asarray(frame.rgb, np.uint8)))
-            rec.log(f"{path}/depth", rr.DepthImage(np.asarray(frame.depth, np.float32), meter=1.0))
+            if "depth" in ep.spec.camera.images:  # type: ignore[union-attr]
+                rec.log(f"{path}/depth", rr.DepthImage(np.asarray(frame.depth, np.float32), meter=1.0))
             boxes = step.detections[i] if i < len(step.detections) else ()
             rec.log(f"{path}/image/detections", rr.Boxes2D(
                 mins=[d.box[:2] for d in boxes] or np.zeros((0, 2)),

@@ -31,7 +31,8 @@ topic                              type                                 when
 ``/scene/bodies``                  visualization_msgs/MarkerArray       once: every body's
                                                                         parts, frame-locked
 ``/robot_i/camera/image_raw``      sensor_msgs/Image (rgb8)             each camera frame
-``/robot_i/camera/depth``          sensor_msgs/Image (32FC1, m)         each camera frame
+``/robot_i/camera/depth``          sensor_msgs/Image (32FC1, m)         each camera frame, when
+                                                                        the robots observe depth
 ``/robot_i/camera/camera_info``    sensor_msgs/CameraInfo               each camera frame
 ``/robot_i/camera/detections``     visualization_msgs/ImageMarker       each load seen (box)
 =================================  ===================================  ====================
@@ -259,11 +260,12 @@ class BagWriter:
             self._put(f"/{agent}/camera/image_raw", "sensor_msgs/Image",
                       {"header": h, "height": rgb.shape[0], "width": rgb.shape[1], "encoding": "rgb8",
                        "is_bigendian": 0, "step": 3 * rgb.shape[1], "data": rgb.tobytes()}, t)
-            depth = np.ascontiguousarray(frame.depth, dtype="<f4")
-            self._put(f"/{agent}/camera/depth", "sensor_msgs/Image",
-                      {"header": h, "height": depth.shape[0], "width": depth.shape[1],
-                       "encoding": "32FC1", "is_bigendian": 0, "step": 4 * depth.shape[1],
-                       "data": depth.tobytes()}, t)
+            if "depth" in cam.images:
+                depth = np.ascontiguousarray(frame.depth, dtype="<f4")
+                self._put(f"/{agent}/camera/depth", "sensor_msgs/Image",
+                          {"header": h, "height": depth.shape[0], "width": depth.shape[1],
+                           "encoding": "32FC1", "is_bigendian": 0, "step": 4 * depth.shape[1],
+                           "data": depth.tobytes()}, t)
             self._put(f"/{agent}/camera/camera_info", "sensor_msgs/CameraInfo",
                       {"header": h, **info_msg}, t)
             for j, det in enumerate(step.detections[i]):

@@ -31,7 +31,6 @@ from cobot_envs.world.snapshot import (
     Solid,
 )
 
-
 #: The topics a replay reads (the rest: poses, twists, wrenches, rewards, depth, are skipped).
 _SCENE_TOPICS = ("/station/markers", "/scene/bodies", "/tf", "/task/goals", "/task/status")
 _CAMERA_TOPICS = ("/camera/image_raw", "/camera/detections")
@@ -145,8 +144,8 @@ def read_bag(path: str | Path) -> Recording:
         elif topic == "/scene/bodies":
             bodies = _bodies(m.markers)
     cam = json.loads(episode.get("camera", "null"))
-    camera = None if cam is None else CameraSpec(**{**cam, "position": tuple(cam["position"]),
-                                                    "quaternion": tuple(cam["quaternion"])})
+    camera = None if cam is None else CameraSpec(**{**cam, **{k: tuple(cam[k]) for k in (
+        "position", "quaternion", "images")}})
     spec = SceneSpec(episode["task"], station["walls"], station["slots"], station["hatch"],
                      station["interior"], bodies, camera)
     index = {frame: k for k, frame in enumerate(

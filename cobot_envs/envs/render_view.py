@@ -93,7 +93,7 @@ def camera_spec(task: Task, config: TaskConfig, cameras: Any) -> sn.CameraSpec |
     r_bc = optical_frame(np.asarray(mount.axis), np.asarray(mount.up))
     k = cameras.intrinsics
     return sn.CameraSpec(k.width, k.height, float(k.fov), float(k.near), float(k.far),
-                         mount.position, sn.quaternion_of(r_bc))
+                         mount.position, sn.quaternion_of(r_bc), tuple(cameras.kinds))
 
 
 def task_spec(task: Task, world: Any, config: TaskConfig, cameras: Any = None) -> sn.SceneSpec:

@@ -191,5 +191,8 @@ def with_panels(overview: np.ndarray, panels: Sequence[Panel], width: int) -> np
             bx0, by0, bx1, by1 = det.box
             box = (x0 + bx0 * scale, y0 + by0 * scale, x0 + bx1 * scale, y0 + by1 * scale)
             d.rectangle(box, outline=TARGET_COLOUR, width=2)
-            d.text((box[0] + 2, box[1] + 1), det.label, fill=TARGET_COLOUR, font=font(max(9, px - 3)))
+            small = font(max(9, px - 3))
+            above = box[1] - small.size - 3  # the label above the box, inside when no room
+            d.text((box[0], above if above >= y0 else box[1] + 2), det.label, fill=TARGET_COLOUR,
+                   font=small)
     return np.asarray(out)

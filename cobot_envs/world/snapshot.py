@@ -84,9 +84,9 @@ class BodyLook:
 
 @dataclass(frozen=True)
 class CameraSpec:
-    """The robots' camera: image size, vertical field of view (deg), clip distances (m) and
-    its optical frame in the body frame (``position``, ``quaternion`` of R_bc, columns right,
-    down, forward)."""
+    """The robots' camera: image size, vertical field of view (deg), clip distances (m), its
+    optical frame in the body frame (``position``, ``quaternion`` of R_bc, columns right,
+    down, forward) and the images the robots observe (``rgb``, ``depth``, ``segmentation``)."""
 
     width: int
     height: int
@@ -95,6 +95,7 @@ class CameraSpec:
     far: float
     position: tuple[float, float, float]
     quaternion: tuple[float, float, float, float]
+    images: tuple[str, ...] = ("rgb",)
 
 
 @dataclass(frozen=True)

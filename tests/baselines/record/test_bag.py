@@ -147,7 +147,7 @@ def test_unload_bag_holds_robots_loads_station_and_status(tmp_path) -> None:
 
 
 def test_a_camera_adds_images_camera_info_and_detections(tmp_path) -> None:
-    path, _, _ = _record(tmp_path, "approach", 6, camera="rgb", camera_width=64, camera_height=48)
+    path, _, _ = _record(tmp_path, "approach", 6, camera="all", camera_width=64, camera_height=48)
     types, msgs = _read(path)
     want = _expected_types(["robot_0"], ["load_0"], camera=True)
     want["/robot_0/camera/detections"] = "visualization_msgs/msg/ImageMarker"
@@ -155,6 +155,10 @@ def test_a_camera_adds_images_camera_info_and_detections(tmp_path) -> None:
     img = msgs["/robot_0/camera/image_raw"][-1][1]
     assert (img.encoding, img.width, img.height, len(img.data)) == ("rgb8", 64, 48, 64 * 48 * 3)
     assert img.header.frame_id == "robot_0/camera_optical_frame"
+    depth = msgs["/robot_0/camera/depth"][-1][1]
+    assert (depth.encoding, len(depth.data)) == ("32FC1", 64 * 48 * 4)
+    metres = np.frombuffer(bytes(depth.data), "<f4")
+    assert 0.05 < metres.min() and metres.max() <= 5.0  # along the optical axis, clipped at FAR
     info = msgs["/robot_0/camera/camera_info"][-1][1]
     assert info.k[0] == pytest.approx(24.0) and info.k[2] == 32.0  # fy = (48 / 2) / tan(45 deg)
     static = msgs["/tf_static"][0][1].transforms
