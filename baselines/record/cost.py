@@ -4,8 +4,9 @@ Each pair flies the same seeded episode prefix (``--steps`` control steps) twice
 same env and process: once plain (policy and env only) and once recorded (the same
 loop plus :func:`baselines.record.scene.capture` and the writers of ``--format``, into
 a temporary file), the order alternating from pair to pair so drift in the machine's
-load falls on both. Reported: the median env-steps/s of each, the recording's cost per
-step, and each file's size per simulated minute.
+load falls on both, after one untimed pair (compiled kernels, writers warm). Reported: the
+median env-steps/s of each, the recording's cost per step, and each file's size per
+simulated minute.
 """
 
 from __future__ import annotations
@@ -40,17 +41,19 @@ def measure_cost(entry: Any, formats: list[str], seed: int, steps: int, pairs: i
     plain, recorded, sizes = [], [], {f: 0 for f in formats}
     done = 0
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(pairs):
+        for k in range(-1, pairs):  # pair -1 warms up (compiled kernels, writers), untimed
             for arm in (("plain", "recorded") if k % 2 == 0 else ("recorded", "plain")):
                 t0 = time.perf_counter()
                 if arm == "plain":
                     done = _plain(env, policy, seed, steps)
-                    plain.append(done / (time.perf_counter() - t0))
+                    if k >= 0:
+                        plain.append(done / (time.perf_counter() - t0))
                     continue
                 paths = [Path(tmp) / f"run{FORMATS[f][0]}" for f in formats]
                 writers = [recorder(f, p) for f, p in zip(formats, paths, strict=True)]
                 done, _ = fly(env, policy, seed, writers, entry.spec.kind, entry.config, steps)
-                recorded.append(done / (time.perf_counter() - t0))
+                if k >= 0:
+                    recorded.append(done / (time.perf_counter() - t0))
                 sizes = {f: p.stat().st_size for f, p in zip(formats, paths, strict=True)}
     minutes = done / env.config.control_hz / 60.0
     env.close()

@@ -10,12 +10,13 @@ seconds) and ``step``):
   box frame), its parts static below it (``world/<body>/parts``: the robot's cylinder,
   the load's box and markers);
 * ``world/trails/<robot>``: the robot's positions over the last
-  :data:`cobot_envs.envs.render_view.TRAIL_SECONDS`;
-* ``world/goals``, ``world/targets``: goals and load targets;
+  :data:`cobot_envs.envs.render_view.TRAIL_SECONDS`, :data:`TRAIL_STEP` apart;
+* ``world/goals``, ``world/targets``: goals and load targets (logged when they change);
 * ``world/<robot>/camera``: the camera (static pinhole under its mount) and, per frame,
   its image, depth (when the robots observe it) and the loads it sees (boxes);
-* ``metrics/<robot>/reward`` and ``metrics/<robot>/<key>`` (each numeric ``info`` entry):
-  scalars; ``status``: the caption and labels as text.
+* ``metrics/<robot>``: one series per number, the reward and each numeric ``info`` entry
+  (named by a static ``SeriesLines``), from step 1; ``status``: the caption and labels as
+  text (when they change).
 """
 
 from __future__ import annotations
@@ -29,6 +30,13 @@ import numpy as np
 from baselines.record.scene import Episode, Step
 from cobot_envs.envs.render_view import TRAIL_SECONDS
 from cobot_envs.world.snapshot import HATCH_COLOUR, TARGET_COLOUR, Solid, palette
+
+#: Trail points are kept this far apart in simulated time (s).
+TRAIL_STEP = 0.1
+
+
+def _numeric(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _rgba8(rgba: Any) -> list[int]:
@@ -73,6 +81,8 @@ class RerunWriter:
         self._episode: Episode | None = None
         self._trail: deque[tuple[float, np.ndarray]] = deque()
         self._camera_times: list[float] = []
+        self._series: dict[str, list[str]] = {}
+        self._shown: Any = None  # the goals, caption and labels last logged
         self._open = True
 
     def begin(self, episode: Episode) -> None:
@@ -119,20 +129,23 @@ class RerunWriter:
         for name, p, q in zip(ep.body_names, s.positions, s.quaternions, strict=True):
             rec.log(f"world/{name}", rr.Transform3D(translation=p, quaternion=rr.Quaternion(xyzw=q)))
         n = len(ep.agents)
-        self._trail.append((s.time, np.asarray(s.positions[:n], float).copy()))
-        while self._trail[0][0] < s.time - TRAIL_SECONDS - 1e-9:
-            self._trail.popleft()
-        pts = np.stack([p for _, p in self._trail])
-        for i, agent in enumerate(ep.agents):
-            rec.log(f"world/trails/{agent}", rr.LineStrips3D([pts[:, i]], colors=[palette(i)],
-                                                             radii=[0.01]))
+        if not self._trail or s.time >= self._trail[-1][0] + TRAIL_STEP - 1e-9:
+            self._trail.append((s.time, np.asarray(s.positions[:n], float).copy()))
+            while self._trail[0][0] < s.time - TRAIL_SECONDS - 1e-9:
+                self._trail.popleft()
+            pts = np.stack([p for _, p in self._trail])
+            for i, agent in enumerate(ep.agents):
+                rec.log(f"world/trails/{agent}", rr.LineStrips3D([pts[:, i]], colors=[palette(i)],
+                                                                 radii=[0.01]))
         rings = [m for m in s.markers if m.shape == "ring"]
         squares = [m for m in s.markers if m.shape != "ring"]
-        if rings:
+        changed = (s.markers, s.caption, s.labels) != self._shown
+        self._shown = (s.markers, s.caption, s.labels)
+        if changed and rings:
             rec.log("world/goals", rr.Points3D([m.position for m in rings],
                                                colors=[m.colour for m in rings],
                                                radii=[m.radius for m in rings]))
-        if squares:
+        if changed and squares:
             rec.log("world/targets", rr.Boxes3D(centers=[m.position for m in squares],
                                                 half_sizes=[(m.radius, 0.01, m.radius) for m in squares],
                                                 colors=[TARGET_COLOUR] * len(squares)))
@@ -150,11 +163,18 @@ class RerunWriter:
                 sizes=[(d.box[2] - d.box[0], d.box[3] - d.box[1]) for d in boxes] or np.zeros((0, 2)),
                 labels=[d.label for d in boxes], colors=[TARGET_COLOUR] * len(boxes)))
         for i, agent in enumerate(ep.agents):
-            rec.log(f"metrics/{agent}/reward", rr.Scalars(float(step.rewards[i])))
-            for key, value in step.infos.get(agent, {}).items():
-                if isinstance(value, (int, float)) and not isinstance(value, bool):
-                    rec.log(f"metrics/{agent}/{key}", rr.Scalars(float(value)))
-        rec.log("status", rr.TextDocument(f"{s.caption}\n" + "\n".join(s.labels)))
+            info = step.infos.get(agent, {})
+            if agent not in self._series:  # the series: reward, then numeric infos
+                if not info:
+                    continue  # none before the first step
+                self._series[agent] = ["reward"] + [k for k, v in info.items() if _numeric(v)]
+                rec.log(f"metrics/{agent}", rr.SeriesLines(names=self._series[agent]), static=True)
+            names = self._series[agent]
+            values = [float(step.rewards[i])] + [float(info[k]) if _numeric(info.get(k)) else np.nan
+                                                 for k in names[1:]]
+            rec.log(f"metrics/{agent}", rr.Scalars(values))
+        if changed:
+            rec.log("status", rr.TextDocument(f"{s.caption}\n" + "\n".join(s.labels)))
 
     def close(self) -> None:
         """Flush and close the ``.rrd`` (safe to call twice)."""

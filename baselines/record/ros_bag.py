@@ -20,10 +20,12 @@ topic                              type                                 when
 ``/robot_i/twist``, ``/load_j/twist`` geometry_msgs/TwistStamped        every step (own frame)
 ``/robot_i/wrench``                geometry_msgs/WrenchStamped          commanded, body frame
 ``/robot_i/reward``                std_msgs/Float64                     every step
+``/task/infos``                    std_msgs/String (JSON)               every step: each
+                                                                        agent's ``info``
 ``/task/status``                   diagnostic_msgs/DiagnosticArray      every step: caption,
                                                                         labels, time, step;
-                                                                        each agent's reward
-                                                                        and info
+                                                                        each agent's label,
+                                                                        reward and cost
 ``/task/goals``                    visualization_msgs/MarkerArray       when they change
 ``/station/markers``               visualization_msgs/MarkerArray       once: walls, racks,
                                                                         bulkheads, slots, hatch,
@@ -225,20 +227,21 @@ class BagWriter:
         self._status(step, hdr, t)  # last: a step's other messages come before it
 
     def _status(self, step: Step, hdr: dict[str, int], t: float) -> None:
-        s = step.scene
+        s, agents = step.scene, self._episode.agents  # type: ignore[union-attr]
         episode = {"level": 0, "name": "episode", "message": s.caption, "hardware_id": "",
                    "values": [{"key": "time", "value": repr(float(s.time))},
                               {"key": "step", "value": str(step.index)},
                               {"key": "labels", "value": json.dumps(list(s.labels))}]}
-        agents = []
-        for i, agent in enumerate(self._episode.agents):  # type: ignore[union-attr]
-            info = step.infos.get(agent, {})
-            values = [{"key": "reward", "value": repr(float(step.rewards[i]))}]
-            values += [{"key": str(k), "value": str(v)} for k, v in info.items()]
-            agents.append({"level": 0, "name": agent, "message": "", "hardware_id": agent,
-                           "values": values})
+        robots = [{"level": 0, "name": agent, "hardware_id": agent,
+                   "message": s.labels[i] if i < len(s.labels) else "",
+                   "values": [{"key": "reward", "value": repr(float(step.rewards[i]))},
+                              *({"key": k, "value": repr(float(step.infos[agent][k]))}
+                                for k in ("cost",) if k in step.infos.get(agent, {}))]}
+                  for i, agent in enumerate(agents)]
+        self._put("/task/infos", "std_msgs/String", {"data": json.dumps(
+            {"step": step.index, "time": s.time, "infos": step.infos}, default=float)}, t)
         self._put("/task/status", "diagnostic_msgs/DiagnosticArray",
-                  {"header": {"stamp": hdr, "frame_id": ""}, "status": [episode] + agents}, t)
+                  {"header": {"stamp": hdr, "frame_id": ""}, "status": [episode] + robots}, t)
 
     def _cameras(self, step: Step, hdr: dict[str, int], t: float) -> None:
         cam = self._episode.spec.camera  # type: ignore[union-attr]

@@ -3,6 +3,8 @@ standard message definitions, every topic's type checked, every pose equal to th
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -25,6 +27,7 @@ def _expected_types(robots: list[str], loads: list[str], camera: bool) -> dict[s
     m = "{}_msgs/msg/{}".format
     out = {"/clock": m("rosgraph", "Clock"), "/tf": m("tf2", "TFMessage"),
            "/tf_static": m("tf2", "TFMessage"), "/task/status": m("diagnostic", "DiagnosticArray"),
+           "/task/infos": m("std", "String"),
            "/task/goals": m("visualization", "MarkerArray"),
            "/station/markers": m("visualization", "MarkerArray"),
            "/scene/bodies": m("visualization", "MarkerArray")}
@@ -142,8 +145,11 @@ def test_unload_bag_holds_robots_loads_station_and_status(tmp_path) -> None:
     status = msgs["/task/status"][-1][1].status
     assert status[0].message == "unload | loads stowed 0/3"
     assert [s.name for s in status[1:]] == robots
-    info = {kv.key: kv.value for kv in status[1].values}
-    assert "reward" in info and "cost" in info and info["loads_total"] == "3.0"
+    assert status[1].message == "0 approach"  # robot 0's label: its phase
+    assert {kv.key for kv in status[1].values} == {"reward", "cost"}
+    info = json.loads(msgs["/task/infos"][-1][1].data)
+    assert info["step"] == 20 and info["infos"]["robot_0"]["loads_total"] == 3.0
+    assert info["infos"]["robot_1"]["time"] == pytest.approx(seen[-1]["time"])
 
 
 def test_a_camera_adds_images_camera_info_and_detections(tmp_path) -> None:

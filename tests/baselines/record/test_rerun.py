@@ -60,7 +60,10 @@ def test_the_rrd_holds_every_bodys_trajectory_and_the_metrics(tmp_path) -> None:
     for entity in ("/world/station/walls/boxes", "/world/station/slots", "/world/station/hatch",
                    "/world/robot_0/parts/cylinders", "/world/load_1/parts/boxes"):
         assert entity in static, entity
-    reward = cols["/metrics/robot_0/reward"]
-    assert len(reward["step"]) == k + 1 and "Scalars:scalars" in reward
-    assert len(cols["/world/trails/robot_1"]["step"]) == k + 1
+    metrics = cols["/metrics/robot_0"]
+    assert metrics["step"] == list(range(1, k + 1))  # from the first step's info on
+    series = np.array(metrics["Scalars:scalars"])
+    assert series.shape[1] > 10 and not np.isnan(series).any()  # the reward and every info number
+    trail = cols["/world/trails/robot_1"]["step"]
+    assert trail == list(range(0, k + 1, 3))  # a point every 0.1 s at 30 Hz
     assert cols["/status"]["TextDocument:text"][0][0].startswith("unload | loads stowed 0/2")
