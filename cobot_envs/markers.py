@@ -124,6 +124,11 @@ class MarkerEntry:
         return r_bm.T, -matvec(r_bm.T, np.asarray(self.position, dtype=float))
 
 
+def load_identity(index: int) -> str:
+    """The manifest identity of a task's ``index``-th load (``load_0``, ``load_1`` ...)."""
+    return f"load_{index}"
+
+
 def marker_corners(size: float) -> np.ndarray:
     """The black square's corners in the marker frame (4, 3): TL, TR, BR, BL (OpenCV order)."""
     h = size / 2.0

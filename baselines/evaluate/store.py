@@ -104,7 +104,8 @@ class CellStore:
         for job in jobs:
             path = self.dir / _name(identity(job))
             if job["kind"] == "trace":
-                trace = load_trace(path) if path.is_file() else None
+                # a recorded episode flies again: its bag / .rrd is not in the store
+                trace = load_trace(path) if path.is_file() and not job.get("record") else None
                 if trace is None:
                     todo.append(job)
                 else:
