@@ -167,6 +167,7 @@ def test_the_tracer_sees_blas_calls() -> None:
     assert {h[2] for h in hits} == {"dot", "@", "np.dot"}, hits
 
 
+@pytest.mark.slow
 def test_no_blas_on_the_step_path() -> None:
     from tests.test_golden import CASES, digest
 

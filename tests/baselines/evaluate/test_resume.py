@@ -31,6 +31,7 @@ def _without_timing(out: Path) -> tuple[str, list[dict], list[dict]]:
     return (out / "evaluation.md").read_text(), rows, data["results"]
 
 
+@pytest.mark.slow
 def test_killed_evaluation_resumes_to_the_uninterrupted_tables(tmp_path, capsys) -> None:
     out, whole = tmp_path / "eval", tmp_path / "whole"
     assert main([*ARGV, "--out", str(out)]) == 0

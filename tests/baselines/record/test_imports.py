@@ -15,6 +15,7 @@ def _loaded(code: str) -> list[str]:
     return [m for m in out.stdout.strip().split(",") if m]
 
 
+@pytest.mark.slow
 def test_core_import_and_a_rendered_env_pull_no_recording_package() -> None:
     assert _loaded("import cobot_envs") == []
     assert _loaded("import cobot_envs; e = cobot_envs.parallel_env('navigation', "
@@ -22,6 +23,7 @@ def test_core_import_and_a_rendered_env_pull_no_recording_package() -> None:
                    "e.reset(seed=0); e.render(); e.close()") == []
 
 
+@pytest.mark.slow
 def test_the_cli_loads_them_only_for_a_recording() -> None:
     assert _loaded("from baselines.cli import build_parser; build_parser()") == []
     assert _loaded("import baselines.record.scene, baselines.record.replay") == []

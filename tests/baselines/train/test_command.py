@@ -100,6 +100,7 @@ def test_config_checks_come_from_the_declared_fields() -> None:
         MarlConfig(task="navigation", checkpoint_every=1000)
 
 
+@pytest.mark.slow
 def test_default_path_sb3(tmp_path) -> None:
     """Every training default (8 envs, 256-step rollouts: one rollout is 2048 robot steps);
     only the final check is cut to one episode."""
@@ -112,6 +113,7 @@ def test_default_path_sb3(tmp_path) -> None:
     assert manifest["seed"] == 0 and manifest["config"]["checkpoint_every"] == 50_000
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("benchmarl") is None,
                     reason="the marl extra (benchmarl) is not installed")
 def test_default_path_benchmarl(tmp_path) -> None:

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("stable_baselines3")
+pytestmark = pytest.mark.slow  # each test trains, kills and resumes in subprocesses (1-2 min)
 
 from cobot_envs import atomic  # noqa: E402
 
