@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from baselines.cli import main
 from baselines.evaluate import store as cell_store
 from cobot_envs import atomic

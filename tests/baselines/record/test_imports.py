@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 RECORDING = ("mcap", "mcap_ros2", "rerun", "rerun_bindings", "rosbags")
 
 
