@@ -7,16 +7,16 @@ seconds) and ``step``):
   ``world/station/interior`` (static): the station's boxes, its cargo slots, the hatch
   opening and the interior's edges;
 * ``world/<body>`` (``robot_i``, ``load_j``): a ``Transform3D`` per step (its body or
-  box frame), its parts static below it (``world/<body>/parts``: the robot's cylinder,
-  the load's box and markers);
+  box frame; sent as one column batch when the file is closed), its parts static below it
+  (``world/<body>/parts``: the robot's cylinder, the load's box and markers);
 * ``world/trails/<robot>``: the robot's positions over the last
   :data:`cobot_envs.envs.render_view.TRAIL_SECONDS`, :data:`TRAIL_STEP` apart;
 * ``world/goals``, ``world/targets``: goals and load targets (logged when they change);
 * ``world/<robot>/camera``: the camera (static pinhole under its mount) and, per frame,
   its image, depth (when the robots observe it) and the loads it sees (boxes);
 * ``metrics/<robot>``: one series per number, the reward and each numeric ``info`` entry
-  (named by a static ``SeriesLines``), from step 1; ``status``: the caption and labels as
-  text (when they change).
+  (named by a static ``SeriesLines``), from step 1, sent as one column batch at the end;
+  ``status``: the caption and labels as text (when they change).
 """
 
 from __future__ import annotations
@@ -83,6 +83,9 @@ class RerunWriter:
         self._camera_times: list[float] = []
         self._series: dict[str, list[str]] = {}
         self._shown: Any = None  # the goals, caption and labels last logged
+        self._index: list[tuple[int, float]] = []  # (step, time) of every step
+        self._poses: list[tuple[np.ndarray, np.ndarray]] = []
+        self._metrics: dict[str, list[tuple[int, float, list[float]]]] = {}
         self._open = True
 
     def begin(self, episode: Episode) -> None:
@@ -126,8 +129,9 @@ class RerunWriter:
         s = step.scene
         rec.set_time("sim_time", duration=float(s.time))
         rec.set_time("step", sequence=int(step.index))
-        for name, p, q in zip(ep.body_names, s.positions, s.quaternions, strict=True):
-            rec.log(f"world/{name}", rr.Transform3D(translation=p, quaternion=rr.Quaternion(xyzw=q)))
+        # poses and metrics go in as columns at close(); the rest is logged now
+        self._index.append((int(step.index), float(s.time)))
+        self._poses.append((np.array(s.positions, float), np.array(s.quaternions, float)))
         n = len(ep.agents)
         if not self._trail or s.time >= self._trail[-1][0] + TRAIL_STEP - 1e-9:
             self._trail.append((s.time, np.asarray(s.positions[:n], float).copy()))
@@ -172,13 +176,33 @@ class RerunWriter:
             names = self._series[agent]
             values = [float(step.rewards[i])] + [float(info[k]) if _numeric(info.get(k)) else np.nan
                                                  for k in names[1:]]
-            rec.log(f"metrics/{agent}", rr.Scalars(values))
+            self._metrics.setdefault(agent, []).append((int(step.index), float(s.time), values))
         if changed:
             rec.log("status", rr.TextDocument(f"{s.caption}\n" + "\n".join(s.labels)))
 
+    def _send_columns(self) -> None:
+        """Every body's poses and every robot's metrics, one column batch each."""
+        rr, rec, ep = self.rr, self.rec, self._episode
+        if ep is None or not self._index:
+            return
+        steps, times = (np.array(c) for c in zip(*self._index, strict=True))
+        pos = np.stack([p for p, _ in self._poses])
+        quat = np.stack([q for _, q in self._poses])
+        for b, name in enumerate(ep.body_names):
+            rec.send_columns(f"world/{name}", indexes=[rr.TimeColumn("step", sequence=steps),
+                                                       rr.TimeColumn("sim_time", duration=times)],
+                             columns=rr.Transform3D.columns(translation=pos[:, b],
+                                                            quaternion=quat[:, b]))
+        for agent, rows in self._metrics.items():
+            rec.send_columns(f"metrics/{agent}",
+                             indexes=[rr.TimeColumn("step", sequence=[r[0] for r in rows]),
+                                      rr.TimeColumn("sim_time", duration=[r[1] for r in rows])],
+                             columns=rr.Scalars.columns(scalars=np.array([r[2] for r in rows])))
+
     def close(self) -> None:
-        """Flush and close the ``.rrd`` (safe to call twice)."""
+        """Send the columns, flush and close the ``.rrd`` (safe to call twice)."""
         if self._open:
+            self._send_columns()
             self.rec.flush()
             self.rec.disconnect()
             self._open = False
