@@ -1,0 +1,255 @@
+"""``cobot bench profile``: where the time of a MAPPO iteration goes (collection + update).
+
+``python -m baselines.bench.profile [--case navigation4|transport2 ...] [--iterations 2]
+[--frames-per-batch 800] [--batched]`` runs BenchMARL's MAPPO (the shipped recipe's
+settings: 8 envs, hidden ``[128, 128]``, ``minibatch_size`` and ``minibatch_iters`` of
+:data:`CASES`) for ``iterations`` iterations under :mod:`cProfile` and splits the run's time
+into nested layers, from the profile's cumulative and own times:
+
+* ``learner``: BenchMARL's update (``process_batch`` = GAE, the replay buffer's ``extend``,
+  every ``_optimizer_loop``: torch forward, backward, Adam);
+* ``collection``: the collector's ``rollout``, split into
+  ``policy + TorchRL`` (the actor's forward and the collector's / ``EnvBase.step``'s
+  tensordict plumbing: the collection less the adapter's ``_step`` / ``_reset``),
+  ``adapter`` (:class:`baselines.marl.env.CobotTorchEnv`'s own work: the batch's dicts and
+  arrays to tensors, less the suite envs' ``step`` / ``reset``), and the suite envs, split
+  into ``pybullet`` (every pybullet C call's own time) and the suite's Python by package
+  (own time of the functions in ``cobot_envs/<package>``; compiled numba kernels count for
+  the function that calls them) and ``numpy / other`` (the rest of the envs' time: numpy,
+  gymnasium, builtins they call);
+* ``other``: logging, callbacks and set-up inside ``Experiment.run``.
+
+cProfile adds a fixed cost to every Python call, so Python-heavy layers look larger than
+they are; the unprofiled wall time of the same run is printed beside (``--no-baseline`` skips
+it). With ``--batched`` the task's env is :class:`baselines.marl.batched.BatchedTorchEnv`
+instead of ``CobotTorchEnv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import pstats
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+
+
+@dataclass(frozen=True)
+class Case:
+    """One profiled training config (the task, its env config and MAPPO's minibatches)."""
+
+    task: str
+    env_config: dict[str, Any]
+    minibatch_size: int
+    minibatch_iters: int
+    marl: dict[str, Any] = field(default_factory=dict)
+
+
+#: The profiled configs: the training interfaces of docs/learning.md and docs/rl_results.md.
+CASES: dict[str, Case] = {
+    "navigation4": Case("navigation", {"n_robots": 4, "action_mode": "velocity", "control_hz": 20,
+                                       "tracker_hz": 20, "goal_bonus": 0.1}, 800, 20),
+    "transport2": Case("transport", {"n_robots": 2, "action_mode": "velocity", "control_hz": 10,
+                                     "tracker_hz": 10, "energy_weight": 0.0001}, 1000, 12,
+                       {"gamma": 0.95}),
+}
+
+#: The nested layers, in print order: (name, parent or "").
+LAYERS: tuple[tuple[str, str], ...] = (
+    ("total", ""), ("learner", "total"), ("collection", "total"), ("other", "total"),
+    ("policy + TorchRL", "collection"), ("adapter", "collection"), ("suite envs", "collection"),
+    ("pybullet", "suite envs"))
+
+
+class Timers:
+    """Seconds spent inside wrapped callables (:meth:`wrap`), summed over calls."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    def wrap(self, owner: Any, attr: str, name: str) -> None:
+        """Replace ``owner.attr`` (a class or an instance) by a timed call of it."""
+        inner = getattr(owner, attr)
+        clock, seconds = time.perf_counter, self.seconds
+        seconds.setdefault(name, 0.0)
+        as_method = isinstance(owner, type)
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            t = clock()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                seconds[name] += clock() - t
+
+        if as_method:
+            self._restore.append((owner, attr, owner.__dict__.get(attr)))
+        setattr(owner, attr, timed)
+
+    def __enter__(self) -> Timers:
+        self._restore: list[tuple[Any, str, Any]] = []
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for owner, attr, old in reversed(self._restore):
+            if old is None:
+                delattr(owner, attr)
+            else:
+                setattr(owner, attr, old)
+
+
+def timed_layers(exp: Any, env_cls: type) -> dict[str, float]:
+    """The layers' seconds of ``exp.run()`` from perf_counter wrappers (no profiler)."""
+    from cobot_envs.envs.parallel import CobotParallelEnv
+
+    with Timers() as t:
+        for attr in ("_step", "_reset"):
+            t.wrap(env_cls, attr, "env")
+        for attr in ("step", "reset"):
+            t.wrap(CobotParallelEnv, attr, "suite envs")
+        t.wrap(type(exp), "_optimizer_loop", "learner")
+        t.wrap(exp.algorithm, "process_batch", "learner")
+        for buffer in exp.replay_buffers.values():
+            t.wrap(buffer, "extend", "learner")
+        t.wrap(exp.collector, "rollout", "collection")
+        start = time.perf_counter()
+        exp.run()
+        total = time.perf_counter() - start
+    s = t.seconds
+    return {"total": total, "learner": s["learner"], "collection": s["collection"],
+            "other": total - s["learner"] - s["collection"],
+            "policy + TorchRL": s["collection"] - s["env"], "adapter": s["env"] - s["suite envs"],
+            "suite envs": s["suite envs"]}
+
+
+def suite_split(stats: pstats.Stats) -> dict[str, float]:
+    """Own time in the suite envs by part, from a profile: ``pybullet`` (every pybullet C
+    call), each ``cobot_envs/<package>`` (its functions' own time) and ``numpy / other``
+    (the rest of ``CobotParallelEnv.step`` and ``reset``'s cumulative time)."""
+    suite = 0.0
+    parts: dict[str, float] = {"pybullet": 0.0}
+    for (path, _line, fname), row in stats.stats.items():  # type: ignore[attr-defined]
+        if path.endswith("cobot_envs/envs/parallel.py") and fname in ("step", "reset"):
+            suite += row[3]
+        if path == "~" and "pybullet" in fname:
+            parts["pybullet"] += row[2]
+        elif "cobot_envs/" in path:
+            pkg = "cobot_envs/" + path.split("cobot_envs/", 1)[1].split("/", 1)[0]
+            pkg = pkg.removesuffix(".py")
+            parts[pkg] = parts.get(pkg, 0.0) + row[2]
+    parts["numpy / other"] = suite - sum(parts.values())
+    return {k: v / suite for k, v in sorted(parts.items(), key=lambda kv: -kv[1])}
+
+
+def _warm_up(case: Case) -> None:
+    """Numba kernels compiled or loaded, pybullet started: outside every timing."""
+    import numpy as np
+
+    import cobot_envs
+
+    env = cobot_envs.parallel_env(case.task, **case.env_config)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        if not env.agents:
+            env.reset()
+        env.step({a: rng.uniform(-1, 1, 6) for a in env.agents})
+    env.close()
+
+
+def _experiment(case: Case, frames_per_batch: int, iterations: int, run: Path,
+                batched: bool) -> Any:
+    from baselines.marl import benchmarl as bm
+    from baselines.marl.config import MarlConfig
+
+    cfg = MarlConfig(task=case.task, env_config=dict(case.env_config), n_envs=8, seed=0,
+                     frames=frames_per_batch * iterations, frames_per_batch=frames_per_batch,
+                     minibatch_size=min(case.minibatch_size, frames_per_batch),
+                     minibatch_iters=case.minibatch_iters, hidden=[128, 128],
+                     checkpoint_every=frames_per_batch * iterations, out=str(run), **case.marl)
+    if batched:
+        from baselines.marl.batched import BatchedTaskClass
+
+        task = BatchedTaskClass(cfg.task, dict(cfg.env_config))
+        exp = bm.build_experiment(cfg, run, [])
+        exp.task = task  # a fresh experiment on the batched task, the same config
+        from benchmarl.experiment import Experiment
+
+        return Experiment(task=task, algorithm_config=exp.algorithm_config,
+                          model_config=exp.model_config, critic_model_config=exp.critic_model_config,
+                          seed=exp.seed, config=exp.config, callbacks=[])
+    return bm.build_experiment(cfg, run, [])
+
+
+def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2,
+                 batched: bool = False) -> dict[str, Any]:
+    """The layers of ``iterations`` MAPPO iterations of :data:`CASES` ``name``: seconds of an
+    unprofiled run (perf_counter wrappers), and the suite envs' time split by a profiled run
+    of the same config (fractions, applied to the unprofiled suite seconds)."""
+    from baselines.marl.env import CobotTorchEnv
+
+    case = CASES[name]
+    torch.set_num_threads(1)
+    _warm_up(case)
+    env_cls: type = CobotTorchEnv
+    if batched:
+        from baselines.marl.batched import BatchedTorchEnv
+
+        env_cls = BatchedTorchEnv
+    out: dict[str, Any] = {"case": name, "task": case.task, "env_config": case.env_config,
+                           "frames_per_batch": frames_per_batch, "iterations": iterations,
+                           "batched": batched}
+    with tempfile.TemporaryDirectory() as tmp:
+        exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "plain", batched)
+        layers = timed_layers(exp, env_cls)
+        exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "prof", batched)
+        prof = cProfile.Profile()
+        prof.runcall(exp.run)
+    fractions = suite_split(pstats.Stats(prof))
+    for k, f in fractions.items():
+        layers[k] = f * layers["suite envs"]
+    total = layers["total"]
+    frames = frames_per_batch * iterations
+    out["seconds"] = {k: round(v, 3) for k, v in layers.items()}
+    out["percent"] = {k: round(100 * v / total, 1) for k, v in layers.items()}
+    out["us_per_env_step"] = {k: round(1e6 * v / frames, 1) for k, v in layers.items()}
+    return out
+
+
+def format_profile(result: dict[str, Any]) -> str:
+    """A Markdown table of one :func:`profile_case` result."""
+    sec, pct, us = result["seconds"], result["percent"], result["us_per_env_step"]
+    parents = dict(LAYERS)
+    lines = [f"{result['case']} ({result['task']}, {result['env_config']}), "
+             f"{result['iterations']} x {result['frames_per_batch']} frames"
+             f"{', batched env' if result['batched'] else ''}",
+             "| layer | part of | s | us per env step | % of total |", "|---|---|---:|---:|---:|"]
+    for k in sec:
+        parent = parents.get(k, "suite envs")
+        lines.append(f"| {k} | {parent or '-'} | {sec[k]:.3f} | {us[k]:.0f} | {pct[k]:.1f} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
+    """Profile the chosen cases and print their tables (or JSON)."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--case", nargs="+", choices=list(CASES), default=list(CASES))
+    p.add_argument("--iterations", type=int, default=2)
+    p.add_argument("--frames-per-batch", type=int, default=800)
+    p.add_argument("--batched", action="store_true", help="the batched TorchRL env")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    results = [profile_case(c, args.frames_per_batch, args.iterations, args.batched)
+               for c in args.case]
+    for r in results:
+        print(json.dumps(r) if args.json else format_profile(r) + "\n")
+    return results
+
+
+if __name__ == "__main__":
+    main()
