@@ -3,7 +3,8 @@
 TorchRL's ``PettingZooWrapper`` wraps the suite's parallel envs unchanged (with
 ``info_schema="numeric"``, see :mod:`cobot_envs.envs.info_schema`) but converts every
 agent's dict entry by entry and steps one env per call. :class:`CobotTorchEnv` holds
-``num_envs`` envs in one process and moves their rows as whole arrays: the agents form one
+``num_envs`` envs in one process (a :class:`cobot_envs.envs.batched.BatchedParallelEnv`)
+and moves their rows as whole arrays: the agents form one
 group ``robot`` (``(num_envs, n_robots, ...)`` tensors, the layout BenchMARL's VMAS tasks
 use), ``state`` is ``env.state()`` (every body's true state) followed by every robot's
 observation, for centralised critics (``state()`` alone holds no goals: a critic could
@@ -23,8 +24,9 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-import cobot_envs
+from cobot_envs.envs.batched import BatchedParallelEnv
 from cobot_envs.envs.info_schema import numeric_keys
+from cobot_envs.registry import make_task
 from cobot_envs.tasks.safety import KEY
 
 #: Numeric-schema info keys copied into ``("robot", "info")`` (one float per agent), where the
@@ -57,26 +59,24 @@ class CobotTorchEnv(EnvBase):
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         super().__init__(batch_size=torch.Size([int(num_envs)]), device=device)
-        config = {**(env_config or {}), "info_schema": "numeric"}
         self.task_name = task
         self.env_config = dict(env_config or {})
-        self.envs = [cobot_envs.parallel_env(task, **config) for _ in range(int(num_envs))]
-        first = self.envs[0]
-        self.agents = list(first.possible_agents)
+        first = make_task(task, **self.env_config)  # its info_metrics fix the info keys
+        #: The worlds, stepped together (:class:`~cobot_envs.envs.batched.BatchedParallelEnv`).
+        self.batch = BatchedParallelEnv(task, int(num_envs), info_keys(first.info_metrics),
+                                        **self.env_config)
+        self.envs = self.batch.envs
+        self.agents = list(self.batch.agents)
         self.group_map = {GROUP: self.agents}
-        self.n = len(self.agents)
-        obs_dim = first.observation_space(self.agents[0]).shape
-        if len(obs_dim) != 1:
-            raise ValueError(f"CobotTorchEnv needs flat observations (camera='none'), task "
-                             f"{task!r} gives {first.observation_space(self.agents[0])}")
-        self.obs_dim = int(obs_dim[0])
-        self.state_dim = int(first.state_space.shape[0]) + self.n * self.obs_dim
-        self.max_steps = first.max_steps
+        self.n = self.batch.n
+        self.obs_dim = self.batch.obs_dim
+        self.state_dim = int(self.envs[0].state_space.shape[0]) + self.n * self.obs_dim
+        self.max_steps = self.batch.max_steps
         self._base_seed = int(seed)
         self._seeded = False
-        b, n = int(num_envs), self.n
         #: The info keys carried (:func:`info_keys` of the task).
-        self.info_keys = info_keys(first.task.info_metrics)
+        self.info_keys = self.batch.info_keys
+        b, n = int(num_envs), self.n
         info = Composite({k: Unbounded((b, n), dtype=torch.float32, device=device)
                           for k in self.info_keys}, shape=(b, n), device=device)
         self.observation_spec = Composite({
@@ -92,25 +92,21 @@ class CobotTorchEnv(EnvBase):
         self.done_spec = Composite({k: Categorical(2, (b, 1), dtype=torch.bool, device=device)
                                     for k in ("done", "terminated", "truncated")},
                                    shape=(b,), device=device)
-        self._obs = np.zeros((b, n, self.obs_dim), np.float32)
         self._state = np.zeros((b, self.state_dim), np.float32)
-        self._info = np.zeros((len(self.info_keys), b, n), np.float32)
 
     # ------------------------------------------------------------------ helpers
-    def _write(self, i: int, obs: dict[str, np.ndarray], infos: dict[str, dict[str, float]]
-               ) -> None:
-        env = self.envs[i]
-        if obs:  # an ended episode hands out no observations: keep the last rows
-            for j, a in enumerate(self.agents):  # a robot that finished alone keeps its last
-                if a in obs:
-                    self._obs[i, j] = obs[a]
-            self._state[i] = np.concatenate([env.state(), self._obs[i].reshape(-1)])
-        for k, key in enumerate(self.info_keys):
-            self._info[k, i] = [infos[a][key] if a in infos else 0.0 for a in self.agents]
+    def _write_state(self, worlds: Any) -> None:
+        """``state()`` rows of ``worlds`` whose episode runs or just ended with rows."""
+        obs = self.batch.obs
+        split = self.state_dim - self.n * self.obs_dim
+        for i in worlds:
+            self._state[i, :split] = self.envs[i].state()
+            self._state[i, split:] = obs[i].reshape(-1)
 
     def _out(self, extra: dict[str, Any]) -> TensorDict:
-        info = {k: torch.from_numpy(self._info[j].copy()) for j, k in enumerate(self.info_keys)}
-        group = TensorDict({"observation": torch.from_numpy(self._obs.copy()), "info": info,
+        info = {k: torch.from_numpy(self.batch.info[k].astype(np.float32))
+                for k in self.info_keys}
+        group = TensorDict({"observation": torch.from_numpy(self.batch.obs.copy()), "info": info,
                             **extra.pop(GROUP, {})}, batch_size=(self.batch_size[0], self.n))
         return TensorDict({GROUP: group, "state": torch.from_numpy(self._state.copy()), **extra},
                           batch_size=self.batch_size, device=self.device)
@@ -121,31 +117,22 @@ class CobotTorchEnv(EnvBase):
         mask = np.ones(b, bool)
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(b).cpu().numpy()
-        for i in np.flatnonzero(mask):
-            seed = self._base_seed + int(i) if not self._seeded else None
-            obs, infos = self.envs[i].reset(seed=seed)
-            self._write(int(i), obs, infos)
+        self.batch.reset(seed=None if self._seeded else self._base_seed, mask=mask)
+        self._write_state(np.flatnonzero(mask))
         self._seeded = True
         zeros = torch.zeros((b, 1), dtype=torch.bool)
         return self._out({"done": zeros, "terminated": zeros.clone(), "truncated": zeros.clone()})
 
     def _step(self, tensordict: TensorDictBase) -> TensorDict:
         act = tensordict.get((GROUP, "action")).detach().cpu().numpy()
-        b = self.batch_size[0]
-        rew = np.zeros((b, self.n, 1), np.float32)
-        term, trunc = np.zeros((b, 1), bool), np.zeros((b, 1), bool)
-        for i, env in enumerate(self.envs):
-            live = env.agents  # robots that finished alone (per-robot termination) are parked
-            obs, r, te, tr, infos = env.step({a: act[i, j] for j, a in enumerate(self.agents)
-                                              if a in live})
-            rew[i, :, 0] = [r.get(a, 0.0) for a in self.agents]
-            term[i, 0] = not env.agents and any(te.values())  # the episode's end
-            trunc[i, 0] = not env.agents and any(tr.values())
-            self._write(i, obs, infos)
-        done = term | trunc
-        return self._out({GROUP: {"reward": torch.from_numpy(rew)},
-                          "done": torch.from_numpy(done), "terminated": torch.from_numpy(term),
-                          "truncated": torch.from_numpy(trunc)})
+        batch = self.batch
+        batch.step(act)
+        self._write_state(range(self.batch.num_envs))
+        rew = torch.from_numpy(batch.rewards.astype(np.float32)[..., None])
+        term = torch.from_numpy(batch.terminated.copy()[:, None])
+        trunc = torch.from_numpy(batch.truncated.copy()[:, None])
+        return self._out({GROUP: {"reward": rew}, "done": term | trunc, "terminated": term,
+                          "truncated": trunc})
 
     def _set_seed(self, seed: int | None) -> None:
         self._base_seed = int(seed or 0)
@@ -153,6 +140,5 @@ class CobotTorchEnv(EnvBase):
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         """Close every wrapped env."""
-        for env in self.envs:
-            env.close()
+        self.batch.close()
         super().close(raise_if_closed=raise_if_closed)

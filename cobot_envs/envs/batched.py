@@ -1,0 +1,128 @@
+"""BatchedParallelEnv: ``num_envs`` worlds of one task stepped together, arrays in and out.
+
+Each world is a :class:`~cobot_envs.envs.parallel.CobotParallelEnv` of the task
+(``info_schema="numeric"``), stepped by its own ``step``: world ``b`` of a batch first reset
+with ``seed + b`` plays exactly the rollout of a single env reset with that seed
+(``tests/envs/test_batched.py`` checks it bitwise, resets and per-robot termination included).
+The batch moves whole arrays: actions ``(num_envs, n, 6)``; observations ``(num_envs, n, d)``
+float32, rewards ``(num_envs, n)``, the episode's end ``(num_envs,)`` and the numeric info
+keys asked for, ``(num_envs, n)`` each, written in place into buffers the batch owns (no
+per-agent dicts leave it). A robot that finished alone (per-robot termination) keeps its last
+observation row and gets reward 0 until its world's episode ends.
+
+The per-world work (physics, tracker, frame, observation, score) is still one Python pass per
+world; docs/benchmarks.md ("Batched env") has what that costs against the single env and
+where a compiled pass over every world would pay.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cobot_envs.envs.info_schema import numeric_keys
+from cobot_envs.envs.parallel import CobotParallelEnv
+
+
+class BatchedParallelEnv:
+    """``num_envs`` worlds of ``task`` as one batch (see the module docstring).
+
+    Args:
+        task: Registered task name (``cobot_envs.registry.TASKS``).
+        num_envs: Worlds stepped together.
+        info_keys: Numeric info keys copied into :attr:`info` (each must be in the task's
+            numeric schema, :func:`~cobot_envs.envs.info_schema.numeric_keys`).
+        **config: Task config fields (``info_schema`` is forced to ``numeric``).
+    """
+
+    def __init__(self, task: str, num_envs: int, info_keys: tuple[str, ...] = (),
+                 **config: Any) -> None:
+        from cobot_envs.registry import parallel_env
+
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"BatchedParallelEnv.num_envs must be an int >= 1, got {num_envs!r}")
+        config = {**config, "info_schema": "numeric"}
+        self.envs: list[CobotParallelEnv] = [parallel_env(task, **config) for _ in range(num_envs)]
+        first = self.envs[0]
+        self.num_envs = num_envs
+        self.agents: list[str] = list(first.possible_agents)
+        self.n = len(self.agents)
+        space = first.observation_space(self.agents[0])
+        if len(space.shape) != 1:
+            raise ValueError(f"BatchedParallelEnv needs flat observations (camera='none'), "
+                             f"task {task!r} gives {space}")
+        self.obs_dim = int(space.shape[0])
+        self.max_steps = first.max_steps
+        schema = numeric_keys(first.task.info_metrics)
+        for key in info_keys:
+            if key not in schema:
+                raise ValueError(f"BatchedParallelEnv.info_keys: {key!r} is not a numeric info "
+                                 f"key of task {task!r}; keys: {list(schema)}")
+        self.info_keys = tuple(info_keys)
+        b, n = num_envs, self.n
+        #: Each world's observation rows (float32, written in place by reset and step).
+        self.obs = np.zeros((b, n, self.obs_dim), np.float32)
+        #: This step's rewards (0 for robots that were not live).
+        self.rewards = np.zeros((b, n))
+        #: Whether each world's episode ended this step, by termination or by truncation.
+        self.terminated = np.zeros(b, bool)
+        self.truncated = np.zeros(b, bool)
+        #: ``info[key]``: ``(num_envs, n)`` values of the numeric info key (0 for robots
+        #: that were not live).
+        self.info = {k: np.zeros((b, n)) for k in self.info_keys}
+
+    # ------------------------------------------------------------------ writing
+    def _write(self, b: int, obs: dict[str, np.ndarray], infos: dict[str, dict[str, float]]
+               ) -> None:
+        rows = self.obs[b]
+        for j, a in enumerate(self.agents):  # finished robots keep their last row
+            if a in obs:
+                rows[j] = obs[a]
+        for key in self.info_keys:
+            self.info[key][b] = [infos[a][key] if a in infos else 0.0 for a in self.agents]
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | None = None, mask: np.ndarray | None = None) -> np.ndarray:
+        """Reset the worlds in ``mask`` (default: all); with ``seed``, world ``b`` gets
+        ``seed + b`` (else each continues its own generator). Returns :attr:`obs`."""
+        worlds = range(self.num_envs) if mask is None else np.flatnonzero(mask)
+        for b in worlds:
+            obs, infos = self.envs[b].reset(seed=None if seed is None else int(seed) + int(b))
+            self._write(int(b), obs, infos)
+        return self.obs
+
+    def step(self, actions: np.ndarray) -> np.ndarray:
+        """One control step of every world (``actions``: ``(num_envs, n, 6)``; rows of robots
+        that are not live are ignored). Fills :attr:`rewards`, :attr:`terminated`,
+        :attr:`truncated` and :attr:`info`; returns :attr:`obs`. A world whose episode
+        ended must be :meth:`reset` (its ``mask`` row) before it is stepped again."""
+        act = np.asarray(actions)
+        if act.shape != (self.num_envs, self.n, 6):
+            raise ValueError(f"BatchedParallelEnv.step: actions must have shape "
+                             f"({self.num_envs}, {self.n}, 6), got {act.shape}")
+        self.rewards[:] = 0.0
+        agents = self.agents
+        for b, env in enumerate(self.envs):
+            live = env.agents
+            rows = act[b]
+            obs, rew, term, trunc, infos = env.step(
+                {a: rows[j] for j, a in enumerate(agents) if a in live})
+            out = self.rewards[b]
+            for j, a in enumerate(agents):
+                if a in rew:
+                    out[j] = rew[a]
+            ended = not env.agents
+            self.terminated[b] = ended and any(term.values())
+            self.truncated[b] = ended and any(trunc.values())
+            self._write(b, obs, infos)
+        return self.obs
+
+    def state(self, b: int) -> np.ndarray:
+        """World ``b``'s ``state()`` (every body's true state)."""
+        return self.envs[b].state()
+
+    def close(self) -> None:
+        """Close every world."""
+        for env in self.envs:
+            env.close()

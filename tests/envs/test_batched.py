@@ -1,0 +1,81 @@
+"""BatchedParallelEnv: world ``b`` of a batch reproduces a single env reset with ``seed + b``,
+bitwise, through resets and per-robot termination; bad input is refused by name."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cobot_envs
+from cobot_envs.envs.batched import BatchedParallelEnv
+
+CONFIG = {"n_robots": 2, "action_mode": "velocity", "control_hz": 20, "tracker_hz": 20,
+          "max_seconds": 1.5}
+KEYS = ("success", "at_goal", "robot_collisions")
+
+
+def _single(seed: int, actions: np.ndarray, config: dict) -> list[tuple]:
+    """The single env's rollout (observation rows, rewards, ends, infos) with resets."""
+    env = cobot_envs.parallel_env("navigation", info_schema="numeric", **config)
+    obs, _ = env.reset(seed=seed)
+    agents = env.possible_agents
+    rows = np.stack([obs[a] for a in agents])
+    out = []
+    for act in actions:
+        live = list(env.agents)
+        obs, rew, term, trunc, infos = env.step({a: act[j] for j, a in enumerate(agents)
+                                                 if a in live})
+        for j, a in enumerate(agents):
+            if a in obs:
+                rows[j] = obs[a]
+        ended = not env.agents
+        out.append((rows.copy(), [rew.get(a, 0.0) for a in agents],
+                    ended and any(term.values()), ended and any(trunc.values()),
+                    [[infos[a][k] if a in infos else 0.0 for a in agents] for k in KEYS]))
+        if ended:
+            obs, _ = env.reset()
+            rows = np.stack([obs[a] for a in agents])
+    return out
+
+
+@pytest.mark.parametrize("extra", [{}, {"finish_at_goal": True, "goal_tolerance": 0.6}])
+def test_each_world_is_the_single_env(extra: dict) -> None:
+    config = {**CONFIG, **extra}
+    k, steps = 3, 70  # 30 steps an episode: two resets in every world
+    rng = np.random.default_rng(5)
+    actions = rng.uniform(-1.2, 1.2, (steps, k, 2, 6))  # beyond the box: clipped alike
+    batch = BatchedParallelEnv("navigation", k, info_keys=KEYS, **config)
+    batch.reset(seed=40)
+    got = []
+    for t in range(steps):
+        batch.step(actions[t])
+        got.append((batch.obs.copy(), batch.rewards.copy(), batch.terminated.copy(),
+                    batch.truncated.copy(), {key: batch.info[key].copy() for key in KEYS}))
+        ended = batch.terminated | batch.truncated
+        if ended.any():
+            batch.reset(mask=ended)
+    ends = 0
+    for b in range(k):
+        want = _single(40 + b, actions[:, b], config)
+        for t, (obs, rew, term, trunc, info) in enumerate(want):
+            g_obs, g_rew, g_term, g_trunc, g_info = got[t]
+            assert np.array_equal(g_obs[b], obs), (b, t)
+            assert g_rew[b].tolist() == rew, (b, t)
+            assert (bool(g_term[b]), bool(g_trunc[b])) == (term, trunc), (b, t)
+            for j, key in enumerate(KEYS):
+                assert g_info[key][b].tolist() == info[j], (b, t, key)
+            ends += term or trunc
+    assert ends >= 2 * k  # the resets were exercised
+    batch.close()
+
+
+def test_bad_input_is_named() -> None:
+    with pytest.raises(ValueError, match="num_envs"):
+        BatchedParallelEnv("navigation", 0, **CONFIG)
+    with pytest.raises(ValueError, match="info_keys.*'nope'"):
+        BatchedParallelEnv("navigation", 1, info_keys=("nope",), **CONFIG)
+    batch = BatchedParallelEnv("navigation", 2, **CONFIG)
+    batch.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions must have shape \(2, 2, 6\)"):
+        batch.step(np.zeros((2, 6)))
+    batch.close()
