@@ -14,6 +14,8 @@ Modules:
     vision: ``cobot bench vision``, camera render and marker detection ms per frame, and
         env-steps/s with cameras and the marker detector on vs off.
     train: ``cobot bench train``, env steps/s during PPO per task and backend.
+    profile: ``cobot bench profile``, the time split of a MAPPO iteration.
+    batched: ``cobot bench batched``, the batched env's env-steps/s next to the single env's.
 
 The bare-engine floor loop itself calls pybullet, so it lives in
 :mod:`cobot_envs.world.bench_floor` (only ``cobot_envs.world`` imports pybullet).

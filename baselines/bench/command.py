@@ -14,6 +14,9 @@
   with cameras (and the marker detector) on next to the same env with cameras off.
 * ``cobot bench estimate``: wall times of excitation design, processing and
   a full Fig. 8 reproduction.
+* ``cobot bench profile``: the time split of a MAPPO iteration (learner, policy + TorchRL,
+  adapter, the suite envs by part) on 4-robot navigation and 2-robot transport.
+* ``cobot bench batched``: sustained env-steps/s of the batched env next to the single env.
 """
 
 from __future__ import annotations
@@ -61,6 +64,17 @@ def run(args: argparse.Namespace) -> int:
         result = bench_vision(episodes=args.episodes)
         print(json.dumps(result, indent=2) if args.json else format_vision(result))
         return 0
+    elif args.target == "profile":
+        from baselines.bench.profile import CASES, format_profile, profile_case
+
+        results = [profile_case(c, iterations=args.iterations) for c in CASES]
+        print(json.dumps(results, indent=2) if args.json else
+              "\n\n".join(format_profile(r) for r in results))
+        return 0
+    elif args.target == "batched":
+        from baselines.bench.batched import bench_batched
+
+        rows = bench_batched()
     elif args.target == "train":
         from baselines.bench.train import bench_training
 
@@ -79,12 +93,13 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot bench``."""
     p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate, train, "
-                                     "vision")
+                                     "vision, profile, batched")
     p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate", "train",
-                                      "vision"])
+                                      "vision", "profile", "batched"])
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--steps", type=positive_int, default=2000, help="physics steps per timing (world)")
     p.add_argument("--tasks", nargs="+", default=None, help="tasks (train; default all)")
-    p.add_argument("--iterations", type=positive_int, default=2, help="timed PPO iterations (train)")
+    p.add_argument("--iterations", type=positive_int, default=2,
+                   help="timed PPO iterations (train), MAPPO iterations (profile)")
     p.add_argument("--episodes", type=positive_int, default=3, help="timed episodes per env (vision)")
     p.set_defaults(func=run)

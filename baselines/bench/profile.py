@@ -1,28 +1,30 @@
 """``cobot bench profile``: where the time of a MAPPO iteration goes (collection + update).
 
-``python -m baselines.bench.profile [--case navigation4|transport2 ...] [--iterations 2]
-[--frames-per-batch 800] [--batched]`` runs BenchMARL's MAPPO (the shipped recipe's
-settings: 8 envs, hidden ``[128, 128]``, ``minibatch_size`` and ``minibatch_iters`` of
-:data:`CASES`) for ``iterations`` iterations under :mod:`cProfile` and splits the run's time
-into nested layers, from the profile's cumulative and own times:
+``python -m baselines.bench.profile [--case navigation4 transport2] [--iterations 2]
+[--frames-per-batch 800] [--json]`` (also ``cobot bench profile``) runs BenchMARL's MAPPO
+with the recipe's settings (8 envs, hidden ``[128, 128]``, the ``minibatch_size`` and
+``minibatch_iters`` of :data:`CASES`) for ``iterations`` iterations, twice:
 
-* ``learner``: BenchMARL's update (``process_batch`` = GAE, the replay buffer's ``extend``,
-  every ``_optimizer_loop``: torch forward, backward, Adam);
-* ``collection``: the collector's ``rollout``, split into
-  ``policy + TorchRL`` (the actor's forward and the collector's / ``EnvBase.step``'s
-  tensordict plumbing: the collection less the adapter's ``_step`` / ``_reset``),
-  ``adapter`` (:class:`baselines.marl.env.CobotTorchEnv`'s own work: the batch's dicts and
-  arrays to tensors, less the suite envs' ``step`` / ``reset``), and the suite envs, split
-  into ``pybullet`` (every pybullet C call's own time) and the suite's Python by package
-  (own time of the functions in ``cobot_envs/<package>``; compiled numba kernels count for
-  the function that calls them) and ``numpy / other`` (the rest of the envs' time: numpy,
-  gymnasium, builtins they call);
-* ``other``: logging, callbacks and set-up inside ``Experiment.run``.
+1. unprofiled, with ``time.perf_counter`` wrappers around the layers' entry points, which
+   give the layers' seconds:
 
-cProfile adds a fixed cost to every Python call, so Python-heavy layers look larger than
-they are; the unprofiled wall time of the same run is printed beside (``--no-baseline`` skips
-it). With ``--batched`` the task's env is :class:`baselines.marl.batched.BatchedTorchEnv`
-instead of ``CobotTorchEnv``.
+   * ``learner``: BenchMARL's update (``process_batch`` = GAE, the replay buffer's
+     ``extend``, every ``_optimizer_loop``: torch forward, backward, Adam);
+   * ``collection``: the collector's ``rollout``, made of ``policy + TorchRL`` (the actor's
+     forward and the collector's and ``EnvBase.step``'s tensordict work: the collection
+     less the adapter's ``_step`` / ``_reset``), the ``adapter`` (:mod:`baselines.marl.env`
+     and :mod:`cobot_envs.envs.batched`: dicts and arrays to tensors, less the suite envs'
+     ``step`` / ``reset``) and the ``suite envs``
+     (:class:`~cobot_envs.envs.parallel.CobotParallelEnv` ``step`` and ``reset``);
+   * ``other``: logging and callbacks inside ``Experiment.run``;
+
+2. under :mod:`cProfile`, which splits the suite envs' time into ``pybullet`` (every
+   pybullet C call's own time), each ``cobot_envs/<package>`` (its functions' own time;
+   compiled numba kernels count for the function that calls them) and ``numpy / other``
+   (the rest). cProfile inflates Python-heavy parts, so these are its fractions, applied to
+   the unprofiled suite seconds.
+
+Numba kernels are loaded and pybullet started before either run (:func:`_warm_up`).
 """
 
 from __future__ import annotations
@@ -74,11 +76,11 @@ class Timers:
         self.seconds: dict[str, float] = {}
 
     def wrap(self, owner: Any, attr: str, name: str) -> None:
-        """Replace ``owner.attr`` (a class or an instance) by a timed call of it."""
+        """Replace ``owner.attr`` (a class or an instance) by a timed call of it, until the
+        ``with`` block ends."""
         inner = getattr(owner, attr)
         clock, seconds = time.perf_counter, self.seconds
         seconds.setdefault(name, 0.0)
-        as_method = isinstance(owner, type)
 
         def timed(*args: Any, **kwargs: Any) -> Any:
             t = clock()
@@ -87,8 +89,7 @@ class Timers:
             finally:
                 seconds[name] += clock() - t
 
-        if as_method:
-            self._restore.append((owner, attr, owner.__dict__.get(attr)))
+        self._restore.append((owner, attr, vars(owner).get(attr)))
         setattr(owner, attr, timed)
 
     def __enter__(self) -> Timers:
@@ -162,8 +163,7 @@ def _warm_up(case: Case) -> None:
     env.close()
 
 
-def _experiment(case: Case, frames_per_batch: int, iterations: int, run: Path,
-                batched: bool) -> Any:
+def _experiment(case: Case, frames_per_batch: int, iterations: int, run: Path) -> Any:
     from baselines.marl import benchmarl as bm
     from baselines.marl.config import MarlConfig
 
@@ -172,22 +172,11 @@ def _experiment(case: Case, frames_per_batch: int, iterations: int, run: Path,
                      minibatch_size=min(case.minibatch_size, frames_per_batch),
                      minibatch_iters=case.minibatch_iters, hidden=[128, 128],
                      checkpoint_every=frames_per_batch * iterations, out=str(run), **case.marl)
-    if batched:
-        from baselines.marl.batched import BatchedTaskClass
-
-        task = BatchedTaskClass(cfg.task, dict(cfg.env_config))
-        exp = bm.build_experiment(cfg, run, [])
-        exp.task = task  # a fresh experiment on the batched task, the same config
-        from benchmarl.experiment import Experiment
-
-        return Experiment(task=task, algorithm_config=exp.algorithm_config,
-                          model_config=exp.model_config, critic_model_config=exp.critic_model_config,
-                          seed=exp.seed, config=exp.config, callbacks=[])
     return bm.build_experiment(cfg, run, [])
 
 
-def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2,
-                 batched: bool = False) -> dict[str, Any]:
+def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2
+                 ) -> dict[str, Any]:
     """The layers of ``iterations`` MAPPO iterations of :data:`CASES` ``name``: seconds of an
     unprofiled run (perf_counter wrappers), and the suite envs' time split by a profiled run
     of the same config (fractions, applied to the unprofiled suite seconds)."""
@@ -196,18 +185,12 @@ def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2,
     case = CASES[name]
     torch.set_num_threads(1)
     _warm_up(case)
-    env_cls: type = CobotTorchEnv
-    if batched:
-        from baselines.marl.batched import BatchedTorchEnv
-
-        env_cls = BatchedTorchEnv
     out: dict[str, Any] = {"case": name, "task": case.task, "env_config": case.env_config,
-                           "frames_per_batch": frames_per_batch, "iterations": iterations,
-                           "batched": batched}
+                           "frames_per_batch": frames_per_batch, "iterations": iterations}
     with tempfile.TemporaryDirectory() as tmp:
-        exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "plain", batched)
-        layers = timed_layers(exp, env_cls)
-        exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "prof", batched)
+        exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "plain")
+        layers = timed_layers(exp, CobotTorchEnv)
+        exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "prof")
         prof = cProfile.Profile()
         prof.runcall(exp.run)
     fractions = suite_split(pstats.Stats(prof))
@@ -226,8 +209,7 @@ def format_profile(result: dict[str, Any]) -> str:
     sec, pct, us = result["seconds"], result["percent"], result["us_per_env_step"]
     parents = dict(LAYERS)
     lines = [f"{result['case']} ({result['task']}, {result['env_config']}), "
-             f"{result['iterations']} x {result['frames_per_batch']} frames"
-             f"{', batched env' if result['batched'] else ''}",
+             f"{result['iterations']} x {result['frames_per_batch']} frames",
              "| layer | part of | s | us per env step | % of total |", "|---|---|---:|---:|---:|"]
     for k in sec:
         parent = parents.get(k, "suite envs")
@@ -241,11 +223,9 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     p.add_argument("--case", nargs="+", choices=list(CASES), default=list(CASES))
     p.add_argument("--iterations", type=int, default=2)
     p.add_argument("--frames-per-batch", type=int, default=800)
-    p.add_argument("--batched", action="store_true", help="the batched TorchRL env")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    results = [profile_case(c, args.frames_per_batch, args.iterations, args.batched)
-               for c in args.case]
+    results = [profile_case(c, args.frames_per_batch, args.iterations) for c in args.case]
     for r in results:
         print(json.dumps(r) if args.json else format_profile(r) + "\n")
     return results
