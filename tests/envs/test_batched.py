@@ -38,13 +38,16 @@ def _single(seed: int, actions: np.ndarray, config: dict) -> list[tuple]:
     return out
 
 
-@pytest.mark.parametrize("extra", [{}, {"finish_at_goal": True, "goal_tolerance": 0.6}])
-def test_each_world_is_the_single_env(extra: dict) -> None:
+@pytest.mark.parametrize("extra,compiled", [
+    ({}, True), ({"finish_at_goal": True, "goal_tolerance": 0.6}, True),
+    ({"action_mode": "setpoint"}, True), ({"tracker_hz": 40}, False)])
+def test_each_world_is_the_single_env(extra: dict, compiled: bool) -> None:
     config = {**CONFIG, **extra}
     k, steps = 3, 70  # 30 steps an episode: two resets in every world
     rng = np.random.default_rng(5)
     actions = rng.uniform(-1.2, 1.2, (steps, k, 2, 6))  # beyond the box: clipped alike
     batch = BatchedParallelEnv("navigation", k, info_keys=KEYS, **config)
+    assert batch.compiled_tracker is compiled  # one tracker interval a step: the compiled pass
     batch.reset(seed=40)
     got = []
     for t in range(steps):
