@@ -9,7 +9,9 @@ one process (single-threaded: the figures are per core), for every config of :da
   end inside the clock (default ``steps``: the env's ``max_steps``, one time-limited episode);
 * ``batched``: a :class:`~cobot_envs.envs.batched.BatchedParallelEnv` of ``num_envs`` worlds
   stepped ``steps`` times (``num_envs * steps`` env steps), the ended worlds reset inside the
-  clock.
+  clock;
+* ``plain``: the same batch with its compiled tracker pass off (each world's own tracker
+  calls), what the pass alone gains.
 
 The two alternate ``repeats`` times; each figure is the median over the repeats with the best
 beside it, and ``ratio`` is batched / single of the medians.
@@ -55,9 +57,11 @@ def time_single(task: str, config: dict[str, Any], steps: int, seed: int = 0) ->
 
 
 def time_batched(task: str, config: dict[str, Any], steps: int, num_envs: int,
-                 seed: int = 0) -> float:
-    """Env-steps/s (summed over the worlds) of a batch over ``steps`` batch steps."""
+                 seed: int = 0, compiled: bool = True) -> float:
+    """Env-steps/s (summed over the worlds) of a batch over ``steps`` batch steps
+    (``compiled``: its compiled tracker pass where it applies)."""
     batch = BatchedParallelEnv(task, num_envs, **config)
+    batch.compiled_tracker = batch.compiled_tracker and compiled
     rng = np.random.default_rng(seed)
     shape = (num_envs, batch.n, 6)
     start = time.perf_counter()
@@ -81,15 +85,17 @@ def bench_batched(num_envs: int = 8, steps: int | None = None, repeats: int = 3,
             continue
         n_steps = steps or cobot_envs.parallel_env(task, **config).max_steps
         time_single(task, config, 5)  # kernels loaded, pybullet started
-        single, batched = [], []
+        single, batched, plain = [], [], []
         for r in range(repeats):
             single.append(time_single(task, config, n_steps, seed=r))
             batched.append(time_batched(task, config, n_steps, num_envs, seed=r))
+            plain.append(time_batched(task, config, n_steps, num_envs, seed=r, compiled=False))
         rows.append({"config": label, "steps": n_steps, "num_envs": num_envs,
                      "single_median": round(statistics.median(single), 1),
                      "single_best": round(max(single), 1),
                      "batched_median": round(statistics.median(batched), 1),
                      "batched_best": round(max(batched), 1),
+                     "plain_median": round(statistics.median(plain), 1),
                      "ratio": round(statistics.median(batched) / statistics.median(single), 3)})
     return rows
 

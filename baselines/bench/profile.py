@@ -24,7 +24,12 @@ with the recipe's settings (8 envs, hidden ``[128, 128]``, the ``minibatch_size`
    (the rest). cProfile inflates Python-heavy parts, so these are its fractions, applied to
    the unprofiled suite seconds.
 
-Numba kernels are loaded and pybullet started before either run (:func:`_warm_up`).
+Numba kernels are loaded and pybullet started before either run (:func:`_warm_up`). With
+``--plain`` the batch's compiled tracker pass is off
+(:attr:`cobot_envs.envs.batched.BatchedParallelEnv.compiled_tracker`): every world runs its
+action mode's own per-robot tracker calls, as the adapter did before the pass (the "before"
+column of docs/benchmarks.md). The pass itself (:meth:`~cobot_envs.envs.batched.
+BatchedParallelEnv._tracker_pass`) counts in the suite envs, as ``cobot_envs/envs``.
 """
 
 from __future__ import annotations
@@ -106,6 +111,7 @@ class Timers:
 
 def timed_layers(exp: Any, env_cls: type) -> dict[str, float]:
     """The layers' seconds of ``exp.run()`` from perf_counter wrappers (no profiler)."""
+    from cobot_envs.envs.batched import BatchedParallelEnv
     from cobot_envs.envs.parallel import CobotParallelEnv
 
     with Timers() as t:
@@ -113,6 +119,7 @@ def timed_layers(exp: Any, env_cls: type) -> dict[str, float]:
             t.wrap(env_cls, attr, "env")
         for attr in ("step", "reset"):
             t.wrap(CobotParallelEnv, attr, "suite envs")
+        t.wrap(BatchedParallelEnv, "_tracker_pass", "suite envs")
         t.wrap(type(exp), "_optimizer_loop", "learner")
         t.wrap(exp.algorithm, "process_batch", "learner")
         for buffer in exp.replay_buffers.values():
@@ -135,7 +142,8 @@ def suite_split(stats: pstats.Stats) -> dict[str, float]:
     suite = 0.0
     parts: dict[str, float] = {"pybullet": 0.0}
     for (path, _line, fname), row in stats.stats.items():  # type: ignore[attr-defined]
-        if path.endswith("cobot_envs/envs/parallel.py") and fname in ("step", "reset"):
+        if (path.endswith("cobot_envs/envs/parallel.py") and fname in ("step", "reset")) or \
+                (path.endswith("cobot_envs/envs/batched.py") and fname == "_tracker_pass"):
             suite += row[3]
         if path == "~" and "pybullet" in fname:
             parts["pybullet"] += row[2]
@@ -175,24 +183,32 @@ def _experiment(case: Case, frames_per_batch: int, iterations: int, run: Path) -
     return bm.build_experiment(cfg, run, [])
 
 
-def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2
-                 ) -> dict[str, Any]:
+def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2,
+                 plain: bool = False) -> dict[str, Any]:
     """The layers of ``iterations`` MAPPO iterations of :data:`CASES` ``name``: seconds of an
     unprofiled run (perf_counter wrappers), and the suite envs' time split by a profiled run
     of the same config (fractions, applied to the unprofiled suite seconds)."""
     from baselines.marl.env import CobotTorchEnv
+    from cobot_envs.envs.batched import BatchedParallelEnv
 
     case = CASES[name]
     torch.set_num_threads(1)
     _warm_up(case)
+    pass_on = BatchedParallelEnv._tracker_pass
+    if plain:
+        BatchedParallelEnv._tracker_pass = lambda self, dicts: False  # type: ignore[method-assign]
     out: dict[str, Any] = {"case": name, "task": case.task, "env_config": case.env_config,
-                           "frames_per_batch": frames_per_batch, "iterations": iterations}
-    with tempfile.TemporaryDirectory() as tmp:
-        exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "plain")
-        layers = timed_layers(exp, CobotTorchEnv)
-        exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "prof")
-        prof = cProfile.Profile()
-        prof.runcall(exp.run)
+                           "frames_per_batch": frames_per_batch, "iterations": iterations,
+                           "compiled_tracker": not plain}
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "timed")
+            layers = timed_layers(exp, CobotTorchEnv)
+            exp = _experiment(case, frames_per_batch, iterations, Path(tmp) / "prof")
+            prof = cProfile.Profile()
+            prof.runcall(exp.run)
+    finally:
+        BatchedParallelEnv._tracker_pass = pass_on  # type: ignore[method-assign]
     fractions = suite_split(pstats.Stats(prof))
     for k, f in fractions.items():
         layers[k] = f * layers["suite envs"]
@@ -209,7 +225,8 @@ def format_profile(result: dict[str, Any]) -> str:
     sec, pct, us = result["seconds"], result["percent"], result["us_per_env_step"]
     parents = dict(LAYERS)
     lines = [f"{result['case']} ({result['task']}, {result['env_config']}), "
-             f"{result['iterations']} x {result['frames_per_batch']} frames",
+             f"{result['iterations']} x {result['frames_per_batch']} frames, compiled tracker "
+             f"pass {'on' if result['compiled_tracker'] else 'off'}",
              "| layer | part of | s | us per env step | % of total |", "|---|---|---:|---:|---:|"]
     for k in sec:
         parent = parents.get(k, "suite envs")
@@ -223,9 +240,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     p.add_argument("--case", nargs="+", choices=list(CASES), default=list(CASES))
     p.add_argument("--iterations", type=int, default=2)
     p.add_argument("--frames-per-batch", type=int, default=800)
+    p.add_argument("--plain", action="store_true", help="the batch's compiled tracker pass off")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    results = [profile_case(c, args.frames_per_batch, args.iterations) for c in args.case]
+    results = [profile_case(c, args.frames_per_batch, args.iterations, args.plain)
+               for c in args.case]
     for r in results:
         print(json.dumps(r) if args.json else format_profile(r) + "\n")
     return results
