@@ -170,14 +170,15 @@ class BatchedParallelEnv:
                 act = validate_actions(dicts[b], env.agents, env.possible_agents)
             except ValueError:
                 return False
-            mode = env.action_mode
-            world = env.world
-            mode.begin(act, env.frame)
-            refs += mode.references(0, world.dt)  # type: ignore[attr-defined]
-            pos, quat, _rot, vel, rate = world.body_states(env.task.robot_ids)
+            mode, frame = env.action_mode, env.frame
+            mode.begin(act, frame)
+            refs += mode.references(0, env.world.dt)  # type: ignore[attr-defined]
+            # the states the mode would read now: those the frame read at the end of the
+            # last step (or the reset), as nothing moved since
+            robots = frame.robots
             sl = slice(b * n, (b + 1) * n)
-            rows["pos"][sl], rows["quat"][sl], rows["vel"][sl], rows["rate"][sl] = \
-                pos, quat, vel, rate
+            rows["pos"][sl], rows["quat"][sl] = robots.position, robots.quaternion
+            rows["vel"][sl], rows["rate"][sl] = robots.velocity, robots.angular_velocity
         reference_rows(refs, rows["ref"])
         first = self.envs[0].action_mode.trackers[0]  # type: ignore[attr-defined]
         if tracker_commands(first, rows["pos"], rows["quat"], rows["vel"], rows["rate"],

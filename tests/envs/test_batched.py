@@ -11,12 +11,13 @@ from cobot_envs.envs.batched import BatchedParallelEnv
 
 CONFIG = {"n_robots": 2, "action_mode": "velocity", "control_hz": 20, "tracker_hz": 20,
           "max_seconds": 1.5}
-KEYS = ("success", "at_goal", "robot_collisions")
+KEYS = ("success", "robot_collisions", "cost")
 
 
-def _single(seed: int, actions: np.ndarray, config: dict) -> list[tuple]:
+def _single(seed: int, actions: np.ndarray, config: dict, task: str = "navigation"
+            ) -> list[tuple]:
     """The single env's rollout (observation rows, rewards, ends, infos) with resets."""
-    env = cobot_envs.parallel_env("navigation", info_schema="numeric", **config)
+    env = cobot_envs.parallel_env(task, info_schema="numeric", **config)
     obs, _ = env.reset(seed=seed)
     agents = env.possible_agents
     rows = np.stack([obs[a] for a in agents])
@@ -38,15 +39,18 @@ def _single(seed: int, actions: np.ndarray, config: dict) -> list[tuple]:
     return out
 
 
-@pytest.mark.parametrize("extra,compiled", [
-    ({}, True), ({"finish_at_goal": True, "goal_tolerance": 0.6}, True),
-    ({"action_mode": "setpoint"}, True), ({"tracker_hz": 40}, False)])
-def test_each_world_is_the_single_env(extra: dict, compiled: bool) -> None:
+@pytest.mark.parametrize("task,extra,compiled", [
+    ("navigation", {}, True),
+    ("navigation", {"finish_at_goal": True, "goal_tolerance": 0.6}, True),
+    ("navigation", {"action_mode": "setpoint"}, True),
+    ("navigation", {"tracker_hz": 40}, False),
+    ("transport", {"control_hz": 10, "tracker_hz": 10}, True)])
+def test_each_world_is_the_single_env(task: str, extra: dict, compiled: bool) -> None:
     config = {**CONFIG, **extra}
-    k, steps = 3, 70  # 30 steps an episode: two resets in every world
+    k, steps = 3, 70  # at most 30 steps an episode: two resets in every world
     rng = np.random.default_rng(5)
     actions = rng.uniform(-1.2, 1.2, (steps, k, 2, 6))  # beyond the box: clipped alike
-    batch = BatchedParallelEnv("navigation", k, info_keys=KEYS, **config)
+    batch = BatchedParallelEnv(task, k, info_keys=KEYS, **config)
     assert batch.compiled_tracker is compiled  # one tracker interval a step: the compiled pass
     batch.reset(seed=40)
     got = []
@@ -59,7 +63,7 @@ def test_each_world_is_the_single_env(extra: dict, compiled: bool) -> None:
             batch.reset(mask=ended)
     ends = 0
     for b in range(k):
-        want = _single(40 + b, actions[:, b], config)
+        want = _single(40 + b, actions[:, b], config, task)
         for t, (obs, rew, term, trunc, info) in enumerate(want):
             g_obs, g_rew, g_term, g_trunc, g_info = got[t]
             assert np.array_equal(g_obs[b], obs), (b, t)
@@ -75,6 +79,8 @@ def test_each_world_is_the_single_env(extra: dict, compiled: bool) -> None:
 def test_bad_input_is_named() -> None:
     with pytest.raises(ValueError, match="num_envs"):
         BatchedParallelEnv("navigation", 0, **CONFIG)
+    with pytest.raises(ValueError, match="info_keys.*'at_goal'.*'transport'"):
+        BatchedParallelEnv("transport", 1, info_keys=("at_goal",), **CONFIG)
     with pytest.raises(ValueError, match="info_keys.*'nope'"):
         BatchedParallelEnv("navigation", 1, info_keys=("nope",), **CONFIG)
     batch = BatchedParallelEnv("navigation", 2, **CONFIG)
