@@ -61,7 +61,7 @@ def time_batched(task: str, config: dict[str, Any], steps: int, num_envs: int,
     """Env-steps/s (summed over the worlds) of a batch over ``steps`` batch steps
     (``compiled``: its compiled tracker pass where it applies)."""
     batch = BatchedParallelEnv(task, num_envs, **config)
-    batch.compiled_tracker = batch.compiled_tracker and compiled
+    batch.stepper.compiled = batch.stepper.compiled and compiled
     rng = np.random.default_rng(seed)
     shape = (num_envs, batch.n, 6)
     start = time.perf_counter()

@@ -26,10 +26,10 @@ with the recipe's settings (8 envs, hidden ``[128, 128]``, the ``minibatch_size`
 
 Numba kernels are loaded and pybullet started before either run (:func:`_warm_up`). With
 ``--plain`` the batch's compiled tracker pass is off
-(:attr:`cobot_envs.envs.batched.BatchedParallelEnv.compiled_tracker`): every world runs its
+(:attr:`cobot_envs.envs.world_stepper.WorldStepper.compiled`): every world runs its
 action mode's own per-robot tracker calls, as the adapter did before the pass (the "before"
 column of docs/benchmarks.md). The pass itself (:meth:`~cobot_envs.envs.batched.
-BatchedParallelEnv._tracker_pass`) counts in the suite envs, as ``cobot_envs/envs``.
+WorldStepper._tracker_pass`) counts in the suite envs, as ``cobot_envs/envs``.
 """
 
 from __future__ import annotations
@@ -111,15 +111,15 @@ class Timers:
 
 def timed_layers(exp: Any, env_cls: type) -> dict[str, float]:
     """The layers' seconds of ``exp.run()`` from perf_counter wrappers (no profiler)."""
-    from cobot_envs.envs.batched import BatchedParallelEnv
     from cobot_envs.envs.parallel import CobotParallelEnv
+    from cobot_envs.envs.world_stepper import WorldStepper
 
     with Timers() as t:
         for attr in ("_step", "_reset"):
             t.wrap(env_cls, attr, "env")
         for attr in ("step", "reset"):
             t.wrap(CobotParallelEnv, attr, "suite envs")
-        t.wrap(BatchedParallelEnv, "_tracker_pass", "suite envs")
+        t.wrap(WorldStepper, "_tracker_pass", "suite envs")
         t.wrap(type(exp), "_optimizer_loop", "learner")
         t.wrap(exp.algorithm, "process_batch", "learner")
         for buffer in exp.replay_buffers.values():
@@ -143,7 +143,7 @@ def suite_split(stats: pstats.Stats) -> dict[str, float]:
     parts: dict[str, float] = {"pybullet": 0.0}
     for (path, _line, fname), row in stats.stats.items():  # type: ignore[attr-defined]
         if (path.endswith("cobot_envs/envs/parallel.py") and fname in ("step", "reset")) or \
-                (path.endswith("cobot_envs/envs/batched.py") and fname == "_tracker_pass"):
+                (path.endswith("cobot_envs/envs/world_stepper.py") and fname == "_tracker_pass"):
             suite += row[3]
         if path == "~" and "pybullet" in fname:
             parts["pybullet"] += row[2]
@@ -189,14 +189,14 @@ def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2,
     unprofiled run (perf_counter wrappers), and the suite envs' time split by a profiled run
     of the same config (fractions, applied to the unprofiled suite seconds)."""
     from baselines.marl.env import CobotTorchEnv
-    from cobot_envs.envs.batched import BatchedParallelEnv
+    from cobot_envs.envs.world_stepper import WorldStepper
 
     case = CASES[name]
     torch.set_num_threads(1)
     _warm_up(case)
-    pass_on = BatchedParallelEnv._tracker_pass
+    pass_on = WorldStepper._tracker_pass
     if plain:
-        BatchedParallelEnv._tracker_pass = lambda self, dicts: False  # type: ignore[method-assign]
+        WorldStepper._tracker_pass = lambda self, dicts: False  # type: ignore[method-assign]
     out: dict[str, Any] = {"case": name, "task": case.task, "env_config": case.env_config,
                            "frames_per_batch": frames_per_batch, "iterations": iterations,
                            "compiled_tracker": not plain}
@@ -208,7 +208,7 @@ def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2,
             prof = cProfile.Profile()
             prof.runcall(exp.run)
     finally:
-        BatchedParallelEnv._tracker_pass = pass_on  # type: ignore[method-assign]
+        WorldStepper._tracker_pass = pass_on  # type: ignore[method-assign]
     fractions = suite_split(pstats.Stats(prof))
     for k, f in fractions.items():
         layers[k] = f * layers["suite envs"]

@@ -16,7 +16,10 @@ same black-death convention without that bug:
 * when no robot of an env is left the env resets, seeded from its own
   generator, so a seeded run is reproducible;
 * with ``central_state=True`` each slot observes ``[own observation, env.state()]``
-  (for a centralised critic, :mod:`baselines.train.central_critic`).
+  (for a centralised critic, :mod:`baselines.train.central_critic`);
+* suite envs of one config are stepped together by a
+  :class:`cobot_envs.envs.world_stepper.WorldStepper` (the robots' trackers in one compiled
+  pass; every env's rollout is the same).
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from cobot_envs.envs.world_stepper import WorldStepper
 
 
 class SharedPolicyVecEnv(VecEnv):
@@ -59,6 +64,7 @@ class SharedPolicyVecEnv(VecEnv):
         self._obs = np.zeros((self.num_envs, *obs_space.shape), dtype=obs_space.dtype)
         self._actions: np.ndarray | None = None
         self.render_mode = None
+        self._stepper = WorldStepper(self.envs) if WorldStepper.fits(self.envs) else None
 
     def _reset_env(self, k: int) -> list[dict[str, Any]]:
         obs, infos = self.envs[k].reset(seed=self._seeds[k])
@@ -86,10 +92,14 @@ class SharedPolicyVecEnv(VecEnv):
         rewards = np.zeros(self.num_envs, dtype=np.float32)
         dones = np.zeros(self.num_envs, dtype=bool)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        lives = [set(env.agents) for env in self.envs]
+        acts = [{a: self._actions[k * n + i] for i, a in enumerate(self.agents) if a in live}
+                for k, live in enumerate(lives)]
+        outs = self._stepper.step(acts) if self._stepper is not None else \
+            [env.step(a) for env, a in zip(self.envs, acts, strict=True)]
         for k, env in enumerate(self.envs):
-            live = set(env.agents)
-            acts = {a: self._actions[k * n + i] for i, a in enumerate(self.agents) if a in live}
-            obs, rew, term, trunc, info = env.step(acts)
+            live = lives[k]
+            obs, rew, term, trunc, info = outs[k]
             for i, a in enumerate(self.agents):
                 s = k * n + i
                 if a not in live:

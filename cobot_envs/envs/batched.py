@@ -10,12 +10,10 @@ keys asked for, ``(num_envs, n)`` each, written in place into buffers the batch 
 per-agent dicts leave it). A robot that finished alone (per-robot termination) keeps its last
 observation row and gets reward 0 until its world's episode ends.
 
-Tracked action modes with one tracker interval per control step (``velocity`` or
-``setpoint`` with ``tracker_hz == control_hz``, the training interface) and noise-free
-sensors take a compiled path: every robot of every world gets its tracker's commands from
-one :func:`~cobot_envs.robots.tracker_batch.tracker_commands` pass (:meth:`_tracker_pass`;
-the references and states are those the mode would use), handed to each world's ``step``
-in place of its action mode's own per-robot tracker calls. The rest of the per-world work
+The worlds are stepped by a :class:`~cobot_envs.envs.world_stepper.WorldStepper`: with a
+tracked action mode at one tracker interval per control step (the training interface) every
+robot of every world gets its tracker's commands from one compiled pass. The rest of the
+per-world work
 (physics, frame, observation, score, infos) is one Python pass per world;
 docs/benchmarks.md ("Batched env") has what that costs against the single env.
 """
@@ -26,26 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.envs.actions import ActionMode, TrackedMode, validate_actions
 from cobot_envs.envs.info_schema import numeric_keys
 from cobot_envs.envs.parallel import CobotParallelEnv
-from cobot_envs.robots.tracker_batch import REFERENCE_WIDTH, reference_rows, tracker_commands
-
-
-class _HeldCommands:
-    """Stands in for a world's action mode during one ``step``: the commands the batch's
-    compiled tracker pass computed for its single interval."""
-
-    def __init__(self, mode: ActionMode) -> None:
-        self.hold, self.tracked = mode.hold, mode.tracked
-        self.u = np.zeros((mode.n, 6))
-
-    def begin(self, act: np.ndarray, frame: Any) -> None:
-        """Nothing: the batch began the real mode with the same ``act`` and ``frame``."""
-
-    def commands(self, k: int, world: Any, ids: list[int]) -> np.ndarray:
-        """The precomputed commands (a copy: the env may edit them)."""
-        return self.u.copy()
+from cobot_envs.envs.world_stepper import WorldStepper
 
 
 class BatchedParallelEnv:
@@ -94,15 +75,8 @@ class BatchedParallelEnv:
         #: ``info[key]``: ``(num_envs, n)`` values of the numeric info key (0 for robots
         #: that were not live).
         self.info = {k: np.zeros((b, n)) for k in self.info_keys}
-        mode = first.action_mode
-        #: Whether the compiled tracker pass serves this batch's steps (module docstring).
-        self.compiled_tracker = (isinstance(mode, TrackedMode) and mode.hold == first.substeps
-                                 and not first.config.world_config(0).sensor_noise.any)
-        self._held = [_HeldCommands(env.action_mode) for env in self.envs]
-        m = b * n
-        self._rows = {"pos": np.zeros((m, 3)), "quat": np.zeros((m, 4)), "vel": np.zeros((m, 3)),
-                      "rate": np.zeros((m, 3)), "ref": np.zeros((m, REFERENCE_WIDTH)),
-                      "u": np.zeros((m, 6)), "saturated": np.zeros(m, bool)}
+        #: Steps the worlds (the compiled tracker pass, :mod:`cobot_envs.envs.world_stepper`).
+        self.stepper = WorldStepper(self.envs)
 
     # ------------------------------------------------------------------ writing
     def _write(self, b: int, obs: dict[str, np.ndarray], infos: dict[str, dict[str, float]]
@@ -137,15 +111,8 @@ class BatchedParallelEnv:
         agents = self.agents
         dicts = [{a: act[b, j] for j, a in enumerate(agents) if a in env.agents}
                  for b, env in enumerate(self.envs)]
-        held = self.compiled_tracker and self._tracker_pass(dicts)
-        for b, env in enumerate(self.envs):
-            mode = env.action_mode
-            if held:
-                env.action_mode = self._held[b]  # type: ignore[assignment]
-            try:
-                obs, rew, term, trunc, infos = env.step(dicts[b])
-            finally:
-                env.action_mode = mode
+        for b, (env, (obs, rew, term, trunc, infos)) in enumerate(
+                zip(self.envs, self.stepper.step(dicts), strict=True)):
             out = self.rewards[b]
             for j, a in enumerate(agents):
                 if a in rew:
@@ -155,42 +122,6 @@ class BatchedParallelEnv:
             self.truncated[b] = ended and any(trunc.values())
             self._write(b, obs, infos)
         return self.obs
-
-    def _tracker_pass(self, dicts: list[dict[str, np.ndarray]]) -> bool:
-        """Every world's tracker commands for this step in one compiled pass, into the
-        stand-ins of its action mode; False (nothing changed) where a world cannot take it:
-        its episode is over, an action is bad (its ``step`` raises) or a wrench is not
-        finite (its tracker raises)."""
-        rows, n = self._rows, self.n
-        refs: list[Any] = []
-        for b, env in enumerate(self.envs):
-            if not env.agents:
-                return False
-            try:
-                act = validate_actions(dicts[b], env.agents, env.possible_agents)
-            except ValueError:
-                return False
-            mode, frame = env.action_mode, env.frame
-            mode.begin(act, frame)
-            refs += mode.references(0, env.world.dt)  # type: ignore[attr-defined]
-            # the states the mode would read now: those the frame read at the end of the
-            # last step (or the reset), as nothing moved since
-            robots = frame.robots
-            sl = slice(b * n, (b + 1) * n)
-            rows["pos"][sl], rows["quat"][sl] = robots.position, robots.quaternion
-            rows["vel"][sl], rows["rate"][sl] = robots.velocity, robots.angular_velocity
-        reference_rows(refs, rows["ref"])
-        first = self.envs[0].action_mode.trackers[0]  # type: ignore[attr-defined]
-        if tracker_commands(first, rows["pos"], rows["quat"], rows["vel"], rows["rate"],
-                            rows["ref"], rows["u"], rows["saturated"]) >= 0:
-            return False
-        for b, env in enumerate(self.envs):
-            self._held[b].u[:] = rows["u"][b * n:(b + 1) * n]
-            for tracker, sat in zip(env.action_mode.trackers,  # type: ignore[attr-defined]
-                                    rows["saturated"][b * n:(b + 1) * n], strict=True):
-                tracker.steps += 1
-                tracker.saturated_steps += int(sat)
-        return True
 
     def state(self, b: int) -> np.ndarray:
         """World ``b``'s ``state()`` (every body's true state)."""

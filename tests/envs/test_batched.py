@@ -51,7 +51,7 @@ def test_each_world_is_the_single_env(task: str, extra: dict, compiled: bool) ->
     rng = np.random.default_rng(5)
     actions = rng.uniform(-1.2, 1.2, (steps, k, 2, 6))  # beyond the box: clipped alike
     batch = BatchedParallelEnv(task, k, info_keys=KEYS, **config)
-    assert batch.compiled_tracker is compiled  # one tracker interval a step: the compiled pass
+    assert batch.stepper.compiled is compiled  # one tracker interval a step: the compiled pass
     batch.reset(seed=40)
     got = []
     for t in range(steps):
