@@ -1,6 +1,6 @@
 """``cobot bench batched``: sustained env-steps/s of the batched env against the single env.
 
-``python -m baselines.bench.batched [--num-envs 8] [--steps N] [--rounds 10] [--repeats 3]``
+``python -m baselines.bench.batched [--num-envs 8] [--steps 800] [--rounds 10] [--repeats 3]``
 times, paired in one process (single-threaded: the figures are per core), for every config of
 :data:`CONFIGS` (the training interfaces: velocity actions at the control rates the RL recipes
 use), with uniform random actions:
@@ -11,8 +11,8 @@ use), with uniform random actions:
 * ``plain``: the same batch with its compiled tracker pass off (each world's own tracker
   calls), what the pass alone gains.
 
-Each of the three starts from ``reset(seed)`` and plays ``steps`` steps (default: the env's
-``max_steps``, one whole time-limited episode; every world of a batch plays them too), its
+Each of the three starts from ``reset(seed)`` and plays ``steps`` steps (every world of a batch
+plays them too; :data:`DEFAULT_STEPS`), its
 episodes' resets inside the clock, in ``rounds`` slices that alternate between the three, so
 that a change of the machine's load falls on all of them alike. A repeat's rate is its steps
 over the process CPU time of its slices (per core, whatever else runs), with the wall-clock
@@ -40,6 +40,11 @@ CONFIGS: tuple[tuple[str, str, dict[str, Any]], ...] = tuple(
                            "tracker_hz": hz})
     for task, n, hz in (("navigation", 1, 20), ("navigation", 4, 20), ("navigation", 16, 20),
                         ("transport", 2, 10), ("unload", 4, 20)))
+
+
+#: Steps each player plays: one whole time-limited navigation episode at 20 Hz (its
+#: ``max_steps``); transport and unload episodes end before that with random actions.
+DEFAULT_STEPS = 800
 
 
 def single_player(task: str, config: dict[str, Any], seed: int) -> tuple[Callable[[int], None],
@@ -110,14 +115,14 @@ def paired(task: str, config: dict[str, Any], steps: int, num_envs: int, rounds:
     return out
 
 
-def bench_batched(num_envs: int = 8, steps: int | None = None, rounds: int = 10,
+def bench_batched(num_envs: int = 8, steps: int = DEFAULT_STEPS, rounds: int = 10,
                   repeats: int = 3, labels: list[str] | None = None) -> list[dict[str, Any]]:
     """One row per config of :data:`CONFIGS` (``labels``: a subset by label)."""
     rows = []
     for label, task, config in CONFIGS:
         if labels and label not in labels:
             continue
-        n_steps = steps or cobot_envs.parallel_env(task, **config).max_steps
+        n_steps = steps
         paired(task, config, 5, 2, 1, 0)  # kernels loaded, pybullet started
         runs = [paired(task, config, n_steps, num_envs, rounds, seed=r) for r in range(repeats)]
         row: dict[str, Any] = {"config": label, "steps": n_steps, "num_envs": num_envs}
@@ -135,7 +140,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     """Run the comparison and print one JSON row per config."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--num-envs", type=int, default=8)
-    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--steps", type=int, default=DEFAULT_STEPS)
     p.add_argument("--rounds", type=int, default=10)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--configs", nargs="+", default=None, choices=[c[0] for c in CONFIGS])
