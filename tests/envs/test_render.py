@@ -119,6 +119,7 @@ def test_unload_labels_each_robot_with_its_phase_and_counts_loads_stowed() -> No
 
 
 def test_a_camera_task_shows_the_robot_camera_with_its_detections() -> None:
+    pytest.importorskip("cv2")  # the markers drawn on the loads (the vision extra)
     env, spec, state = _scene("approach", camera="rgb", camera_width=80, camera_height=60,
                               render_width=480, render_height=270)
     frame = env.render()
