@@ -102,6 +102,15 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     fsync_directory(path.parent)
 
 
+def save_figure(fig: Any, path: str | Path, **savefig: Any) -> Path:
+    """``fig.savefig`` (matplotlib) to ``path`` atomically, in the format its suffix names (the
+    temporary's own suffix is ``.tmp``); ``savefig``: more options (``dpi``, ...)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix[1:] or None, **savefig)
+    return path
+
+
 def write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; returns ``path``."""
     with atomic_path(path) as tmp:

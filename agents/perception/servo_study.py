@@ -35,7 +35,6 @@ import json
 import math
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -266,8 +265,7 @@ def plot(result: dict[str, Any], path: str) -> None:
                  f"{'success' if result['success'] else result['failure']})")
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, format=Path(path).suffix[1:] or None, dpi=110)
+    atomic.save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

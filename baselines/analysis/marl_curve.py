@@ -52,8 +52,7 @@ def save_figure(fig: Any, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    with atomic.atomic_path(out) as tmp:
-        fig.savefig(tmp, format=out.suffix[1:] or None, dpi=110)
+    atomic.save_figure(fig, out, dpi=110)
     plt.close(fig)
     return out
 

@@ -119,8 +119,7 @@ def bar_charts(summaries: list[dict[str, Any]], out: Path) -> list[Path]:
     for stem, *_ in METRICS:
         fig = bar_figure(summaries, stem)
         path = out / f"bars_{stem}.png"
-        with atomic.atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=100)
+        atomic.save_figure(fig, path, dpi=100)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -180,8 +179,7 @@ def learning_curves(weights: list[Path], out: Path) -> Path | None:
         ax.legend(fontsize=8)
     fig.tight_layout()
     path = out / "learning_curves.png"
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
+    atomic.save_figure(fig, path, dpi=100)
     plt.close(fig)
     return path
 
@@ -240,8 +238,7 @@ def trajectory_plot(traces: list[Any], out: Path) -> Path:
     axes[0].set_title(f"{task} ({row}), seed {seed}: {outcome}", fontsize=9)
     fig.legend(loc="outside lower center", ncol=6, fontsize=7)
     path = out / f"trajectory_{task}.png"
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100, bbox_inches="tight")
+    atomic.save_figure(fig, path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
 

@@ -74,8 +74,7 @@ def _plot(result: dict[str, Any], cfg: ApproachConfig, path: Path) -> None:
                  f"{np.linalg.norm(result['settings']['object_velocity']):.2f} m/s")
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix[1:] or None, dpi=120)
+    atomic.save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 

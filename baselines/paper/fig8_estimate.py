@@ -149,8 +149,7 @@ def _figure(summaries: dict[str, list[dict[str, object]]], path: Path) -> None:
         ax.grid(alpha=0.3)
     fig.suptitle("Percent estimation errors (eq. 29-30), loads x trajectories")
     fig.tight_layout()
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix[1:] or None, dpi=120)
+    atomic.save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 

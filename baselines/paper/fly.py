@@ -119,8 +119,7 @@ def plot_tour(result: dict[str, Any], path: Path) -> None:
                      label="attitude error [rad]")
     axes[2].set_xlabel("t [s]")
     axes[2].legend()
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix[1:] or None, dpi=110)
+    atomic.save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
