@@ -4,7 +4,9 @@ Nothing heavy is imported here: task modules (and pybullet) load on first use.
 
 * ``cobot_envs.parallel_env("navigation", n_robots=4)``: a PettingZoo ParallelEnv.
 * ``cobot_envs.aec_env("navigation")``: the AEC version (``parallel_to_aec``).
-* ``gymnasium.make("cobot/Navigation-v0")``: the single-robot Gymnasium env.
+* ``gymnasium.make("cobot/Navigation-v0")``: the single-robot Gymnasium env;
+  ``gymnasium.make_vec("cobot/Navigation-v0", num_envs=8)``: K of them as one batched
+  ``VectorEnv`` (:class:`cobot_envs.envs.vector.CobotVectorEnv`).
 * ``from cobot_envs import navigation_v0``: ``navigation_v0.parallel_env(...)``,
   ``navigation_v0.env(...)`` (AEC), ``navigation_v0.raw_env`` (the class).
 
@@ -270,12 +272,15 @@ def aec_env(task: str, render_mode: str | None = None, **config: Any) -> Any:
 
 def register_gymnasium() -> None:
     """Register every single-robot ID (idempotent): entry point
-    ``cobot_envs.envs.single:CobotEnv``, which builds the task's env through this table."""
+    ``cobot_envs.envs.single:CobotEnv`` and vector entry point
+    ``cobot_envs.envs.vector:CobotVectorEnv`` (``gymnasium.make_vec``), which build the task's
+    envs through this table."""
     from gymnasium.envs.registration import register, registry
 
     for spec in TASKS.values():
         if spec.gym_id not in registry:
             register(id=spec.gym_id, entry_point="cobot_envs.envs.single:CobotEnv",
+                     vector_entry_point="cobot_envs.envs.vector:CobotVectorEnv",
                      kwargs={"task": spec.name})
 
 

@@ -16,6 +16,7 @@ Modules:
     train: ``cobot bench train``, env steps/s during PPO per task and backend.
     profile: ``cobot bench profile``, the time split of a MAPPO iteration.
     batched: ``cobot bench batched``, the batched env's env-steps/s next to the single env's.
+    physics_rate: ``cobot bench physics-rate``, a training physics rate's error against 240 Hz.
 
 The bare-engine floor loop itself calls pybullet, so it lives in
 :mod:`cobot_envs.world.bench_floor` (only ``cobot_envs.world`` imports pybullet).

@@ -17,6 +17,8 @@
 * ``cobot bench profile``: the time split of a MAPPO iteration (learner, policy + TorchRL,
   adapter, the suite envs by part) on 4-robot navigation and 2-robot transport.
 * ``cobot bench batched``: sustained env-steps/s of the batched env next to the single env.
+* ``cobot bench physics-rate``: the tracked flight's error at a training physics rate (120,
+  60 Hz) against 240 Hz (also ``python -m baselines.bench.physics_rate`` with its options).
 """
 
 from __future__ import annotations
@@ -71,6 +73,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(results, indent=2) if args.json else
               "\n\n".join(format_profile(r) for r in results))
         return 0
+    elif args.target == "physics-rate":
+        from baselines.bench.physics_rate import main as physics_rate
+
+        physics_rate(["--json"] if args.json else [], prog="cobot bench physics-rate")
+        return 0
     elif args.target == "batched":
         from baselines.bench.batched import bench_batched
 
@@ -93,9 +100,9 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``cobot bench``."""
     p = sub.add_parser("bench", help="benchmarks: world, drift, control, envs, estimate, train, "
-                                     "vision, profile, batched")
+                                     "vision, profile, batched, physics-rate")
     p.add_argument("target", choices=["world", "drift", "control", "envs", "estimate", "train",
-                                      "vision", "profile", "batched"])
+                                      "vision", "profile", "batched", "physics-rate"])
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--steps", type=positive_int, default=2000, help="physics steps per timing (world)")
     p.add_argument("--tasks", nargs="+", default=None, help="tasks (train; default all)")

@@ -1,9 +1,11 @@
 """``cobot bench profile``: where the time of a MAPPO iteration goes (collection + update).
 
-``python -m baselines.bench.profile [--case navigation4 transport2] [--iterations 2]
-[--frames-per-batch 800] [--json]`` (also ``cobot bench profile``) runs BenchMARL's MAPPO
-with the recipe's settings (8 envs, hidden ``[128, 128]``, the ``minibatch_size`` and
-``minibatch_iters`` of :data:`CASES`) for ``iterations`` iterations, twice:
+``python -m baselines.bench.profile [--case navigation4 transport2 navigation4_b25]
+[--iterations 2] [--frames-per-batch 800] [--physics-hz HZ] [--json]`` (also ``cobot bench
+profile``) runs BenchMARL's MAPPO with the recipe's settings (hidden ``[128, 128]``, the envs,
+``minibatch_size``, ``minibatch_iters`` and options of :data:`CASES`; ``--physics-hz`` sets the
+case's ``physics_hz``, 240 unless the case says) for ``iterations`` iterations of
+``frames_per_batch`` frames (at least the case's envs, a multiple of them), twice:
 
 1. unprofiled, with ``time.perf_counter`` wrappers around the layers' entry points, which
    give the layers' seconds:
@@ -13,9 +15,10 @@ with the recipe's settings (8 envs, hidden ``[128, 128]``, the ``minibatch_size`
    * ``collection``: the collector's ``rollout``, made of ``policy + TorchRL`` (the actor's
      forward and the collector's and ``EnvBase.step``'s tensordict work: the collection
      less the adapter's ``_step`` / ``_reset``), the ``adapter`` (:mod:`baselines.marl.env`
-     and :mod:`cobot_envs.envs.batched`: dicts and arrays to tensors, less the suite envs'
-     ``step`` / ``reset``) and the ``suite envs``
-     (:class:`~cobot_envs.envs.parallel.CobotParallelEnv` ``step`` and ``reset``);
+     and :mod:`cobot_envs.envs.batched`: dicts and arrays to tensors, the batch's hand-out of
+     its worlds' steps, less the suite envs' part) and the ``suite envs``
+     (:class:`~cobot_envs.envs.parallel.CobotParallelEnv` ``step`` and ``reset``, and the
+     worlds' step the batch runs, :meth:`~cobot_envs.envs.world_stepper.WorldStepper.advance`);
    * ``other``: logging and callbacks inside ``Experiment.run``;
 
 2. under :mod:`cProfile`, which splits the suite envs' time into ``pybullet`` (every
@@ -40,7 +43,7 @@ import json
 import pstats
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +59,7 @@ class Case:
     minibatch_size: int
     minibatch_iters: int
     marl: dict[str, Any] = field(default_factory=dict)
+    n_envs: int = 8
 
 
 #: The profiled configs: the training interfaces of docs/learning.md and docs/rl_results.md.
@@ -65,6 +69,14 @@ CASES: dict[str, Case] = {
     "transport2": Case("transport", {"n_robots": 2, "action_mode": "velocity", "control_hz": 10,
                                      "tracker_hz": 10, "energy_weight": 0.0001}, 1000, 12,
                        {"gamma": 0.95}),
+    # the first stage of the 4-robot MAPPO recipe of docs/rl_results.md
+    # (runs/benchmark/B25_nav4_mappo_s0_arrive)
+    "navigation4_b25": Case(
+        "navigation", {"n_robots": 4, "action_mode": "setpoint", "control_hz": 10, "tracker_hz": 10,
+                       "physics_hz": 60, "finish_at_goal": True, "goal_bonus": 10.0,
+                       "energy_weight": 0.0001, "attitude_weight": 1.0, "collision_penalty": 3.0,
+                       "separation_weight": 1.0, "wall_weight": 0.5}, 1600, 16,
+        {"gamma": 0.95, "obs_norm": True, "initial_std": 0.37}, n_envs=32),
 }
 
 #: The nested layers, in print order: (name, parent or "").
@@ -119,7 +131,7 @@ def timed_layers(exp: Any, env_cls: type) -> dict[str, float]:
             t.wrap(env_cls, attr, "env")
         for attr in ("step", "reset"):
             t.wrap(CobotParallelEnv, attr, "suite envs")
-        t.wrap(WorldStepper, "_tracker_pass", "suite envs")
+        t.wrap(WorldStepper, "advance", "suite envs")  # the batch's worlds (the pass in it)
         t.wrap(type(exp), "_optimizer_loop", "learner")
         t.wrap(exp.algorithm, "process_batch", "learner")
         for buffer in exp.replay_buffers.values():
@@ -138,12 +150,13 @@ def timed_layers(exp: Any, env_cls: type) -> dict[str, float]:
 def suite_split(stats: pstats.Stats) -> dict[str, float]:
     """Own time in the suite envs by part, from a profile: ``pybullet`` (every pybullet C
     call), each ``cobot_envs/<package>`` (its functions' own time) and ``numpy / other``
-    (the rest of ``CobotParallelEnv.step`` and ``reset``'s cumulative time)."""
+    (the rest of the cumulative time of ``CobotParallelEnv.step`` and ``reset`` and of
+    ``WorldStepper.advance``)."""
     suite = 0.0
     parts: dict[str, float] = {"pybullet": 0.0}
     for (path, _line, fname), row in stats.stats.items():  # type: ignore[attr-defined]
         if (path.endswith("cobot_envs/envs/parallel.py") and fname in ("step", "reset")) or \
-                (path.endswith("cobot_envs/envs/world_stepper.py") and fname == "_tracker_pass"):
+                (path.endswith("cobot_envs/envs/world_stepper.py") and fname == "advance"):
             suite += row[3]
         if path == "~" and "pybullet" in fname:
             parts["pybullet"] += row[2]
@@ -175,7 +188,7 @@ def _experiment(case: Case, frames_per_batch: int, iterations: int, run: Path) -
     from baselines.marl import benchmarl as bm
     from baselines.marl.config import MarlConfig
 
-    cfg = MarlConfig(task=case.task, env_config=dict(case.env_config), n_envs=8, seed=0,
+    cfg = MarlConfig(task=case.task, env_config=dict(case.env_config), n_envs=case.n_envs, seed=0,
                      frames=frames_per_batch * iterations, frames_per_batch=frames_per_batch,
                      minibatch_size=min(case.minibatch_size, frames_per_batch),
                      minibatch_iters=case.minibatch_iters, hidden=[128, 128],
@@ -184,14 +197,20 @@ def _experiment(case: Case, frames_per_batch: int, iterations: int, run: Path) -
 
 
 def profile_case(name: str, frames_per_batch: int = 800, iterations: int = 2,
-                 plain: bool = False) -> dict[str, Any]:
-    """The layers of ``iterations`` MAPPO iterations of :data:`CASES` ``name``: seconds of an
-    unprofiled run (perf_counter wrappers), and the suite envs' time split by a profiled run
-    of the same config (fractions, applied to the unprofiled suite seconds)."""
+                 plain: bool = False, physics_hz: int | None = None) -> dict[str, Any]:
+    """The layers of ``iterations`` MAPPO iterations of :data:`CASES` ``name`` (its
+    ``physics_hz`` replaced when given): seconds of an unprofiled run (perf_counter
+    wrappers), and the suite envs' time split by a profiled run of the same config
+    (fractions, applied to the unprofiled suite seconds)."""
     from baselines.marl.env import CobotTorchEnv
     from cobot_envs.envs.world_stepper import WorldStepper
 
     case = CASES[name]
+    if physics_hz is not None:
+        case = replace(case, env_config={**case.env_config, "physics_hz": physics_hz})
+    if frames_per_batch < case.n_envs or frames_per_batch % case.n_envs:
+        raise ValueError(f"--frames-per-batch must be a positive multiple of case {name!r}'s "
+                         f"{case.n_envs} envs, got {frames_per_batch}")
     torch.set_num_threads(1)
     _warm_up(case)
     pass_on = WorldStepper._tracker_pass
@@ -241,9 +260,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     p.add_argument("--iterations", type=int, default=2)
     p.add_argument("--frames-per-batch", type=int, default=800)
     p.add_argument("--plain", action="store_true", help="the batch's compiled tracker pass off")
+    p.add_argument("--physics-hz", type=int, default=None,
+                   help="the cases' physics rate (default: each case's own, 240 unless it says)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    results = [profile_case(c, args.frames_per_batch, args.iterations, args.plain)
+    results = [profile_case(c, args.frames_per_batch, args.iterations, args.plain, args.physics_hz)
                for c in args.case]
     for r in results:
         print(json.dumps(r) if args.json else format_profile(r) + "\n")

@@ -36,11 +36,12 @@ import numpy as np
 from cobot_envs.geometry import quat_from_rotvec, quat_multiply_rows
 from cobot_envs.robots.allocation import allocate_scaled
 from cobot_envs.robots.cobot import CobotModel
-from cobot_envs.robots.rotor_kernels import clip_rows
+from cobot_envs.robots.rotor_kernels import clip_live_rows, clip_rows
 from cobot_envs.robots.state import BodyState
 from cobot_envs.robots.tracker import PoseTracker, ReferenceSample
+from cobot_envs.robots.tracker_batch import REFERENCE_COLUMNS, REFERENCE_WIDTH, reference_samples
 from cobot_envs.tasks.base import Frame, TaskConfig
-from cobot_envs.tasks.frame_geometry import RobotArrays
+from cobot_envs.tasks.frame_geometry import RobotArrays, norms
 from cobot_envs.validation import check_action
 from cobot_envs.world.sensors import noisy_state
 from cobot_envs.world.sim import ZeroGWorld
@@ -76,6 +77,31 @@ def validate_actions(actions: Mapping[str, Any], live: list[str], agents: list[s
         except (KeyError, TypeError, ValueError):
             pass
     return _validate_slow(actions, live, agents)
+
+
+def validate_action_rows(actions: Any, live: np.ndarray, agents: list[str], owner: str
+                         ) -> np.ndarray:
+    """An action array ``(..., n, 6)`` (one row per robot of ``agents``, in their order) as
+    float rows clipped to [-1, 1], the rows where ``live`` (bool, ``actions.shape[:-1]``) is
+    False zeroed whatever they hold (finished robots: what :func:`validate_actions` gives
+    them); raises ValueError naming ``owner``, the world (leading index, if any) and the
+    agent on a wrong shape or dtype or a non-finite live row."""
+    arr = np.asarray(actions)
+    if arr.dtype.kind not in "biuf" or arr.shape[-2:] != (len(agents), 6) or \
+            arr.shape[:-1] != live.shape:
+        raise ValueError(f"{owner}: actions must have shape {(*live.shape, 6)} (a row of 6 "
+                         f"numbers per agent of {agents}), got shape {arr.shape} dtype "
+                         f"{arr.dtype}")
+    rows = arr.reshape(-1, 6).astype(float, copy=False)
+    out = np.empty(rows.shape)
+    bad = clip_live_rows(rows, live.reshape(-1), out)
+    if bad >= 0:
+        world, i = divmod(bad, len(agents))
+        where = f"world {world}, " if live.ndim > 1 else ""
+        col = int(np.argmax(~np.isfinite(rows[bad])))
+        raise ValueError(f"{owner}: {where}action for agent {agents[i]!r} is not finite at "
+                         f"index {col}: {rows[bad, col]}")
+    return out.reshape(arr.shape)
 
 
 def _validate_slow(actions: Mapping[str, Any], live: list[str], agents: list[str]) -> np.ndarray:
@@ -171,9 +197,25 @@ class TrackedMode(ActionMode):
         """A fresh tracker per robot."""
         self.trackers = [PoseTracker(self.model) for _ in range(self.n)]
 
+    def reference_rows(self, act: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
+                       tau: float, out: np.ndarray) -> None:
+        """The references ``tau`` seconds into a control step of robots whose estimates at its
+        start are ``position`` / ``quaternion`` (rows) under the clipped actions ``act``
+        (rows), as reference rows into ``out`` (:data:`~cobot_envs.robots.tracker_batch.
+        REFERENCE_COLUMNS`): the mode's one definition of its reference, for one world's
+        robots or for many worlds' stacked (row by row, the same numbers)."""
+        raise NotImplementedError
+
     def references(self, k: int, dt: float) -> list[ReferenceSample]:
         """The robots' references in interval ``k`` (``dt``: the physics step)."""
-        raise NotImplementedError
+        return reference_samples(self._rows(k * self.hold * dt))
+
+    def _rows(self, tau: float) -> np.ndarray:
+        """:meth:`reference_rows` of this step's actions and estimates."""
+        m = self._frame.measured
+        rows = np.empty((self.n, REFERENCE_WIDTH))
+        self.reference_rows(self._act, m.position, m.quaternion, tau, rows)
+        return rows
 
     def commands(self, k: int, world: ZeroGWorld, ids: list[int]) -> np.ndarray:
         """The trackers' commands from fresh (noisy, if the world's sensors are) states."""
@@ -181,22 +223,21 @@ class TrackedMode(ActionMode):
         return np.array([tr.step(st, ref).u for tr, st, ref in
                          zip(self.trackers, measure_states(world, ids), refs, strict=True)])
 
-    def moved(self, offset: np.ndarray, rotvec: np.ndarray | None,
-              velocity: np.ndarray | None = None, rate: np.ndarray | None = None
-              ) -> list[ReferenceSample]:
-        """Each robot's estimated pose moved by ``offset`` (world) and turned by ``rotvec``
-        (body frame; None: not turned), with the feed-forward ``velocity`` and body
-        ``rate`` when given."""
-        m = self._frame.measured
-        pos = m.position + offset
-        quat = m.quaternion if rotvec is None else quat_multiply_rows(m.quaternion, quat_from_rotvec(rotvec))
-        quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
-        if velocity is None or rate is None:
-            return [ReferenceSample(tuple(p.tolist()), quaternion=tuple(q.tolist()))
-                    for p, q in zip(pos, quat, strict=True)]
-        return [ReferenceSample(tuple(p.tolist()), tuple(vi.tolist()), quaternion=tuple(q.tolist()),
-                                angular_velocity=tuple(wi.tolist()))
-                for p, vi, q, wi in zip(pos, velocity, quat, rate, strict=True)]
+    @staticmethod
+    def moved(position: np.ndarray, quaternion: np.ndarray, offset: np.ndarray,
+              rotvec: np.ndarray | None, velocity: np.ndarray | None, rate: np.ndarray | None,
+              out: np.ndarray) -> None:
+        """Reference rows into ``out``: each pose (``position`` / ``quaternion`` rows) moved by
+        ``offset`` (world) and turned by ``rotvec`` (body frame; None: not turned), with the
+        feed-forward ``velocity`` and body ``rate`` (None: zero); no acceleration."""
+        col = REFERENCE_COLUMNS
+        out[:, col["position"]] = position + offset
+        quat = quaternion if rotvec is None else quat_multiply_rows(quaternion, quat_from_rotvec(rotvec))
+        out[:, col["quaternion"]] = quat / norms(quat)[:, None]  # np.linalg.norm's arithmetic
+        out[:, col["velocity"]] = 0.0 if velocity is None else velocity
+        out[:, col["angular_velocity"]] = 0.0 if rate is None else rate
+        out[:, col["acceleration"]] = 0.0
+        out[:, col["angular_acceleration"]] = 0.0
 
 
 class SetpointMode(TrackedMode):
@@ -205,9 +246,15 @@ class SetpointMode(TrackedMode):
     def begin(self, act: np.ndarray, frame: Frame) -> None:
         """The step's references, from the estimates at its start."""
         super().begin(act, frame)
+        self._refs = reference_samples(self._rows(0.0))
+
+    def reference_rows(self, act: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
+                       tau: float, out: np.ndarray) -> None:
+        """The pose moved by ``act[:, :3] * setpoint_position_scale`` and turned by
+        ``act[:, 3:] * setpoint_angle_scale``, the same at every ``tau``."""
         c = self.config
-        self._refs = self.moved(act[:, :3] * c.setpoint_position_scale,
-                                act[:, 3:] * c.setpoint_angle_scale)
+        self.moved(position, quaternion, act[:, :3] * c.setpoint_position_scale,
+                   act[:, 3:] * c.setpoint_angle_scale, None, None, out)
 
     def references(self, k: int, dt: float) -> list[ReferenceSample]:
         """The same references in every interval."""
@@ -217,13 +264,14 @@ class SetpointMode(TrackedMode):
 class VelocityMode(TrackedMode):
     """``velocity``: the moving reference of a velocity and body-rate demand."""
 
-    def references(self, k: int, dt: float) -> list[ReferenceSample]:
-        """The reference ``tau = k * hold * dt`` seconds into the control step."""
+    def reference_rows(self, act: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
+                       tau: float, out: np.ndarray) -> None:
+        """The pose moved by ``v tau`` and turned by ``w tau`` (``v = act[:, :3] *
+        velocity_scale``, ``w = act[:, 3:] * rate_scale``), ``v`` and ``w`` fed forward."""
         c = self.config
-        act, tau = self._act, k * self.hold * dt
         v = act[:, :3] * c.velocity_scale
         w = act[:, 3:] * c.rate_scale
-        return self.moved(v * tau, None if tau == 0.0 else w * tau, v, w)
+        self.moved(position, quaternion, v * tau, None if tau == 0.0 else w * tau, v, w, out)
 
 
 class Parking:

@@ -1,21 +1,23 @@
 """BatchedParallelEnv: ``num_envs`` worlds of one task stepped together, arrays in and out.
 
 Each world is a :class:`~cobot_envs.envs.parallel.CobotParallelEnv` of the task
-(``info_schema="numeric"``), stepped by its own ``step``: world ``b`` of a batch first reset
-with ``seed + b`` plays exactly the rollout of a single env reset with that seed
-(``tests/envs/test_batched.py`` checks it bitwise, resets and per-robot termination included).
-The batch moves whole arrays: actions ``(num_envs, n, 6)``; observations ``(num_envs, n, d)``
+(``info_schema="numeric"``), advanced by the env's own step
+(:func:`~cobot_envs.envs.stepping.advance_worlds`, which the single env runs for itself
+alone): world ``b`` of a batch first reset with ``seed + b`` plays exactly the rollout of a
+single env reset with that seed (``tests/envs/test_batched.py`` checks it bitwise, resets,
+per-robot termination and ``physics_hz=60`` included). The batch moves whole arrays: actions
+``(num_envs, n, 6)``, validated for all worlds at once; observations ``(num_envs, n, d)``
 float32, rewards ``(num_envs, n)``, the episode's end ``(num_envs,)`` and the numeric info
-keys asked for, ``(num_envs, n)`` each, written in place into buffers the batch owns (no
-per-agent dicts leave it). A robot that finished alone (per-robot termination) keeps its last
-observation row and gets reward 0 until its world's episode ends.
+keys asked for, ``(num_envs, n)`` each (only those are computed), written in place into
+buffers the batch owns (no per-agent dicts are made). A robot that finished alone (per-robot
+termination) keeps its last observation row and gets reward 0 until its world's episode ends.
 
 The worlds are stepped by a :class:`~cobot_envs.envs.world_stepper.WorldStepper`: with a
 tracked action mode at one tracker interval per control step (the training interface) every
-robot of every world gets its tracker's commands from one compiled pass. The rest of the
-per-world work
-(physics, frame, observation, score, infos) is one Python pass per world;
-docs/benchmarks.md ("Batched env") has what that costs against the single env.
+robot of every world gets its tracker's commands from one compiled pass; the step then runs
+phase by phase over all worlds (commands set, states read and guarded for all at once; each
+world's substeps, score and observation on its own). docs/benchmarks.md ("Batched env") has
+what that costs against the single env.
 """
 
 from __future__ import annotations
@@ -24,8 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from cobot_envs.envs.info_schema import numeric_keys
+from cobot_envs.envs.actions import validate_action_rows
+from cobot_envs.envs.info_schema import numeric_keys, numeric_rows
 from cobot_envs.envs.parallel import CobotParallelEnv
+from cobot_envs.envs.step_result import info_parts
 from cobot_envs.envs.world_stepper import WorldStepper
 
 
@@ -69,24 +73,19 @@ class BatchedParallelEnv:
         self.obs = np.zeros((b, n, self.obs_dim), np.float32)
         #: This step's rewards (0 for robots that were not live).
         self.rewards = np.zeros((b, n))
+        self._obs_rows = self.obs.reshape(b * n, self.obs_dim)  # views: one row per robot
+        self._reward_rows = self.rewards.reshape(b * n)
         #: Whether each world's episode ended this step, by termination or by truncation.
         self.terminated = np.zeros(b, bool)
         self.truncated = np.zeros(b, bool)
         #: ``info[key]``: ``(num_envs, n)`` values of the numeric info key (0 for robots
-        #: that were not live).
-        self.info = {k: np.zeros((b, n)) for k in self.info_keys}
+        #: that were not live); views of one ``(len(info_keys), num_envs, n)`` array.
+        self._info = np.zeros((len(self.info_keys), b, n))
+        self.info = {k: self._info[i] for i, k in enumerate(self.info_keys)}
+        self._live = np.zeros((b, n), bool)  # the robots that step next
+        self._index = {a: j for j, a in enumerate(self.agents)}
         #: Steps the worlds (the compiled tracker pass, :mod:`cobot_envs.envs.world_stepper`).
         self.stepper = WorldStepper(self.envs)
-
-    # ------------------------------------------------------------------ writing
-    def _write(self, b: int, obs: dict[str, np.ndarray], infos: dict[str, dict[str, float]]
-               ) -> None:
-        rows = self.obs[b]
-        for j, a in enumerate(self.agents):  # finished robots keep their last row
-            if a in obs:
-                rows[j] = obs[a]
-        for key in self.info_keys:
-            self.info[key][b] = [infos[a][key] if a in infos else 0.0 for a in self.agents]
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, mask: np.ndarray | None = None) -> np.ndarray:
@@ -95,7 +94,11 @@ class BatchedParallelEnv:
         worlds = range(self.num_envs) if mask is None else np.flatnonzero(mask)
         for b in worlds:
             obs, infos = self.envs[b].reset(seed=None if seed is None else int(seed) + int(b))
-            self._write(int(b), obs, infos)
+            rows = self.obs[b]
+            for j, a in enumerate(self.agents):
+                rows[j] = obs[a]
+            for i, key in enumerate(self.info_keys):
+                self._info[i, b] = [infos[a][key] for a in self.agents]
         return self.obs
 
     def step(self, actions: np.ndarray) -> np.ndarray:
@@ -103,24 +106,39 @@ class BatchedParallelEnv:
         that are not live are ignored). Fills :attr:`rewards`, :attr:`terminated`,
         :attr:`truncated` and :attr:`info`; returns :attr:`obs`. A world whose episode
         ended must be :meth:`reset` (its ``mask`` row) before it is stepped again."""
-        act = np.asarray(actions)
-        if act.shape != (self.num_envs, self.n, 6):
-            raise ValueError(f"BatchedParallelEnv.step: actions must have shape "
-                             f"({self.num_envs}, {self.n}, 6), got {act.shape}")
-        self.rewards[:] = 0.0
-        agents = self.agents
-        dicts = [{a: act[b, j] for j, a in enumerate(agents) if a in env.agents}
-                 for b, env in enumerate(self.envs)]
-        for b, (env, (obs, rew, term, trunc, infos)) in enumerate(
-                zip(self.envs, self.stepper.step(dicts), strict=True)):
-            out = self.rewards[b]
-            for j, a in enumerate(agents):
-                if a in rew:
-                    out[j] = rew[a]
-            ended = not env.agents
-            self.terminated[b] = ended and any(term.values())
-            self.truncated[b] = ended and any(trunc.values())
-            self._write(b, obs, infos)
+        live, index = self._live, self._index
+        live[:] = False
+        n = self.n
+        for b, env in enumerate(self.envs):
+            if len(env.agents) == n:
+                live[b] = True
+                continue
+            for a in env.agents:
+                live[b, index[a]] = True
+        act = validate_action_rows(actions, live, self.agents, "BatchedParallelEnv.step")
+        envs = self.envs
+        for env in envs:
+            env._check_steppable()
+        keys = envs[0]._info_keys(self.info_keys)
+        recs = self.stepper.advance(act)
+        if all(len(rec.rows) == n for rec in recs):  # one copy each (np.stack costs more)
+            np.concatenate([rec.obs for rec in recs], out=self._obs_rows)
+            np.concatenate([rec.rewards for rec in recs], out=self._reward_rows)
+            stepped = None
+        else:  # finished robots keep their last row and get reward 0 (and info 0)
+            stepped = np.zeros((self.num_envs, n), bool)
+            for b, rec in enumerate(recs):
+                stepped[b, rec.rows] = True
+                self.obs[b][stepped[b]] = rec.obs[stepped[b]]
+                self.rewards[b] = np.where(stepped[b], rec.rewards, 0.0)
+        ended = [not env.agents for env in envs]
+        self.terminated[:] = [e and bool(rec.terminated.any()) for e, rec in zip(ended, recs)]
+        self.truncated[:] = [e and rec.truncated for e, rec in zip(ended, recs)]
+        if keys:
+            numeric_rows(keys, [info_parts(env.task, rec) for env, rec in zip(envs, recs)],
+                         self._info)
+            if stepped is not None:
+                self._info[:, ~stepped] = 0.0
         return self.obs
 
     def state(self, b: int) -> np.ndarray:

@@ -19,7 +19,10 @@ all Python floats, at reset (zeros, ``time`` 0) and at every step:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
+
+import numpy as np
 
 from cobot_envs.tasks.safety import COST_COMPONENTS, INFO_COLUMNS
 
@@ -54,17 +57,28 @@ def numeric_reset(agents: list[str], info_metrics: tuple[str, ...]) -> dict[str,
     return {a: dict.fromkeys(keys, 0.0) for a in agents}
 
 
-def numeric_infos(infos: dict[str, dict[str, Any]], info_metrics: tuple[str, ...]
-                  ) -> dict[str, dict[str, float]]:
-    """Default-schema step infos -> numeric ones (missing keys 0.0; strings as codes)."""
-    keys = numeric_keys(info_metrics)
-    out = {}
-    for agent, info in infos.items():
-        row = dict.fromkeys(keys, 0.0)
-        for k in keys:
-            if k in info and k not in ("failure", "truncation"):
-                row[k] = float(info[k])
-        row["failure"] = 1.0 if info.get("failure") else 0.0
-        row["truncation"] = float(truncation_code(info.get("truncation_reason", "")))
-        out[agent] = row
+def numeric_rows(keys: tuple[str, ...], parts: Sequence[Any], out: np.ndarray) -> np.ndarray:
+    """Steps' numeric values of ``keys`` into ``out`` (``(len(keys), len(parts), n)``: key,
+    world, robot), from each world's default-schema parts (``parts[b]``, an
+    :class:`~cobot_envs.envs.step_result.InfoParts`: a per-robot column of the key, else the
+    value all robots share); strings as codes (``failure`` 0/1, ``truncation``
+    :func:`truncation_code`), missing keys 0."""
+    for r, k in enumerate(keys):
+        scalars, where = [], []
+        for b, p in enumerate(parts):
+            col = p.column(k)
+            if col is not None:
+                out[r, b] = col
+                continue
+            if k == "failure":
+                scalars.append(1.0 if p.scalar("failure", "") else 0.0)
+            elif k == "truncation":
+                scalars.append(float(truncation_code(p.scalar("truncation_reason", ""))))
+            else:
+                scalars.append(float(p.scalar(k, 0.0)))
+            where.append(b)
+        if len(where) == len(parts):
+            out[r] = np.array(scalars)[:, None]
+        elif where:
+            out[r, where] = np.array(scalars)[:, None]
     return out

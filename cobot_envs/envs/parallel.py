@@ -25,16 +25,20 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cobot_envs.envs.actions import ActionMode, Parking, make_action_mode, measure_states, validate_actions
+from cobot_envs.envs.actions import (
+    ActionMode,
+    Parking,
+    make_action_mode,
+    validate_action_rows,
+    validate_actions,
+)
 from cobot_envs.envs.camera_obs import EnvCameras, start_sensors
-from cobot_envs.envs.info_schema import numeric_infos, numeric_reset
-from cobot_envs.robots.rotor_kernels import add_rotor_energy, bounded_float32
-from cobot_envs.robots.state import BodyState
-from cobot_envs.tasks.base import Frame, Outcome, Task
-from cobot_envs.tasks.frame_geometry import RobotArrays, guard_and_geometry
-from cobot_envs.tasks.safety import COST_COMPONENTS
+from cobot_envs.envs.info_schema import numeric_reset
+from cobot_envs.envs.step_result import StepArrays, StepRecord
+from cobot_envs.envs.stepping import MAX_ESCAPE, OBS_BOUND, EnvStepping, read_frames
+from cobot_envs.tasks.base import Frame, Task
 from cobot_envs.validation import check_seed
-from cobot_envs.world.sim import Contact, ZeroGWorld
+from cobot_envs.world.sim import ZeroGWorld
 
 
 def render_modes() -> list[str]:
@@ -44,20 +48,14 @@ def render_modes() -> list[str]:
     return ["rgb_array", "human"] if (display or not linux) else ["rgb_array"]
 
 
-#: Beyond these the simulation is declared blown up (truncated, reason in info).
-MAX_SPEED = 20.0
-MAX_RATE = 60.0
-MAX_ESCAPE = 1.0
-#: Observation bound: every entry is clipped to [-OBS_BOUND, OBS_BOUND].
-OBS_BOUND = 1e3
-#: The guard's verdicts, indexed by :func:`cobot_envs.tasks.frame_geometry.blowup_code`.
-_BLOWUPS = ("", "numerical_blowup: non-finite state",
-            f"numerical_blowup: speed above {MAX_SPEED} m/s",
-            f"numerical_blowup: body rate above {MAX_RATE} rad/s",
-            "numerical_blowup: a body left the station")
 
+def episode_seed(rng: np.random.Generator) -> int:
+    """The seed of an episode, drawn from ``rng``: the env's own generator (``CobotParallelEnv.reset``:
+    the world's and the task's seeds derive from it) or a Gymnasium wrapper's ``np_random`` (the
+    seed it hands to ``CobotParallelEnv.reset``)."""
+    return int(rng.integers(0, 2**62))
 
-class CobotParallelEnv(ParallelEnv):
+class CobotParallelEnv(EnvStepping, ParallelEnv):
     """PettingZoo parallel environment of one :class:`Task` (see the task's docstring).
 
     Args:
@@ -114,6 +112,7 @@ class CobotParallelEnv(ParallelEnv):
         self.parking = Parking(model)
         # sum_i 2 pi K2 |n_i|^3 with |n_i| = sqrt|u_i| n_max: the model's power at |u_i| = 1
         self._power_coeff = model.rotor_power_proxy(np.ones(6)) / 6.0
+        self._checked_keys: set[tuple[str, ...]] = {()}  # info_keys tuples of step_arrays
         self._init_episode_fields()
 
     def _init_episode_fields(self) -> None:
@@ -160,11 +159,11 @@ class CobotParallelEnv(ParallelEnv):
         """Start an episode; ``seed`` makes it bitwise reproducible (also across processes)."""
         if seed is not None:
             self._np_random = np.random.default_rng(check_seed("seed", seed))
-        episode_seed = int(self._np_random.integers(0, 2**62))
-        task_rng = np.random.default_rng([episode_seed, 1])
+        seed_of = episode_seed(self._np_random)
+        task_rng = np.random.default_rng([seed_of, 1])
         # visual shapes only where something draws them (render modes, cameras)
         world_config = self.config.world_config(
-            episode_seed % (2**31),
+            seed_of % (2**31),
             visuals=(self.render_mode is not None or self.config.camera != "none"
                      or self.task.needs_markers()))
         if self._world is None:
@@ -188,8 +187,10 @@ class CobotParallelEnv(ParallelEnv):
         self._noisy = self._world.config.sensor_noise.any
         self.action_mode.reset()
         self.agents = list(self.possible_agents)
-        self._frame, _ = self._read_frame([], np.zeros(self.task.n))
-        obs = self._observe(self._frame, self.agents)
+        self._frame, reason = read_frames([self], [([], np.zeros(self.task.n))])[0]
+        if self._frame is None:
+            raise FloatingPointError(reason)
+        obs = self._observe(None, self._indexed(self.agents))
         if self.config.info_schema == "numeric":
             return obs, numeric_reset(self.agents, self.task.info_metrics)
         infos = {a: {"time": 0.0, "success": False, "failure": "", "truncation_reason": ""}
@@ -205,157 +206,40 @@ class CobotParallelEnv(ParallelEnv):
                                                         dict[str, bool], dict[str, bool],
                                                         dict[str, dict[str, Any]]]:
         """Advance one control step (``physics_hz / control_hz`` physics steps)."""
+        self._check_steppable()
+        act = validate_actions(actions, self.agents, self.possible_agents)
+        return self._dicts(self._advance(act))
+
+    def step_arrays(self, actions: np.ndarray, info_keys: tuple[str, ...] = ()) -> StepArrays:
+        """:meth:`step` with arrays: ``actions`` ``(n, 6)``, one row per robot in
+        ``possible_agents`` order (rows of robots that are not live are ignored); the step's
+        observations, rewards, terminations and the numeric ``info`` values of
+        ``info_keys`` (keys of :func:`~cobot_envs.envs.info_schema.numeric_keys`, whatever
+        ``info_schema`` is) as rows (:class:`~cobot_envs.envs.step_result.StepArrays`). The
+        same step as :meth:`step`: the same numbers, bitwise."""
+        self._check_steppable()
+        live = np.zeros(self.task.n, bool)
+        live[[self._agent_index[a] for a in self.agents]] = True
+        act = validate_action_rows(actions, live, self.possible_agents,
+                                   f"{type(self).__name__}.step_arrays")
+        return self._arrays(self._advance(act), self._info_keys(info_keys))
+
+    def _check_steppable(self) -> None:
         if self._world is None:
             raise RuntimeError("step() called before reset()")
         if self._episode_over or not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset() first")
-        act = validate_actions(actions, self.agents, self.possible_agents)
-        world = self._world
-        reason = ""
-        try:
-            contacts, energy = self._simulate(world, act)
-            frame, reason = self._read_frame(contacts, energy)
-        except FloatingPointError as exc:
-            reason = f"numerical_blowup: {exc}"
-        self._step_count += 1
-        n = self.task.n
-        if reason:
-            self._episode_over = True
-            obs = self._observe(None, self.agents)
-            infos = {a: {"time": self._step_count * self.control_dt, "success": False,
-                         "failure": "", "truncation_reason": reason} for a in self.agents}
-            if self.config.info_schema == "numeric":
-                infos = numeric_infos(infos, self.task.info_metrics)
-            done = dict.fromkeys(self.agents, True)
-            out = (obs, dict.fromkeys(self.agents, 0.0), dict.fromkeys(self.agents, False), done,
-                   infos)
-            self.agents = []
-            return out
-        self._frame = frame
-        outcome = self.task.score_step(world, frame)
-        terminated = outcome.success or outcome.failure is not None
-        truncated = not terminated and self._step_count >= self.max_steps
-        stepping = self.agents  # the agents of this step (a new list is made below)
-        obs = self._observe(frame, stepping)
-        infos = self._infos(frame, outcome, "time_limit" if truncated else "", stepping)
-        if self.config.info_schema == "numeric":
-            infos = numeric_infos(infos, self.task.info_metrics)
-        rewards_all = np.asarray(outcome.rewards, float).tolist()
-        assert len(rewards_all) == n
-        rewards = {a: rewards_all[i] for i, a in self._indexed(stepping)}
-        terms = dict.fromkeys(stepping, bool(terminated))
-        truncs = dict.fromkeys(stepping, bool(truncated))
-        if terminated or truncated:
-            self._episode_over = True
-            self.agents = []
-        elif outcome.finished is not None:  # per-robot termination: park the new finishers
-            done = [(i, a) for i, a in self._indexed(stepping) if outcome.finished[i]]
-            for i, a in done:
-                terms[a] = True
-                self.parking.park(i, *self.task.park_pose(i, frame))
-            if done:
-                self.agents = [a for a in stepping if not terms[a]]
-        return obs, rewards, terms, truncs, infos
 
-    # ----------------------------------------------------------------- physics
-    def _apply_failure(self, u: np.ndarray, time: float) -> np.ndarray:
-        plan = self._failure_plan
-        if plan is not None and time >= plan[2]:
-            self._failure_active = True
-            u[plan[0], plan[1]] = self.config.rotor_failure_value
-        return u
-
-    def _simulate(self, world: ZeroGWorld, act: np.ndarray) -> tuple[list[Contact], np.ndarray]:
-        """The control step's substeps: the action mode's commands for each of its intervals
-        (rotor failure applied), the contacts merged and the rotor energy summed."""
-        ids, mode = self.task.robot_ids, self.action_mode
-        assert self._frame is not None
-        mode.begin(act, self._frame)
-        hold = mode.hold
-        interval = world.dt * hold if mode.tracked else self.control_dt
-        merged: dict[tuple[str, int, int], list[float]] = {}
-        energy = np.zeros(self.task.n)
-        for k in range(self.substeps // hold):
-            u = self.parking.apply(mode.commands(k, world, ids), world, ids)
-            if self._failure_plan is not None:
-                u = self._apply_failure(u, world.time)
-            world.set_rotor_commands_many(ids, u)
-            world.step(hold)
-            contacts = world.contacts()
-            add_rotor_energy(energy, u, self._power_coeff, interval)
-            if contacts:
-                _merge(merged, contacts)
-        contacts = [Contact(k, a, b, v[0], v[1]) for (k, a, b), v in sorted(merged.items())]
-        return contacts, energy
-
-    def _read_frame(self, contacts: list[Contact], energy: np.ndarray) -> tuple[Frame, str]:
-        """The world read once (robots and loads together) as a :class:`Frame`, and the
-        numerical guard's verdict on it: any velocity component above MAX_SPEED, body
-        rate above MAX_RATE, or a body outside the station by MAX_ESCAPE ('' if none;
-        non-finite states already raise in the world)."""
-        world = self.world
-        ids, load_ids = self.task.robot_ids, self.task.load_ids
-        n = len(ids)
-        pos, quat, rot, vel, rate = world.body_states(ids + load_ids)  # one read per step
-        robots = RobotArrays(pos[:n], quat[:n], rot[:n], vel[:n], rate[:n]) if load_ids else \
-            RobotArrays(pos, quat, rot, vel, rate)
-        measured = robots
-        if self._noisy:
-            measured = RobotArrays.stack(measure_states(world, ids, robots))
-        loads = [BodyState(pos[k], quat[k], vel[k], rate[k])
-                 for k in range(n, n + len(load_ids))]
-        frame = Frame(world.time, robots, measured, loads, contacts, energy, list(ids),
-                      list(load_ids))
-        # the guard's verdict and the robots' pair and wall geometry (handed to the frame's
-        # robot arrays for the safety monitor and the observations) in one compiled pass
-        walls = self.task.walls
-        rel, dist = np.zeros((n, n, 3)), np.empty((n, n))
-        wall_vec, wall_dist = np.empty((n, 3)), np.empty(n)
-        code = guard_and_geometry(pos, vel, rate, n, MAX_SPEED, MAX_RATE, *self._escape_box,
-                              walls.centers, walls.half, walls.lo, walls.hi, rel, dist,
-                              wall_vec, wall_dist)
-        robots.set_geometry(rel, dist, walls, wall_vec, wall_dist)
-        return frame, _BLOWUPS[code]
-
-    # ------------------------------------------------------------ observation
-    def _observe(self, frame: Frame | None, agents: list[str]) -> dict[str, np.ndarray]:
-        # a new array every step, each agent's observation a row of it; the task's own
-        # (never handed out) is kept to repeat the last finite observation after a blow-up
-        raw = self._last_obs if frame is None else self.task.observe(frame)
-        if raw is None:
-            raw = np.zeros((self.task.n, self.task.layout.size))
-        self._last_obs = raw
-        obs = np.empty(raw.shape, np.float32)
-        bounded_float32(raw, OBS_BOUND, obs)  # never NaN, whatever a task computed
-        live = self._indexed(agents)
+    def _observe(self, rec: StepRecord | None, live: list[tuple[int, str]]
+                 ) -> dict[str, np.ndarray]:
+        """The observation dict of the ``(row, agent)`` s in ``live`` (rows of ``rec.obs``;
+        None: at reset), with the cameras' images."""
+        obs = self._observation(self._frame) if rec is None else rec.obs
         if self.cameras is None:
             return {a: obs[i] for i, a in live}
-        images = self.cameras.images(self._step_count, frame is not None) if live else []
+        fresh = rec is None or rec.frame is not None
+        images = self.cameras.images(self._step_count, fresh) if live else []
         return {a: {"vector": obs[i], **images[i]} for i, a in live}
-
-    def _infos(self, frame: Frame, outcome: Outcome, truncation: str, agents: list[str]
-               ) -> dict[str, dict[str, Any]]:
-        safety = self.task.safety
-        shared: dict[str, Any] = {"time": frame.time, "success": bool(outcome.success),
-                                  "failure": outcome.failure or "",
-                                  "truncation_reason": truncation, **safety.summary(),
-                                  **outcome.metrics}
-        costs = outcome.costs
-        failed = self._failure_plan[0] if (self._failure_active and self._failure_plan) else -1
-        columns = safety.columns()  # this step's per-robot columns (SafetyColumns)
-        if costs is safety.costs:  # the monitor's own components: its columns, ready
-            return {agent: {**shared, **columns[i], "rotor_failure": i == failed}
-                    for i, agent in self._indexed(agents)}
-        # a task with its own cost components: those replace the monitor's, their sum is the cost
-        total = sum(costs.values(), np.zeros(self.task.n)).tolist()
-        parts = {name: part.tolist() for name, part in costs.items()}
-        for row in columns:
-            for name in COST_COMPONENTS:
-                del row[name]
-        return {agent: {**shared, **columns[i], "cost": total[i],
-                        **{name: part[i] for name, part in parts.items()},
-                        "rotor_failure": i == failed}
-                for i, agent in self._indexed(agents)}
 
     def _indexed(self, agents: list[str]) -> list[tuple[int, str]]:
         """``(robot index, agent)`` of ``agents``."""
@@ -419,9 +303,3 @@ class CobotParallelEnv(ParallelEnv):
         """This environment."""
         return self
 
-
-def _merge(acc: dict[tuple[str, int, int], list[float]], contacts: list[Contact]) -> None:
-    for c in contacts:
-        slot = acc.setdefault((c.kind, c.a, c.b), [0.0, 0.0])
-        slot[0] += c.impulse
-        slot[1] = max(slot[1], c.peak_force)

@@ -15,8 +15,21 @@ import gymnasium as gym
 import numpy as np
 
 from cobot_envs import registry
-from cobot_envs.envs.parallel import render_modes
+from cobot_envs.envs.parallel import episode_seed, render_modes
 from cobot_envs.validation import check_seed
+
+
+def single_robot_config(task: str, config: dict[str, Any]) -> dict[str, Any]:
+    """The config of ``task``'s single-robot variant: the task's ``single_defaults``
+    (:class:`cobot_envs.registry.TaskSpec`), then ``config`` over them.
+
+    Raises:
+        ValueError: On an unknown task, naming the registered ones.
+    """
+    spec = registry.TASKS.get(task)
+    if spec is None:
+        raise ValueError(f"unknown task {task!r}; registered tasks: {list(registry.TASKS)}")
+    return {**dict(spec.single_defaults), **config}
 
 
 class CobotEnv(gym.Env):
@@ -32,10 +45,7 @@ class CobotEnv(gym.Env):
 
     def __init__(self, task: str = "navigation", render_mode: str | None = None,
                  **config: Any) -> None:
-        spec = registry.TASKS.get(task)
-        if spec is None:
-            raise ValueError(f"unknown task {task!r}; registered tasks: {list(registry.TASKS)}")
-        merged = {**dict(spec.single_defaults), **config}
+        merged = single_robot_config(task, config)
         self.task_name = task
         self.par = registry.parallel_env(task, render_mode=render_mode, **merged)
         self.__doc__ = self.par.__doc__
@@ -57,8 +67,7 @@ class CobotEnv(gym.Env):
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (Gymnasium seeding)."""
         super().reset(seed=None if seed is None else check_seed("seed", seed))
-        episode_seed = int(self.np_random.integers(0, 2**62))
-        obs, infos = self.par.reset(seed=episode_seed, options=options)
+        obs, infos = self.par.reset(seed=episode_seed(self.np_random), options=options)
         return obs[self.agent], infos[self.agent]
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:

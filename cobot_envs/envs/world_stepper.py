@@ -2,14 +2,18 @@
 
 ``WorldStepper(envs).step(actions)`` returns what each
 :class:`~cobot_envs.envs.parallel.CobotParallelEnv` ``step`` returns for its action dict,
-and each world *is* stepped by its own ``step``. With a tracked action mode at one tracker
-interval per control step (``velocity`` or ``setpoint`` with ``tracker_hz == control_hz``, the
-training interface) and noise-free sensors (:attr:`WorldStepper.compiled`), every robot of
-every world first gets its tracker's rotor commands from one
+``step_arrays`` what each ``step_arrays`` returns, and :meth:`WorldStepper.advance` the
+worlds' :class:`~cobot_envs.envs.step_result.StepRecord` s (what the batched env hands out
+itself): all of them advance the worlds with the envs' own step,
+:func:`~cobot_envs.envs.stepping.advance_worlds` of all of them. With a tracked action mode at
+one tracker interval per control step (``velocity`` or ``setpoint`` with ``tracker_hz ==
+control_hz``, the training interface) and noise-free sensors (:attr:`WorldStepper.compiled`),
+every robot of every world first gets its tracker's rotor commands from one
 :func:`~cobot_envs.robots.tracker_batch.tracker_commands` pass (:meth:`WorldStepper._tracker_pass`:
-the references the mode computes, the states it would read), and each world's ``step`` then
-takes those commands in place of its action mode's own per-robot tracker calls (the same
-numbers, bitwise: ``tests/envs/test_batched.py``). Used by
+the references the mode computes for all worlds' rows at once,
+:meth:`~cobot_envs.envs.actions.TrackedMode.reference_rows`, the states it would read), and
+the step then takes those commands in place of the action modes' own per-robot tracker
+calls (the same numbers, bitwise: ``tests/envs/test_batched.py``). Used by
 :class:`~cobot_envs.envs.batched.BatchedParallelEnv` and by SB3's parameter-sharing VecEnv
 (:class:`baselines.train.shared_vec_env.SharedPolicyVecEnv`).
 """
@@ -23,7 +27,9 @@ import numpy as np
 
 from cobot_envs.envs.actions import ActionMode, TrackedMode, validate_actions
 from cobot_envs.envs.parallel import CobotParallelEnv
-from cobot_envs.robots.tracker_batch import REFERENCE_WIDTH, reference_rows, tracker_commands
+from cobot_envs.envs.step_result import StepArrays, StepRecord
+from cobot_envs.envs.stepping import advance_worlds
+from cobot_envs.robots.tracker_batch import REFERENCE_WIDTH, tracker_commands
 
 StepResult = tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool],
                    dict[str, dict[str, Any]]]
@@ -31,14 +37,16 @@ StepResult = tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, 
 
 class _HeldCommands:
     """Stands in for a world's action mode during one ``step``: the commands the batch's
-    compiled tracker pass computed for its single interval."""
+    compiled tracker pass computed for its single interval (``u``: a view of the pass's
+    rows for the world)."""
 
-    def __init__(self, mode: ActionMode) -> None:
+    def __init__(self, mode: ActionMode, u: np.ndarray) -> None:
         self.hold, self.tracked = mode.hold, mode.tracked
-        self.u = np.zeros((mode.n, 6))
+        self.u = u
 
     def begin(self, act: np.ndarray, frame: Any) -> None:
-        """Nothing: the batch began the real mode with the same ``act`` and ``frame``."""
+        """Nothing: the pass computed the step's references from the same ``act`` and
+        ``frame``."""
 
     def commands(self, k: int, world: Any, ids: list[int]) -> np.ndarray:
         """The precomputed commands (a copy: the env may edit them)."""
@@ -63,12 +71,14 @@ class WorldStepper:
         #: False to step every world with its own tracker calls (the same numbers, slower).
         self.compiled = (isinstance(mode, TrackedMode) and mode.hold == first.substeps
                          and not first.config.world_config(0).sensor_noise.any)
-        self.n = first.task.n
-        self._held = [_HeldCommands(env.action_mode) for env in self.envs]
-        m = len(self.envs) * self.n
+        n = self.n = first.task.n
+        m = len(self.envs) * n
         self._rows = {"pos": np.zeros((m, 3)), "quat": np.zeros((m, 4)), "vel": np.zeros((m, 3)),
                       "rate": np.zeros((m, 3)), "ref": np.zeros((m, REFERENCE_WIDTH)),
                       "u": np.zeros((m, 6)), "saturated": np.zeros(m, bool)}
+        u = self._rows["u"]
+        self._held = [_HeldCommands(env.action_mode, u[b * n:(b + 1) * n])
+                      for b, env in enumerate(self.envs)]
 
     @staticmethod
     def fits(envs: Sequence[Any]) -> bool:
@@ -79,51 +89,68 @@ class WorldStepper:
         return all(e.config == first.config and type(e.task) is type(first.task) for e in envs)
 
     def step(self, actions: Sequence[dict[str, Any]]) -> list[StepResult]:
-        """``envs[b].step(actions[b])`` of every world, in order."""
-        held = self.compiled and self._tracker_pass(actions)
-        out = []
-        for b, env in enumerate(self.envs):
-            mode = env.action_mode
-            if held:
-                env.action_mode = self._held[b]  # type: ignore[assignment]
-            try:
-                out.append(env.step(actions[b]))
-            finally:
-                env.action_mode = mode
-        return out
+        """``envs[b].step(actions[b])`` of every world, in order (every world's actions are
+        checked before any world moves)."""
+        for env in self.envs:
+            env._check_steppable()
+        acts = np.stack([validate_actions(actions[b], env.agents, env.possible_agents)
+                         for b, env in enumerate(self.envs)])
+        return [env._dicts(rec) for env, rec in zip(self.envs, self.advance(acts), strict=True)]
 
-    def _tracker_pass(self, dicts: Sequence[dict[str, Any]]) -> bool:
-        """Every world's tracker commands for this step in one compiled pass, into the
-        stand-ins of its action mode; False (nothing changed) where a world cannot take it:
-        its episode is over, an action is bad (its ``step`` raises) or a wrench is not
-        finite (its tracker raises)."""
-        rows, n = self._rows, self.n
-        refs: list[Any] = []
-        for b, env in enumerate(self.envs):
-            if not env.agents:
-                return False
-            try:
-                act = validate_actions(dicts[b], env.agents, env.possible_agents)
-            except ValueError:
-                return False
-            mode, frame = env.action_mode, env.frame
-            mode.begin(act, frame)
-            refs += mode.references(0, env.world.dt)  # type: ignore[attr-defined]
-            # the states the mode would read now: those the frame read at the end of the
-            # last step (or the reset), as nothing moved since
-            robots = frame.robots
-            sl = slice(b * n, (b + 1) * n)
-            rows["pos"][sl], rows["quat"][sl] = robots.position, robots.quaternion
-            rows["vel"][sl], rows["rate"][sl] = robots.velocity, robots.angular_velocity
-        reference_rows(refs, rows["ref"])
-        first = self.envs[0].action_mode.trackers[0]  # type: ignore[attr-defined]
+    def step_arrays(self, actions: np.ndarray, info_keys: tuple[str, ...] = ()
+                    ) -> list[StepArrays]:
+        """``envs[b].step_arrays(actions[b], info_keys)`` of every world, in order, of
+        actions ``(num_envs, n, 6)`` already validated (clipped, rows of robots that are not
+        live zeroed: :func:`~cobot_envs.envs.actions.validate_action_rows`)."""
+        envs = self.envs
+        for env in envs:
+            env._check_steppable()
+        keys = envs[0]._info_keys(tuple(info_keys))
+        return [env._arrays(rec, keys) for env, rec in zip(envs, self.advance(actions),
+                                                           strict=True)]
+
+    def advance(self, acts: np.ndarray) -> list[StepRecord]:
+        """:func:`~cobot_envs.envs.stepping.advance_worlds` of every world (``acts``: the
+        validated ``(num_envs, n, 6)`` actions; every world must be steppable), the compiled
+        pass's commands held in the action modes' place where the pass served: each world's
+        :class:`~cobot_envs.envs.step_result.StepRecord`, not yet handed out."""
+        envs = self.envs
+        if not (self.compiled and self._tracker_pass(acts)):
+            return advance_worlds(envs, acts)
+        modes = [env.action_mode for env in envs]
+        try:
+            for env, held in zip(envs, self._held, strict=True):
+                env.action_mode = held  # type: ignore[assignment]
+            return advance_worlds(envs, acts)
+        finally:
+            for env, mode in zip(envs, modes, strict=True):
+                env.action_mode = mode
+
+    def _tracker_pass(self, acts: np.ndarray) -> bool:
+        """Every world's tracker commands for this step in one compiled pass (``acts``: the
+        validated ``(num_envs, n, 6)`` actions), into the stand-ins of the action modes;
+        False (nothing changed) where a wrench is not finite (the world's own tracker raises
+        on it)."""
+        rows, envs = self._rows, self.envs
+        # the estimates the modes would read now: those the frames read at the end of the
+        # last step (or the reset), as nothing moved since (noise-free: the true states)
+        measured = [env.frame.measured for env in envs]
+        np.concatenate([m.position for m in measured], out=rows["pos"])
+        np.concatenate([m.quaternion for m in measured], out=rows["quat"])
+        np.concatenate([m.velocity for m in measured], out=rows["vel"])
+        np.concatenate([m.angular_velocity for m in measured], out=rows["rate"])
+        mode = envs[0].action_mode
+        mode.reference_rows(acts.reshape(-1, 6), rows["pos"], rows["quat"],  # type: ignore[attr-defined]
+                            0.0, rows["ref"])
+        first = mode.trackers[0]  # type: ignore[attr-defined]
         if tracker_commands(first, rows["pos"], rows["quat"], rows["vel"], rows["rate"],
                             rows["ref"], rows["u"], rows["saturated"]) >= 0:
             return False
-        for b, env in enumerate(self.envs):
-            self._held[b].u[:] = rows["u"][b * n:(b + 1) * n]
-            for tracker, sat in zip(env.action_mode.trackers,  # type: ignore[attr-defined]
-                                    rows["saturated"][b * n:(b + 1) * n], strict=True):
+        saturated = rows["saturated"].tolist()
+        k = 0
+        for env in envs:
+            for tracker in env.action_mode.trackers:  # type: ignore[attr-defined]
                 tracker.steps += 1
-                tracker.saturated_steps += int(sat)
+                tracker.saturated_steps += saturated[k]
+                k += 1
         return True

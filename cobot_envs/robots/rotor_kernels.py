@@ -1,7 +1,7 @@
 """Compiled rotor kernels (numba ``njit``): command validation, ``A u`` and the energy proxy.
 
 The environments and the world hold rotor commands ``u`` in ``[-1, 1]^6`` per robot;
-these kernels check and clip them (:func:`clip_rows`), turn them into body wrenches
+these kernels check and clip them (:func:`clip_rows`, :func:`clip_live_rows`), turn them into body wrenches
 (:func:`rotor_wrenches`, eq. 3, summed in column order: deterministic on every
 machine, unlike BLAS) and add the rotor power proxy (:func:`add_rotor_energy`).
 :func:`bounded_float32` is the observation side's clip to float32.
@@ -22,6 +22,24 @@ def clip_rows(x: np.ndarray, bound: float, out: np.ndarray) -> int:
         for j in range(x.shape[1]):
             v = x[i, j]
             if not (v - v == 0.0) or abs(v) > bound:  # NaN or +-inf, or out of bounds
+                return i
+            out[i, j] = min(max(v, -1.0), 1.0)
+    return -1
+
+
+@njit(cache=True)
+def clip_live_rows(x: np.ndarray, live: np.ndarray, out: np.ndarray) -> int:
+    """:func:`clip_rows` (finiteness only) of the rows where ``live``; the other rows of
+    ``out`` are zeroed, whatever ``x`` holds there. Returns the first live row holding a
+    non-finite entry (``-1`` when there is none; ``out`` is then complete)."""
+    for i in range(x.shape[0]):
+        if not live[i]:
+            for j in range(x.shape[1]):
+                out[i, j] = 0.0
+            continue
+        for j in range(x.shape[1]):
+            v = x[i, j]
+            if not (v - v == 0.0):  # NaN or +-inf
                 return i
             out[i, j] = min(max(v, -1.0), 1.0)
     return -1

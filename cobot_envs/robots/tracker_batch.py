@@ -24,7 +24,7 @@ from numba.core.registry import CPUDispatcher
 from cobot_envs.geometry import rotate_inverse
 from cobot_envs.robots.allocation import allocate_row
 from cobot_envs.robots.laws import pd_acceleration_fast, so3_moment_fast
-from cobot_envs.robots.tracker import PoseTracker
+from cobot_envs.robots.tracker import PoseTracker, ReferenceSample
 
 
 def compiled(func: types.FunctionType) -> CPUDispatcher:
@@ -75,12 +75,24 @@ def _commands(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray, rate: np.ndarr
 #: Columns of a reference row: position, velocity, acceleration, quaternion, body rate and
 #: body angular acceleration of a :class:`~cobot_envs.robots.tracker.ReferenceSample`.
 REFERENCE_WIDTH = 19
+#: Each :class:`~cobot_envs.robots.tracker.ReferenceSample` field's columns in a reference row.
+REFERENCE_COLUMNS: dict[str, slice] = {
+    "position": slice(0, 3), "velocity": slice(3, 6), "acceleration": slice(6, 9),
+    "quaternion": slice(9, 13), "angular_velocity": slice(13, 16),
+    "angular_acceleration": slice(16, 19)}
 
 
 def reference_rows(refs: list[Any], out: np.ndarray) -> None:
     """``ReferenceSample`` s into rows (``out``: ``(len(refs), REFERENCE_WIDTH)``)."""
     out[:] = [(*r.position, *r.velocity, *r.acceleration, *r.quaternion, *r.angular_velocity,
                *r.angular_acceleration) for r in refs]
+
+
+def reference_samples(rows: np.ndarray) -> list[ReferenceSample]:
+    """Reference rows (:data:`REFERENCE_COLUMNS`) as ``ReferenceSample`` s, the inverse of
+    :func:`reference_rows` (the same floats)."""
+    cols = tuple(REFERENCE_COLUMNS.values())
+    return [ReferenceSample(*(tuple(r[c]) for c in cols)) for r in rows.tolist()]
 
 
 def tracker_commands(tracker: PoseTracker, pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,

@@ -94,6 +94,19 @@ class RobotArrays:
         self._pairs = (rel, dist)
         self._walls = (walls, wall_vec, wall_dist)
 
+    @classmethod
+    def read(cls, position: np.ndarray, quaternion: np.ndarray, rotation: np.ndarray,
+             velocity: np.ndarray, angular_velocity: np.ndarray, rel: np.ndarray,
+             dist: np.ndarray, walls: WallGeometry, wall_vec: np.ndarray, wall_dist: np.ndarray
+             ) -> RobotArrays:
+        """The arrays of a frame the environment read, with the geometry it computed from
+        these positions (:meth:`set_geometry`'s arguments, of the matching shapes by
+        construction: not checked)."""
+        robots = cls(position, quaternion, rotation, velocity, angular_velocity)
+        robots._pairs = (rel, dist)
+        robots._walls = (walls, wall_vec, wall_dist)
+        return robots
+
     def pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """Relative positions ``rel[i, j] = p_j - p_i`` (n, n, 3) and centre distances
         (n, n, inf on the diagonal)."""
@@ -217,3 +230,20 @@ def guard_and_geometry(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray, n: in
     pair_geometry_into(robots, rel, dist)
     wall_nearest_into(robots, centers, half, wall_lo, wall_hi, wall_vec, wall_dist)
     return code
+
+
+@njit(cache=True)
+def guard_and_geometry_many(pos: np.ndarray, vel: np.ndarray, rate: np.ndarray,
+                            starts: np.ndarray, n: int, max_speed: float, max_rate: float,
+                            lo: np.ndarray, hi: np.ndarray, centers: np.ndarray, half: np.ndarray,
+                            wall_lo: np.ndarray, wall_hi: np.ndarray, rel: np.ndarray,
+                            dist: np.ndarray, wall_vec: np.ndarray, wall_dist: np.ndarray,
+                            codes: np.ndarray) -> None:
+    """:func:`guard_and_geometry` of several frames stacked: frame ``b``'s rows are
+    ``starts[b]:starts[b + 1]`` (its ``n`` robots first), its geometry goes to ``rel[b]``,
+    ``dist[b]``, ``wall_vec[b]``, ``wall_dist[b]`` and its verdict to ``codes[b]``."""
+    for b in range(codes.shape[0]):
+        s, e = starts[b], starts[b + 1]
+        codes[b] = guard_and_geometry(pos[s:e], vel[s:e], rate[s:e], n, max_speed, max_rate, lo,
+                                      hi, centers, half, wall_lo, wall_hi, rel[b], dist[b],
+                                      wall_vec[b], wall_dist[b])

@@ -137,7 +137,7 @@ class SafetyMonitor:
             self.min_wall_gap = gmin
         #: This step's per-robot columns (rows in :data:`INFO_COLUMNS` order) and cost dict.
         self.table = table
-        self.costs = {k: table[r] for r, k in enumerate(COST_COMPONENTS)}
+        self.costs = dict(zip(COST_COMPONENTS, table))  # its first rows
         return self.costs
 
     def columns(self) -> list[dict[str, Any]]:

@@ -262,28 +262,17 @@ class WorldBodies:
         Raises:
             FloatingPointError: naming the first body whose state is not finite.
         """
+        return read_states([self], [wids], kind)
+
+    def _read_plan(self, wids: Sequence[int], kind: str | None) -> tuple[Any, ...]:
+        """The cached plan of a read of ``wids``: uids, bodies, frame offsets."""
         key = (tuple(wids), kind)
         plan = self._read_plans.get(key)
         if plan is None:
             bodies = [self._get(w, kind) for w in wids]
             plan = self._read_plans[key] = ([b.uid for b in bodies], bodies,
                                             *self._frame_offsets(bodies))
-        uids, bodies, arm, turn, moved = plan
-        cid = self._client if self._client is not None else self.client
-        pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
-        flat: list[float] = []  # one flat list converts faster than a list of rows
-        for uid in uids:
-            (p, o), (v, w) = (pose(uid, physicsClientId=cid), twist(uid, physicsClientId=cid))
-            flat += p
-            flat += o
-            flat += v
-            flat += w
-        raw = np.array(flat, dtype=float).reshape(len(uids), 13)  # CoM pose and twist
-        pos, quat, rot, vel, rate, bad = body_frames(raw, arm, turn, moved)
-        if bad >= 0:
-            raise FloatingPointError(f"body {wids[bad]} ({bodies[bad].kind}) state is not "
-                                     "finite: the simulation blew up")
-        return pos, quat, rot, vel, rate
+        return plan
 
     @staticmethod
     def _frame_offsets(bodies: list[Body]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -323,3 +312,41 @@ class WorldBodies:
         """pybullet unique id of body ``wid`` (what camera segmentation masks hold, and
         what the bench floor drives directly)."""
         return self._get(wid).uid
+
+
+def read_states(worlds: Sequence[WorldBodies], wids: Sequence[Sequence[int]],
+                kind: str | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`WorldBodies.body_states` of several worlds at once: the states of ``wids[k]``
+    of ``worlds[k]`` stacked world after world, one pybullet read per body and one compiled
+    conversion for all of them (what one world's read is, with one world).
+
+    Raises:
+        FloatingPointError: naming the first body (and its world, with several) whose
+            state is not finite.
+    """
+    plans = [world._read_plan(ids, kind) for world, ids in zip(worlds, wids, strict=True)]
+    flat: list[float] = []  # one flat list converts faster than a list of rows
+    pose, twist = pb.getBasePositionAndOrientation, pb.getBaseVelocity
+    for world, plan in zip(worlds, plans, strict=True):
+        cid = world._client if world._client is not None else world.client
+        for uid in plan[0]:
+            (p, o), (v, w) = pose(uid, cid), twist(uid, cid)  # positional: parsed faster
+            flat += p
+            flat += o
+            flat += v
+            flat += w
+    raw = np.array(flat, dtype=float).reshape(-1, 13)  # CoM pose and twist
+    if len(plans) == 1:
+        arm, turn, moved = plans[0][2:]
+    else:
+        arm, turn, moved = (np.concatenate([plan[c] for plan in plans]) for c in (2, 3, 4))
+    pos, quat, rot, vel, rate, bad = body_frames(raw, arm, turn, moved)
+    if bad >= 0:
+        for k, plan in enumerate(plans):
+            if bad < len(plan[0]):
+                where = f"world {k}: " if len(plans) > 1 else ""
+                raise FloatingPointError(f"{where}body {wids[k][bad]} ({plan[1][bad].kind}) state "
+                                         "is not finite: the simulation blew up")
+            bad -= len(plan[0])
+    return pos, quat, rot, vel, rate

@@ -62,7 +62,15 @@ class WorldActuation:
     def set_rotor_commands_many(self, wids: Sequence[int], u: Any) -> None:
         """:meth:`set_rotor_commands` of several robots: row ``i`` of ``u`` (n, 6) on robot
         ``wids[i]`` (one compiled validation for the whole array; errors name the robot).
-        Robots whose wrench is steady get it computed here, all in one kernel call."""
+        Robots whose wrench is steady get it computed here, all in one kernel call
+        (:func:`set_rotor_commands_worlds` of this world alone)."""
+        set_rotor_commands_worlds([self], [wids], u)
+
+    def _command_plan(self, wids: Sequence[int]) -> tuple[list[Body], bool, bool, Any, bytes]:
+        """The cached plan of commands for ``wids``: their bodies, whether their wrenches
+        batch (one model, steady, body axes principal), whether they are every robot of the
+        world in order, their model's actuation matrix and its bytes (equal matrices of
+        other worlds' models batch with it)."""
         key = tuple(wids)
         plan = self._command_plans.get(key)
         if plan is None:
@@ -72,35 +80,10 @@ class WorldActuation:
                                              for b in bodies)
             # every robot of the world, in its order: the substep plan can be kept as is
             whole = [id(b) for b in bodies] == [id(b) for b in self._robots]
-            plan = self._command_plans[key] = (bodies, batch, whole)
-        bodies, batch, whole = plan
-        self._substep_plan = None
-        arr = np.asarray(u, dtype=float)
-        n = len(bodies)
-        if arr.shape != (n, 6):
-            raise ValueError(f"rotor commands of robots {list(wids)} must have shape "
-                             f"({n}, 6), got {arr.shape}")
-        clipped, wrench = np.empty((n, 6)), np.empty((n, 6))
-        if batch:
-            bad = held_wrenches(bodies[0].model.actuation_matrix,  # type: ignore[union-attr]
-                                arr, 1.0 + 1e-9, clipped, wrench)
-        else:
-            bad = clip_rows(arr, 1.0 + 1e-9, clipped)
-        if bad >= 0:  # raises naming the robot and saying what is wrong
-            self.set_rotor_commands(wids[bad], arr[bad])
-        if not batch:
-            for body, row in zip(bodies, clipped, strict=True):
-                self._hold(body, row)
-            return
-        plan = []
-        for body, row, w in zip(bodies, clipped, wrench.tolist(), strict=True):
-            body.u_cmd = body.u_act = row  # steady: no lag, no actuator noise
-            body.wrench = None
-            force, torque = w[:3], w[3:]
-            body.local = (force, torque)
-            plan.append((body.uid, force, torque))
-        if whole:  # what step() would build from the bodies, built once here
-            self._substep_plan = plan
+            matrix = bodies[0].model.actuation_matrix if bodies else None  # type: ignore[union-attr]
+            plan = self._command_plans[key] = (bodies, batch, whole, matrix,
+                                               b"" if matrix is None else matrix.tobytes())
+        return plan
 
     def _hold(self, body: Body, u: np.ndarray) -> None:
         body.u_cmd = u
@@ -172,3 +155,52 @@ class WorldActuation:
             wrench = matmul(body.inertial_rot_t, wrench)
         body.local = (wrench[:, 0].tolist(), wrench[:, 1].tolist())
         return body.local
+
+
+def set_rotor_commands_worlds(worlds: Sequence[WorldActuation], wids: Sequence[Sequence[int]],
+                              u: Any) -> None:
+    """:meth:`WorldActuation.set_rotor_commands_many` of several worlds at once: the rows of
+    ``u`` (stacked world after world) on robots ``wids[k]`` of ``worlds[k]``, one compiled
+    validation (and, where every robot's wrench batches with one actuation matrix, one
+    wrench kernel) for all of them; errors name the world (with several) and the robot."""
+    plans = [world._command_plan(ids) for world, ids in zip(worlds, wids, strict=True)]
+    arr = np.asarray(u, dtype=float)
+    m = sum(len(plan[0]) for plan in plans)
+    if arr.shape != (m, 6):
+        raise ValueError(f"rotor commands of robots {[list(ids) for ids in wids]} must have "
+                         f"shape ({m}, 6), got {arr.shape}")
+    matrix, same = plans[0][3], plans[0][4]
+    batch = all(plan[1] and plan[4] == same for plan in plans)
+    clipped, wrench = np.empty((m, 6)), np.empty((m, 6))
+    if batch:
+        bad = held_wrenches(matrix, arr, 1.0 + 1e-9, clipped, wrench)
+    else:
+        bad = clip_rows(arr, 1.0 + 1e-9, clipped)
+    if bad >= 0:  # raises naming the robot and saying what is wrong
+        row = bad
+        for k, (world, ids) in enumerate(zip(worlds, wids, strict=True)):
+            if row < len(ids):
+                try:
+                    world.set_rotor_commands(ids[row], arr[bad])
+                except ValueError as exc:
+                    raise ValueError(f"world {k}: {exc}" if len(worlds) > 1 else str(exc)) from None
+            row -= len(ids)
+    rows = wrench.tolist() if batch else None
+    start = 0
+    for world, (bodies, _, whole, _, _) in zip(worlds, plans, strict=True):
+        end = start + len(bodies)
+        if rows is None:
+            for body, row in zip(bodies, clipped[start:end], strict=True):
+                world._hold(body, row)
+            start = end
+            continue
+        plan = []
+        for body, row, w in zip(bodies, clipped[start:end], rows[start:end], strict=True):
+            body.u_cmd = body.u_act = row  # steady: no lag, no actuator noise
+            body.wrench = None
+            force, torque = w[:3], w[3:]
+            body.local = (force, torque)
+            plan.append((body.uid, force, torque))
+        # what step() would build from the bodies, built once here
+        world._substep_plan = plan if whole else None
+        start = end

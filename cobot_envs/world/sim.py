@@ -245,12 +245,13 @@ class ZeroGWorld(WorldBodies, WorldActuation, WorldContacts, WorldFreeFlight):
                 plan = self._body_wrenches(robots)
             force, torque, link = pb.applyExternalForce, pb.applyExternalTorque, pb.LINK_FRAME
             simulate, contact_points = pb.stepSimulation, pb.getContactPoints
+            # positional arguments (pybullet parses keywords slowly): the same calls
             for _ in range(n_substeps):
                 for uid, f, t in (plan if held else self._body_wrenches(robots)):
-                    force(uid, -1, f, ORIGIN, link, physicsClientId=cid)
-                    torque(uid, -1, t, link, physicsClientId=cid)
-                simulate(physicsClientId=cid)
-                points = contact_points(physicsClientId=cid)
+                    force(uid, -1, f, ORIGIN, link, cid)
+                    torque(uid, -1, t, link, cid)
+                simulate(cid)
+                points = contact_points(-1, -1, -2, -2, cid)  # every body pair
                 if points:
                     self._fold_contacts(points)
             self.steps += n_substeps

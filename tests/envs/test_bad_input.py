@@ -1,6 +1,9 @@
 """Bad actions, bad configs, misuse of the episode, and the numerical guard."""
 
+import math
+
 import numpy as np
+import pybullet as pb
 import pytest
 
 import cobot_envs
@@ -102,14 +105,15 @@ def test_blow_up_truncates_with_reason_and_finite_observations(env) -> None:
     assert env.agents == []
 
 
-def test_non_finite_world_state_truncates(env, monkeypatch) -> None:
-    def explode(*args, **kwargs):
-        raise FloatingPointError("body 0 (robot) state is not finite")
-
-    monkeypatch.setattr(env.world, "body_states", explode)  # the frame read of every step
+def test_non_finite_world_state_truncates(env) -> None:
+    rid = env.task.robot_ids[1]  # a NaN velocity in pybullet: the step's read finds it
+    pb.resetBaseVelocity(env.world.body_uid(rid), [math.nan, 0.0, 0.0], [0.0, 0.0, 0.0],
+                         physicsClientId=env.world.client)
     obs, _, _, trunc, info = env.step(zeros(env))
-    assert trunc["robot_1"] and "not finite" in info["robot_1"]["truncation_reason"]
+    reason = info["robot_1"]["truncation_reason"]
+    assert trunc["robot_1"] and "not finite" in reason and f"body {rid} (robot)" in reason
     assert all(np.all(np.isfinite(o)) for o in obs.values())
+    assert env.agents == []
 
 
 def test_human_mode_is_refused_without_display(monkeypatch) -> None:

@@ -41,10 +41,14 @@ def _single(seed: int, actions: np.ndarray, config: dict, task: str = "navigatio
 
 @pytest.mark.parametrize("task,extra,compiled", [
     ("navigation", {}, True),
+    ("navigation", {"physics_hz": 60}, True),
     ("navigation", {"finish_at_goal": True, "goal_tolerance": 0.6}, True),
+    ("navigation", {"finish_at_goal": True, "goal_tolerance": 0.6, "physics_hz": 60}, True),
     ("navigation", {"action_mode": "setpoint"}, True),
     ("navigation", {"tracker_hz": 40}, False),
-    ("transport", {"control_hz": 10, "tracker_hz": 10}, True)])
+    ("navigation", {"tracker_hz": 60, "physics_hz": 60, "action_mode": "setpoint"}, False),
+    ("transport", {"control_hz": 10, "tracker_hz": 10}, True),
+    ("transport", {"control_hz": 10, "tracker_hz": 10, "physics_hz": 60}, True)])
 def test_each_world_is_the_single_env(task: str, extra: dict, compiled: bool) -> None:
     config = {**CONFIG, **extra}
     k, steps = 3, 70  # at most 30 steps an episode: two resets in every world
@@ -87,4 +91,65 @@ def test_bad_input_is_named() -> None:
     batch.reset(seed=0)
     with pytest.raises(ValueError, match=r"actions must have shape \(2, 2, 6\)"):
         batch.step(np.zeros((2, 6)))
+    batch.close()
+
+
+def test_step_arrays_is_step() -> None:
+    """The single env's array step and dict step are one step: the same numbers, bitwise,
+    finishers and the numeric info keys included, whatever the info schema."""
+    config = {**CONFIG, "physics_hz": 60, "finish_at_goal": True, "goal_tolerance": 1.0,
+              "attitude_tolerance": 3.2, "speed_tolerance": 2.0}
+    rng = np.random.default_rng(3)
+    actions = rng.uniform(-1.2, 1.2, (120, 2, 6))
+    by_dict = cobot_envs.parallel_env("navigation", info_schema="numeric", **config)
+    by_rows = cobot_envs.parallel_env("navigation", **config)  # default schema: numeric rows
+    by_dict.reset(seed=9)
+    by_rows.reset(seed=9)
+    agents = by_dict.possible_agents
+    finished = 0
+    for act in actions:
+        live = list(by_dict.agents)
+        obs, rew, term, trunc, infos = by_dict.step({a: act[j] for j, a in enumerate(agents)
+                                                     if a in live})
+        act = act.copy()
+        act[[j for j, a in enumerate(agents) if a not in live]] = np.nan  # ignored rows
+        res = by_rows.step_arrays(act, KEYS)
+        assert res.live.tolist() == [a in live for a in agents]
+        for j, a in enumerate(agents):
+            if a in live:
+                assert np.array_equal(res.obs[j], obs[a])
+                assert res.rewards[j] == rew[a] and bool(res.terminated[j]) == term[a]
+                assert [res.info[k, j] for k in range(len(KEYS))] == [infos[a][k] for k in KEYS]
+                assert res.truncated == trunc[a]
+            else:
+                assert res.rewards[j] == 0.0 and not res.info[:, j].any()
+        finished += int(res.terminated.sum()) if by_dict.agents else 0  # alone
+        assert res.ended == (not by_dict.agents) and by_rows.agents == by_dict.agents
+        if res.ended:  # both continue their own generators: the same next episode
+            by_dict.reset()
+            by_rows.reset()
+    assert finished >= 2  # robots finished alone (the others went on)
+    with pytest.raises(ValueError, match="info_keys.*'nope'"):
+        by_rows.step_arrays(np.zeros((2, 6)), ("nope",))
+    by_dict.close()
+    by_rows.close()
+
+
+def test_bad_array_actions_are_named() -> None:
+    env = cobot_envs.parallel_env("navigation", **CONFIG)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"step_arrays: actions must have shape \(2, 6\)"):
+        env.step_arrays(np.zeros((3, 6)))
+    with pytest.raises(ValueError, match="action for agent 'robot_1' is not finite at index 2"):
+        env.step_arrays(np.array([[0.0] * 6, [0.0, 0.0, np.inf, 0.0, 0.0, 0.0]]))
+    with pytest.raises(ValueError, match="shape"):
+        env.step_arrays(np.full((2, 6), "1"))
+    env.close()
+    batch = BatchedParallelEnv("navigation", 2, **CONFIG)
+    batch.reset(seed=0)
+    bad = np.zeros((2, 2, 6))
+    bad[1, 0, 4] = np.nan
+    with pytest.raises(ValueError, match="world 1, action for agent 'robot_0' is not finite"):
+        batch.step(bad)
+    assert [e._step_count for e in batch.envs] == [0, 0]  # checked before any world moved
     batch.close()

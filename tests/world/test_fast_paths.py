@@ -4,7 +4,9 @@
   ``WORLD_FRAME`` (force, torque and application point): equal to round-off;
 * the batched state read vs :meth:`ZeroGWorld.body_state` per body: bitwise;
 * :meth:`ZeroGWorld.restart` on an open client vs a new world: bitwise;
-* :meth:`ZeroGWorld.set_rotor_commands_many` validation names the robot.
+* :meth:`ZeroGWorld.set_rotor_commands_many` validation names the robot;
+* several worlds at once (``read_states``, ``set_rotor_commands_worlds``) vs each on its own:
+  bitwise, errors naming the world.
 """
 
 import numpy as np
@@ -14,6 +16,8 @@ import pytest
 from cobot_envs.loads import LoadSpec
 from cobot_envs.robots.cobot import CobotModel
 from cobot_envs.tasks.sampling import random_quaternion
+from cobot_envs.world.bodies import read_states
+from cobot_envs.world.rotor_commands import set_rotor_commands_worlds
 from cobot_envs.world.sim import WorldConfig, ZeroGWorld
 
 MODEL = CobotModel()
@@ -159,3 +163,35 @@ def test_batched_commands_and_their_substep_plan_equal_single_commands() -> None
     assert np.abs(moved).max() > 0  # the commands act
     a.close()
     b.close()
+
+
+def test_several_worlds_at_once_are_each_world() -> None:
+    scenes = [_scene(s) for s in (11, 12, 13)]
+    worlds, ids = [w for w, _, _ in scenes], [i for _, i, _ in scenes]
+    together = read_states(worlds, ids)
+    alone = [w.body_states(i) for w, i in zip(worlds, ids, strict=True)]
+    for k in range(5):
+        assert np.array_equal(together[k], np.concatenate([a[k] for a in alone]))
+    rng = np.random.default_rng(4)
+    u = rng.uniform(-1, 1, (12, 6))
+    set_rotor_commands_worlds(worlds, ids, u)
+    plain = [_scene(s)[0] for s in (11, 12, 13)]
+    for w, i, rows in zip(plain, ids, np.split(u, 3), strict=True):
+        w.set_rotor_commands_many(i, rows)
+    for w, p in zip(worlds, plain, strict=True):
+        w.step(3)
+        p.step(3)
+        assert np.array_equal(np.stack([_raw(w, i) for i in w.robot_ids]),
+                              np.stack([_raw(p, i) for i in p.robot_ids]))
+    bad = u.copy()
+    bad[9, 1] = np.inf  # world 2, its second robot
+    with pytest.raises(ValueError, match=rf"world 2: robot {ids[2][1]} rotor command u\[1\]"):
+        set_rotor_commands_worlds(worlds, ids, bad)
+    with pytest.raises(ValueError, match=r"must have shape \(12, 6\)"):
+        set_rotor_commands_worlds(worlds, ids, u[:8])
+    uid, cid = worlds[1]._bodies[ids[1][3]].uid, worlds[1].client  # noqa: SLF001
+    pb.resetBaseVelocity(uid, [0.0, np.nan, 0.0], [0.0, 0.0, 0.0], physicsClientId=cid)
+    with pytest.raises(FloatingPointError, match=rf"world 1: body {ids[1][3]} \(robot\) state"):
+        read_states(worlds, ids)
+    for w in worlds + plain:
+        w.close()

@@ -44,3 +44,17 @@ def test_suite_split_of_a_real_env_profile() -> None:
                for k in parts)
     assert CobotParallelEnv.step.__name__ == "step"
     env.close()
+
+
+def test_cases_are_valid_configs_and_batches_must_fill_their_envs() -> None:
+    import pytest
+
+    from baselines.bench.profile import CASES, profile_case
+    from cobot_envs.registry import make_task
+
+    for name, case in CASES.items():
+        task = make_task(case.task, **case.env_config)  # every field known and in range
+        assert task.config.n_robots == case.env_config["n_robots"], name
+    assert CASES["navigation4_b25"].n_envs == 32 and CASES["navigation4"].n_envs == 8
+    with pytest.raises(ValueError, match="multiple of case 'navigation4_b25'.s 32 envs, got 100"):
+        profile_case("navigation4_b25", frames_per_batch=100)
