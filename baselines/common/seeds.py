@@ -17,6 +17,9 @@ different episodes.
 * :data:`DEMONSTRATION_SEED` (50 000+): the scripted demonstrations and DAgger rounds of
   imitation learning; a run with ``--seed k`` starts its own
   :data:`DEMONSTRATION_STRIDE` seeds further per ``k``.
+* :data:`OBSERVATION_STATISTICS_SEED` (60 000+): the random-action episodes whose
+  observations set a BenchMARL run's frozen normaliser (``--marl obs_norm=true``), the
+  same :data:`DEMONSTRATION_STRIDE` further per ``--seed k``.
 """
 
 from __future__ import annotations
@@ -36,3 +39,6 @@ DEMONSTRATION_SEED = 50_000
 #: Demonstration seeds of one ``--seed`` of a phase-experts run: ``--seed k`` starts at
 #: ``DEMONSTRATION_SEED + k * DEMONSTRATION_STRIDE``.
 DEMONSTRATION_STRIDE = 1000
+
+#: First seed of the random-action episodes that set a BenchMARL run's observation normaliser.
+OBSERVATION_STATISTICS_SEED = 60_000

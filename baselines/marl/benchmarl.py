@@ -41,10 +41,19 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
+from baselines.common.seeds import DEMONSTRATION_STRIDE, OBSERVATION_STATISTICS_SEED
+from baselines.marl import obs_norm
 from baselines.marl.config import ALGORITHMS, MarlConfig
-from baselines.marl.env import GROUP, CobotTorchEnv
+from baselines.marl.env import CLIP, GROUP, CobotTorchEnv
+from baselines.marl.run_files import (
+    checkpoint_frames,
+    load_networks,
+    newest_checkpoint,
+    previous_init,
+    stage_source,
+    stop_at_checkpoint,
+)
 from baselines.train import legs
-from baselines.train.checkpoints import zip_damage
 from baselines.train.records import ProgressLog, platform_info, step_counts
 from cobot_envs import atomic
 
@@ -55,14 +64,20 @@ MARL_PACKAGES: tuple[str, ...] = ("benchmarl", "torchrl", "tensordict", "torch")
 
 
 class CobotTaskClass(TaskClass):
-    """A suite task as a BenchMARL task (``name``: the task, ``config``: its config fields)."""
+    """A suite task as a BenchMARL task (``name``: the task, ``config``: its config fields;
+    ``obs_statistics``: the run's frozen normaliser, :mod:`baselines.marl.obs_norm`, or None)."""
+
+    def __init__(self, name: str, config: dict[str, Any],
+                 obs_statistics: dict[str, np.ndarray] | None = None) -> None:
+        super().__init__(name, config)
+        self.obs_statistics = obs_statistics
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
                     device: Any) -> Any:
         """A factory of a batched :class:`CobotTorchEnv` of ``num_envs`` envs."""
-        name, config = self.name, dict(self.config)
+        name, config, stats = self.name, dict(self.config), self.obs_statistics
         return lambda: CobotTorchEnv(name, config, num_envs=num_envs, seed=int(seed or 0),
-                                     device=str(device))
+                                     device=str(device), obs_statistics=stats)
 
     def supports_continuous_actions(self) -> bool:
         """Actions are ``Box(-1, 1, (6,))`` per robot."""
@@ -118,12 +133,18 @@ class CobotTaskClass(TaskClass):
         return "cobot"
 
 
-def algorithm_config(name: str) -> Any:
-    """BenchMARL's config of ``name`` (its shipped YAML defaults; IPPO and MAPPO differ
-    only in the critic's input)."""
+def algorithm_config(name: str, initial_std: float = 1.0, entropy_coef: float = 0.0) -> Any:
+    """BenchMARL's config of ``name``: its shipped YAML defaults (IPPO and MAPPO differ only
+    in the critic's input) with the actor's initial std (``scale_mapping``
+    ``biased_softplus_STD``, YAML default 1.0) and, for MAPPO/IPPO, the entropy coefficient
+    (YAML default 0)."""
     from benchmarl.algorithms import IppoConfig, MappoConfig, MasacConfig
 
-    return {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}[name].get_from_yaml()
+    config = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}[name].get_from_yaml()
+    config.scale_mapping = f"biased_softplus_{float(initial_std)}"
+    if name != "masac":
+        config.entropy_coef = float(entropy_coef)
+    return config
 
 
 def actor_layers(experiment: Any) -> list[torch.nn.Linear]:
@@ -138,10 +159,12 @@ def actor_layers(experiment: Any) -> list[torch.nn.Linear]:
     return [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
 
 
-def export_actor(experiment: Any, path: Path, manifest: dict[str, Any]) -> Path:
+def export_actor(experiment: Any, path: Path, manifest: dict[str, Any],
+                 obs_statistics: dict[str, np.ndarray] | None = None) -> Path:
     """The BenchMARL actor as :class:`agents.policies.learned.LearnedPolicy` weights: tanh
     hidden layers, the ``loc`` half of the last layer as the mean head, ``tanh`` squashing
-    (BenchMARL's ``TanhNormal`` with bounds [-1, 1]; its deterministic action)."""
+    (BenchMARL's ``TanhNormal`` with bounds [-1, 1]; its deterministic action); with
+    ``obs_statistics`` (:mod:`baselines.marl.obs_norm`), its observation normaliser too."""
     from safetensors.numpy import save_file
 
     layers = actor_layers(experiment)
@@ -153,9 +176,14 @@ def export_actor(experiment: Any, path: Path, manifest: dict[str, Any]) -> Path:
     half = head.weight.shape[0] // 2  # NormalParamExtractor: [loc, scale]
     tensors["action.weight"] = head.weight.detach().cpu().numpy()[:half].astype(np.float32)
     tensors["action.bias"] = head.bias.detach().cpu().numpy()[:half].astype(np.float32)
+    extra: dict[str, Any] = {}
+    if obs_statistics is not None:
+        tensors["obs_mean"] = np.asarray(obs_statistics["obs_mean"], np.float32)
+        tensors["obs_var"] = np.asarray(obs_statistics["obs_var"], np.float32)
+        extra["clip_obs"] = CLIP
     with atomic.atomic_path(path) as tmp:
         save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(tmp))
-    full = {**manifest, "activation": "tanh", "squash": True}
+    full = {**manifest, "activation": "tanh", "squash": True, **extra}
     atomic.write_json(path.with_suffix(".json"), full, indent=2, default=str)
     return path
 
@@ -175,6 +203,8 @@ class RunRecorder(Callback):
                  wall_before: float) -> None:
         super().__init__()
         self.cfg, self.run, self.manifest = cfg, run, manifest
+        #: The run's frozen observation normaliser (exported with the actor), or None.
+        self.obs_statistics: dict[str, np.ndarray] | None = None
         self.start, self.wall_before = start, wall_before
         self.progress: ProgressLog | None = None
         self._next_export = 0
@@ -198,8 +228,14 @@ class RunRecorder(Callback):
         robots = len(self.experiment.group_map[GROUP])
         done = batch.get(("next", "done")).reshape(-1).numpy()
         info = batch.get(("next", GROUP, "info"))
-        success = info.get("success")[..., 0].reshape(-1).numpy()[done]
-        coll = info.get("robot_collisions")[..., 0].reshape(-1).numpy()[done]
+        # team values (every live robot carries them; a robot that finished early reads 0,
+        # so the max over robots): success, collisions so far and navigation's at_goal, the
+        # share of robots at their goals as the episode ended ("arrived"; parked ones are there)
+        def team(key: str) -> Any:
+            return info.get(key).amax(-1).reshape(-1).numpy()[done]
+
+        success, coll = team("success"), team("robot_collisions")
+        arrived = team("at_goal") if "at_goal" in info.keys() else None
         # BenchMARL's RewardSum: each robot's return so far; the mean over robots at the end
         returns = batch.get(("next", GROUP, "episode_reward")).mean(-2).reshape(-1).numpy()[done]
         frames = int(self.experiment.total_frames)  # already counts this batch
@@ -211,6 +247,7 @@ class RunRecorder(Callback):
             "episodes": int(done.sum()) * robots,
             "return": float(returns.mean()) if ended else None,
             "success": float(success.mean()) if ended else None,
+            "arrived": float(arrived.mean()) if ended and arrived is not None else None,
             "collision_episodes": float((coll > 0).mean()) if ended else None,
             "step_reward": float(batch.get(("next", GROUP, "reward")).mean())})
         if frames >= self._next_export:
@@ -225,28 +262,9 @@ class RunRecorder(Callback):
         # the keys every cobot train manifest has: robot steps (SB3's unit) and env steps
         self.manifest.update({**step_counts(frames * n_robots, frames), "wall_seconds": wall_s,
                               "wall_time_s": wall_s})
-        export_actor(self.experiment, self.run / "policy.safetensors", self.manifest)
+        export_actor(self.experiment, self.run / "policy.safetensors", self.manifest,
+                     self.obs_statistics)
         atomic.write_json(self.run / "manifest.json", self.manifest, indent=2, default=str)
-
-
-def checkpoint_frames(path: Path) -> int:
-    """The env steps of BenchMARL checkpoint ``checkpoint_<frames>.pt``."""
-    return int(path.stem.split("_")[-1])
-
-
-def newest_checkpoint(run: Path, skipped: list[str] | None = None) -> Path | None:
-    """The newest whole BenchMARL checkpoint of a run (``None`` when there is none); each
-    newer unreadable one is named in one line on stderr and appended to ``skipped``."""
-    found = sorted((p for p in run.glob("benchmarl/*/checkpoints/checkpoint_*.pt")
-                    if re.fullmatch(r"checkpoint_\d+", p.stem)), key=checkpoint_frames)
-    for path in reversed(found):
-        why = zip_damage(path, ("data.pkl",))  # torch.save's archive
-        if why is None:
-            return path
-        print(f"--resume: skipping checkpoint {path} (unreadable: {why})", file=sys.stderr)
-        if skipped is not None:
-            skipped.append(path.name)
-    return None
 
 
 class AtomicExperiment(Experiment):
@@ -279,9 +297,14 @@ class AtomicExperiment(Experiment):
                 callback.on_checkpoint(int(self.total_frames))
 
 
+#: The algorithms whose replay buffer is refilled every iteration.
+ON_POLICY: tuple[str, ...] = ("mappo", "ippo")
+
 def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
-                     restore: Path | None = None) -> AtomicExperiment:
-    """BenchMARL's ``Experiment`` for ``cfg`` (CSV logging only, no rendering)."""
+                     restore: Path | None = None,
+                     obs_statistics: dict[str, np.ndarray] | None = None) -> AtomicExperiment:
+    """BenchMARL's ``Experiment`` for ``cfg`` (CSV logging only, no rendering; the envs
+    normalised by ``obs_statistics`` when given)."""
     from benchmarl.models.mlp import MlpConfig
 
     exp = ExperimentConfig.get_from_yaml()
@@ -297,6 +320,9 @@ def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
     exp.on_policy_n_minibatch_iters = exp.off_policy_n_optimizer_steps = int(cfg.minibatch_iters)
     exp.checkpoint_interval = int(cfg.checkpoint_every)
     exp.keep_checkpoints_num = 2
+    # an on-policy buffer holds the batch just used and is overwritten by the next one: a
+    # checkpoint without it resumes the same (28 MB less for the 4-robot recipe's 6,400 frames)
+    exp.exclude_buffer_from_checkpoint = cfg.algorithm in ON_POLICY
     exp.evaluation = False
     exp.restore_file = str(restore) if restore is not None else None
     model = MlpConfig.get_from_yaml()
@@ -304,10 +330,15 @@ def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
     critic = MlpConfig.get_from_yaml()
     critic.num_cells = list(cfg.hidden)
     (run / "benchmarl").mkdir(parents=True, exist_ok=True)
-    return AtomicExperiment(task=CobotTaskClass(cfg.task, dict(cfg.env_config)),
-                            algorithm_config=algorithm_config(cfg.algorithm), model_config=model,
-                            critic_model_config=critic, seed=int(cfg.seed), config=exp,
-                            callbacks=callbacks)
+    experiment = AtomicExperiment(
+        task=CobotTaskClass(cfg.task, dict(cfg.env_config), obs_statistics),
+        algorithm_config=algorithm_config(cfg.algorithm, cfg.initial_std, cfg.entropy_coef),
+        model_config=model, critic_model_config=critic, seed=int(cfg.seed), config=exp,
+        callbacks=callbacks)
+    if cfg.normalize_advantage:  # read by ClipPPOLoss.forward at every minibatch
+        for loss in experiment.losses.values():
+            loss.normalize_advantage = True
+    return experiment
 
 
 def train_benchmarl(cfg: MarlConfig, resume: bool = False,
@@ -326,6 +357,7 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
     if resume and restore is None:
         raise ValueError(f"--resume: {run} holds no readable BenchMARL checkpoint")
     frames0 = checkpoint_frames(restore) if restore is not None else 0
+    source = stage_source(cfg) if cfg.init_from and restore is None else None
     n_robots = int(registry.make_task(cfg.task, **cfg.env_config).config.n_robots)
     command = "cobot " + shlex.join(argv if argv is not None else sys.argv[1:])
     # progress.csv's first column is robot steps (records.PROGRESS_COLUMNS)
@@ -337,14 +369,35 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
         "seed": cfg.seed, "success_rate": None,
         "config": {**asdict(cfg), "backend": "benchmarl"}, "seeds": {"torch": cfg.seed,
                                                                       "envs": cfg.seed},
+        "init_from": None, "stopped": False,
         "library_versions": versions(), "platform": platform_info(),
         "resumed_from": frames0 * n_robots if restore is not None else None,
         "critic": {"mappo": "centralised on state()", "ippo": "own observation",
                    "masac": "centralised Q on state()"}[cfg.algorithm]}
+    stats = None
+    if cfg.obs_norm:  # frozen: computed once, before the first leg; a resumed leg reads it
+        if restore is not None:
+            stats = obs_norm.load_statistics(run)
+        elif source is not None:  # the source's networks expect its normaliser
+            stats = obs_norm.load_statistics(Path(source["run"]))
+            obs_norm.save_statistics(run, stats)
+        else:
+            stats = obs_norm.observation_statistics(
+                cfg.task, cfg.env_config, OBSERVATION_STATISTICS_SEED + cfg.seed * DEMONSTRATION_STRIDE)
+            obs_norm.save_statistics(run, stats)
     torch.manual_seed(cfg.seed)
     recorder = RunRecorder(cfg, run, manifest, time.perf_counter(), legs.wall_before(history))
-    experiment = build_experiment(cfg, run, [recorder], restore)
-    experiment.run()
+    recorder.obs_statistics = stats
+    experiment = build_experiment(cfg, run, [recorder], restore, stats)
+    if source is not None:
+        load_networks(experiment, source["path"])
+        manifest["init_from"] = {k: v for k, v in source.items() if k != "path"}
+    elif restore is not None:  # a resumed stage keeps what it started from
+        manifest["init_from"] = previous_init(run)
+    with legs.stoppable() as stop:
+        experiment.run()
+    if stop.stopped:  # Ctrl-C / SIGTERM: the run stands at its last whole checkpoint
+        return stop_at_checkpoint(run, manifest)
     wall, leg_wall = recorder.wall(), recorder.leg_wall()  # training only: not the check below
     frames = int(experiment.total_frames)
     recorder.save(frames, wall)

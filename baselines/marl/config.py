@@ -51,6 +51,26 @@ class MarlConfig:
                           help="discount factor (at 10 Hz 0.95 looks about 2 s ahead)")
     hidden: list[int] = option(default_factory=lambda: [256, 256], via="marl",
                                help="hidden layer sizes of actor and critic (tanh MLPs)")
+    initial_std: float = option(
+        1.0, via="marl",
+        help="the actor's action std at initialisation (BenchMARL's scale_mapping "
+             "biased_softplus_STD; its default 1.0 on actions in [-1, 1])")
+    entropy_coef: float = option(0.0, via="marl",
+                                 help="MAPPO/IPPO entropy bonus coefficient (BenchMARL default 0)")
+    normalize_advantage: bool = option(
+        False, via="marl",
+        help="MAPPO/IPPO: standardise the advantages of each minibatch (TorchRL ClipPPOLoss's "
+             "normalize_advantage, as the MAPPO paper's implementation does; BenchMARL builds "
+             "its loss with it off)")
+    obs_norm: bool = option(
+        False, via="marl",
+        help="normalise observations and state by statistics of random-action episodes, "
+             "frozen (baselines.marl.obs_norm; the exported actor carries them)")
+    init_from: str = option(
+        "", via="marl",
+        help="a BenchMARL run directory whose newest checkpoint's actor and critic start this "
+             "run (a curriculum stage: same task, algorithm, robots and hidden sizes; the env "
+             "config may differ; its observation statistics are reused); '' = from scratch")
     checkpoint_every: int = option(
         40_000, type=positive_int, per_robot=True, multiple_of="frames_per_batch",
         help="env steps between checkpoints (--checkpoint-every / robots, a multiple of "
@@ -69,6 +89,13 @@ class MarlConfig:
         check_fields(self)
         if not 0 < self.lr < 1:
             raise ValueError(f"MarlConfig.lr must be in (0, 1), got {self.lr}")
+        if not 0.01 < self.initial_std <= 10:
+            raise ValueError(f"MarlConfig.initial_std must be in (0.01, 10], got {self.initial_std}")
+        if not 0 <= self.entropy_coef < 1:
+            raise ValueError(f"MarlConfig.entropy_coef must be in [0, 1), got {self.entropy_coef}")
+        if self.normalize_advantage and self.algorithm == "masac":
+            raise ValueError("MarlConfig.normalize_advantage is a MAPPO/IPPO option; MASAC has "
+                             "no advantages")
         if not 0 < self.gamma <= 1:
             raise ValueError(f"MarlConfig.gamma must be in (0, 1], got {self.gamma}")
         registry.make_task(self.task, **self.env_config)  # env config errors now

@@ -24,10 +24,14 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from agents.policies.learned import normalise_observations
 from cobot_envs.envs.batched import BatchedParallelEnv
 from cobot_envs.envs.info_schema import numeric_keys
 from cobot_envs.registry import make_task
 from cobot_envs.tasks.safety import KEY
+
+#: Normalised observations and states are clipped to ``[-CLIP, CLIP]`` (SB3's default).
+CLIP = 10.0
 
 #: Numeric-schema info keys copied into ``("robot", "info")`` (one float per agent), where the
 #: task has them: ``at_goal`` is a task metric (navigation's), the others are in every task
@@ -52,10 +56,14 @@ class CobotTorchEnv(EnvBase):
         num_envs: Envs stepped together (the batch size).
         seed: Base seed: env ``b`` is first reset with ``seed + b`` (then its own RNG).
         device: Torch device of the tensors.
+        obs_statistics: A frozen normaliser (:mod:`baselines.marl.obs_norm`: ``obs_mean``,
+            ``obs_var``, ``state_mean``, ``state_var``): observations and state leave
+            normalised by :func:`agents.policies.learned.normalise_observations`; None: raw.
     """
 
     def __init__(self, task: str, env_config: dict[str, Any] | None = None, num_envs: int = 1,
-                 seed: int = 0, device: str = "cpu") -> None:
+                 seed: int = 0, device: str = "cpu",
+                 obs_statistics: dict[str, np.ndarray] | None = None) -> None:
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         super().__init__(batch_size=torch.Size([int(num_envs)]), device=device)
@@ -93,6 +101,14 @@ class CobotTorchEnv(EnvBase):
                                     for k in ("done", "terminated", "truncated")},
                                    shape=(b,), device=device)
         self._state = np.zeros((b, self.state_dim), np.float32)
+        self.obs_statistics = obs_statistics
+        if obs_statistics is not None:
+            for key, dim in (("obs_mean", self.obs_dim), ("obs_var", self.obs_dim),
+                             ("state_mean", self.state_dim), ("state_var", self.state_dim)):
+                got = np.shape(obs_statistics.get(key))
+                if got != (dim,):
+                    raise ValueError(f"CobotTorchEnv.obs_statistics[{key!r}] must have shape "
+                                     f"({dim},) for task {task!r}, got {got}")
 
     # ------------------------------------------------------------------ helpers
     def _write_state(self, worlds: Any) -> None:
@@ -106,9 +122,16 @@ class CobotTorchEnv(EnvBase):
     def _out(self, extra: dict[str, Any]) -> TensorDict:
         info = {k: torch.from_numpy(self.batch.info[k].astype(np.float32))
                 for k in self.info_keys}
-        group = TensorDict({"observation": torch.from_numpy(self.batch.obs.copy()), "info": info,
+        obs, state = self.batch.obs.copy(), self._state.copy()
+        stats = self.obs_statistics
+        if stats is not None:
+            obs = normalise_observations(obs, stats["obs_mean"], stats["obs_var"],
+                                         CLIP).astype(np.float32)
+            state = normalise_observations(state, stats["state_mean"], stats["state_var"],
+                                           CLIP).astype(np.float32)
+        group = TensorDict({"observation": torch.from_numpy(obs), "info": info,
                             **extra.pop(GROUP, {})}, batch_size=(self.batch_size[0], self.n))
-        return TensorDict({GROUP: group, "state": torch.from_numpy(self._state.copy()), **extra},
+        return TensorDict({GROUP: group, "state": torch.from_numpy(state), **extra},
                           batch_size=self.batch_size, device=self.device)
 
     # ------------------------------------------------------------------ EnvBase

@@ -15,7 +15,11 @@ unreadable: the steps in between are the work lost). Steps count as the manifest
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -84,3 +88,30 @@ def finish_leg(run: Path, steps: int, wall_time_s: float, success_rate: float | 
 def wall_before(legs: list[dict[str, Any]]) -> float:
     """Training wall time of the legs before the last one (s): what a resumed run adds to."""
     return float(sum(leg["wall_time_s"] for leg in legs[:-1]))
+
+
+class _Stop:
+    """Whether the block of :func:`stoppable` was interrupted."""
+
+    stopped: bool = False
+
+
+@contextlib.contextmanager
+def stoppable() -> Iterator[_Stop]:
+    """Within the block, Ctrl-C (and SIGTERM, in the main thread) end the block early instead
+    of the process: ``.stopped`` says so, and the caller saves what was learned."""
+    stop = _Stop()
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield stop
+    except KeyboardInterrupt:
+        stop.stopped = True
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

@@ -23,9 +23,7 @@ from __future__ import annotations
 import contextlib
 import json
 import shlex
-import signal
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from dataclasses import asdict
@@ -35,6 +33,7 @@ from typing import Any
 from baselines.common.extras import require
 from baselines.common.seeds import TRAINING_CHECK_SEED
 from baselines.train.config import TrainConfig
+from baselines.train.legs import stoppable
 
 
 def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None,
@@ -132,33 +131,6 @@ def build_model(cfg: TrainConfig, venv: Any, run: Path) -> Any:
     algo_cls = PPO if cfg.algo == "ppo" else SAC
     return algo_cls(policy, venv, device="cpu", verbose=0, tensorboard_log=str(run / "tb"),
                     **kwargs)
-
-
-class _Stop:
-    """Whether the block of :func:`stoppable` was interrupted."""
-
-    stopped: bool = False
-
-
-@contextlib.contextmanager
-def stoppable() -> Iterator[_Stop]:
-    """Within the block, Ctrl-C (and SIGTERM, in the main thread) end the block early instead
-    of the process: ``.stopped`` says so, and the caller saves what was learned."""
-    stop = _Stop()
-
-    def interrupt(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
-
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield stop
-    except KeyboardInterrupt:
-        stop.stopped = True
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = None) -> dict[str, Any]:

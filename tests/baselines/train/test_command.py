@@ -55,7 +55,13 @@ def test_default_arguments_build_the_configs_own_defaults() -> None:
     assert marl_config_from_args(_parse("--backend", "benchmarl")) == \
         MarlConfig(task="navigation", env_config=single)
     keys = {f.name for f in cli_fields(MarlConfig) if f.metadata.get("via") == "marl"}
-    assert keys == {"frames_per_batch", "minibatch_size", "minibatch_iters", "lr", "gamma", "hidden"}
+    assert keys == {"frames_per_batch", "minibatch_size", "minibatch_iters", "lr", "gamma", "hidden",
+                    "initial_std", "entropy_coef", "normalize_advantage", "obs_norm", "init_from"}
+    cfg = marl_config_from_args(_parse("--backend", "benchmarl", "--marl", "obs_norm=true",
+                                       "--marl", "normalize_advantage=true", "--marl",
+                                       "init_from=runs/a", "--marl", "initial_std=0.37"))
+    assert (cfg.obs_norm, cfg.normalize_advantage, cfg.init_from, cfg.initial_std) == \
+        (True, True, "runs/a", 0.37)
 
 
 def test_the_benchmarl_command_a_new_user_tries_is_a_valid_config() -> None:
