@@ -17,6 +17,8 @@ TOOLS: dict[str, tuple[str, str]] = {
                "learning curves over seeds with 95 % intervals (progress.csv or heldout.csv)"),
     "paired": ("baselines.analysis.paired",
                "paired comparison of two cobot evaluate runs on the same seeds"),
+    "rl-table": ("baselines.analysis.rl_table",
+                 "the RL benchmark table of docs/rl_results.md from the runs of docs/rl_runs.json"),
     "marl-curve": ("baselines.analysis.marl_curve",
                    "the learning curve of one run from its progress.csv"),
     "nav-diagnosis": ("baselines.analysis.nav_diagnosis",

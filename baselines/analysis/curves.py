@@ -30,6 +30,8 @@ from baselines.train.records import EPISODE_COLUMNS, STEP_COLUMNS, read_progress
 
 #: ``--metric`` of ``--source progress``: a column of every backend's ``progress.csv``.
 METRICS: tuple[str, ...] = (*EPISODE_COLUMNS, "step_reward")
+#: Default smoothing window of ``--source progress`` curves (steps of the x axis).
+DEFAULT_WINDOW = 50_000.0
 
 
 @dataclass(frozen=True)
@@ -184,7 +186,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     p.add_argument("--x-axis", default=STEP_COLUMNS[0], choices=STEP_COLUMNS,
                    help="progress.csv: plot against robot steps (every backend's --timesteps) "
                         "or env steps")
-    p.add_argument("--window", type=float, default=50_000.0,
+    p.add_argument("--window", type=float, default=DEFAULT_WINDOW,
                    help="smoothing window (steps of --x-axis)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)

@@ -105,10 +105,37 @@ def _done(path: Path) -> set[tuple[int, int, int, str]]:
                 for r in csv.DictReader(f)}
 
 
+def learned_cell(evaluation: Path, row: str) -> dict[str, Any] | None:
+    """The learned cell (``{"summary", "episodes", "config"}``) of ``row`` in a ``cobot
+    evaluate`` output file ``evaluation`` (None when it has none)."""
+    cells = [c for c in json.loads(Path(evaluation).read_text())["results"]
+             if c["summary"].get("row") == row and c["summary"].get("policy") == "learned"]
+    return cells[0] if cells else None
+
+
+def evaluate_learned(weights: Path, row: str, episodes: int, seed: int, env: list[str],
+                     workers: int, out: Path) -> dict[str, Any]:
+    """``cobot evaluate --weights WEIGHTS --tasks ROW --policy learned`` on the seeds ``seed ..
+    seed + episodes - 1`` (greedy actions; ``env``: ``--env`` items) into ``out`` (no videos or
+    figures); returns the learned cell of ``row`` (RuntimeError when the evaluation failed)."""
+    from baselines.cli import main as cobot
+
+    argv = ["evaluate", "--weights", str(weights), "--tasks", row, "--policy", "learned",
+            "--episodes", str(episodes), "--seed", str(seed), "--workers", str(workers),
+            "--no-videos", "--no-figures", "--no-progress", "--out", str(out)]
+    for item in env:
+        argv += ["--env", item]
+    if cobot(argv) != 0:
+        raise RuntimeError(f"cobot {' '.join(argv)} failed")
+    cell = learned_cell(out / "evaluation.json", row)
+    if cell is None:
+        raise RuntimeError(f"cobot {' '.join(argv)}: {out}/evaluation.json has no learned {row!r} cell")
+    return cell
+
+
 def score(run: Path, row: str, episodes: int, seed: int, env: list[str],
           steps: list[int] | None = None, workers: int = 1) -> list[dict[str, Any]]:
     """Score ``run``'s checkpoints (all, or ``steps``) on ``row``; returns the new CSV rows."""
-    from baselines.cli import main as cobot
     from baselines.evaluate.plan import eval_rows
 
     rows_known = [r[0] for r in eval_rows()]
@@ -126,17 +153,8 @@ def score(run: Path, row: str, episodes: int, seed: int, env: list[str],
         if (s, episodes, seed, env_key) in done:
             continue
         weights = export_checkpoint(run, s)
-        out = weights / f"eval_{seed}_{episodes}"
-        argv = ["evaluate", "--weights", str(weights), "--tasks", row, "--policy", "learned",
-                "--episodes", str(episodes), "--seed", str(seed), "--workers", str(workers),
-                "--no-videos", "--no-figures", "--no-progress", "--out", str(out)]
-        for item in env:
-            argv += ["--env", item]
-        if cobot(argv) != 0:
-            raise RuntimeError(f"cobot {' '.join(argv)} failed")
-        cells = [c for c in json.loads((out / "evaluation.json").read_text())["results"]
-                 if c["summary"].get("row") == row and c["summary"].get("policy") == "learned"]
-        summary = cells[0]["summary"]
+        summary = evaluate_learned(weights, row, episodes, seed, env, workers,
+                                   weights / f"eval_{seed}_{episodes}")["summary"]
         rows.append({"timesteps": s, "success": summary["success_rate"],
                      "ci95_low": summary["ci95_low"], "ci95_high": summary["ci95_high"],
                      "collision_episodes": summary.get("collision_episode_rate", ""),
