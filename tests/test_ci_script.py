@@ -30,6 +30,8 @@ def test_ci_run_builds_and_removes_only_its_own_environments() -> None:
 def test_generated_folders_are_ignored() -> None:
     ignored = set(_commands((ROOT / ".gitignore").read_text()))
     ignored = {ln.strip() for ln in ignored}
-    for path in (".venv/", ".venv-ray/", ".ci/venv/", ".ci/venv-ray/", "out/", "runs/",
+    for path in (".venv/", ".venv-ray/", ".ci/venv/", ".ci/venv-ray/", "out/", "runs/*",
                  "__pycache__/", ".pytest_cache/", ".hypothesis/", "*.egg-info/"):
         assert path in ignored, path
+    # cobot train's runs are ignored but for the benchmark table's (docs/rl_runs.json)
+    assert "!runs/benchmark/" in ignored
