@@ -92,7 +92,9 @@ def test_three_seeds_mean_t_interval_and_a_failed_seed_listed(tmp_path, doc):
     line = next(x for x in block.splitlines() if x.startswith("| navigation, 4 robots"))
     cells = [c.strip() for c in line.strip("|").split("|")]
     assert cells[:3] == ["navigation, 4 robots (`navigation`)", "MAPPO", "3"]
-    assert cells[3] == f"**56.7 %** [{100 * (mean - half):.1f}, {100 * (mean + half):.1f}] (Student t)"
+    assert mean - half < 0  # clipped: a rate's interval stays in [0, 100] %
+    assert mean + half > 1  # and at 100 %
+    assert cells[3] == "**56.7 %** [0.0, 100.0] (Student t)"
     assert cells[4] == "s0 90.0 %, s1 80.0 %, s2 0.0 %"  # the failed seed is listed and in the mean
     coll_mean = (0.01 + 0.02 + 1.0) / 3
     assert cells[5] == f"{100 * coll_mean:.1f} % (s0 1.0 %, s1 2.0 %, s2 100.0 %)"
@@ -259,3 +261,18 @@ def test_a_curriculum_run_counts_every_stage(tmp_path, doc):
     manifest["init_from"]["frames"] = 1_500_000
     (final / "manifest.json").write_text(json.dumps(manifest))
     assert "do not reach the checkpoint at 1500000 env steps" in rl_runs.read_run(final, group).problem
+
+
+def test_a_rate_interval_over_seeds_stays_within_0_and_1():
+    from types import SimpleNamespace
+
+    from baselines.analysis.paired import mean_interval
+
+    rates = [0.98, 0.97, 1.0]  # the t interval alone reaches past 100 %
+    m, lo, hi = mean_interval(rates)
+    assert hi > 1.0
+    seeds = [SimpleNamespace(summary={"success_rate": r, "collision_episode_rate": 1 - r})
+             for r in rates]
+    assert rl_table.headline(seeds, "success_rate") == (m, lo, 1.0, "t")
+    cm, clo, chi, how = rl_table.headline(seeds, "collision_episode_rate")
+    assert (clo, how) == (0.0, "t") and abs(cm - (1 - m)) < 1e-12 and abs(chi - (1 - lo)) < 1e-12
