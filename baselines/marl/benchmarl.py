@@ -208,6 +208,8 @@ class RunRecorder(Callback):
         self.start, self.wall_before = start, wall_before
         self.progress: ProgressLog | None = None
         self._next_export = 0
+        #: The run's :func:`baselines.train.legs.stoppable` stop, taken between batches.
+        self.stop: legs.Stop | None = None
 
     def wall(self) -> float:
         """Training wall time so far (s), earlier sessions of a resumed run included."""
@@ -224,7 +226,10 @@ class RunRecorder(Callback):
 
     def on_batch_collected(self, batch: TensorDictBase) -> None:
         """One row of ``progress.csv`` per collected batch (the schema of every backend:
-        :data:`baselines.train.records.PROGRESS_COLUMNS`; episodes end for all robots at once)."""
+        :data:`baselines.train.records.PROGRESS_COLUMNS`; episodes end for all robots at once).
+        An asked-for stop is taken here, before the batch is logged or trained on."""
+        if self.stop is not None:
+            self.stop.check()
         robots = len(self.experiment.group_map[GROUP])
         done = batch.get(("next", "done")).reshape(-1).numpy()
         info = batch.get(("next", GROUP, "info"))
@@ -395,6 +400,7 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
     elif restore is not None:  # a resumed stage keeps what it started from
         manifest["init_from"] = previous_init(run)
     with legs.stoppable() as stop:
+        recorder.stop = stop
         experiment.run()
     if stop.stopped:  # Ctrl-C / SIGTERM: the run stands at its last whole checkpoint
         return stop_at_checkpoint(run, manifest)

@@ -90,28 +90,44 @@ def wall_before(legs: list[dict[str, Any]]) -> float:
     return float(sum(leg["wall_time_s"] for leg in legs[:-1]))
 
 
-class _Stop:
-    """Whether the block of :func:`stoppable` was interrupted."""
+class Stop:
+    """The stop of a :func:`stoppable` block: asked for (``requested``) and taken (``stopped``)."""
 
-    stopped: bool = False
+    def __init__(self) -> None:
+        #: A stop was asked for (the first Ctrl-C / SIGTERM); the next :meth:`check` takes it.
+        self.requested = False
+        #: The block ended early.
+        self.stopped = False
+
+    def check(self) -> None:
+        """Take an asked-for stop here (raises ``KeyboardInterrupt``); call it where the
+        training loop can end cleanly: between batches, not inside a loss or an env step."""
+        if self.requested:
+            raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
-def stoppable() -> Iterator[_Stop]:
-    """Within the block, Ctrl-C (and SIGTERM, in the main thread) end the block early instead
-    of the process: ``.stopped`` says so, and the caller saves what was learned."""
-    stop = _Stop()
+def stoppable() -> Iterator[Stop]:
+    """Within the block, Ctrl-C and SIGTERM (in the main thread) end the block early instead
+    of the process: the first one asks for the stop, which the training loop takes at its next
+    :meth:`Stop.check` (a safe point: an exception raised inside a library's loss or env step
+    can leave it half-way, or be turned into another error on its way out); a second one stops
+    at once. ``.stopped`` says the block was stopped, and the caller saves what was learned."""
+    stop = Stop()
 
     def interrupt(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
+        if stop.requested:
+            raise KeyboardInterrupt
+        stop.requested = True
 
-    previous = None
+    previous: dict[int, Any] = {}
     if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, interrupt)
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            previous[sig] = signal.signal(sig, interrupt)
     try:
         yield stop
     except KeyboardInterrupt:
         stop.stopped = True
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

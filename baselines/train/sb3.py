@@ -33,7 +33,7 @@ from typing import Any
 from baselines.common.extras import require
 from baselines.common.seeds import TRAINING_CHECK_SEED
 from baselines.train.config import TrainConfig
-from baselines.train.legs import stoppable
+from baselines.train.legs import Stop, stoppable
 
 
 def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None,
@@ -133,6 +133,19 @@ def build_model(cfg: TrainConfig, venv: Any, run: Path) -> Any:
                     **kwargs)
 
 
+def stop_check(stop: Stop) -> Any:
+    """An SB3 callback that takes an asked-for stop (:func:`baselines.train.legs.stoppable`)
+    after an env step, where SB3's loop can end cleanly."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StopCheck(BaseCallback):
+        def _on_step(self) -> bool:
+            stop.check()
+            return True
+
+    return StopCheck()
+
+
 def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = None) -> dict[str, Any]:
     """Train with SB3 and export the actor; returns the manifest.
 
@@ -217,7 +230,8 @@ def train_sb3(cfg: TrainConfig, resume: bool = False, argv: list[str] | None = N
             callback = progress_callback(cfg.task, run, cfg.timesteps, done, cfg.checkpoint_every,
                                          log_every, checkpoint, cfg.n_robots)
             with phase(model) if phase else contextlib.nullcontext():
-                model.learn(end - done, callback=callback, reset_num_timesteps=fresh,
+                model.learn(end - done, callback=[callback, stop_check(stop)],
+                            reset_num_timesteps=fresh,
                             tb_log_name=cfg.algo)
             fresh = False
     ProgressLog(run, cfg.n_robots)  # imitation only: the header, no PPO rows

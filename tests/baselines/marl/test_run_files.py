@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -105,12 +107,12 @@ def test_a_stopped_run_closes_its_leg_at_the_last_checkpoint_and_resumes(tmp_pat
 
     original = bm.RunRecorder.on_batch_collected
 
-    def ctrl_c_on_the_third_batch(self, batch):
-        original(self, batch)
+    def sigterm_on_the_third_batch(self, batch):
         if int(self.experiment.total_frames) >= 300:
-            raise KeyboardInterrupt  # what stoppable() turns SIGTERM into
+            os.kill(os.getpid(), signal.SIGTERM)  # asks for the stop; the recorder takes it
+        original(self, batch)
 
-    monkeypatch.setattr(bm.RunRecorder, "on_batch_collected", ctrl_c_on_the_third_batch)
+    monkeypatch.setattr(bm.RunRecorder, "on_batch_collected", sigterm_on_the_third_batch)
     cfg = _cfg(tmp_path / "run", frames=500)
     manifest = bm.train_benchmarl(cfg, argv=["train"])
     leg = read_legs(tmp_path / "run")[-1]

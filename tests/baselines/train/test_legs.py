@@ -44,3 +44,28 @@ def test_resume_drops_progress_rows_past_the_checkpoint_and_stray_temporaries(tm
     legs.begin_leg(tmp_path, "cobot train a --resume", 256, resume=True, progress_until=256)
     assert not stray.exists()
     assert progress.read_bytes() == b"timesteps,return\r\n128,1.0\r\n256,1.0\r\n"
+
+
+def test_a_signal_asks_for_the_stop_and_the_next_check_takes_it() -> None:
+    import os
+    import signal
+
+    before = signal.getsignal(signal.SIGTERM)
+    reached = []
+    with legs.stoppable() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        reached.append("after the signal")  # the signal does not interrupt the work under way
+        assert stop.requested and not stop.stopped
+        stop.check()
+        reached.append("after the check")
+    assert reached == ["after the signal"] and stop.stopped
+    assert signal.getsignal(signal.SIGTERM) is before  # handlers restored
+    with legs.stoppable() as again:
+        again.check()  # nothing asked: goes on
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)  # a second one stops at once, no check needed
+        reached.append("not reached")
+    assert again.stopped and reached == ["after the signal"]
+    with legs.stoppable() as calm:
+        pass
+    assert not calm.requested and not calm.stopped
