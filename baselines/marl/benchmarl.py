@@ -45,6 +45,7 @@ from baselines.common.seeds import DEMONSTRATION_STRIDE, OBSERVATION_STATISTICS_
 from baselines.marl import obs_norm
 from baselines.marl.config import ALGORITHMS, MarlConfig
 from baselines.marl.env import CLIP, GROUP, CobotTorchEnv
+from baselines.marl.lagrangian import Lagrangian
 from baselines.marl.run_files import (
     checkpoint_frames,
     load_networks,
@@ -65,19 +66,22 @@ MARL_PACKAGES: tuple[str, ...] = ("benchmarl", "torchrl", "tensordict", "torch")
 
 class CobotTaskClass(TaskClass):
     """A suite task as a BenchMARL task (``name``: the task, ``config``: its config fields;
-    ``obs_statistics``: the run's frozen normaliser, :mod:`baselines.marl.obs_norm`, or None)."""
+    ``obs_statistics``: the run's frozen normaliser, :mod:`baselines.marl.obs_norm`, or None;
+    ``extra_info``: info keys carried besides the usual ones, a Lagrangian's cost)."""
 
     def __init__(self, name: str, config: dict[str, Any],
-                 obs_statistics: dict[str, np.ndarray] | None = None) -> None:
+                 obs_statistics: dict[str, np.ndarray] | None = None,
+                 extra_info: tuple[str, ...] = ()) -> None:
         super().__init__(name, config)
         self.obs_statistics = obs_statistics
+        self.extra_info = tuple(extra_info)
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
                     device: Any) -> Any:
         """A factory of a batched :class:`CobotTorchEnv` of ``num_envs`` envs."""
-        name, config, stats = self.name, dict(self.config), self.obs_statistics
+        name, config, stats, extra = self.name, dict(self.config), self.obs_statistics, self.extra_info
         return lambda: CobotTorchEnv(name, config, num_envs=num_envs, seed=int(seed or 0),
-                                     device=str(device), obs_statistics=stats)
+                                     device=str(device), obs_statistics=stats, extra_info=extra)
 
     def supports_continuous_actions(self) -> bool:
         """Actions are ``Box(-1, 1, (6,))`` per robot."""
@@ -210,6 +214,8 @@ class RunRecorder(Callback):
         self._next_export = 0
         #: The run's :func:`baselines.train.legs.stoppable` stop, taken between batches.
         self.stop: legs.Stop | None = None
+        #: The run's Lagrangian on a cost (``--marl cost``), or None.
+        self.lagrangian: Lagrangian | None = cfg.lagrangian()
 
     def wall(self) -> float:
         """Training wall time so far (s), earlier sessions of a resumed run included."""
@@ -230,6 +236,7 @@ class RunRecorder(Callback):
         An asked-for stop is taken here, before the batch is logged or trained on."""
         if self.stop is not None:
             self.stop.check()
+        frames = int(self.experiment.total_frames)  # already counts this batch
         robots = len(self.experiment.group_map[GROUP])
         done = batch.get(("next", "done")).reshape(-1).numpy()
         info = batch.get(("next", GROUP, "info"))
@@ -243,7 +250,6 @@ class RunRecorder(Callback):
         arrived = team("at_goal") if "at_goal" in info.keys() else None
         # BenchMARL's RewardSum: each robot's return so far; the mean over robots at the end
         returns = batch.get(("next", GROUP, "episode_reward")).mean(-2).reshape(-1).numpy()[done]
-        frames = int(self.experiment.total_frames)  # already counts this batch
         ended = bool(done.any())
         if self.progress is None:
             self.progress = ProgressLog(self.run, robots)
@@ -255,9 +261,25 @@ class RunRecorder(Callback):
             "arrived": float(arrived.mean()) if ended and arrived is not None else None,
             "collision_episodes": float((coll > 0).mean()) if ended else None,
             "step_reward": float(batch.get(("next", GROUP, "reward")).mean())})
+        if self.lagrangian is not None:  # after the row: progress.csv logs the task's rewards
+            self.penalise(batch, frames)
         if frames >= self._next_export:
             self._next_export = frames + self.cfg.checkpoint_every
             self.save(frames)
+
+    def penalise(self, batch: TensorDictBase, frames: int) -> None:
+        """The Lagrangian's step (:mod:`baselines.marl.lagrangian`): the batch's rewards
+        become ``reward - multiplier * cost`` (once it is active; the advantages are computed
+        after this callback, from these rewards; the logged returns stay the task's), the
+        multiplier follows the batch's cost rate, the row goes to ``RUN/lagrangian.csv``."""
+        lag = self.lagrangian
+        assert lag is not None
+        cost = batch.get(("next", GROUP, "info", lag.key)).to(torch.float32)
+        if lag.active(frames):
+            key = ("next", GROUP, "reward")
+            batch.set(key, batch.get(key) - lag.multiplier * cost.unsqueeze(-1))
+        row = lag.row(frames, float(cost.mean()))
+        lag.append(self.run, row)
 
     def save(self, frames: int, wall: float | None = None) -> None:
         """Export the actor and rewrite the manifest (training wall time ``wall``, default:
@@ -336,7 +358,8 @@ def build_experiment(cfg: MarlConfig, run: Path, callbacks: list[Callback],
     critic.num_cells = list(cfg.hidden)
     (run / "benchmarl").mkdir(parents=True, exist_ok=True)
     experiment = AtomicExperiment(
-        task=CobotTaskClass(cfg.task, dict(cfg.env_config), obs_statistics),
+        task=CobotTaskClass(cfg.task, dict(cfg.env_config), obs_statistics,
+                            (cfg.cost,) if cfg.cost else ()),
         algorithm_config=algorithm_config(cfg.algorithm, cfg.initial_std, cfg.entropy_coef),
         model_config=model, critic_model_config=critic, seed=int(cfg.seed), config=exp,
         callbacks=callbacks)
@@ -393,6 +416,11 @@ def train_benchmarl(cfg: MarlConfig, resume: bool = False,
     torch.manual_seed(cfg.seed)
     recorder = RunRecorder(cfg, run, manifest, time.perf_counter(), legs.wall_before(history))
     recorder.obs_statistics = stats
+    if recorder.lagrangian is not None:  # a resumed leg goes on from its checkpoint's multiplier
+        if restore is not None:
+            recorder.lagrangian.restore(run, frames0)
+        else:
+            (run / "lagrangian.csv").unlink(missing_ok=True)
     experiment = build_experiment(cfg, run, [recorder], restore, stats)
     if source is not None:
         load_networks(experiment, source["path"])

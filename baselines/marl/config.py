@@ -66,6 +66,23 @@ class MarlConfig:
         False, via="marl",
         help="normalise observations and state by statistics of random-action episodes, "
              "frozen (baselines.marl.obs_norm; the exported actor carries them)")
+    cost: str = option(
+        "", via="marl",
+        help="MAPPO/IPPO: a Lagrangian on this per-robot cost of the numeric info (cost: "
+             "collision onsets + steps closer than safe_separation + steps nearer than "
+             "wall_clearance, the task's cost signal): batches are trained on reward - "
+             "multiplier * cost, the multiplier follows the batch's mean cost per robot step "
+             "against cost_limit (baselines.marl.lagrangian); '' = off")
+    cost_limit: float = option(0.01, via="marl",
+                               help="the Lagrangian's bound on the mean cost per robot step")
+    cost_multiplier: float = option(1.0, via="marl", help="the Lagrangian's initial multiplier")
+    cost_step: float = option(0.05, via="marl",
+                              help="the Lagrangian's log-space step (a factor exp(step) at most "
+                                   "per batch)")
+    cost_start: int = option(0, type=non_negative_int, via="marl",
+                             help="env steps (frames) trained on the reward alone before the "
+                                  "Lagrangian starts")
+    cost_max: float = option(100.0, via="marl", help="the Lagrangian's largest multiplier")
     init_from: str = option(
         "", via="marl",
         help="a BenchMARL run directory whose newest checkpoint's actor and critic start this "
@@ -96,9 +113,31 @@ class MarlConfig:
         if self.normalize_advantage and self.algorithm == "masac":
             raise ValueError("MarlConfig.normalize_advantage is a MAPPO/IPPO option; MASAC has "
                              "no advantages")
+        task = registry.make_task(self.task, **self.env_config)  # env config errors now
+        if self.cost:
+            from cobot_envs.envs.info_schema import numeric_keys
+            from cobot_envs.tasks.safety import COST_COMPONENTS, KEY
+
+            costs = tuple(k for k in numeric_keys(task.info_metrics)
+                          if k in (*COST_COMPONENTS, KEY.cost))
+            if self.cost not in costs:
+                raise ValueError(f"MarlConfig.cost (--marl cost) must be a per-robot cost of "
+                                 f"{self.task!r}'s numeric info, one of {costs}, got {self.cost!r}")
+            if self.algorithm == "masac":
+                raise ValueError("MarlConfig.cost (a Lagrangian) is a MAPPO/IPPO option: "
+                                 "MASAC replays old batches")
+            self.lagrangian()  # its bounds now
         if not 0 < self.gamma <= 1:
             raise ValueError(f"MarlConfig.gamma must be in (0, 1], got {self.gamma}")
-        registry.make_task(self.task, **self.env_config)  # env config errors now
+
+    def lagrangian(self) -> Any:
+        """The run's :class:`~baselines.marl.lagrangian.Lagrangian` (None without ``cost``)."""
+        if not self.cost:
+            return None
+        from baselines.marl.lagrangian import Lagrangian
+
+        return Lagrangian(self.cost, float(self.cost_limit), float(self.cost_multiplier),
+                          float(self.cost_step), int(self.cost_start), float(self.cost_max))
 
     @property
     def run_dir(self) -> Path:

@@ -59,11 +59,14 @@ class CobotTorchEnv(EnvBase):
         obs_statistics: A frozen normaliser (:mod:`baselines.marl.obs_norm`: ``obs_mean``,
             ``obs_var``, ``state_mean``, ``state_var``): observations and state leave
             normalised by :func:`agents.policies.learned.normalise_observations`; None: raw.
+        extra_info: Numeric info keys carried besides :func:`info_keys` (a Lagrangian's
+            cost: :mod:`baselines.marl.lagrangian`).
     """
 
     def __init__(self, task: str, env_config: dict[str, Any] | None = None, num_envs: int = 1,
                  seed: int = 0, device: str = "cpu",
-                 obs_statistics: dict[str, np.ndarray] | None = None) -> None:
+                 obs_statistics: dict[str, np.ndarray] | None = None,
+                 extra_info: tuple[str, ...] = ()) -> None:
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         super().__init__(batch_size=torch.Size([int(num_envs)]), device=device)
@@ -71,8 +74,9 @@ class CobotTorchEnv(EnvBase):
         self.env_config = dict(env_config or {})
         first = make_task(task, **self.env_config)  # its info_metrics fix the info keys
         #: The worlds, stepped together (:class:`~cobot_envs.envs.batched.BatchedParallelEnv`).
-        self.batch = BatchedParallelEnv(task, int(num_envs), info_keys(first.info_metrics),
-                                        **self.env_config)
+        keys = info_keys(first.info_metrics)
+        keys += tuple(k for k in extra_info if k not in keys)
+        self.batch = BatchedParallelEnv(task, int(num_envs), keys, **self.env_config)
         self.envs = self.batch.envs
         self.agents = list(self.batch.agents)
         self.group_map = {GROUP: self.agents}

@@ -56,12 +56,15 @@ def test_default_arguments_build_the_configs_own_defaults() -> None:
         MarlConfig(task="navigation", env_config=single)
     keys = {f.name for f in cli_fields(MarlConfig) if f.metadata.get("via") == "marl"}
     assert keys == {"frames_per_batch", "minibatch_size", "minibatch_iters", "lr", "gamma", "hidden",
-                    "initial_std", "entropy_coef", "normalize_advantage", "obs_norm", "init_from"}
+                    "initial_std", "entropy_coef", "normalize_advantage", "obs_norm", "init_from",
+                    "cost", "cost_limit", "cost_multiplier", "cost_step", "cost_start", "cost_max"}
     cfg = marl_config_from_args(_parse("--backend", "benchmarl", "--marl", "obs_norm=true",
                                        "--marl", "normalize_advantage=true", "--marl",
-                                       "init_from=runs/a", "--marl", "initial_std=0.37"))
+                                       "init_from=runs/a", "--marl", "initial_std=0.37",
+                                       "--marl", "cost=cost", "--marl", "cost_start=6400"))
     assert (cfg.obs_norm, cfg.normalize_advantage, cfg.init_from, cfg.initial_std) == \
         (True, True, "runs/a", 0.37)
+    assert (cfg.cost, cfg.cost_start, cfg.lagrangian().start) == ("cost", 6400, 6400)
 
 
 def test_the_benchmarl_command_a_new_user_tries_is_a_valid_config() -> None:
