@@ -19,3 +19,34 @@ def test_single_robot_policy_arrives_and_is_parked_at_its_goal():
 def test_other_tasks_are_refused():
     with pytest.raises(ValueError, match="this diagnoses navigation"):
         nav_diagnosis.diagnose(WEIGHTS_DIR / "grasp.safetensors", 1, 0, False)
+
+
+def test_sensitivity_reads_what_a_linear_policy_acts_on():
+    import numpy as np
+
+    from cobot_envs.registry import make_task
+
+    layout = make_task("navigation", n_robots=4).layout
+    goal = layout.slices["goal_position"].start
+    vel = layout.slices["velocity"].start
+
+    class Linear:  # a = goal vector - 2 * own velocity; blind to the neighbours
+        def predict(self, obs):
+            a = np.zeros((len(obs), 6))
+            a[:, :3] = obs[:, goal:goal + 3] - 2.0 * obs[:, vel:vel + 3]
+            return a, None
+
+    obs = np.random.default_rng(1).normal(size=(50, layout.size))
+    s = nav_diagnosis.input_sensitivity(Linear(), obs, layout)
+    assert s["goal_position"] == pytest.approx(1.0)
+    assert s["own_velocity"] == pytest.approx(2.0)
+    assert s["nearest_robot_position"] == s["nearest_robot_velocity"] == s["own_position"] == 0.0
+    with pytest.raises(ValueError, match="non-empty"):
+        nav_diagnosis.input_sensitivity(Linear(), np.zeros((0, layout.size)), layout)
+
+
+def test_the_shipped_fleet_policy_turns_when_its_nearest_robot_moves():
+    obs, policy, layout = nav_diagnosis.near_observations(
+        WEIGHTS_DIR / "navigation.safetensors", 1, 20000, 1.0)
+    s = nav_diagnosis.input_sensitivity(policy, obs, layout)
+    assert len(obs) > 10 and s["nearest_robot_position"] > 0.05 and s["goal_position"] > 0.05
