@@ -57,6 +57,13 @@ class NavigationConfig(TaskConfig):
             ``(1 - d / safe_separation)^2`` per robot and step.
         wall_weight: Weight of the wall hinge ``(1 - gap / (2 wall_clearance))^2`` per
             robot and step (``gap``: bounding sphere to the nearest wall).
+        approach_weight: Weight of the approach shaping, ``approach_weight (h_prev - h)`` per
+            robot and step with ``h = (1 - d / approach_distance)^2`` of the distance ``d`` to
+            its nearest robot: a step towards it is charged, a step away pays the same back,
+            holding a distance costs nothing (potential-based shaping, Ng, Harada and Russell
+            1999: it changes when the consequence of an approach is felt, not which policy
+            is best; default 0: off).
+        approach_distance: Where the approach shaping starts (m, centre to centre).
     """
 
     n_robots: int = 4
@@ -76,6 +83,8 @@ class NavigationConfig(TaskConfig):
     attitude_weight: float = 0.2
     separation_weight: float = 0.1
     wall_weight: float = 0.1
+    approach_weight: float = 0.0
+    approach_distance: float = 1.0
 
     def check(self) -> None:
         """Region, tolerances and whether the region holds ``n_robots``."""
@@ -88,6 +97,8 @@ class NavigationConfig(TaskConfig):
         check_range("NavigationConfig.margin", self.margin, 0.0, 0.5)
         check_range("NavigationConfig.separation_weight", self.separation_weight, 0.0, 1e3)
         check_range("NavigationConfig.wall_weight", self.wall_weight, 0.0, 1e3)
+        check_range("NavigationConfig.approach_weight", self.approach_weight, 0.0, 1e3)
+        check_range("NavigationConfig.approach_distance", self.approach_distance, 0.0, 5.0)
         check_range("NavigationConfig.goal_bonus", self.goal_bonus, 0.0, 1e3)
         check_range("NavigationConfig.max_attitude_angle", self.max_attitude_angle, 0.0, math.pi)
         station = Station()
@@ -136,7 +147,10 @@ class NavigationTask(Task):
     attitude error (``attitude_weight``, 0.2 per radian), minus ``energy_weight`` per joule,
     minus ``collision_penalty`` per collision onset, minus a separation
     hinge ``separation_weight (1 - d / safe_separation)^2`` (``d``: distance to the
-    nearest robot) and a wall hinge ``wall_weight (1 - gap / (2 wall_clearance))^2``; plus
+    nearest robot) and a wall hinge ``wall_weight (1 - gap / (2 wall_clearance))^2``; with
+    ``approach_weight > 0`` (default 0), plus the approach shaping ``approach_weight (h_prev -
+    h)``, ``h = (1 - d / approach_distance)^2`` (a step towards the nearest robot costs, a step
+    away pays back); plus
     ``success_bonus`` to everyone when all robots are at their goals; with
     ``goal_bonus > 0`` (default 0), plus ``goal_bonus`` to each robot for every step
     it is at its own goal (the per-robot success signal used for MAPPO training; with
@@ -191,8 +205,8 @@ class NavigationTask(Task):
             self.robot_ids.append(world.add_robot(self.model, p, q))
         self._weights = c.weights(self.model.radius)
         self._route = pack(routes.route_params(self.station))
-        # last step's goal distance and attitude error (NaN: no step yet)
-        self._prev = np.full((self.n, 2), np.nan)
+        # last step's goal distance, attitude error and approach hinge (NaN: no step yet)
+        self._prev = np.full((self.n, 3), np.nan)
         self.success_time = -1.0
         #: Robots done for good (``finish_at_goal``).
         self.finished = np.zeros(self.n, bool)

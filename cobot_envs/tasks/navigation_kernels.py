@@ -59,6 +59,8 @@ class NavigationWeights(NamedTuple):
     safe_separation: float
     wall_weight: float
     wall_clearance: float
+    approach_weight: float
+    approach_distance: float
 
 
 AT, W = indices(NavigationObsAt), indices(NavigationWeights)
@@ -114,8 +116,9 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
     """Per robot ``[reward, goal distance, attitude error, at goal (0/1)]`` into ``out``
     (n, 4), the rewards without the team success bonus (the task's Rewards section).
 
-    ``prev`` (n, 2) holds last step's goal distance and attitude error (NaN on the
-    first step of an episode: no progress then) and is updated to this step's;
+    ``prev`` (n, 3) holds last step's goal distance, attitude error and approach hinge
+    ``hinge(nearest distance, approach_distance)`` (NaN on the first step of an episode: no
+    progress then) and is updated to this step's;
     ``dist`` is the (n, n) centre distance matrix (inf on the diagonal); ``w`` is the
     pack of the task's :class:`NavigationWeights` (``NavigationConfig.weights``).
 
@@ -125,6 +128,9 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
         robots at their goals.
     """
     n = pos.shape[0]
+    if prev.shape[0] != n or prev.shape[1] != 3:
+        raise ValueError("navigation_scores: prev must be (n, 3): goal distance, attitude "
+                         "error, approach hinge")
     at_goal = Tolerance(w[W.goal_tolerance], w[W.attitude_tolerance], w[W.speed_tolerance],
                         np.inf)
     radius, safe, clearance = w[W.radius], w[W.safe_separation], w[W.wall_clearance]
@@ -141,15 +147,19 @@ def navigation_scores(pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
         for j in range(n):
             if dist[i, j] < sep:
                 sep = dist[i, j]
-        p_d, p_a = (d, angle) if prev[i, 0] != prev[i, 0] else (prev[i, 0], prev[i, 1])
+        near = hinge(sep, w[W.approach_distance])
+        first = prev[i, 0] != prev[i, 0]
+        p_d, p_a, p_h = (d, angle, near) if first else (prev[i, 0], prev[i, 1], prev[i, 2])
         out[i, 0] = ((p_d - d) + w[W.attitude_weight] * (p_a - angle)
                      - w[W.energy_weight] * energy[i] - w[W.collision_penalty] * collision[i]
                      - w[W.separation_weight] * hinge(sep, safe)
                      - w[W.wall_weight] * hinge(wall_dist[i] - radius, 2 * clearance))
+        if w[W.approach_weight] != 0.0:  # off by default: the rewards above, bit for bit
+            out[i, 0] += w[W.approach_weight] * (p_h - near)
         out[i, 1], out[i, 2] = d, angle
         ok = within_jit(d, angle, speed, 0.0, at_goal)
         out[i, 3] = 1.0 if ok else 0.0
-        prev[i, 0], prev[i, 1] = d, angle
+        prev[i, 0], prev[i, 1], prev[i, 2] = d, angle, near
         team = team and ok
         sum_d, max_d, sum_a, count = sum_d + d, max(max_d, d), sum_a + angle, count + out[i, 3]
     return team, sum_d, max_d, sum_a, count

@@ -62,14 +62,14 @@ def test_observation_matches_numpy_terms(n: int) -> None:
         np.testing.assert_array_equal(got, want)
 
 
-@pytest.mark.parametrize("n", [1, 3])
-def test_scores_match_numpy_terms(n: int) -> None:
+@pytest.mark.parametrize("n,approach", [(1, 0.0), (3, 0.0), (3, 5.0)])
+def test_scores_match_numpy_terms(n: int, approach: float) -> None:
     rng = np.random.default_rng(10 + n)
-    c = NavigationConfig(n_robots=n)
+    c = NavigationConfig(n_robots=n, approach_weight=approach, approach_distance=1.2)
     task = NavigationTask(c)
     goal_p = rng.uniform([6.5, -0.8, -0.8], [11.5, 0.8, 0.8], (n, 3))
     goal_q = np.array([sampling.random_quaternion(rng, 1.5) for _ in range(n)])
-    prev = np.full((n, 2), np.nan)
+    prev = np.full((n, 3), np.nan)
     for step in range(20):
         r = _frame(rng, n)
         if step == 5:  # robot 0 at its goal, still
@@ -78,22 +78,25 @@ def test_scores_match_numpy_terms(n: int) -> None:
                                   r.velocity, r.angular_velocity)
         energy, collision = rng.uniform(0, 0.01, n), (rng.uniform(size=n) < 0.3) * 1.0
         wall = r.walls(task.walls)[1]
-        p0, p1 = prev[:, 0].copy(), prev[:, 1].copy()
+        p0, p1, p2 = prev[:, 0].copy(), prev[:, 1].copy(), prev[:, 2].copy()
         got = np.empty((n, 4))
         team = navigation_scores(r.position, r.quaternion, r.velocity, wall, r.distances(),
                                  goal_p, goal_q, prev, energy, collision,
                                  c.weights(task.model.radius), got)
         dist = frame_geometry.norms(goal_p - r.position)
         angle = frame_geometry.norms(frame_geometry.rotvec_between(r.quaternion, goal_q))
-        if np.isnan(p0[0]):
-            p0, p1 = dist, angle
         nearest = r.distances().min(axis=1)
+        near = np.square(np.maximum(0.0, 1.0 - nearest / c.approach_distance))
+        if np.isnan(p0[0]):
+            p0, p1, p2 = dist, angle, near
         want = ((p0 - dist) + c.attitude_weight * (p1 - angle)
                 - c.energy_weight * energy - c.collision_penalty * collision
                 - c.separation_weight * np.square(np.maximum(0.0, 1.0 - nearest
                                                              / c.safe_separation))
                 - c.wall_weight * np.square(np.maximum(
                     0.0, 1.0 - (wall - task.model.radius) / (2 * c.wall_clearance))))
+        if approach:
+            want = want + approach * (p2 - near)
         at_goal = (dist < c.goal_tolerance) & (angle < c.attitude_tolerance) & \
             (frame_geometry.norms(r.velocity) < c.speed_tolerance)
         np.testing.assert_array_equal(got[:, 0], want)
@@ -102,7 +105,8 @@ def test_scores_match_numpy_terms(n: int) -> None:
         np.testing.assert_array_equal(got[:, 3] > 0.5, at_goal)
         assert team == (bool(at_goal.all()), sum(dist.tolist()), max(dist.tolist()),
                         sum(angle.tolist()), float(at_goal.sum()))
-        np.testing.assert_array_equal(prev, got[:, 1:3])  # updated for the next step
+        np.testing.assert_array_equal(prev[:, :2], got[:, 1:3])  # updated for the next step
+        np.testing.assert_array_equal(prev[:, 2], near)
         if step == 5:
             assert got[0, 3] == 1.0
 
@@ -117,6 +121,11 @@ def test_hinge_is_a_square_ramp_and_off_at_a_zero_threshold() -> None:
     out = np.empty((2, 4))
     navigation_scores(r.position, r.quaternion, r.velocity, r.walls(task.walls)[1],
                       r.distances(), r.position.copy(), r.quaternion.copy(),
-                      np.full((2, 2), np.nan), np.zeros(2), np.zeros(2),
+                      np.full((2, 3), np.nan), np.zeros(2), np.zeros(2),
                       task.config.weights(task.model.radius), out)
     np.testing.assert_array_equal(out[:, 0], 0.0)  # at the goals, no penalty of any kind
+    with pytest.raises(ValueError, match="prev must be"):
+        navigation_scores(r.position, r.quaternion, r.velocity, r.walls(task.walls)[1],
+                          r.distances(), r.position.copy(), r.quaternion.copy(),
+                          np.full((2, 2), np.nan), np.zeros(2), np.zeros(2),
+                          task.config.weights(task.model.radius), out)
