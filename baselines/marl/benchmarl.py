@@ -214,6 +214,8 @@ class RunRecorder(Callback):
         self._next_export = 0
         #: The run's :func:`baselines.train.legs.stoppable` stop, taken between batches.
         self.stop: legs.Stop | None = None
+        #: Torch threads while collecting (the process's own; ``learner_threads`` updates).
+        self.collection_threads = torch.get_num_threads()
         #: The run's Lagrangian on a cost (``--marl cost``), or None.
         self.lagrangian: Lagrangian | None = cfg.lagrangian()
 
@@ -263,9 +265,16 @@ class RunRecorder(Callback):
             "step_reward": float(batch.get(("next", GROUP, "reward")).mean())})
         if self.lagrangian is not None:  # after the row: progress.csv logs the task's rewards
             self.penalise(batch, frames)
+        if self.cfg.learner_threads != self.collection_threads:  # the update comes next
+            torch.set_num_threads(self.cfg.learner_threads)
         if frames >= self._next_export:
             self._next_export = frames + self.cfg.checkpoint_every
             self.save(frames)
+
+    def on_train_end(self, training_td: TensorDictBase, group: str) -> None:
+        """The update is over: collection goes back to the process's own torch threads."""
+        if torch.get_num_threads() != self.collection_threads:
+            torch.set_num_threads(self.collection_threads)
 
     def penalise(self, batch: TensorDictBase, frames: int) -> None:
         """The Lagrangian's step (:mod:`baselines.marl.lagrangian`): the batch's rewards

@@ -83,6 +83,10 @@ class MarlConfig:
                              help="env steps (frames) trained on the reward alone before the "
                                   "Lagrangian starts")
     cost_max: float = option(100.0, via="marl", help="the Lagrangian's largest multiplier")
+    learner_threads: int = option(
+        1, type=positive_int, via="marl",
+        help="torch threads of the update (collection keeps the process's own); more than 1 "
+             "uses idle cores between collections, and changes the bits of the update")
     init_from: str = option(
         "", via="marl",
         help="a BenchMARL run directory whose newest checkpoint's actor and critic start this "

@@ -229,3 +229,36 @@ def test_marl_overrides_reach_the_config_with_marlconfigs_own_defaults():
     assert cfg.checkpoint_every == 40_000  # robot steps on the command line, env steps here
     plain = MarlConfig(task="navigation")
     assert cfg.minibatch_iters == plain.minibatch_iters and cfg.frames == plain.frames
+
+
+@pytest.mark.slow
+@needs_benchmarl
+def test_learner_threads_hold_for_the_update_only(tmp_path, monkeypatch):
+    import torch
+
+    from baselines.marl import benchmarl as bm
+    from baselines.marl.config import MarlConfig
+
+    seen = {"update": set(), "collection": set()}
+    loop = bm.AtomicExperiment._optimizer_loop
+
+    def update(self, group):
+        seen["update"].add(torch.get_num_threads())
+        return loop(self, group)
+
+    step = bm.CobotTorchEnv._step
+
+    def collect(self, td):
+        seen["collection"].add(torch.get_num_threads())
+        return step(self, td)
+
+    monkeypatch.setattr(bm.AtomicExperiment, "_optimizer_loop", update)
+    monkeypatch.setattr(bm.CobotTorchEnv, "_step", collect)
+    before = torch.get_num_threads()
+    cfg = MarlConfig(task="navigation", env_config=NAV, frames=200, n_envs=2,
+                     out=str(tmp_path / "run"), frames_per_batch=100, minibatch_size=50,
+                     minibatch_iters=1, hidden=[16, 16], checkpoint_every=100,
+                     learner_threads=before + 1)
+    bm.train_benchmarl(cfg, argv=["train"])
+    assert seen == {"update": {before + 1}, "collection": {before}}
+    assert torch.get_num_threads() == before

@@ -57,7 +57,8 @@ def test_default_arguments_build_the_configs_own_defaults() -> None:
     keys = {f.name for f in cli_fields(MarlConfig) if f.metadata.get("via") == "marl"}
     assert keys == {"frames_per_batch", "minibatch_size", "minibatch_iters", "lr", "gamma", "hidden",
                     "initial_std", "entropy_coef", "normalize_advantage", "obs_norm", "init_from",
-                    "cost", "cost_limit", "cost_multiplier", "cost_step", "cost_start", "cost_max"}
+                    "cost", "cost_limit", "cost_multiplier", "cost_step", "cost_start", "cost_max",
+                    "learner_threads"}
     cfg = marl_config_from_args(_parse("--backend", "benchmarl", "--marl", "obs_norm=true",
                                        "--marl", "normalize_advantage=true", "--marl",
                                        "init_from=runs/a", "--marl", "initial_std=0.37",
