@@ -34,17 +34,14 @@ from typing import Any
 
 import numpy as np
 import torch
-from benchmarl.environments.common import TaskClass
 from benchmarl.experiment import Experiment, ExperimentConfig
 from benchmarl.experiment.callback import Callback
 from tensordict import TensorDictBase
-from torchrl.data import Composite
-from torchrl.envs import EnvBase
 
 from baselines.common.seeds import DEMONSTRATION_STRIDE, OBSERVATION_STATISTICS_SEED
 from baselines.marl import obs_norm
 from baselines.marl.config import ALGORITHMS, MarlConfig
-from baselines.marl.env import CLIP, GROUP, CobotTorchEnv
+from baselines.marl.env import CLIP, GROUP
 from baselines.marl.lagrangian import Lagrangian
 from baselines.marl.run_files import (
     checkpoint_frames,
@@ -54,6 +51,7 @@ from baselines.marl.run_files import (
     stage_source,
     stop_at_checkpoint,
 )
+from baselines.marl.task import CobotTaskClass
 from baselines.train import legs
 from baselines.train.records import ProgressLog, platform_info, step_counts
 from cobot_envs import atomic
@@ -62,79 +60,6 @@ __all__ = ["ALGORITHMS", "CobotTaskClass", "MarlConfig", "RunRecorder", "build_e
            "export_actor", "newest_checkpoint", "train_benchmarl"]
 
 MARL_PACKAGES: tuple[str, ...] = ("benchmarl", "torchrl", "tensordict", "torch")
-
-
-class CobotTaskClass(TaskClass):
-    """A suite task as a BenchMARL task (``name``: the task, ``config``: its config fields;
-    ``obs_statistics``: the run's frozen normaliser, :mod:`baselines.marl.obs_norm`, or None;
-    ``extra_info``: info keys carried besides the usual ones, a Lagrangian's cost)."""
-
-    def __init__(self, name: str, config: dict[str, Any],
-                 obs_statistics: dict[str, np.ndarray] | None = None,
-                 extra_info: tuple[str, ...] = ()) -> None:
-        super().__init__(name, config)
-        self.obs_statistics = obs_statistics
-        self.extra_info = tuple(extra_info)
-
-    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
-                    device: Any) -> Any:
-        """A factory of a batched :class:`CobotTorchEnv` of ``num_envs`` envs."""
-        name, config, stats, extra = self.name, dict(self.config), self.obs_statistics, self.extra_info
-        return lambda: CobotTorchEnv(name, config, num_envs=num_envs, seed=int(seed or 0),
-                                     device=str(device), obs_statistics=stats, extra_info=extra)
-
-    def supports_continuous_actions(self) -> bool:
-        """Actions are ``Box(-1, 1, (6,))`` per robot."""
-        return True
-
-    def supports_discrete_actions(self) -> bool:
-        """No discrete actions."""
-        return False
-
-    def max_steps(self, env: EnvBase) -> int:
-        """The env's time limit in steps."""
-        return int(env.max_steps)
-
-    def has_render(self, env: EnvBase) -> bool:
-        """Rendering is off in training."""
-        return False
-
-    def group_map(self, env: EnvBase) -> dict[str, list[str]]:
-        """One group of every robot."""
-        return dict(env.group_map)
-
-    def _group_keys(self, env: EnvBase, keep: str) -> Composite:
-        spec = env.full_observation_spec_unbatched.clone()
-        for key in list(spec[GROUP].keys()):
-            if key != keep:
-                del spec[GROUP][key]
-        del spec["state"]
-        return spec
-
-    def observation_spec(self, env: EnvBase) -> Composite:
-        """The robots' observations."""
-        return self._group_keys(env, "observation")
-
-    def info_spec(self, env: EnvBase) -> Composite | None:
-        """The numeric info keys of :func:`baselines.marl.env.info_keys`."""
-        return self._group_keys(env, "info")
-
-    def state_spec(self, env: EnvBase) -> Composite | None:
-        """``state()`` for centralised critics."""
-        return Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
-
-    def action_mask_spec(self, env: EnvBase) -> Composite | None:
-        """No action masks."""
-        return None
-
-    def action_spec(self, env: EnvBase) -> Composite:
-        """The group's actions."""
-        return env.full_action_spec_unbatched
-
-    @staticmethod
-    def env_name() -> str:
-        """BenchMARL's name of this environment family."""
-        return "cobot"
 
 
 def algorithm_config(name: str, initial_std: float = 1.0, entropy_coef: float = 0.0) -> Any:

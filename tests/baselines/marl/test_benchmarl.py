@@ -238,6 +238,7 @@ def test_learner_threads_hold_for_the_update_only(tmp_path, monkeypatch):
 
     from baselines.marl import benchmarl as bm
     from baselines.marl.config import MarlConfig
+    from baselines.marl.env import CobotTorchEnv
 
     seen = {"update": set(), "collection": set()}
     loop = bm.AtomicExperiment._optimizer_loop
@@ -246,14 +247,14 @@ def test_learner_threads_hold_for_the_update_only(tmp_path, monkeypatch):
         seen["update"].add(torch.get_num_threads())
         return loop(self, group)
 
-    step = bm.CobotTorchEnv._step
+    step = CobotTorchEnv._step
 
     def collect(self, td):
         seen["collection"].add(torch.get_num_threads())
         return step(self, td)
 
     monkeypatch.setattr(bm.AtomicExperiment, "_optimizer_loop", update)
-    monkeypatch.setattr(bm.CobotTorchEnv, "_step", collect)
+    monkeypatch.setattr(CobotTorchEnv, "_step", collect)
     before = torch.get_num_threads()
     cfg = MarlConfig(task="navigation", env_config=NAV, frames=200, n_envs=2,
                      out=str(tmp_path / "run"), frames_per_batch=100, minibatch_size=50,
