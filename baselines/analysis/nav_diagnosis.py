@@ -47,8 +47,9 @@ class Diagnosis:
     onset_times: list[float] = field(default_factory=list)
 
 
-def diagnose(weights: Path, episodes: int, seed: int, finish_at_goal: bool) -> Diagnosis:
-    """Fly ``episodes`` seeded episodes of the navigation policy at ``weights``."""
+def _policy_env(weights: Path, finish_at_goal: bool) -> tuple[Any, Any]:
+    """The navigation env of the manifest at ``weights`` (``finish_at_goal`` set) and its
+    learned policy; another task's policy is refused."""
     import cobot_envs
     from agents.policies.learned import LearnedPolicy
     from baselines.evaluate.weights import resolve_weights
@@ -59,7 +60,12 @@ def diagnose(weights: Path, episodes: int, seed: int, finish_at_goal: bool) -> D
         raise ValueError(f"{weights}: a {manifest.get('task')!r} policy; this diagnoses navigation")
     config = {**manifest["config"]["env_config"], "finish_at_goal": finish_at_goal}
     env = cobot_envs.parallel_env("navigation", **config)
-    policy = LearnedPolicy(path, env.observation_space(env.possible_agents[0]).shape[0], 6)
+    return env, LearnedPolicy(path, env.observation_space(env.possible_agents[0]).shape[0], 6)
+
+
+def diagnose(weights: Path, episodes: int, seed: int, finish_at_goal: bool) -> Diagnosis:
+    """Fly ``episodes`` seeded episodes of the navigation policy at ``weights``."""
+    env, policy = _policy_env(weights, finish_at_goal)
     out = Diagnosis()
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
@@ -129,15 +135,7 @@ def input_sensitivity(policy: Any, observations: np.ndarray, layout: Any, seed: 
 def near_observations(weights: Path, episodes: int, seed: int, near: float) -> tuple[np.ndarray, Any, Any]:
     """The greedy policy's observations (per-robot termination) whose nearest robot is within
     ``near`` m, the policy and the task's layout."""
-    import cobot_envs
-    from agents.policies.learned import LearnedPolicy
-    from baselines.evaluate.weights import resolve_weights
-
-    path = resolve_weights(str(weights))
-    manifest = json.loads(path.with_suffix(".json").read_text())
-    config = {**manifest["config"]["env_config"], "finish_at_goal": True}
-    env = cobot_envs.parallel_env("navigation", **config)
-    policy = LearnedPolicy(path, env.observation_space(env.possible_agents[0]).shape[0], 6)
+    env, policy = _policy_env(weights, True)
     nb = env.task.layout.slices["neighbors"].start
     bank = []
     for k in range(episodes):
