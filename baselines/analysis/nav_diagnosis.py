@@ -105,7 +105,7 @@ PROBED: tuple[tuple[str, str, int], ...] = (
 
 
 def input_sensitivity(policy: Any, observations: np.ndarray, layout: Any, seed: int = 0,
-                      step: float = 0.1) -> dict[str, float]:
+                      step: float = 0.1, course_horizon: float | None = None) -> dict[str, float]:
     """Median response of ``policy``'s position command (its first three actions) to a
     ``step`` along a random unit direction of each :data:`PROBED` block, per unit of input.
 
@@ -114,10 +114,17 @@ def input_sensitivity(policy: Any, observations: np.ndarray, layout: Any, seed: 
             :class:`~agents.policies.learned.LearnedPolicy`).
         observations: ``(n, obs)`` raw observations.
         layout: The task's :class:`~cobot_envs.tasks.layout.ObsLayout`.
+        course_horizon: Where the layout has ``neighbor_course`` (derived from the
+            neighbours), its horizon (``NavigationConfig.course_horizon``): the block is
+            recomputed after each move, so a moved neighbour is moved in every input.
     """
     obs = np.asarray(observations, dtype=np.float64)
     if obs.ndim != 2 or len(obs) == 0:
         raise ValueError(f"input_sensitivity needs a non-empty (n, obs) array, got shape {obs.shape}")
+    course = layout.slices.get("neighbor_course")
+    if course is not None and course_horizon is None:
+        raise ValueError("input_sensitivity: the layout has 'neighbor_course'; give its "
+                         "course_horizon so the probe can recompute it")
     rng = np.random.default_rng(seed)
     base = np.asarray(policy.predict(obs)[0], dtype=np.float64)[:, :3]
     out = {}
@@ -127,6 +134,13 @@ def input_sensitivity(policy: Any, observations: np.ndarray, layout: Any, seed: 
         moved = obs.copy()
         start = layout.slices[block].start + offset
         moved[:, start:start + 3] += d
+        if course is not None:
+            from cobot_envs.tasks.layout import course_into
+
+            nb, k = layout.slices["neighbors"], (course.stop - course.start) // 3
+            for row in moved:
+                row[course] = 0.0
+                course_into(row[nb], k, course_horizon, row[course])
         act = np.asarray(policy.predict(moved)[0], dtype=np.float64)[:, :3]
         out[label] = float(np.median(np.linalg.norm(act - base, axis=1)) / step)
     return out
@@ -134,7 +148,7 @@ def input_sensitivity(policy: Any, observations: np.ndarray, layout: Any, seed: 
 
 def near_observations(weights: Path, episodes: int, seed: int, near: float) -> tuple[np.ndarray, Any, Any]:
     """The greedy policy's observations (per-robot termination) whose nearest robot is within
-    ``near`` m, the policy and the task's layout."""
+    ``near`` m, the policy and the task (its ``layout`` and ``config``)."""
     env, policy = _policy_env(weights, True)
     nb = env.task.layout.slices["neighbors"].start
     bank = []
@@ -144,12 +158,12 @@ def near_observations(weights: Path, episodes: int, seed: int, near: float) -> t
             bank += [o for o in obs.values() if np.linalg.norm(o[nb:nb + 3]) < near]
             act, _ = policy.predict(obs)
             obs, _, _, _, _ = env.step({a: act[a] for a in env.agents})
-    layout = env.task.layout
+    task = env.task
     env.close()
     if not bank:
         raise ValueError(f"{weights}: no robot came within {near} m of another in {episodes} "
                          f"episodes from seed {seed}")
-    return np.array(bank), policy, layout
+    return np.array(bank), policy, task
 
 
 def main(argv: list[str] | None = None, prog: str | None = None) -> None:
@@ -172,8 +186,9 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     print(f"robot-robot collision onsets: {d.moving_moving} between moving robots, "
           f"{d.moving_parked} with a parked one; onset time 10/50/90 %: {times} s")
     if args.sensitivity:
-        obs, policy, layout = near_observations(args.weights, args.episodes, args.seed, args.near)
-        figures = input_sensitivity(policy, obs, layout)
+        obs, policy, task = near_observations(args.weights, args.episodes, args.seed, args.near)
+        figures = input_sensitivity(policy, obs, task.layout,
+                                    course_horizon=task.config.course_horizon)
         print(f"position-command response per unit input, median over {len(obs)} observations "
               f"with a robot within {args.near} m: "
               + ", ".join(f"{k} {v:.3f}" for k, v in figures.items()))

@@ -25,6 +25,9 @@ if TYPE_CHECKING:
 
 #: Entries per neighbour in a ``neighbors`` block: rel. position (3), rel. velocity (3), valid.
 NEIGHBOUR_SIZE = 7
+#: Entries per neighbour in a ``neighbor_course`` block (:func:`course_into`): closing speed,
+#: time and distance of the closest approach.
+COURSE_SIZE = 3
 
 
 class ObsLayout:
@@ -112,6 +115,13 @@ def tail_blocks(k: int) -> list[tuple[str, int, str]]:
             ("time_left", 1, "fraction of the episode time left")]
 
 
+def course_block(k: int) -> tuple[str, int, str]:
+    """The opt-in block of :func:`course_into` for ``k`` neighbours (after ``neighbors``)."""
+    return ("neighbor_course", COURSE_SIZE * k,
+            "k nearest robots, same order: closing speed (m/s), time (s, up to the horizon) "
+            "and distance (m) of the closest approach at constant velocities")
+
+
 def own_state(robots: RobotArrays, walls: WallGeometry) -> np.ndarray:
     """The own-state blocks (:data:`OWN_STATE_BLOCKS`) of every robot, (n, 19): what a new
     task's observation starts with (the compiled :func:`own_state_rows` on a layout of
@@ -135,6 +145,36 @@ def neighbours_into(rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, k: int, 
             out[b + a] = rel[i, j, a]
             out[b + 3 + a] = vel[j, a] - vel[i, a]
         out[b + 6] = 1.0
+
+
+@njit(cache=True)
+def course_into(nb: np.ndarray, k: int, horizon: float, out: np.ndarray) -> None:
+    """Collision-course features of the ``k`` neighbours of a ``neighbors`` block ``nb``
+    (:func:`neighbours_into`) into ``out`` (3 k, zeroed; padded neighbours stay 0): with
+    ``r``, ``v`` the neighbour's relative position and velocity, the closing speed
+    ``-r.v / |r|``, the time of the closest approach ``t = clip(-r.v / |v|^2, 0, horizon)``
+    and its distance ``|r + v t|`` (the current distance when the two move apart)."""
+    for s in range(k):
+        b = NEIGHBOUR_SIZE * s
+        if nb[b + 6] == 0.0:
+            continue
+        rr, rv, vv = 0.0, 0.0, 0.0
+        for a in range(3):
+            rr += nb[b + a] * nb[b + a]
+            rv += nb[b + a] * nb[b + 3 + a]
+            vv += nb[b + 3 + a] * nb[b + 3 + a]
+        d = np.sqrt(rr)
+        t = 0.0
+        if vv > 0.0:
+            t = min(max(-rv / vv, 0.0), horizon)
+        c2 = 0.0
+        for a in range(3):
+            x = nb[b + a] + nb[b + 3 + a] * t
+            c2 += x * x
+        o = COURSE_SIZE * s
+        out[o] = -rv / d if d > 0.0 else 0.0
+        out[o + 1] = t
+        out[o + 2] = np.sqrt(c2)
 
 
 @njit(cache=True)

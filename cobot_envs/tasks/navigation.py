@@ -9,7 +9,7 @@ import numpy as np
 
 from cobot_envs.tasks import layout, routes, sampling
 from cobot_envs.tasks.base import Frame, Outcome, Task, TaskConfig
-from cobot_envs.tasks.layout import ObsLayout, tail_blocks
+from cobot_envs.tasks.layout import ObsLayout, course_block, tail_blocks
 from cobot_envs.tasks.navigation_kernels import (
     NavigationObsAt,
     NavigationWeights,
@@ -64,6 +64,12 @@ class NavigationConfig(TaskConfig):
             1999: it changes when the consequence of an approach is felt, not which policy
             is best; default 0: off).
         approach_distance: Where the approach shaping starts (m, centre to centre).
+        course_features: Add the block ``neighbor_course`` to the observation: per
+            neighbour, closing speed and time and distance of the closest approach at
+            constant velocities (:func:`~cobot_envs.tasks.layout.course_into`), a collision
+            course made explicit for learned policies (default off: the observation as
+            before).
+        course_horizon: The latest closest approach those features look for (s).
     """
 
     n_robots: int = 4
@@ -85,6 +91,8 @@ class NavigationConfig(TaskConfig):
     wall_weight: float = 0.1
     approach_weight: float = 0.0
     approach_distance: float = 1.0
+    course_features: bool = False
+    course_horizon: float = 4.0
 
     def check(self) -> None:
         """Region, tolerances and whether the region holds ``n_robots``."""
@@ -99,6 +107,10 @@ class NavigationConfig(TaskConfig):
         check_range("NavigationConfig.wall_weight", self.wall_weight, 0.0, 1e3)
         check_range("NavigationConfig.approach_weight", self.approach_weight, 0.0, 1e3)
         check_range("NavigationConfig.approach_distance", self.approach_distance, 0.0, 5.0)
+        check_range("NavigationConfig.course_horizon", self.course_horizon, 0.0, 60.0)
+        if not isinstance(self.course_features, bool):
+            raise ValueError("NavigationConfig.course_features must be a bool, got "
+                             f"{self.course_features!r}")
         check_range("NavigationConfig.goal_bonus", self.goal_bonus, 0.0, 1e3)
         check_range("NavigationConfig.max_attitude_angle", self.max_attitude_angle, 0.0, math.pi)
         station = Station()
@@ -182,13 +194,14 @@ class NavigationTask(Task):
     config: NavigationConfig
 
     def observation_layout(self) -> ObsLayout:
-        """Own state, goal, route, neighbours, time."""
+        """Own state, goal, route, neighbours, time (and, opted in, the collision course)."""
+        course = [course_block(self.k)] if self.config.course_features and self.k > 0 else []
         return ObsLayout(list(layout.OWN_STATE_BLOCKS) + [
             ("goal_position", 3, "goal minus own position, world frame (m)"),
             ("goal_attitude", 3, "rotation vector from own to goal attitude, body frame (rad)"),
             ("waypoint", 3, "next route waypoint minus own position, world frame (m)"),
             ("goal_speed", 2, "own speed (m/s) and distance to goal (m)"),
-        ] + tail_blocks(self.k))
+        ] + tail_blocks(self.k) + course)
 
     def reset(self, world: ZeroGWorld, rng: np.random.Generator) -> None:
         """Random separated starts and goals, random attitudes, robots at rest."""
@@ -225,7 +238,8 @@ class NavigationTask(Task):
         navigation_observation(
             m.position, m.quaternion, m.rotation, m.velocity, m.angular_velocity, wall_vec,
             wall_dist, rel, dist, self.goal_position, self.goal_quaternion, self._route, self.k,
-            self.time_left(frame), self.layout.offsets(NavigationObsAt), out)
+            self.time_left(frame), self.config.course_horizon,
+            self.layout.offsets(NavigationObsAt), out)
         return out
 
     def score_step(self, world: ZeroGWorld, frame: Frame) -> Outcome:

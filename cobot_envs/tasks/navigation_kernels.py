@@ -22,7 +22,14 @@ import numpy as np
 from numba import njit
 
 from cobot_envs.geometry import norm3, rotvec_into
-from cobot_envs.tasks.layout import NEIGHBOUR_SIZE, OwnStateAt, neighbours_into, own_state_rows
+from cobot_envs.tasks.layout import (
+    COURSE_SIZE,
+    NEIGHBOUR_SIZE,
+    OwnStateAt,
+    course_into,
+    neighbours_into,
+    own_state_rows,
+)
 from cobot_envs.tasks.packs import indices
 from cobot_envs.tasks.phases import Tolerance, within_jit
 from cobot_envs.tasks.routes import route_into
@@ -42,6 +49,7 @@ class NavigationObsAt(NamedTuple):
     goal_speed: int
     neighbors: int
     time_left: int
+    neighbor_course: int = -1  # opt-in (``NavigationConfig.course_features``); -1: absent
 
 
 class NavigationWeights(NamedTuple):
@@ -72,16 +80,20 @@ def navigation_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray,
                            vel: np.ndarray, rate: np.ndarray, wall_vec: np.ndarray,
                            wall_dist: np.ndarray, rel: np.ndarray, dist: np.ndarray,
                            goal_p: np.ndarray, goal_q: np.ndarray, route: np.ndarray, k: int,
-                           time_left: float, at: np.ndarray, out: np.ndarray) -> None:
+                           time_left: float, horizon: float, at: np.ndarray, out: np.ndarray
+                           ) -> None:
     """Observations into ``out`` (n, layout size, zeroed) at the block starts ``at`` (a
     pack of :class:`NavigationObsAt`): own
     state, goal minus position, rotation vector to the goal attitude, next route waypoint
-    (``route``) minus position, speed and goal distance, ``k`` neighbours, time left."""
+    (``route``) minus position, speed and goal distance, ``k`` neighbours, time left and,
+    where the layout has the block, the neighbours' collision course
+    (:func:`~cobot_envs.tasks.layout.course_into`, closest approach within ``horizon`` s)."""
     n = pos.shape[0]
     own_state_rows(pos, vel, rot, rate, wall_vec, wall_dist, at, out)
     conj, e, way = np.empty(4), np.empty(4), np.empty(3)
     gp, ga, nb = at[AT.goal_position], at[AT.goal_attitude], at[AT.neighbors]
     wp, gs, tl = at[AT.waypoint], at[AT.goal_speed], at[AT.time_left]
+    cs = at[AT.neighbor_course]
     for i in range(n):
         row = out[i]
         for a in range(3):
@@ -94,6 +106,9 @@ def navigation_observation(pos: np.ndarray, quat: np.ndarray, rot: np.ndarray,
         row[gs + 1] = norm3(row[gp:gp + 3])
         if k > 0:
             neighbours_into(rel, dist, vel, k, i, row[nb:nb + NEIGHBOUR_SIZE * k])
+            if cs >= 0:
+                course_into(row[nb:nb + NEIGHBOUR_SIZE * k], k, horizon,
+                            row[cs:cs + COURSE_SIZE * k])
         row[tl] = time_left
 
 

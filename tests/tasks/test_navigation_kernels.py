@@ -29,23 +29,42 @@ def _frame(rng: np.random.Generator, n: int) -> frame_geometry.RobotArrays:
                              rng.normal(0, 0.5, (n, 3)))
 
 
+def _numpy_course(nb: np.ndarray, k: int, horizon: float) -> np.ndarray:
+    """Closing speed, time and distance of the closest approach per neighbour, in numpy."""
+    blocks = nb.reshape(nb.shape[0], k, 7)
+    r, v, valid = blocks[..., :3], blocks[..., 3:6], blocks[..., 6:] > 0
+    rv, vv = (r * v).sum(-1), (v * v).sum(-1)
+    dist = np.sqrt((r * r).sum(-1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(vv > 0, np.clip(-rv / vv, 0.0, horizon), 0.0)
+        closing = np.where(dist > 0, -rv / dist, 0.0)
+    miss = np.sqrt(np.square(r + v * t[..., None]).sum(-1))
+    return np.where(valid, np.stack([closing, t, miss], -1), 0.0).reshape(nb.shape[0], 3 * k)
+
+
 def _numpy_observation(task: NavigationTask, m: frame_geometry.RobotArrays, time_left: float
                        ) -> np.ndarray:
     """The observation assembled in numpy (the task's Observation Space)."""
     rel = task.goal_position - m.position
     r = routes.route_params(task.station)
     way = np.array([route(p, g, r) for p, g in zip(m.position, task.goal_position)])
+    nb = neighbours(m, task.k)
+    course = ([_numpy_course(nb, task.k, task.config.course_horizon)]
+              if task.config.course_features and task.k else [])
     return np.concatenate([own_state(m, task.walls), rel,
                            frame_geometry.rotvec_between(m.quaternion, task.goal_quaternion),
                            way - m.position, frame_geometry.norms(m.velocity)[:, None],
-                           frame_geometry.norms(rel)[:, None], neighbours(m, task.k),
-                           np.full((m.n, 1), time_left)], axis=1)
+                           frame_geometry.norms(rel)[:, None], nb,
+                           np.full((m.n, 1), time_left)] + course, axis=1)
 
 
-@pytest.mark.parametrize("n", [1, 2, 5])
-def test_observation_matches_numpy_terms(n: int) -> None:
+@pytest.mark.parametrize("n,course", [(1, False), (2, False), (5, False), (1, True), (2, True),
+                                      (5, True)])
+def test_observation_matches_numpy_terms(n: int, course: bool) -> None:
     rng = np.random.default_rng(n)
-    task = NavigationTask(NavigationConfig(n_robots=n, region="both"))
+    task = NavigationTask(NavigationConfig(n_robots=n, region="both", course_features=course,
+                                           course_horizon=2.5))
+    assert ("neighbor_course" in task.layout.slices) == (course and n > 1)
     task.goal_position = rng.uniform([6.5, -0.8, -0.8], [11.5, 0.8, 0.8], (n, 3))
     task.goal_quaternion = np.array([sampling.random_quaternion(rng, 1.5) for _ in range(n)])
     for _ in range(20):
@@ -56,7 +75,8 @@ def test_observation_matches_numpy_terms(n: int) -> None:
                                m.angular_velocity, wall_vec, wall_dist, *m.pairs(),
                                task.goal_position, task.goal_quaternion,
                                pack(routes.route_params(task.station)), task.k, 0.25,
-                               task.layout.offsets(NavigationObsAt), got)
+                               task.config.course_horizon, task.layout.offsets(NavigationObsAt),
+                               got)
         want = _numpy_observation(task, m, 0.25)
         assert got.shape == (n, task.layout.size)
         np.testing.assert_array_equal(got, want)
@@ -109,6 +129,35 @@ def test_scores_match_numpy_terms(n: int, approach: float) -> None:
         np.testing.assert_array_equal(prev[:, 2], near)
         if step == 5:
             assert got[0, 3] == 1.0
+
+
+def test_course_of_a_head_on_pair_a_passing_pair_and_a_receding_pair() -> None:
+    c = NavigationConfig(n_robots=2, course_features=True, course_horizon=4.0)
+    task = NavigationTask(c)
+    task.goal_position = np.array([[8.0, 0.0, 0.0], [9.0, 0.0, 0.0]])
+    task.goal_quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
+    sl = task.layout.slices["neighbor_course"]
+    for v1, want in [([-0.5, 0.0, 0.0], [0.5, 2.0, 0.0]),   # head on: meet in 2 s
+                     ([-0.5, 0.5, 0.0], [0.5, 1.0, np.sqrt(0.5)]),  # passing 0.71 m apart
+                     ([0.5, 0.0, 0.0], [-0.5, 0.0, 1.0]),   # receding: now is closest
+                     ([-0.1, 0.0, 0.0], [0.1, 4.0, 0.6])]:  # beyond the horizon: 4 s on
+        pos = np.array([[7.0, 0.0, 0.0], [8.0, 0.0, 0.0]])
+        quat = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
+        m = frame_geometry.RobotArrays(pos, quat, quat_to_matrices(quat),
+                                       np.array([[0.0, 0.0, 0.0], v1]), np.zeros((2, 3)))
+        wall_vec, wall_dist = m.walls(task.walls)
+        got = np.zeros((2, task.layout.size))
+        navigation_observation(m.position, m.quaternion, m.rotation, m.velocity,
+                               m.angular_velocity, wall_vec, wall_dist, *m.pairs(),
+                               task.goal_position, task.goal_quaternion,
+                               pack(routes.route_params(task.station)), task.k, 1.0,
+                               c.course_horizon, task.layout.offsets(NavigationObsAt), got)
+        np.testing.assert_allclose(got[0, sl], want, atol=1e-12)
+        np.testing.assert_allclose(got[1, sl], want, atol=1e-12)  # the pair's other view
+    with pytest.raises(ValueError, match="course_features must be a bool"):
+        NavigationConfig(course_features="yes")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="course_horizon"):
+        NavigationConfig(course_horizon=-1.0)
 
 
 def test_hinge_is_a_square_ramp_and_off_at_a_zero_threshold() -> None:

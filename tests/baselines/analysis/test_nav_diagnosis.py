@@ -46,7 +46,36 @@ def test_sensitivity_reads_what_a_linear_policy_acts_on():
 
 
 def test_the_shipped_fleet_policy_turns_when_its_nearest_robot_moves():
-    obs, policy, layout = nav_diagnosis.near_observations(
+    obs, policy, task = nav_diagnosis.near_observations(
         WEIGHTS_DIR / "navigation.safetensors", 1, 20000, 1.0)
-    s = nav_diagnosis.input_sensitivity(policy, obs, layout)
+    s = nav_diagnosis.input_sensitivity(policy, obs, task.layout)
     assert len(obs) > 10 and s["nearest_robot_position"] > 0.05 and s["goal_position"] > 0.05
+
+
+def test_sensitivity_recomputes_the_collision_course_of_a_moved_neighbour():
+    import numpy as np
+
+    from cobot_envs.registry import make_task
+
+    layout = make_task("navigation", n_robots=4, course_features=True).layout
+    nb, course = layout.slices["neighbors"], layout.slices["neighbor_course"]
+
+    class CourseOnly:  # acts on the nearest robot's closest-approach distance alone
+        def predict(self, obs):
+            a = np.zeros((len(obs), 6))
+            a[:, 0] = obs[:, course.start + 2]
+            return a, None
+
+    rng = np.random.default_rng(2)
+    obs = np.zeros((40, layout.size))
+    obs[:, nb.start:nb.start + 3] = rng.normal(0, 0.5, (40, 3))  # nearest robot, at rest
+    obs[:, nb.start + 6] = 1.0
+    with pytest.raises(ValueError, match="course_horizon"):
+        nav_diagnosis.input_sensitivity(CourseOnly(), obs, layout)
+    for row in obs:  # consistent inputs: the block as the env writes it
+        from cobot_envs.tasks.layout import course_into
+        course_into(row[nb], 3, 4.0, row[course])
+    s = nav_diagnosis.input_sensitivity(CourseOnly(), obs, layout, course_horizon=4.0)
+    # at rest the closest approach is the distance itself: moving the robot moves it
+    assert 0.2 < s["nearest_robot_position"] <= 1.0 + 1e-9
+    assert s["goal_position"] == s["own_velocity"] == s["own_position"] == 0.0
