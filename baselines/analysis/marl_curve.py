@@ -5,6 +5,11 @@
 env steps, the mean step reward per robot and the success and collision-episode rates of
 the training episodes that ended in each collected batch (exploring, stochastic actor;
 ``cobot evaluate --weights RUN`` gives the deterministic actor's figures).
+
+``--windows FRAMES`` prints instead (or beside ``--out``) a table per run: the training
+episodes that ended in each window of ``FRAMES`` env steps, their number and their success,
+arrival and collision-episode rates (each batch's rate weighted by its episodes,
+:func:`windowed`).
 """
 
 from __future__ import annotations
@@ -47,6 +52,33 @@ def plot(runs: list[Path], out: Path) -> Path:
     return save_figure(fig, out)
 
 
+#: The rates :func:`windowed` averages (``progress.csv`` columns).
+WINDOW_RATES = ("success", "arrived", "collision_episodes")
+
+
+def windowed(progress: dict[str, np.ndarray], width: float) -> list[dict[str, float]]:
+    """Per window ``[k width, (k + 1) width)`` of env steps (a batch belongs to the window of
+    its last env step): ``start``, ``stop``, ``episodes`` and each of :data:`WINDOW_RATES` as
+    the mean over the window's episodes (a batch's rate weighted by the episodes that ended
+    in it; NaN where none did or the column is empty). Windows without a batch are left out."""
+    if not width > 0:
+        raise ValueError(f"windowed: the window must be > 0 env steps, got {width}")
+    steps, episodes = progress["env_steps"], np.nan_to_num(progress["episodes"])
+    index = np.floor((steps - 1) / width).astype(int)
+    rows = []
+    for k in np.unique(index):
+        sel = index == k
+        n = float(episodes[sel].sum())
+        row = {"start": k * width, "stop": (k + 1) * width, "episodes": n}
+        for key in WINDOW_RATES:
+            rate, w = progress[key][sel], episodes[sel]
+            keep = ~np.isnan(rate) & (w > 0)
+            row[key] = float((rate[keep] * w[keep]).sum() / w[keep].sum()) if keep.any() \
+                else float("nan")
+        rows.append(row)
+    return rows
+
+
 def save_figure(fig: Any, out: Path) -> Path:
     """Lay out ``fig``, write it to ``out`` (folders made) and close it."""
     import matplotlib.pyplot as plt
@@ -61,9 +93,22 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     """Command-line entry."""
     p = argparse.ArgumentParser(prog=prog, description=__doc__)
     p.add_argument("runs", nargs="+", type=Path)
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=Path, help="write the figure here")
+    p.add_argument("--windows", type=float, metavar="FRAMES",
+                   help="print the training episodes' rates per window of FRAMES env steps")
     args = p.parse_args(argv)
-    print(plot(args.runs, args.out))
+    if args.out is None and args.windows is None:
+        p.error("give --out (a figure), --windows FRAMES (a table) or both")
+    if args.windows is not None:
+        for run in args.runs:
+            print(f"{run}: training episodes per {args.windows:,.0f} env steps")
+            print("| env steps | episodes | " + " | ".join(WINDOW_RATES) + " |")
+            print("|---|---|" + "---|" * len(WINDOW_RATES))
+            for r in windowed(read_progress(run), args.windows):
+                print(f"| {r['start'] / 1e6:.2f}-{r['stop'] / 1e6:.2f}M | {r['episodes']:.0f} | "
+                      + " | ".join(f"{r[k]:.1%}" for k in WINDOW_RATES) + " |")
+    if args.out is not None:
+        print(plot(args.runs, args.out))
 
 
 if __name__ == "__main__":
