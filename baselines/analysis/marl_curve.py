@@ -106,7 +106,8 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
             print("|---|---|" + "---|" * len(WINDOW_RATES))
             for r in windowed(read_progress(run), args.windows):
                 print(f"| {r['start'] / 1e6:.2f}-{r['stop'] / 1e6:.2f}M | {r['episodes']:.0f} | "
-                      + " | ".join(f"{r[k]:.1%}" for k in WINDOW_RATES) + " |")
+                      + " | ".join("-" if np.isnan(r[k]) else f"{r[k]:.1%}"
+                                   for k in WINDOW_RATES) + " |")
     if args.out is not None:
         print(plot(args.runs, args.out))
 

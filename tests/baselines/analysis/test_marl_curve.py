@@ -46,3 +46,9 @@ def test_a_window_without_episodes_has_no_rate_and_bad_widths_are_refused(tmp_pa
     with pytest.raises(SystemExit):
         marl_curve.main([str(tmp_path)])  # neither --out nor --windows
     assert np.isnan(p["success"]).all()
+
+
+def test_a_column_the_run_does_not_log_prints_as_a_dash(tmp_path, capsys):
+    run = _run(tmp_path, ["800,200,2,10,1,50,0.5,,0.2,-0.4\n"])  # no arrival column values
+    marl_curve.main([str(run), "--windows", "1000"])
+    assert "| 10 | 50.0% | - | 20.0% |" in capsys.readouterr().out
