@@ -169,7 +169,9 @@ TASKS: dict[str, TaskSpec] = {s.name: s for s in (
     _spec("navigation", eval_rows=(
         EvalRow("-1", (("n_robots", 1),), target=0.95, learned_target=0.95, cost_hint=0.2),
         EvalRow("", (("n_robots", 4),), target=0.95, learned_target=0.80,
-                learned_collision_episodes=0.05, cost_hint=1.3))),
+                learned_collision_episodes=0.05, cost_hint=1.3)),
+          # the opt-in observation block is part of a navigation policy's inputs
+          interface=INTERFACE_FIELDS + ("course_features", "course_horizon")),
     _spec("approach", eval_rows=(EvalRow(target=0.95, learned_target=0.80, cost_hint=1.5),)),
     _spec("grasp", eval_rows=(EvalRow(target=0.95, cost_hint=0.6),)),
     _spec("transport", eval_rows=(

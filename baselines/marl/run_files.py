@@ -50,8 +50,8 @@ STAGE_ENV_FIELDS: tuple[str, ...] = ("n_robots", "k_neighbors", "action_mode")
 def stage_source(cfg: MarlConfig) -> dict[str, Any]:
     """The source of a curriculum stage (``cfg.init_from``): its newest checkpoint, frames
     and manifest config; ValueError naming the run and the field when it cannot start
-    ``cfg`` (no checkpoint, another task, algorithm, robot count, action mode, network or
-    normalisation)."""
+    ``cfg`` (no checkpoint, another task, algorithm, robot count, action mode, network,
+    normalisation or observation layout)."""
     from cobot_envs import registry
 
     run = Path(cfg.init_from)
@@ -68,12 +68,20 @@ def stage_source(cfg: MarlConfig) -> dict[str, Any]:
         if source.get(key) != mine[key]:
             raise ValueError(f"--marl init_from={run}: its {key} is {source.get(key)!r}, this "
                              f"run's {mine[key]!r}; a stage keeps {STAGE_FIELDS}")
-    theirs = registry.make_task(source["task"], **source["env_config"]).config
-    ours = registry.make_task(cfg.task, **cfg.env_config).config
+    their_task = registry.make_task(source["task"], **source["env_config"])
+    our_task = registry.make_task(cfg.task, **cfg.env_config)
+    theirs, ours = their_task.config, our_task.config
     for key in STAGE_ENV_FIELDS:
         if getattr(theirs, key) != getattr(ours, key):
             raise ValueError(f"--marl init_from={run}: its env {key} is {getattr(theirs, key)!r}, "
                              f"this run's {getattr(ours, key)!r}; a stage keeps {STAGE_ENV_FIELDS}")
+    theirs_b = [b[:2] for b in their_task.layout.blocks]
+    ours_b = [b[:2] for b in our_task.layout.blocks]
+    if theirs_b != ours_b:  # an opt-in block (e.g. navigation's course_features) differs
+        raise ValueError(f"--marl init_from={run}: its observation blocks (name, size) "
+                         f"{[b for b in theirs_b if b not in ours_b]} and this run's "
+                         f"{[b for b in ours_b if b not in theirs_b]} differ; a stage keeps "
+                         "the observation")
     return {"run": str(run), "checkpoint": checkpoint.name, "path": checkpoint,
             "frames": checkpoint_frames(checkpoint), "env_config": source["env_config"]}
 

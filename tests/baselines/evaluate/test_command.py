@@ -117,6 +117,14 @@ def test_learned_env_takes_only_the_interface_fields(tmp_path, monkeypatch) -> N
                         "tracker_hz": 10, "velocity_scale": 0.25}
     assert eval_plan.interface_label(eval_plan.interface_of("navigation", e.config)) == \
         "velocity 10 Hz/tracker 10 Hz"
+    # the opt-in observation block of navigation is an input: it comes along, the weights not
+    manifest["config"]["env_config"] = {"n_robots": 1, "action_mode": "setpoint",
+                                        "course_features": True, "course_horizon": 3.0,
+                                        "approach_weight": 5.0}
+    (tmp_path / "navigation-1.json").write_text(json.dumps(manifest))
+    e = eval_plan.learned_entry("navigation-1", "navigation", {"n_robots": 1}, None, [0])
+    assert e.config == {"n_robots": 1, "action_mode": "setpoint", "course_features": True,
+                        "course_horizon": 3.0}
     # a row with other robots is refused by name, a missing file is reported
     e4 = eval_plan.learned_entry("navigation-1", "navigation", {"n_robots": 4}, None, [0])
     assert e4.status.startswith("weights mismatch") and "n_robots=1" in e4.status

@@ -64,7 +64,9 @@ def test_the_builtin_rows_are_unchanged() -> None:
     assert plan.episodes_per_row(rows, quick=True, episodes=None) == {
         k: dict.fromkeys(plan.POLICIES, n) for k, n in QUICK.items()}
     assert {r[0]: plan.declaration(r[0]).cost_hint for r in rows} == COST
-    assert {registry.TASKS[r[1]].interface for r in rows} == {INTERFACE}
+    assert {r[1]: registry.TASKS[r[1]].interface for r in rows} == {
+        r[1]: INTERFACE + (("course_features", "course_horizon") if r[1] == "navigation" else ())
+        for r in rows}  # navigation's opt-in observation block is a policy input
 
 
 def test_a_row_name_that_is_no_row_gets_the_defaults() -> None:

@@ -83,6 +83,11 @@ def test_a_stage_names_what_does_not_fit(tmp_path):
                           env_config={**NAV, "n_robots": 4}))
     with pytest.raises(ValueError, match="its hidden is \\[16, 16\\], this run's \\[32, 32\\]"):
         stage_source(_cfg(tmp_path / "b", init_from=str(src), hidden=[32, 32]))
+    with pytest.raises(ValueError, match=r"observation blocks \(name, size\) \[\] and this run's "
+                       r"\[\('neighbor_course', 6\)\] differ"):
+        stage_source(_cfg(tmp_path / "b", init_from=str(src),
+                          env_config={**NAV, "course_features": True}))
+    stage_source(_cfg(tmp_path / "b", init_from=str(src), env_config={**NAV, "goal_bonus": 2.0}))
 
 
 @needs_benchmarl
