@@ -116,7 +116,8 @@ def tail_blocks(k: int) -> list[tuple[str, int, str]]:
 
 
 def course_block(k: int) -> tuple[str, int, str]:
-    """The opt-in block of :func:`course_into` for ``k`` neighbours (after ``neighbors``)."""
+    """The opt-in block of :func:`course_into` for ``k`` neighbours (a task appends it after
+    :func:`tail_blocks`, so the blocks before it keep their offsets)."""
     return ("neighbor_course", COURSE_SIZE * k,
             "k nearest robots, same order: closing speed (m/s), time (s, up to the horizon) "
             "and distance (m) of the closest approach at constant velocities")
