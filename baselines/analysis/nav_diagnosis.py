@@ -135,9 +135,9 @@ def input_sensitivity(policy: Any, observations: np.ndarray, layout: Any, seed: 
         start = layout.slices[block].start + offset
         moved[:, start:start + 3] += d
         if course is not None:
-            from cobot_envs.tasks.layout import course_into
+            from cobot_envs.tasks.layout import COURSE_SIZE, course_into
 
-            nb, k = layout.slices["neighbors"], (course.stop - course.start) // 3
+            nb, k = layout.slices["neighbors"], (course.stop - course.start) // COURSE_SIZE
             for row in moved:
                 row[course] = 0.0
                 course_into(row[nb], k, course_horizon, row[course])
