@@ -122,9 +122,13 @@ def input_sensitivity(policy: Any, observations: np.ndarray, layout: Any, seed: 
     if obs.ndim != 2 or len(obs) == 0:
         raise ValueError(f"input_sensitivity needs a non-empty (n, obs) array, got shape {obs.shape}")
     course = layout.slices.get("neighbor_course")
-    if course is not None and course_horizon is None:
-        raise ValueError("input_sensitivity: the layout has 'neighbor_course'; give its "
-                         "course_horizon so the probe can recompute it")
+    if course is not None:
+        if course_horizon is None:
+            raise ValueError("input_sensitivity: the layout has 'neighbor_course'; give its "
+                             "course_horizon so the probe can recompute it")
+        from cobot_envs.tasks.layout import COURSE_SIZE, course_into
+
+        nb, k = layout.slices["neighbors"], (course.stop - course.start) // COURSE_SIZE
     rng = np.random.default_rng(seed)
     base = np.asarray(policy.predict(obs)[0], dtype=np.float64)[:, :3]
     out = {}
@@ -135,9 +139,6 @@ def input_sensitivity(policy: Any, observations: np.ndarray, layout: Any, seed: 
         start = layout.slices[block].start + offset
         moved[:, start:start + 3] += d
         if course is not None:
-            from cobot_envs.tasks.layout import COURSE_SIZE, course_into
-
-            nb, k = layout.slices["neighbors"], (course.stop - course.start) // COURSE_SIZE
             for row in moved:
                 row[course] = 0.0
                 course_into(row[nb], k, course_horizon, row[course])

@@ -56,6 +56,7 @@ def test_sensitivity_recomputes_the_collision_course_of_a_moved_neighbour():
     import numpy as np
 
     from cobot_envs.registry import make_task
+    from cobot_envs.tasks.layout import course_into
 
     layout = make_task("navigation", n_robots=4, course_features=True).layout
     nb, course = layout.slices["neighbors"], layout.slices["neighbor_course"]
@@ -73,7 +74,6 @@ def test_sensitivity_recomputes_the_collision_course_of_a_moved_neighbour():
     with pytest.raises(ValueError, match="course_horizon"):
         nav_diagnosis.input_sensitivity(CourseOnly(), obs, layout)
     for row in obs:  # consistent inputs: the block as the env writes it
-        from cobot_envs.tasks.layout import course_into
         course_into(row[nb], 3, 4.0, row[course])
     s = nav_diagnosis.input_sensitivity(CourseOnly(), obs, layout, course_horizon=4.0)
     # at rest the closest approach is the distance itself: moving the robot moves it
